@@ -1,0 +1,24 @@
+"""ingest: logs in and out. Knows nothing about aerodynamics."""
+
+from .channels import CANONICAL, REQUIRED
+from .errors import DamagedLog, IngestError, MissingChannel, UnknownFormat
+from .flightlog import Channel, FlightLog, LogIssue, Topic
+from .truth import ElevatorSetup, ServoSetup, SimulatedFlight, SysIdRun, TrueManeuver
+
+__all__ = [
+    "CANONICAL",
+    "REQUIRED",
+    "Channel",
+    "DamagedLog",
+    "ElevatorSetup",
+    "FlightLog",
+    "IngestError",
+    "LogIssue",
+    "MissingChannel",
+    "ServoSetup",
+    "SimulatedFlight",
+    "SysIdRun",
+    "Topic",
+    "TrueManeuver",
+    "UnknownFormat",
+]

@@ -1,0 +1,160 @@
+"""The one log type: per-topic numpy columns, each topic on its own time base.
+
+``FlightLog`` is what every adapter returns. It is deliberately format-neutral: a topic is
+a message type (DataFlash ``IMU``, MAVLink ``ATTITUDE``, ULog ``vehicle_attitude``, an MCAP
+topic), its columns are the fields in the units the log stores them, and ``time_s`` is the
+vehicle's own clock in seconds. Resolution to canonical channels (with SI units and
+provenance) is a separate step, ``ingest.resolve``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+Float1D = npt.NDArray[np.float64]
+FormatName = Literal["dataflash", "tlog", "ulog", "mcap"]
+
+
+def _frozen(a: npt.ArrayLike, dtype: type = np.float64) -> npt.NDArray:
+    arr = np.array(a, dtype=dtype)  # always a copy: the caller's array stays theirs
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, kw_only=True)
+class Topic:
+    """One message type: a time base and named columns of equal length.
+
+    Parameters
+    ----------
+    time_s : (n,) array
+        Vehicle time of each sample [s], non-decreasing.
+    columns : mapping of str to (n,) arrays
+        Field values in the units the log stores them (see the adapter).
+    """
+
+    time_s: Float1D
+    columns: Mapping[str, npt.NDArray]
+
+    def __post_init__(self) -> None:
+        t = _frozen(self.time_s)
+        cols = {k: _frozen(v, np.asarray(v).dtype.type if np.asarray(v).dtype.kind in "iub" else np.float64)
+                for k, v in self.columns.items()}
+        for k, v in cols.items():
+            if v.shape != t.shape:
+                raise ValueError(f"column {k!r} has shape {v.shape}, time_s has {t.shape}")
+        object.__setattr__(self, "time_s", t)
+        object.__setattr__(self, "columns", MappingProxyType(cols))
+
+    def __len__(self) -> int:
+        return int(self.time_s.shape[0])
+
+    @property
+    def rate_hz(self) -> float:
+        """Median sample rate [Hz]; 0 for fewer than two samples."""
+        if len(self) < 2:
+            return 0.0
+        dt = np.diff(self.time_s)
+        dt = dt[dt > 0]
+        return float(1.0 / np.median(dt)) if dt.size else 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class LogIssue:
+    """Something wrong with a log that did not stop it being read."""
+
+    kind: str  # "truncated", "corrupt", "gap", "clock_jump", "unknown_message", ...
+    message: str
+    offset: int | None = None  # byte offset where it was found, when known
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlightLog:
+    """A parsed log: topics on their own time bases, parameters, text messages, issues.
+
+    Parameters
+    ----------
+    format : {"dataflash", "tlog", "ulog", "mcap"}
+        Which adapter read it.
+    source : str
+        The path it was read from.
+    topics : mapping of str to Topic
+        Keyed by message type / topic name as the log names it (instances of a
+        multi-instance message get ``NAME[i]``, e.g. ``IMU[1]``).
+    params : mapping of str to float
+        The autopilot parameters in force at the start of the log.
+    messages : tuple of (time_s, text)
+        Text messages (STATUSTEXT, MSG, logged strings).
+    issues : tuple of LogIssue
+        Damage or oddities found while reading; empty for a clean log.
+    partial : bool
+        True when only part of the file could be read (truncated or corrupt tail).
+    """
+
+    format: FormatName
+    source: str
+    topics: Mapping[str, Topic]
+    params: Mapping[str, float] = field(default_factory=dict)
+    messages: tuple[tuple[float, str], ...] = ()
+    issues: tuple[LogIssue, ...] = ()
+    partial: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "topics", MappingProxyType(dict(self.topics)))
+        object.__setattr__(self, "params", MappingProxyType({k: float(v) for k, v in self.params.items()}))
+        object.__setattr__(self, "messages", tuple(self.messages))
+        object.__setattr__(self, "issues", tuple(self.issues))
+
+    def topic(self, name: str) -> Topic:
+        """The topic called ``name``; KeyError lists the topics that exist."""
+        try:
+            return self.topics[name]
+        except KeyError:
+            raise KeyError(f"{self.source}: no topic {name!r}; topics: {', '.join(sorted(self.topics))}") from None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Channel:
+    """A canonical channel resolved from a log: SI values on their own time base.
+
+    Parameters
+    ----------
+    name : str
+        Canonical name (see ``ingest.channels.CANONICAL``).
+    time_s : (n,) array
+        Vehicle time [s].
+    values : (n,) array
+        Values in the canonical SI unit.
+    unit : str
+        The SI unit, for the record.
+    source : str
+        Where it came from, e.g. ``"IMU.GyrY"`` or ``"AOA.AOA (autopilot estimate)"``.
+    estimated : bool
+        True when the channel is an estimate or derived rather than measured (ArduPilot's
+        AOA, alpha derived from attitude and velocity, ISA density).
+    """
+
+    name: str
+    time_s: Float1D
+    values: Float1D
+    unit: str
+    source: str
+    estimated: bool = False
+
+    def __post_init__(self) -> None:
+        t, v = _frozen(self.time_s), _frozen(self.values)
+        if t.shape != v.shape:
+            raise ValueError(f"channel {self.name!r}: time_s {t.shape} and values {v.shape} differ")
+        object.__setattr__(self, "time_s", t)
+        object.__setattr__(self, "values", v)
+
+    @property
+    def rate_hz(self) -> float:
+        """Median sample rate [Hz]."""
+        return Topic(time_s=self.time_s, columns={}).rate_hz
