@@ -16,6 +16,7 @@ CANONICAL: Final = MappingProxyType(
         "q": ("rad/s", "body pitch rate (nose up positive)"),
         "de": ("rad", "elevator deflection, trailing edge down positive"),
         "theta": ("rad", "pitch attitude"),
+        "phi": ("rad", "bank angle (right wing down positive)"),
         "airspeed": ("m/s", "true airspeed"),
         "altitude": ("m", "barometric altitude"),
         "rho": ("kg/m^3", "air density"),

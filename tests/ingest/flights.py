@@ -34,6 +34,7 @@ def small_flight(*, duration_s: float = 40.0, rate_hz: float = 500.0, seed: int 
             "q": q,
             "de": np.deg2rad(-1.5) + de,
             "theta": theta,
+            "phi": np.deg2rad(1.0) * np.sin(0.05 * t),
             "airspeed": 47.5 + 0.1 * np.sin(0.3 * t),
             "altitude": 1200.0 + 0.5 * np.sin(0.1 * t),
             "rho": np.full_like(t, 1.076),
