@@ -1,0 +1,419 @@
+"""Frequency-domain output-error estimation with honest uncertainty.
+
+Data are ``Y(w) ~ H(w, theta) U(w)`` with Y the measured outputs (alpha, q) and U the input:
+
+- ``ManeuverData``: Fourier coefficients of alpha, q and de of one maneuver (U = de(w)).
+  The output noise spectral densities S_jj are estimated from the residuals, and the fit is
+  repeated until they settle (Morelli's frequency-domain output error).
+- ``FrequencyResponseData``: measured frequency responses alpha/de and q/de (U = 1), the
+  paper's route through its Fig. 5, weighted by coherence when it is given.
+
+The cost is J = sum_k v_k^H W v_k with v = Y - H U and W = diag(1/S_jj). Minimised by
+Levenberg-Marquardt with the analytic Jacobian of ``model.response`` from an equation-error
+(linear regression) start, so no hand-tuned initial guess is needed.
+
+Uncertainty. For circular complex Gaussian residuals the Fisher information is
+M = 2 Re sum_k J_k^H W J_k and the conventional Cramer-Rao covariance is M^{-1}. It is only
+honest when the residuals are white noise of the assumed density; unmodelled dynamics and
+turbulence make them coloured. The corrected covariance is the sandwich
+M^{-1} B M^{-1} with B = sum_{k,l} w(|k-l|) g_k g_l^T, g_k = 2 Re(J_k^H W v_k) the score
+contribution of frequency k and w the Bartlett weights over ``correction_lags`` neighbouring
+frequencies: it accounts for residual power that varies with frequency and for residuals
+correlated across frequency, and reduces to M^{-1} for white residuals.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, Final
+
+import numpy as np
+import numpy.typing as npt
+
+from .aircraft import Aircraft
+from .response import OUTPUTS, PARAMETERS, ModelName, ResponseBasis, evaluate, full_parameters
+
+PAPER_FOUR: Final = ("CLa_t", "Cmq", "Cmde", "CLde")
+
+#: Physical bounds that keep an iteration out of nonsense; an estimate on a bound is flagged.
+BOUNDS: Final = MappingProxyType({
+    "CLa_w": (0.05, 12.0), "CLa_t": (0.05, 12.0), "deps_dalpha": (0.0, 0.95),
+    "Cmq": (-200.0, 20.0), "Cmde": (-20.0, 20.0), "CLde": (-10.0, 10.0), "Cmadot": (-100.0, 100.0),
+    "k_lift": (-2.0, 4.0), "k_downwash": (-2.0, 4.0), "tau_de": (-0.1, 0.5),
+    "tau_alpha": (-0.1, 0.5), "tau_q": (-0.1, 0.5), "x_vane": (-10.0, 10.0), "T_alpha": (0.0, 1.0),
+})
+
+#: Parameters that enter the equations of motion linearly (equation-error start).
+_LINEAR: Final = ("CLa_w", "CLa_t", "CLde", "Cmq", "Cmde", "Cmadot")
+
+
+def _frozen(a: npt.ArrayLike, dtype: Any = float) -> np.ndarray:
+    arr = np.array(a, dtype=dtype)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ManeuverData:
+    """Fourier coefficients of one maneuver on a frequency grid.
+
+    Parameters
+    ----------
+    omega : (n,) array
+        Angular frequencies [rad/s].
+    de : (n,) complex array
+        Elevator transform [rad s].
+    Y : (2, n) complex array
+        Transforms of alpha [rad s] and q [rad].
+    """
+
+    omega: npt.NDArray[np.float64]
+    de: npt.NDArray[np.complex128]
+    Y: npt.NDArray[np.complex128]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "omega", _frozen(self.omega))
+        object.__setattr__(self, "de", _frozen(self.de, complex))
+        object.__setattr__(self, "Y", _frozen(self.Y, complex))
+        n = self.omega.size
+        if self.de.shape != (n,) or self.Y.shape != (2, n):
+            raise ValueError(f"need de (n,) and Y (2, n) for n={n}; got {self.de.shape}, {self.Y.shape}")
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class FrequencyResponseData:
+    """Measured frequency responses alpha/de and q/de.
+
+    Parameters
+    ----------
+    omega : (n,) array
+        Angular frequencies [rad/s].
+    H : (2, n) complex array
+        alpha/de [-] and q/de [1/s].
+    coherence : (2, n) array, optional
+        Squared coherence; when given each point is weighted by 1 / var(H), with
+        var(H) = (1 - g^2) / (2 n_avg g^2) |H|^2 (Bendat and Piersol).
+    n_avg : int
+        Number of averaged segments behind the coherence.
+    """
+
+    omega: npt.NDArray[np.float64]
+    H: npt.NDArray[np.complex128]
+    coherence: npt.NDArray[np.float64] | None = None
+    n_avg: int = 1
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "omega", _frozen(self.omega))
+        object.__setattr__(self, "H", _frozen(self.H, complex))
+        if self.H.shape != (2, self.omega.size):
+            raise ValueError(f"H must be (2, {self.omega.size}); got {self.H.shape}")
+        if self.coherence is not None:
+            object.__setattr__(self, "coherence", _frozen(np.clip(self.coherence, 1e-6, 1 - 1e-9)))
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Estimate:
+    """An immutable identification result.
+
+    ``params`` holds the free parameters' estimates; ``std`` the conventional Cramer-Rao
+    standard deviations and ``std_corrected`` those corrected for coloured residuals;
+    ``residuals`` is (output, frequency); ``fit_percent`` is 100 (1 - |v| / |Y|) per output;
+    ``cifer_cost`` the coherence-weighted magnitude/phase cost of CIFER (J < 100 is a good fit).
+    """
+
+    model: str
+    params: Mapping[str, float]
+    covariance: npt.NDArray[np.float64]
+    covariance_corrected: npt.NDArray[np.float64]
+    std: Mapping[str, float]
+    std_corrected: Mapping[str, float]
+    cost: float
+    residuals: npt.NDArray[np.complex128]
+    omega: npt.NDArray[np.float64]
+    noise_psd: tuple[float, float]
+    fit_percent: Mapping[str, float]
+    cifer_cost: float
+    iterations: int
+    converged: bool
+    message: str
+    on_bound: tuple[str, ...]
+    settings: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ("params", "std", "std_corrected", "fit_percent", "settings"):
+            object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
+        for name in ("covariance", "covariance_corrected", "residuals", "omega"):
+            arr = np.array(getattr(self, name))
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def free(self) -> tuple[str, ...]:
+        return tuple(self.params)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (no arrays)."""
+        return {
+            "model": self.model,
+            "params": {k: {"value": v, "std": self.std[k], "std_corrected": self.std_corrected[k]}
+                       for k, v in self.params.items()},
+            "cost": self.cost, "converged": self.converged, "iterations": self.iterations,
+            "message": self.message, "fit_percent": dict(self.fit_percent), "cifer_cost": self.cifer_cost,
+            "on_bound": list(self.on_bound), "settings": dict(self.settings),
+        }
+
+
+class NotConverged(RuntimeError):
+    """Raised only with ``strict=True``; otherwise the Estimate carries converged=False."""
+
+
+class OutputErrorEstimator:
+    """Frequency-domain output-error estimator for the steady or unsteady model.
+
+    Parameters
+    ----------
+    aircraft : Aircraft
+        Geometry, mass, flight condition and the nominal values of fixed parameters.
+    model : {"steady", "unsteady"}
+        Which aerodynamics the fitted model has.
+    free : sequence of str
+        Parameters to estimate (default the paper's four). Any name of
+        ``model.response.PARAMETERS`` can be freed; the rest stay at ``fixed`` or nominal.
+    fixed : mapping, optional
+        Values for parameters that are not estimated (overrides the aircraft's nominal).
+    max_iter : int
+        Levenberg-Marquardt iterations per noise-density pass.
+    tol : float
+        Relative cost change and relative step below which the fit has converged.
+    correction_lags : int, optional
+        Bartlett lags of the coloured-residual correction; None picks
+        floor(4 (n/100)^(2/9)) (Newey and West).
+    noise_passes : int
+        Passes of (fit, re-estimate S_jj) for Fourier-coefficient data.
+    strict : bool
+        Raise ``NotConverged`` instead of returning a flagged estimate.
+    """
+
+    def __init__(self, aircraft: Aircraft, *, model: ModelName = "steady", free: Sequence[str] = PAPER_FOUR,
+                 fixed: Mapping[str, float] | None = None, max_iter: int = 60, tol: float = 1e-10,
+                 correction_lags: int | None = None, noise_passes: int = 3, strict: bool = False) -> None:
+        unknown = [f for f in free if f not in PARAMETERS]
+        if unknown:
+            raise ValueError(f"free={unknown!r} unknown; parameters are {', '.join(PARAMETERS)}")
+        if len(set(free)) != len(free) or not free:
+            raise ValueError(f"{free=} must be a non-empty list of distinct names")
+        if max_iter < 1 or tol <= 0 or noise_passes < 1:
+            raise ValueError(f"need {max_iter=} >= 1, {tol=} > 0, {noise_passes=} >= 1")
+        self.aircraft = aircraft
+        self.model: ModelName = model
+        self.free = tuple(free)
+        self.fixed = dict(fixed or {})
+        self.base = full_parameters(aircraft, model, self.fixed)
+        self.max_iter, self.tol = max_iter, tol
+        self.correction_lags, self.noise_passes, self.strict = correction_lags, noise_passes, strict
+
+    # -- public --------------------------------------------------------------------
+    def fit(self, data: ManeuverData | FrequencyResponseData, *, basis: ResponseBasis | None = None) -> Estimate:
+        """Fit the model to one maneuver's transforms or to measured frequency responses."""
+        omega = data.omega
+        if basis is None or basis.omega.shape != omega.shape or not np.array_equal(basis.omega, omega):
+            basis = ResponseBasis(omega=omega, aircraft=self.aircraft)
+        Y, U = (data.Y, data.de) if isinstance(data, ManeuverData) else (data.H, np.ones(omega.size, complex))
+        theta = self._start(basis, Y, U)
+        if isinstance(data, FrequencyResponseData) and data.coherence is not None:
+            var = (1.0 - data.coherence) / (2.0 * data.n_avg * data.coherence) * np.abs(Y) ** 2
+            scale = 1.0 / np.maximum(var, 1e-30)
+            passes = 1
+        else:
+            # The first pass weights each output by its own power; later passes by S_jj.
+            scale = np.repeat(1.0 / np.maximum(np.mean(np.abs(Y) ** 2, axis=1, keepdims=True), 1e-300), omega.size, 1)
+            passes = self.noise_passes
+        total_iter, converged, message = 0, False, ""
+        for k in range(passes):
+            theta, it, converged, message = self._levenberg_marquardt(basis, Y, U, scale, theta)
+            total_iter += it
+            v = Y - self._predict(basis, theta, U)
+            S = self._noise_psd(v)
+            if passes > 1:
+                new_scale = np.repeat((1.0 / np.maximum(S, 1e-300))[:, None], omega.size, 1)
+                if k > 0 and np.allclose(new_scale, scale, rtol=1e-3):
+                    break
+                scale = new_scale
+        return self._result(basis, Y, U, scale, theta, total_iter, converged, message, data)
+
+    # -- pieces --------------------------------------------------------------------
+    def _params(self, theta: np.ndarray) -> dict[str, float]:
+        p = dict(self.base)
+        p.update(zip(self.free, map(float, theta)))
+        return p
+
+    def _predict(self, basis: ResponseBasis, theta: np.ndarray, U: np.ndarray) -> np.ndarray:
+        return evaluate(basis, self._params(theta)).H * U
+
+    def _noise_psd(self, v: np.ndarray) -> np.ndarray:
+        """S_jj = mean |v_j|^2, with the degrees of freedom the fit used given back."""
+        n_real = 2 * v.size
+        dof = max(n_real - len(self.free), 1)
+        return np.mean(np.abs(v) ** 2, axis=1) * n_real / dof
+
+    def _start(self, basis: ResponseBasis, Y: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Equation-error start: the parameters that enter linearly, by complex least squares."""
+        theta0 = np.array([self.base[f] for f in self.free])
+        lin = [i for i, f in enumerate(self.free) if f in _LINEAR]
+        if not lin:
+            return theta0
+
+        def eq_error(p: dict[str, float]) -> np.ndarray:
+            return self._equation_error(basis, p, Y, U)
+
+        p0 = self._params(theta0)
+        for i in lin:
+            p0[self.free[i]] = 0.0
+        e0 = eq_error(p0)
+        cols = []
+        for i in lin:
+            pi = dict(p0)
+            pi[self.free[i]] = 1.0
+            cols.append((eq_error(pi) - e0).ravel())
+        A = np.array(cols).T
+        # Each equation scaled by its own size so alpha and q rows count alike.
+        w = np.repeat(1.0 / np.maximum(np.sqrt(np.mean(np.abs(e0) ** 2, axis=1)), 1e-300), e0.shape[1])
+        Ar, br = np.vstack([(A * w[:, None]).real, (A * w[:, None]).imag]), -np.concatenate([(e0.ravel() * w).real, (e0.ravel() * w).imag])
+        sol, *_ = np.linalg.lstsq(Ar, br, rcond=None)
+        theta = theta0.copy()
+        for j, i in enumerate(lin):
+            lo, hi = BOUNDS[self.free[i]]
+            theta[i] = np.clip(sol[j], lo, hi) if np.isfinite(sol[j]) else theta0[i]
+        return theta
+
+    def _equation_error(self, basis: ResponseBasis, p: Mapping[str, float], Y: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Residuals of Eqs. (18)-(19) with measured alpha, q, de (affine in the linear parameters)."""
+        c, s = basis.constants, basis.s
+        a, q = Y
+        Lw, Lt = 1.0 - p["k_lift"] * basis.P_w, 1.0 - p["k_lift"] * basis.P_t
+        CLt = p["CLa_t"] * Lt * (1.0 - p["deps_dalpha"] * (1.0 - p["k_downwash"] * basis.Q))
+        d = U * np.exp(-s * p["tau_de"])
+        e1 = s * a - q + c["k1"] * ((p["CLa_w"] * Lw + c["sigma"] * CLt) * a + p["CLde"] * d)
+        e2 = s * q - c["k2"] * (-c["lt_c"] * c["sigma"] * CLt * a + p["Cmq"] * c["c_2U"] * q
+                                + p["Cmadot"] * c["c_2U"] * s * a + p["Cmde"] * d)
+        return np.stack([e1, e2])
+
+    def _residual_and_jacobian(self, basis: ResponseBasis, Y: np.ndarray, U: np.ndarray, sw: np.ndarray,
+                               theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r = evaluate(basis, self._params(theta), self.free)
+        assert r.jacobian is not None
+        v = (Y - r.H * U) * sw
+        Jv = -(r.jacobian * U[None, None, :]) * sw[:, None, :]
+        Jr = np.concatenate([Jv.real.transpose(0, 2, 1).reshape(-1, theta.size),
+                             Jv.imag.transpose(0, 2, 1).reshape(-1, theta.size)])
+        return np.concatenate([v.real.ravel(), v.imag.ravel()]), Jr
+
+    def _levenberg_marquardt(self, basis: ResponseBasis, Y: np.ndarray, U: np.ndarray, scale: np.ndarray,
+                             theta: np.ndarray) -> tuple[np.ndarray, int, bool, str]:
+        sw = np.sqrt(scale)
+        lo = np.array([BOUNDS[f][0] for f in self.free])
+        hi = np.array([BOUNDS[f][1] for f in self.free])
+        theta = np.clip(theta, lo, hi)
+        r, J = self._residual_and_jacobian(basis, Y, U, sw, theta)
+        cost, lam = float(r @ r), 1e-3
+        for it in range(1, self.max_iter + 1):
+            JtJ, g = J.T @ J, J.T @ r
+            d = np.diag(JtJ).copy()
+            d[d <= 0] = 1.0
+            while True:
+                try:
+                    step = -np.linalg.solve(JtJ + lam * np.diag(d), g)
+                except np.linalg.LinAlgError:
+                    step = np.zeros_like(theta)
+                trial = np.clip(theta + step, lo, hi)
+                r_t, J_t = self._residual_and_jacobian(basis, Y, U, sw, trial)
+                cost_t = float(r_t @ r_t)
+                if cost_t <= cost or lam > 1e12:
+                    break
+                lam *= 4.0
+            if cost_t > cost:
+                return theta, it, False, "no descent direction (the fit is stuck; check the data and bounds)"
+            small_step = np.all(np.abs(trial - theta) <= self.tol ** 0.5 * (np.abs(theta) + 1e-3))
+            small_cost = cost - cost_t <= self.tol * max(cost, 1e-300)
+            theta, r, J, cost, lam = trial, r_t, J_t, cost_t, max(lam / 3.0, 1e-12)
+            if (small_step and small_cost) or cost <= 1e-28:
+                return theta, it, True, "converged"
+        return theta, self.max_iter, False, f"not converged in {self.max_iter} iterations"
+
+    def _lags(self, n: int) -> int:
+        if self.correction_lags is not None:
+            return self.correction_lags
+        return int(np.floor(4.0 * (n / 100.0) ** (2.0 / 9.0)))
+
+    def _result(self, basis: ResponseBasis, Y: np.ndarray, U: np.ndarray, scale: np.ndarray, theta: np.ndarray,
+                iterations: int, converged: bool, message: str, data: Any) -> Estimate:
+        resp = evaluate(basis, self._params(theta), self.free)
+        assert resp.jacobian is not None
+        v = Y - resp.H * U
+        Jm = resp.jacobian * U[None, None, :]  # d(model output)/d theta, (out, par, freq)
+        S = self._noise_psd(v)
+        W = 1.0 / np.maximum(S, 1e-300) if isinstance(data, ManeuverData) or getattr(data, "coherence", None) is None \
+            else None
+        Wk = np.repeat(W[:, None], v.shape[1], 1) if W is not None else scale
+        M = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real
+        g = 2.0 * np.einsum("opk,ok,ok->kp", Jm.conj(), Wk, v).real  # score per frequency
+        cov = _pinv_sym(M)
+        B = g.T @ g
+        L = self._lags(v.shape[1])
+        for m in range(1, min(L, v.shape[1] - 1) + 1):
+            C = g[m:].T @ g[:-m]
+            B += (1.0 - m / (L + 1.0)) * (C + C.T)
+        cov_c = cov @ B @ cov
+        std = np.sqrt(np.clip(np.diag(cov), 0, None))
+        std_c = np.sqrt(np.clip(np.diag(cov_c), 0, None))
+        lo = np.array([BOUNDS[f][0] for f in self.free])
+        hi = np.array([BOUNDS[f][1] for f in self.free])
+        on_bound = tuple(f for f, t, a, b in zip(self.free, theta, lo, hi) if np.isclose(t, a) or np.isclose(t, b))
+        if on_bound:
+            message += f"; on a bound: {', '.join(on_bound)}"
+        fitp = {o: float(100.0 * (1.0 - np.linalg.norm(v[j]) / max(np.linalg.norm(Y[j]), 1e-300)))
+                for j, o in enumerate(OUTPUTS)}
+        coh = getattr(data, "coherence", None)
+        est = Estimate(
+            model=self.model, params=dict(zip(self.free, map(float, theta))), covariance=cov,
+            covariance_corrected=cov_c, std=dict(zip(self.free, map(float, std))),
+            std_corrected=dict(zip(self.free, map(float, std_c))), cost=float(np.sum(np.abs(v) ** 2 * Wk)),
+            residuals=v, omega=basis.omega, noise_psd=(float(S[0]), float(S[1])), fit_percent=fitp,
+            cifer_cost=cifer_cost(Y / U, resp.H, coh), iterations=iterations, converged=converged,
+            message=message, on_bound=on_bound,
+            settings={"model": self.model, "free": list(self.free),
+                      "fixed": {k: v for k, v in self.base.items() if k not in self.free},
+                      "omega_min": float(basis.omega.min()), "omega_max": float(basis.omega.max()),
+                      "n_freq": int(basis.omega.size), "correction_lags": L,
+                      "weighting": "coherence" if coh is not None else "residual noise density",
+                      "estimated_constants": list(self.aircraft.estimated)})
+        if self.strict and not converged:
+            raise NotConverged(f"{self.model} fit did not converge: {message}")
+        return est
+
+
+def _pinv_sym(M: np.ndarray) -> np.ndarray:
+    """Inverse of an information matrix, scaled for conditioning; pseudo-inverse if singular."""
+    d = np.sqrt(np.clip(np.diag(M), 1e-300, None))
+    Ms = M / np.outer(d, d)
+    try:
+        inv = np.linalg.inv(Ms)
+    except np.linalg.LinAlgError:
+        inv = np.linalg.pinv(Ms)
+    return inv / np.outer(d, d)
+
+
+def cifer_cost(H_meas: np.ndarray, H_model: np.ndarray, coherence: np.ndarray | None) -> float:
+    """CIFER's cost: (20/n) sum W_g [ (dB error)^2 + 0.01745 (deg error)^2 ] averaged over outputs.
+
+    W_g = (1.58 (1 - exp(-g^2)))^2 (coherence 1 where none is given). J < 100 is a good fit.
+    """
+    g2 = np.ones(H_meas.shape) if coherence is None else np.asarray(coherence)
+    wg = (1.58 * (1.0 - np.exp(-g2))) ** 2
+    ratio = np.where(np.abs(H_model) > 0, H_meas / np.where(H_model == 0, 1, H_model), 1.0)
+    mag_db = 20.0 * np.log10(np.maximum(np.abs(ratio), 1e-12))
+    ph_deg = np.rad2deg(np.angle(ratio))
+    per_out = 20.0 / H_meas.shape[1] * np.sum(wg * (mag_db**2 + 0.01745 * ph_deg**2), axis=1)
+    return float(np.mean(per_out))

@@ -1,0 +1,267 @@
+"""Frequency responses alpha/de and q/de of Eqs. (18)-(22), with their analytic Jacobian.
+
+With s = i omega, k1 = rho U S_w / (2 m), k2 = rho U^2 S_w c / (2 I_y), sigma = S_t / S_w::
+
+    s alpha = q - k1 { [CLw(s) + sigma CLt(s)] alpha + CLde de }
+    s q     = k2 [ -(l_t/c) sigma CLt(s) alpha + Cmq (c/2U) q + Cmadot (c/2U) s alpha + Cmde de ]
+    CLw(s)  = CLa_w (1 - k_lift P_w(s)),          P_w = s y_w / (s + 2 z_w U / c_rw)
+    CLt(s)  = CLa_t (1 - k_lift P_t(s)) (1 - deps_dalpha D(s))
+    D(s)    = 1 - k_downwash Q(s),  Q = s F (c_rw/U) e^{-s T0} Ei(s T0) + s G / (s + 2 H U / c_rw)
+
+with T0 = (l - c_rw) / U and de delayed by ``tau_de``. The quasi-steady model is
+``k_lift = k_downwash = 0``; the paper's unsteady model is ``k_lift = k_downwash = 1``.
+The measured outputs add the sensor effects of the discrepancy workflow::
+
+    alpha_m = e^{-s tau_alpha} / (1 + s T_alpha) (alpha + x_vane q / U),    q_m = e^{-s tau_q} q
+
+Everything that depends on geometry and flight condition alone (P_w, P_t, Q, k1, k2 ...)
+lives in a ``ResponseBasis`` computed once per frequency grid; the parameters then enter
+algebraically, so one evaluation with its Jacobian costs a few vector operations.
+
+Arrays are (output, frequency) with outputs ordered ``("alpha", "q")``; the Jacobian is
+(output, parameter, frequency).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from types import MappingProxyType
+from typing import Final, Literal
+
+import numpy as np
+import numpy.typing as npt
+from scipy import special
+
+from .aircraft import Aircraft
+
+Complex2D = npt.NDArray[np.complex128]
+ModelName = Literal["steady", "unsteady"]
+OUTPUTS: Final = ("alpha", "q")
+
+#: Every parameter the response knows, with its unit and meaning.
+PARAMETERS: Final = MappingProxyType({
+    "CLa_w": ("per rad", "wing steady lift slope"),
+    "CLa_t": ("per rad", "tail steady lift slope"),
+    "deps_dalpha": ("-", "steady downwash gradient at the tail"),
+    "Cmq": ("per rad", "pitch damping, with q c/(2U)"),
+    "Cmde": ("per rad", "elevator pitching-moment effectiveness"),
+    "CLde": ("per rad", "elevator lift effectiveness"),
+    "Cmadot": ("per rad", "alpha-dot pitching moment, with alpha_dot c/(2U)"),
+    "k_lift": ("-", "fraction of the indicial lift lag of wing and tail (1 = Eq. 1)"),
+    "k_downwash": ("-", "fraction of the indicial downwash lag at the tail (1 = Eq. 9)"),
+    "tau_de": ("s", "delay of the elevator input"),
+    "tau_alpha": ("s", "delay of the alpha sensor"),
+    "tau_q": ("s", "delay of the pitch-rate sensor"),
+    "x_vane": ("m", "alpha vane ahead of the centre of gravity"),
+    "T_alpha": ("s", "first-order lag of the alpha sensor"),
+})
+
+#: What distinguishes the two models of the paper.
+MODEL_SWITCHES: Final = MappingProxyType({
+    "steady": {"k_lift": 0.0, "k_downwash": 0.0},
+    "unsteady": {"k_lift": 1.0, "k_downwash": 1.0},
+})
+
+
+def downwash_ei_term(omega: npt.ArrayLike, T0: float) -> npt.NDArray[np.complex128]:
+    """e^{-s T0} Ei(s T0) at s = i omega: the principal-value Laplace transform of 1/(T0 - t).
+
+    scipy's ``expi(1j x)`` = Ci(x) + i (Si(x) + pi/2) for x > 0 is the branch that equals
+    PV int_0^inf e^{-i w t} / (T0 - t) dt; negative frequencies take the complex conjugate.
+    """
+    w = np.asarray(omega, dtype=float)
+    x = np.abs(w) * T0
+    with np.errstate(invalid="ignore"):
+        val = np.exp(-1j * x) * special.expi(1j * np.where(x > 0, x, 1.0))
+    val = np.where(w < 0, np.conj(val), val)
+    return np.where(x > 0, val, 0.0 + 0.0j)  # the omega -> 0 value is multiplied by s = 0
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ResponseBasis:
+    """What Eqs. (20)-(22) need that no free parameter changes, on one frequency grid.
+
+    Parameters
+    ----------
+    omega : (n,) array
+        Angular frequencies [rad/s].
+    aircraft : Aircraft
+        Geometry, mass, indicial constants and flight condition.
+    """
+
+    omega: npt.NDArray[np.float64]
+    aircraft: Aircraft
+
+    def __post_init__(self) -> None:
+        w = np.array(self.omega, dtype=float)
+        if w.ndim != 1 or not np.all(np.isfinite(w)):
+            raise ValueError("omega must be a 1-D array of finite frequencies [rad/s]")
+        w.setflags(write=False)
+        object.__setattr__(self, "omega", w)
+
+    @cached_property
+    def s(self) -> npt.NDArray[np.complex128]:
+        return 1j * self.omega
+
+    @cached_property
+    def constants(self) -> Mapping[str, float]:
+        """k1 [1/s], k2 [1/s^2], sigma, l_t/c, c/(2U) [s], U [m/s]."""
+        a = self.aircraft
+        U, rho = a.flight.airspeed, a.flight.rho
+        return MappingProxyType({
+            "k1": rho * U * a.wing.area / (2.0 * a.mass),
+            "k2": rho * U**2 * a.wing.area * a.mean_chord / (2.0 * a.Iy),
+            "sigma": a.tail.area / a.wing.area,
+            "lt_c": a.l_t / a.mean_chord,
+            "c_2U": a.mean_chord / (2.0 * U),
+            "U": U,
+        })
+
+    @cached_property
+    def P_w(self) -> npt.NDArray[np.complex128]:
+        """Wing indicial lift lag s y_w / (s + 2 z_w U / c_rw) (Eq. 20)."""
+        w, U = self.aircraft.wing, self.aircraft.flight.airspeed
+        return self.s * w.y / (self.s + 2.0 * w.z * U / w.root_chord)
+
+    @cached_property
+    def P_t(self) -> npt.NDArray[np.complex128]:
+        """Tail indicial lift lag (Eq. 21)."""
+        t, U = self.aircraft.tail, self.aircraft.flight.airspeed
+        return self.s * t.y / (self.s + 2.0 * t.z * U / t.root_chord)
+
+    @cached_property
+    def Q(self) -> npt.NDArray[np.complex128]:
+        """Downwash lag s F (c_rw/U) e^{-s T0} Ei(s T0) + s G / (s + 2 H U / c_rw) (Eq. 21)."""
+        a = self.aircraft
+        U, cr = a.flight.airspeed, a.wing.root_chord
+        T0 = (a.l - cr) / U
+        ei = self.s * a.F * (cr / U) * downwash_ei_term(self.omega, T0)
+        return ei + self.s * a.G / (self.s + 2.0 * a.H * U / cr)
+
+
+def full_parameters(aircraft: Aircraft, model: ModelName, overrides: Mapping[str, float] | None = None) -> dict[str, float]:
+    """Every response parameter: the aircraft's nominal values, the model's switches, overrides."""
+    if model not in MODEL_SWITCHES:
+        raise ValueError(f"model={model!r}; allowed: {', '.join(MODEL_SWITCHES)}")
+    p = {name: 0.0 for name in PARAMETERS}
+    p.update(aircraft.nominal())
+    p.update(MODEL_SWITCHES[model])
+    for k, v in (overrides or {}).items():
+        if k not in PARAMETERS:
+            raise KeyError(f"unknown parameter {k!r}; parameters are {', '.join(PARAMETERS)}")
+        p[k] = float(v)
+    return p
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Response:
+    """H (output, frequency) and, when asked, dH/dtheta (output, parameter, frequency)."""
+
+    H: Complex2D
+    jacobian: npt.NDArray[np.complex128] | None
+    free: tuple[str, ...]
+    gust: Complex2D | None = None  # response to a gust angle of attack, (output, frequency)
+
+
+def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[str] = (), *,
+             gust: bool = False) -> Response:
+    """Frequency responses of the measured alpha and q to de, and their Jacobian.
+
+    Parameters
+    ----------
+    basis : ResponseBasis
+        Parameter-free factors on the frequency grid.
+    params : mapping
+        A value for every name in ``PARAMETERS`` (see ``full_parameters``).
+    free : sequence of str
+        Parameters to differentiate with respect to, in the order of the Jacobian's axis 1.
+    gust : bool
+        Also return the response to a vertical gust angle of attack alpha_g (the vane sees
+        alpha + alpha_g; the equations are written in the aerodynamic angle, so alpha_g
+        enters as the input [s alpha_g, 0]).
+    """
+    c, s = basis.constants, basis.s
+    k1, k2, sig, lt_c, c2U = c["k1"], c["k2"], c["sigma"], c["lt_c"], c["c_2U"]
+    p = params
+    Lw, Lt = 1.0 - p["k_lift"] * basis.P_w, 1.0 - p["k_lift"] * basis.P_t
+    D = 1.0 - p["k_downwash"] * basis.Q
+    Ct1 = Lt * (1.0 - p["deps_dalpha"] * D)  # CLt per unit CLa_t
+    CLw, CLt = p["CLa_w"] * Lw, p["CLa_t"] * Ct1
+    A11 = s + k1 * (CLw + sig * CLt)
+    A21 = k2 * lt_c * sig * CLt - k2 * p["Cmadot"] * c2U * s
+    A22 = s - k2 * p["Cmq"] * c2U
+    delay = np.exp(-s * p["tau_de"])
+    b1, b2 = -k1 * p["CLde"] * delay, k2 * p["Cmde"] * delay
+    det = A11 * A22 + A21
+    Ha, Hq = (A22 * b1 + b2) / det, (A11 * b2 - A21 * b1) / det
+    Ma = np.exp(-s * p["tau_alpha"]) / (1.0 + s * p["T_alpha"])
+    Mq = np.exp(-s * p["tau_q"])
+    xU = p["x_vane"] / c["U"]
+    H = np.stack([Ma * (Ha + xU * Hq), Mq * Hq])
+    G = None
+    if gust:  # input vector [s, 0]: alpha_a = (A22 s)/det, q = -A21 s / det
+        Ga, Gq = A22 * s / det, -A21 * s / det
+        G = np.stack([Ma * (Ga + xU * Gq), Mq * Gq])
+    if not free:
+        return Response(H=H, jacobian=None, free=(), gust=G)
+    zero = np.zeros_like(s)
+    # d(A11, A21, A22, b1, b2) for each structural parameter; sensor parameters come after.
+    dCt = {
+        "CLa_w": (Lw, zero), "CLa_t": (zero, Ct1), "deps_dalpha": (zero, -p["CLa_t"] * Lt * D),
+        "k_lift": (-p["CLa_w"] * basis.P_w, -p["CLa_t"] * basis.P_t * (1.0 - p["deps_dalpha"] * D)),
+        "k_downwash": (zero, p["CLa_t"] * Lt * p["deps_dalpha"] * basis.Q),
+    }
+    J = np.empty((2, len(free), s.size), dtype=complex)
+    for j, name in enumerate(free):
+        dA11 = dA21 = dA22 = db1 = db2 = zero
+        if name in dCt:
+            dw, dt = dCt[name]
+            dA11, dA21 = k1 * (dw + sig * dt), k2 * lt_c * sig * dt
+        elif name == "Cmq":
+            dA22 = np.full_like(s, -k2 * c2U)
+        elif name == "Cmadot":
+            dA21 = -k2 * c2U * s
+        elif name == "Cmde":
+            db2 = k2 * delay
+        elif name == "CLde":
+            db1 = -k1 * delay
+        elif name == "tau_de":
+            db1, db2 = -s * b1, -s * b2
+        elif name == "tau_alpha":
+            J[:, j] = np.stack([-s * H[0], zero])
+            continue
+        elif name == "T_alpha":
+            J[:, j] = np.stack([-s / (1.0 + s * p["T_alpha"]) * H[0], zero])
+            continue
+        elif name == "x_vane":
+            J[:, j] = np.stack([Ma * Hq / c["U"], zero])
+            continue
+        elif name == "tau_q":
+            J[:, j] = np.stack([zero, -s * H[1]])
+            continue
+        else:
+            raise KeyError(f"cannot differentiate with respect to {name!r}; parameters are {', '.join(PARAMETERS)}")
+        ddet = dA11 * A22 + A11 * dA22 + dA21
+        dHa = (dA22 * b1 + A22 * db1 + db2 - Ha * ddet) / det
+        dHq = (dA11 * b2 + A11 * db2 - dA21 * b1 - A21 * db1 - Hq * ddet) / det
+        J[:, j] = np.stack([Ma * (dHa + xU * dHq), Mq * dHq])
+    return Response(H=H, jacobian=J, free=tuple(free), gust=G)
+
+
+def static_gain(aircraft: Aircraft, params: Mapping[str, float]) -> npt.NDArray[np.float64]:
+    """The omega -> 0 limit solved directly from the static equations (a test reference).
+
+    With s = 0: q = k1 (CLa_w + sigma CLa_t (1 - deps)) alpha + k1 CLde de and
+    0 = -(l_t/c) sigma CLa_t (1 - deps) alpha + Cmq (c/2U) q + Cmde de.
+    """
+    b = ResponseBasis(omega=np.array([0.0]), aircraft=aircraft)
+    c = b.constants
+    p = params
+    CLt0 = p["CLa_t"] * (1.0 - p["deps_dalpha"])
+    M = np.array([[c["k1"] * (p["CLa_w"] + c["sigma"] * CLt0), -1.0],
+                  [c["lt_c"] * c["sigma"] * CLt0, -p["Cmq"] * c["c_2U"]]])
+    rhs = np.array([-c["k1"] * p["CLde"], p["Cmde"]])
+    alpha, q = np.linalg.solve(M, rhs)
+    return np.array([alpha + p["x_vane"] / c["U"] * q, q])
