@@ -1,0 +1,78 @@
+"""Named physical effects: what `simulate --effect` hides in the truth and `diagnose` looks for.
+
+Each effect is a physically named augmentation of the quasi-steady model with a few
+parameters of its own (all in ``model.response.PARAMETERS``), a value that switches it on in
+a simulation, and a one-line description.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Final
+
+
+@dataclass(frozen=True, kw_only=True)
+class Effect:
+    """One candidate effect.
+
+    Parameters
+    ----------
+    name : str
+        The effect's name (``--effect NAME=VALUE``).
+    params : tuple of str
+        Response parameters the effect frees when it is added to a model.
+    description : str
+        One line for reports.
+    unit : str
+        Unit of the value given with ``--effect NAME=VALUE``.
+    start : tuple of float
+        Starting values of ``params`` when the effect is first fitted.
+    """
+
+    name: str
+    params: tuple[str, ...]
+    description: str
+    unit: str
+    start: tuple[float, ...]
+
+    def truth(self, value: float) -> dict[str, float]:
+        """Parameter values that put the effect into a simulation's truth at strength ``value``."""
+        if self.name == "unsteady":
+            return {"k_lift": value, "k_downwash": value}
+        return {self.params[0]: value}
+
+
+EFFECTS: Final = MappingProxyType({e.name: e for e in (
+    Effect(name="unsteady", params=("k_lift", "k_downwash"), unit="-", start=(1.0, 1.0),
+           description="indicial lift of wing and tail and indicial downwash at the tail (Eqs. 20-21)"),
+    Effect(name="unsteady_lift", params=("k_lift",), unit="-", start=(1.0,),
+           description="indicial lift lag of wing and tail (Eq. 1 through Eqs. 20-21)"),
+    Effect(name="downwash_lag", params=("k_downwash",), unit="-", start=(1.0,),
+           description="indicial downwash at the tail: the wing's wake reaches the tail late (Eq. 9)"),
+    Effect(name="Cmadot", params=("Cmadot",), unit="per rad", start=(-5.0,),
+           description="quasi-steady alpha-dot pitching moment Cm_alphadot"),
+    Effect(name="input_delay", params=("tau_de",), unit="s", start=(0.02,),
+           description="pure time delay between the logged and the actual elevator"),
+    Effect(name="alpha_sensor_delay", params=("tau_alpha",), unit="s", start=(0.02,),
+           description="pure time delay of the angle-of-attack measurement"),
+    Effect(name="q_sensor_delay", params=("tau_q",), unit="s", start=(0.02,),
+           description="pure time delay of the pitch-rate measurement"),
+    Effect(name="vane_offset", params=("x_vane",), unit="m", start=(0.5,),
+           description="alpha vane ahead of the c.g.: it reads alpha + x q / U"),
+    Effect(name="alpha_sensor_lag", params=("T_alpha",), unit="s", start=(0.02,),
+           description="first-order lag of the angle-of-attack sensor"),
+)})
+
+#: The candidates the discrepancy workflow tries ("unsteady" is their union, for simulation).
+CANDIDATES: Final = tuple(n for n in EFFECTS if n != "unsteady")
+
+
+def truth_overrides(effects: dict[str, float]) -> dict[str, float]:
+    """Parameter overrides for ``{effect name: value}``; unknown names list the allowed ones."""
+    out: dict[str, float] = {}
+    for name, value in effects.items():
+        if name not in EFFECTS:
+            raise KeyError(f"unknown effect {name!r}; effects are {', '.join(EFFECTS)}")
+        out.update(EFFECTS[name].truth(float(value)))
+    return out

@@ -1,0 +1,136 @@
+"""Elevator input designs: doublet, 3-2-1-1, chirp, Schroeder-phased multisine.
+
+Every design returns deviations from trim [rad] on a given time grid, zero outside the
+maneuver, so designs can be summed into one flight. ``pilot`` variation (timing jitter and
+unequal pulses) imitates a human flying the pulse inputs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Final, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+InputKind = Literal["doublet", "3211", "chirp", "multisine"]
+INPUT_KINDS: Final = ("doublet", "3211", "chirp", "multisine")
+
+
+@dataclass(frozen=True, kw_only=True)
+class InputDesign:
+    """One maneuver's input.
+
+    Parameters
+    ----------
+    kind : {"doublet", "3211", "chirp", "multisine"}
+        The input type.
+    amplitude : float
+        Peak deflection from trim [rad].
+    pulse_s : float
+        Doublet half-width or 3-2-1-1 unit pulse [s].
+    duration_s : float
+        Chirp and multisine length [s].
+    band_hz : (float, float)
+        Chirp start/stop or multisine band [Hz].
+    chirp_law : {"linear", "exponential"}
+        Frequency sweep law (ArduPilot's system-ID mode flies "exponential").
+    fade_s : float
+        Chirp/multisine fade in and out [s] (cosine taper), as ArduPilot fades its chirp.
+    """
+
+    kind: InputKind
+    amplitude: float
+    pulse_s: float = 0.5
+    duration_s: float = 12.0
+    band_hz: tuple[float, float] = (0.1, 2.0)
+    chirp_law: Literal["linear", "exponential"] = "exponential"
+    fade_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in INPUT_KINDS:
+            raise ValueError(f"kind={self.kind!r}; allowed: {', '.join(INPUT_KINDS)}")
+        if not (self.amplitude > 0 and self.pulse_s > 0 and self.duration_s > 0):
+            raise ValueError("amplitude [rad], pulse_s [s] and duration_s [s] must be positive")
+        lo, hi = self.band_hz
+        if not 0 < lo < hi:
+            raise ValueError(f"band_hz={self.band_hz!r} must satisfy 0 < low < high [Hz]")
+
+    @property
+    def length_s(self) -> float:
+        """Nominal length of the input [s]."""
+        if self.kind == "doublet":
+            return 2.0 * self.pulse_s
+        if self.kind == "3211":
+            return 7.0 * self.pulse_s
+        return self.duration_s
+
+
+def pulses(t: np.ndarray, t0: float, widths: Sequence[float], amps: Sequence[float]) -> np.ndarray:
+    """A train of rectangular pulses starting at t0 [s] with the given widths [s] and amplitudes."""
+    out = np.zeros_like(t, dtype=float)
+    start = t0
+    for w, a in zip(widths, amps):
+        out[(t >= start) & (t < start + w)] += a
+        start += w
+    return out
+
+
+def _taper(t: np.ndarray, t0: float, T: float, fade: float) -> np.ndarray:
+    tau = t - t0
+    env = np.ones_like(t)
+    if fade > 0:
+        env = np.where(tau < fade, 0.5 * (1 - np.cos(np.pi * np.clip(tau, 0, fade) / fade)), env)
+        env = np.where(tau > T - fade, 0.5 * (1 - np.cos(np.pi * np.clip(T - tau, 0, fade) / fade)), env)
+    return np.where((tau >= 0) & (tau <= T), env, 0.0)
+
+
+def chirp(t: np.ndarray, t0: float, T: float, f0: float, f1: float, amp: float, *,
+          law: Literal["linear", "exponential"] = "exponential", fade_s: float = 1.0) -> np.ndarray:
+    """A frequency sweep from f0 to f1 [Hz] over T [s], faded in and out."""
+    tau = np.clip(t - t0, 0.0, T)
+    if law == "linear":
+        phase = 2 * np.pi * (f0 * tau + 0.5 * (f1 - f0) / T * tau**2)
+    elif law == "exponential":
+        k = np.log(f1 / f0) / T
+        phase = 2 * np.pi * f0 / k * (np.exp(k * tau) - 1.0)
+    else:
+        raise ValueError(f"law={law!r}; allowed: linear, exponential")
+    return amp * np.sin(phase) * _taper(t, t0, T, fade_s)
+
+
+def multisine(t: np.ndarray, t0: float, T: float, band_hz: tuple[float, float], amp: float, *,
+              fade_s: float = 1.0) -> np.ndarray:
+    """Schroeder-phased sum of harmonics of 1/T inside the band, scaled to peak ``amp``."""
+    f = np.arange(1, int(band_hz[1] * T) + 1) / T
+    f = f[f >= band_hz[0]]
+    k = np.arange(1, f.size + 1)
+    phases = -np.pi * k * (k - 1) / f.size  # Schroeder: low peak factor for a flat spectrum
+    tau = t - t0
+    x = np.sum(np.cos(2 * np.pi * f[:, None] * tau[None, :] + phases[:, None]), axis=0)
+    x *= _taper(t, t0, T, fade_s)
+    peak = np.max(np.abs(x)) if np.any(x) else 1.0
+    return amp * x / peak
+
+
+def render(design: InputDesign, t: npt.NDArray[np.float64], t0: float, *,
+           rng: np.random.Generator | None = None, pilot: bool = False) -> tuple[np.ndarray, float]:
+    """The design's deflection on grid t [rad] starting at t0 [s], and the time it ends [s].
+
+    With ``pilot`` the pulse widths jitter by about 10 % and the pulse amplitudes by 15 %.
+    """
+    rng = rng or np.random.default_rng(0)
+    a = design.amplitude
+    if design.kind in ("doublet", "3211"):
+        units = (1, 1) if design.kind == "doublet" else (3, 2, 1, 1)
+        widths = np.array(units, dtype=float) * design.pulse_s
+        amps = a * np.array([(-1) ** i for i in range(len(units))], dtype=float)
+        if pilot:
+            widths *= rng.uniform(0.9, 1.1, widths.size)
+            amps *= rng.uniform(0.85, 1.0, amps.size)
+        return pulses(t, t0, widths, amps), t0 + float(widths.sum())
+    if design.kind == "chirp":
+        f0, f1 = design.band_hz
+        return chirp(t, t0, design.duration_s, f0, f1, a, law=design.chirp_law, fade_s=design.fade_s), t0 + design.duration_s
+    return multisine(t, t0, design.duration_s, design.band_hz, a, fade_s=design.fade_s), t0 + design.duration_s
