@@ -342,10 +342,19 @@ class OutputErrorEstimator:
                 return theta, it, True, "converged"
         return theta, self.max_iter, False, f"not converged in {self.max_iter} iterations"
 
-    def _lags(self, n: int) -> int:
+    def _lags(self, n: int, rho1: float) -> int:
+        """Bartlett lags: as set, else Newey-West's rule when neighbouring residuals correlate.
+
+        Stationary noise on a Fourier grid gives residuals independent across frequency, where
+        lags only add bias (the scores sum to zero at the optimum); model error gives smooth,
+        correlated residuals, where they are needed. The switch is a 1 % test on the lag-1
+        correlation, whose standard deviation for white residuals is 1 / sqrt(2 n).
+        """
         if self.correction_lags is not None:
             return self.correction_lags
-        return int(np.floor(4.0 * (n / 100.0) ** (2.0 / 9.0)))
+        if abs(rho1) * np.sqrt(2.0 * n) < 2.58:
+            return 0
+        return max(1, int(np.floor(4.0 * (n / 100.0) ** (2.0 / 9.0))))
 
     def _result(self, basis: ResponseBasis, Y: np.ndarray, U: np.ndarray, scale: np.ndarray, theta: np.ndarray,
                 iterations: int, converged: bool, message: str, data: Any) -> Estimate:
@@ -360,11 +369,14 @@ class OutputErrorEstimator:
         M = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real
         g = 2.0 * np.einsum("opk,ok,ok->kp", Jm.conj(), Wk, v).real  # score per frequency
         cov = _pinv_sym(M)
+        rho1 = _lag1_correlation(v, Wk)
+        L = self._lags(v.shape[1], rho1)
+        n_real = 2 * v.size
         B = g.T @ g
-        L = self._lags(v.shape[1])
         for m in range(1, min(L, v.shape[1] - 1) + 1):
             C = g[m:].T @ g[:-m]
             B += (1.0 - m / (L + 1.0)) * (C + C.T)
+        B *= n_real / max(n_real - len(self.free), 1)  # fitted residuals are smaller than the noise
         cov_c = cov @ B @ cov
         std = np.sqrt(np.clip(np.diag(cov), 0, None))
         std_c = np.sqrt(np.clip(np.diag(cov_c), 0, None))
@@ -387,11 +399,20 @@ class OutputErrorEstimator:
                       "fixed": {k: v for k, v in self.base.items() if k not in self.free},
                       "omega_min": float(basis.omega.min()), "omega_max": float(basis.omega.max()),
                       "n_freq": int(basis.omega.size), "correction_lags": L,
+                      "residual_lag1_correlation": rho1,
                       "weighting": "coherence" if coh is not None else "residual noise density",
                       "estimated_constants": list(self.aircraft.estimated)})
         if self.strict and not converged:
             raise NotConverged(f"{self.model} fit did not converge: {message}")
         return est
+
+
+def _lag1_correlation(v: np.ndarray, W: np.ndarray) -> float:
+    """Correlation of weighted residuals with their neighbour in frequency, both outputs pooled."""
+    x = v * np.sqrt(W)
+    num = np.sum((x[:, 1:] * np.conj(x[:, :-1])).real)
+    den = np.sum(np.abs(x) ** 2)
+    return float(num / den) if den > 0 else 0.0
 
 
 def _pinv_sym(M: np.ndarray) -> np.ndarray:

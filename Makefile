@@ -1,0 +1,37 @@
+# Quick start: `make demo` and `make test`, each sets itself up on a fresh clone.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+BIN    := $(VENV)/bin
+
+.PHONY: demo test samples bench install install-test clean
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+
+$(VENV)/.installed: pyproject.toml | $(PY)
+	$(PY) -m pip install --quiet -e .
+	touch $@
+
+$(VENV)/.installed-test: pyproject.toml | $(PY)
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $@ $(VENV)/.installed
+
+install: $(VENV)/.installed
+install-test: $(VENV)/.installed-test
+
+demo: install
+	$(BIN)/indicial reproduce fig2 --out out/demo
+
+test: install-test
+	$(PY) -m pytest -q
+
+samples: install
+	$(BIN)/indicial samples --out sample_logs
+
+bench: install-test
+	$(PY) -m bench
+
+clean:
+	rm -rf out .pytest_cache
