@@ -16,17 +16,23 @@ channel onto it without shifting it in time:
 Samples further apart than a threshold are a gap: they are reported in ``Resampled.gaps``,
 filtered and interpolated separately on each side, and bridged on the grid either by a
 straight line or with NaN (``gap_fill``).
+
+Known limits, by design: the anti-alias filter is sharp, so a step in a fast channel rings
+by about 5 % at the cut-off frequency (far above any band identification uses), and the
+first and last ``4 / cut-off`` seconds of each stretch carry the filter's edge effects.
+Content above the new Nyquist frequency on a *jittered* clock is partly folded in band by
+the first, uniform-grid step; nothing after it can remove that.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Final, Literal, NamedTuple
 
 import numpy as np
-import numpy.typing as npt
 from scipy import interpolate, signal
 
 from .flightlog import Channel, Float1D
@@ -38,8 +44,9 @@ GapFill = Literal["linear", "nan"]
 ANTI_ALIAS_FRACTION: Final = 0.4
 #: Butterworth order of the anti-alias filter; run twice by sosfiltfilt, so 2x in effect.
 ANTI_ALIAS_ORDER: Final = 6
-#: A channel counts as faster than the target when its rate exceeds it by this factor.
-_FASTER: Final = 1.001
+#: A channel counts as faster than the target when its rate exceeds it by this factor; a
+#: clock a few per cent fast folds only the top few per cent of the band, not worth a filter.
+_FASTER: Final = 1.05
 
 
 class Gap(NamedTuple):
@@ -100,6 +107,7 @@ class Resampled:
         object.__setattr__(self, "gaps", tuple(Gap(*g) for g in self.gaps))
 
     def __getitem__(self, name: str) -> Float1D:
+        """The values of channel ``name`` on the grid; KeyError lists the channels."""
         try:
             return self.values[name]
         except KeyError:
@@ -127,13 +135,13 @@ def _split(t: Float1D, max_gap_s: float) -> list[slice]:
     """Contiguous stretches of samples: breaks where the spacing exceeds ``max_gap_s``."""
     breaks = np.flatnonzero(np.diff(t) > max_gap_s) + 1
     edges = np.concatenate(([0], breaks, [t.size]))
-    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+    return [slice(int(a), int(b)) for a, b in itertools.pairwise(edges)]
 
 
 def _antialias(t: Float1D, v: Float1D, native_hz: float, rate_hz: float,
                interpolation: str) -> tuple[Float1D, Float1D]:
     """Zero-phase low-pass of one contiguous stretch, on a uniform grid at its own rate."""
-    n = int(round((t[-1] - t[0]) * native_hz)) + 1
+    n = round((t[-1] - t[0]) * native_hz) + 1
     if n < 4:
         return t, v
     tu = np.linspace(t[0], t[-1], n)  # jittered stamps onto a uniform grid spanning the stretch
@@ -176,7 +184,7 @@ def _onto_grid(name: str, t: Float1D, v: Float1D, grid: Float1D, rate_hz: float,
         inside = (grid >= tp[0]) & (grid <= tp[-1])
         out[inside] = _interpolant(tp, vp, interpolation)(grid[inside])
     gaps = []
-    for (ta, _), (tb, _) in zip(pieces[:-1], pieces[1:]):
+    for (ta, _), (tb, _) in itertools.pairwise(pieces):
         t0, t1 = float(ta[-1]), float(tb[0])
         if t1 > grid[0] and t0 < grid[-1]:
             gaps.append(Gap(t0, t1, name))

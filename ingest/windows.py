@@ -79,14 +79,16 @@ def _trim_endpoints(x: FloatArray, t: FloatArray, end_s: float) -> FloatArray:
     """Subtract the line through the means of the two ends (SIDPAC style)."""
     x0, t0, x1, t1 = _end_means(x, t, end_s)
     if t1 <= t0:  # two samples or fewer: nothing but the mean can be removed
-        return x - x.mean(axis=-1, keepdims=True)
+        return _trim_mean(x, t, end_s)
     slope = (x1 - x0) / (t1 - t0)
-    return x - (x0[..., None] + slope[..., None] * (t - t0))
+    out: FloatArray = x - (x0[..., None] + slope[..., None] * (t - t0))
+    return out
 
 
 def _trim_mean(x: FloatArray, t: FloatArray, end_s: float) -> FloatArray:
     """Subtract the record mean."""
-    return x - x.mean(axis=-1, keepdims=True)
+    out: FloatArray = x - x.mean(axis=-1, keepdims=True)
+    return out
 
 
 def _trim_linear(x: FloatArray, t: FloatArray, end_s: float) -> FloatArray:
@@ -94,7 +96,8 @@ def _trim_linear(x: FloatArray, t: FloatArray, end_s: float) -> FloatArray:
     tc = t - t.mean()
     denom = float(tc @ tc)
     slope = (x - x.mean(axis=-1, keepdims=True)) @ tc / denom if denom > 0 else np.zeros(x.shape[:-1])
-    return x - x.mean(axis=-1, keepdims=True) - slope[..., None] * tc
+    out: FloatArray = x - x.mean(axis=-1, keepdims=True) - slope[..., None] * tc
+    return out
 
 
 _TRIM_MODES: Final[Mapping[str, Callable[[FloatArray, FloatArray, float], FloatArray]]] = MappingProxyType(

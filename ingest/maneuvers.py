@@ -1,0 +1,517 @@
+"""Finding the elevator maneuvers of a flight, classifying them, and vetting them.
+
+``detect_maneuvers`` works on canonical channels already on one uniform grid
+(``ingest.resample``). It knows nothing about aerodynamics; it looks at the elevator and
+at the pitch rate only as signals:
+
+1. **Trim and noise.** The trim of ``de`` is its running median over
+   ``trim_window_s`` (so a slowly drifting trim is followed); its noise is the robust
+   standard deviation (1.4826 x MAD) of ``de`` about that trim in the quietest quarter of
+   the flight, taken in 2 s blocks, so that a flight full of maneuvers does not inflate it.
+   ``q`` gets the same treatment.
+2. **Activity.** A sample is active when ``|de - trim|`` exceeds both ``activity_k``
+   noise levels and ``min_amplitude_rad``: a deflection must be distinguishable from
+   noise *and* large enough to matter. Active stretches closer than ``merge_gap_s`` are
+   one maneuver (the pilot passes through trim between the pulses of a doublet, a chirp
+   every half cycle); stretches shorter than ``min_input_s`` are ignored.
+3. **Windows.** The *input* runs from the first to the last active sample
+   (``input_start_s``, ``input_end_s``). The *analysis window* (``t_start_s``,
+   ``t_end_s``) starts ``lead_s`` earlier and ends when ``q`` has returned to its trim
+   band for ``settle_hold_s`` (the short-period response has decayed), but no sooner than
+   ``settle_min_s`` and no later than ``settle_max_s`` after the input, nor after the
+   next maneuver begins. Sysid windows given from log markers are used directly as chirp
+   inputs and replace the activity found inside them.
+4. **Classification** of the input (``classify_input``).
+5. **Vetting.** A maneuver is rejected, with every reason stated, when there was no
+   quiet trim before it, too little time to settle after it, a bank beyond
+   ``max_bank_rad``, an airspeed change beyond ``max_airspeed_change``, the elevator on a
+   limit for more than ``max_saturated_fraction`` of the input, or a flight-mode change
+   during the input.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Final, Literal, NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+from scipy import ndimage, stats
+
+from .channels import DEG
+
+Float1D = npt.NDArray[np.float64]
+InputKind = Literal["doublet", "3211", "chirp", "multisine", "other"]
+
+#: classify_input: pulse threshold as a fraction of the input's peak |de - trim| [-].
+PULSE_LEVEL: Final = 0.25
+#: classify_input: a pulse's width is measured at this fraction of its own level [-].
+WIDTH_LEVEL: Final = 0.5
+#: classify_input: largest width ratio of the two pulses of a doublet [-].
+DOUBLET_WIDTH_RATIO: Final = 1.6
+#: classify_input: nominal 3-2-1-1 widths and the relative tolerance on each [-].
+RATIOS_3211: Final = (3.0, 2.0, 1.0, 1.0)
+TOLERANCE_3211: Final = 0.35
+#: classify_input: fewest half cycles of an oscillatory input (chirp or multisine).
+MIN_HALF_CYCLES: Final = 6
+#: classify_input: a chirp's half-cycle durations trend (|Spearman rho| at least this) ...
+CHIRP_MIN_TREND: Final = 0.8
+#: ... over at least this ratio from longest to shortest [-].
+CHIRP_MIN_SPAN: Final = 1.5
+#: classify_input: a multisine's half-cycle durations vary at least this much (CV) [-].
+MULTISINE_MIN_CV: Final = 0.25
+#: Noise is estimated in blocks of this length [s], from the quietest quarter of them.
+_NOISE_BLOCK_S: Final = 2.0
+_MAD_TO_SIGMA: Final = 1.4826
+
+
+@dataclass(frozen=True, kw_only=True)
+class DetectionOptions:
+    """Thresholds of maneuver detection; every default is documented in its unit.
+
+    Parameters
+    ----------
+    activity_k : float
+        Activity threshold in robust noise standard deviations of ``de`` (and of ``q`` for
+        the trim band) [-]; default 5.
+    min_amplitude_rad : float
+        Smallest deflection from trim that counts as an input [rad]; default 0.5 deg.
+    q_floor_rad_s : float
+        Smallest half-width of the pitch-rate trim band [rad/s]; default 0.5 deg/s.
+    trim_window_s : float
+        Length of the running median that follows the trim [s]; default 10.
+    merge_gap_s : float
+        Active stretches closer than this are one maneuver [s]; default 1.5.
+    min_input_s : float
+        Shorter active stretches are ignored [s]; default 0.3.
+    lead_s : float
+        Analysis window starts this long before the input [s]; default 0.25.
+    settle_min_s, settle_max_s : float
+        Bounds on the time after the input for the response to settle [s]; default 1.5, 4.
+    settle_hold_s : float
+        ``q`` must stay in its trim band this long to count as settled [s]; default 0.5.
+    quiet_before_s : float
+        Quiet trim required before the input [s]; default 2.
+    max_bank_rad : float
+        Largest |phi| in the analysis window [rad]; default 15 deg.
+    max_airspeed_change : float
+        Largest (max - min) / median airspeed in the analysis window [-]; default 0.10.
+    de_limits : (float, float), optional
+        Elevator travel limits (low, high) [rad]; saturation is checked only when given.
+    saturation_tol_rad : float
+        ``de`` this close to a limit is on it [rad]; default 0.2 deg.
+    max_saturated_fraction : float
+        Largest fraction of the input spent on a limit [-]; default 0.05.
+    """
+
+    activity_k: float = 5.0
+    min_amplitude_rad: float = 0.5 * DEG
+    q_floor_rad_s: float = 0.5 * DEG
+    trim_window_s: float = 10.0
+    merge_gap_s: float = 1.5
+    min_input_s: float = 0.3
+    lead_s: float = 0.25
+    settle_min_s: float = 1.5
+    settle_max_s: float = 4.0
+    settle_hold_s: float = 0.5
+    quiet_before_s: float = 2.0
+    max_bank_rad: float = 15.0 * DEG
+    max_airspeed_change: float = 0.10
+    de_limits: tuple[float, float] | None = None
+    saturation_tol_rad: float = 0.2 * DEG
+    max_saturated_fraction: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("activity_k", "trim_window_s", "merge_gap_s", "settle_max_s", "settle_hold_s",
+                     "max_bank_rad", "max_airspeed_change", "max_saturated_fraction"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}={getattr(self, name)!r} must be positive")
+        for name in ("min_amplitude_rad", "q_floor_rad_s", "min_input_s", "lead_s", "settle_min_s",
+                     "quiet_before_s", "saturation_tol_rad"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name}={getattr(self, name)!r} must be non-negative")
+        if self.settle_min_s > self.settle_max_s:
+            raise ValueError(f"{self.settle_min_s=} must not exceed {self.settle_max_s=}")
+        if self.de_limits is not None and not self.de_limits[0] < self.de_limits[1]:
+            raise ValueError(f"{self.de_limits=} must be (low, high) with low < high [rad]")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Maneuver:
+    """One maneuver found in a flight.
+
+    Parameters
+    ----------
+    t_start_s, t_end_s : float
+        Analysis window [s]: from ``lead_s`` before the input until the response settled.
+    input : {"doublet", "3211", "chirp", "multisine", "other"}
+        Input type.
+    amplitude_rad : float
+        Largest |de - trim| during the input [rad].
+    accepted : bool
+        Whether it is fit for identification.
+    reason : str
+        Why it was rejected (reasons joined by "; "); empty when accepted.
+    input_start_s, input_end_s : float, optional
+        The elevator input itself [s]; default the analysis window.
+    """
+
+    t_start_s: float
+    t_end_s: float
+    input: InputKind
+    amplitude_rad: float
+    accepted: bool
+    reason: str
+    input_start_s: float | None = None
+    input_end_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.input_start_s is None:
+            object.__setattr__(self, "input_start_s", self.t_start_s)
+        if self.input_end_s is None:
+            object.__setattr__(self, "input_end_s", self.t_end_s)
+        if not self.t_start_s <= self.input_start_s <= self.input_end_s <= self.t_end_s:  # type: ignore[operator]
+            raise ValueError(f"need t_start_s <= input_start_s <= input_end_s <= t_end_s; got {self.t_start_s}, "
+                             f"{self.input_start_s}, {self.input_end_s}, {self.t_end_s}")
+        if self.input not in ("doublet", "3211", "chirp", "multisine", "other"):
+            raise ValueError(f"Bad value of `input`: {self.input!r}. "
+                             "Valid options are doublet, 3211, chirp, multisine, other")
+
+    @property
+    def duration_s(self) -> float:
+        """Length of the analysis window [s]."""
+        return self.t_end_s - self.t_start_s
+
+
+# ---- classification ------------------------------------------------------------------------
+
+
+def _runs(mask: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """(first, last) indices of each run of True."""
+    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist(), strict=True))
+
+
+def _lobes(x: Float1D, threshold: float) -> list[tuple[int, int, int]]:
+    """(sign, first, last) of each excursion beyond +-threshold, noise flicker merged.
+
+    Neighbouring excursions of one sign are one lobe when the dip between them is shorter
+    than half the narrower of them (or three samples): a pilot's wobble, not a new pulse.
+    """
+    lobes: list[tuple[int, int, int]] = []
+    for sign in (1, -1):
+        lobes += [(sign, a, b) for a, b in _runs(sign * x > threshold)]
+    lobes.sort(key=lambda lobe: lobe[1])
+    merged: list[tuple[int, int, int]] = []
+    for sign, a, b in lobes:
+        if merged and merged[-1][0] == sign:
+            _, pa, pb = merged[-1]
+            if a - pb - 1 <= max(3, 0.5 * min(pb - pa + 1, b - a + 1)):
+                merged[-1] = (sign, pa, b)
+                continue
+        merged.append((sign, a, b))
+    return [lobe for lobe in merged if lobe[2] - lobe[1] >= 2]  # isolated 1-2 sample spikes go
+
+
+def _width(x: Float1D, lobe: tuple[int, int, int], dt: float) -> float:
+    """Width of a pulse at ``WIDTH_LEVEL`` of its own level (its 95th percentile) [s]."""
+    sign, a, b = lobe
+    part = sign * x[a:b + 1]
+    return float(np.count_nonzero(part >= WIDTH_LEVEL * np.percentile(part, 95))) * dt
+
+
+def _alternate(lobes: Sequence[tuple[int, int, int]]) -> bool:
+    return all(p[0] != q[0] for p, q in itertools.pairwise(lobes))
+
+
+def _pulse_kind(widths: Sequence[float]) -> InputKind:
+    """doublet, 3211 or other, from the widths of alternating pulses."""
+    w = np.asarray(widths)
+    if w.size == 2 and w.max() <= DOUBLET_WIDTH_RATIO * w.min():
+        return "doublet"
+    if w.size == 4:
+        unit = w.sum() / sum(RATIOS_3211)
+        if np.all(np.abs(w / unit / np.asarray(RATIOS_3211) - 1.0) <= TOLERANCE_3211):
+            return "3211"
+    return "other"
+
+
+def _oscillation_kind(lobes: Sequence[tuple[int, int, int]], dt: float) -> InputKind:
+    """chirp, multisine or other, from the spacing of the lobes (half cycles)."""
+    centres = np.array([(a + b) / 2.0 for _, a, b in lobes]) * dt
+    half = np.diff(centres)
+    if half.size < MIN_HALF_CYCLES - 1:
+        return "other"
+    if np.ptp(half) > 0:
+        rho = float(stats.spearmanr(np.arange(half.size), half).statistic)
+        if abs(rho) >= CHIRP_MIN_TREND and half.max() >= CHIRP_MIN_SPAN * half.min():
+            return "chirp"
+    if np.std(half) >= MULTISINE_MIN_CV * np.mean(half):
+        return "multisine"
+    return "other"  # a steady oscillation at one frequency
+
+
+def classify_input(de_segment: npt.ArrayLike, dt: float, *, threshold_rad: float | None = None) -> InputKind:
+    """The type of an elevator input.
+
+    Excursions beyond the threshold are pulses (lobes). Two or four alternating pulses
+    are tested as a doublet (two of about equal width, within ``DOUBLET_WIDTH_RATIO``) or a
+    3-2-1-1 (widths within ``TOLERANCE_3211`` of 3:2:1:1 in proportion), widths measured at
+    half of each pulse's own level so that unequal pilot amplitudes and ramped edges do not
+    matter. Six or more lobes are an oscillation: a chirp when the half-cycle durations
+    trend steadily (|Spearman rho| >= ``CHIRP_MIN_TREND``, longest/shortest >=
+    ``CHIRP_MIN_SPAN``), a multisine when they vary without a trend (coefficient of
+    variation >= ``MULTISINE_MIN_CV``). A Schroeder-phased multisine of a single period
+    sweeps its band much like a chirp and may be classified as one; with repeated periods
+    the sweep restarts and it is not. Anything else is "other".
+
+    Parameters
+    ----------
+    de_segment : (n,) array
+        Elevator deflection relative to trim over the input [rad].
+    dt : float
+        Sample interval [s].
+    threshold_rad : float, optional
+        Pulse threshold [rad]; default ``PULSE_LEVEL`` times the peak |de_segment|.
+
+    Returns
+    -------
+    {"doublet", "3211", "chirp", "multisine", "other"}
+    """
+    x = np.asarray(de_segment, dtype=np.float64)
+    if x.ndim != 1 or not dt > 0:
+        raise ValueError(f"de_segment must be one-dimensional and dt positive; got shape {x.shape}, {dt=}")
+    peak = float(np.max(np.abs(x), initial=0.0))
+    if peak == 0.0:
+        return "other"
+    lobes = _lobes(x, PULSE_LEVEL * peak if threshold_rad is None else threshold_rad)
+    if len(lobes) in (2, 4) and _alternate(lobes):
+        kind = _pulse_kind([_width(x, lobe, dt) for lobe in lobes])
+        if kind != "other":
+            return kind
+    return _oscillation_kind(lobes, dt)
+
+
+# ---- detection -----------------------------------------------------------------------------
+
+
+def _trim_and_noise(x: Float1D, dt: float, window_s: float) -> tuple[Float1D, float]:
+    """Running-median trim [unit of x] and robust noise standard deviation about it."""
+    stride = max(1, round(0.1 / dt))  # the trim moves slowly: a 10 Hz median suffices
+    coarse = x[::stride]
+    size = max(1, round(window_s / (stride * dt))) | 1
+    trim_coarse = ndimage.median_filter(coarse, size=size, mode="nearest")
+    trim = np.interp(np.arange(x.size), np.arange(coarse.size) * stride, trim_coarse)
+    resid = x - trim
+    block = max(8, round(_NOISE_BLOCK_S / dt))
+    n_blocks = max(1, resid.size // block)
+    blocks = resid[:n_blocks * block].reshape(n_blocks, -1) if resid.size >= block else resid[None, :]
+    mads = np.median(np.abs(blocks - np.median(blocks, axis=1, keepdims=True)), axis=1)
+    return trim, _MAD_TO_SIGMA * float(np.percentile(mads, 25))
+
+
+def _activity(active: npt.NDArray[np.bool_], dt: float, opts: DetectionOptions) -> list[tuple[int, int]]:
+    """Active stretches (first, last index), merged across short gaps, long enough."""
+    spans: list[tuple[int, int]] = []
+    for a, b in _runs(active):
+        if spans and (a - spans[-1][1]) * dt <= opts.merge_gap_s:
+            spans[-1] = (spans[-1][0], b)
+        else:
+            spans.append((a, b))
+    return [(a, b) for a, b in spans if (b - a) * dt >= opts.min_input_s]
+
+
+def _with_sysid(spans: list[tuple[int, int]], t: Float1D, sysid_windows: Sequence[tuple[float, float]],
+                merge_gap_s: float) -> list[tuple[int, int, bool]]:
+    """Spans and sysid windows as (first, last, is_sysid), activity inside a window dropped."""
+    windows = []
+    for start, stop in sysid_windows:
+        if not stop > start:
+            raise ValueError(f"sysid window ({start}, {stop}) must have stop > start [s]")
+        a, b = np.searchsorted(t, [start, stop])
+        windows.append((int(min(a, t.size - 1)), int(min(max(b - 1, a), t.size - 1)), True))
+    kept = [(a, b, False) for a, b in spans
+            if not any(t[a] <= t[wb] + merge_gap_s and t[b] >= t[wa] - merge_gap_s for wa, wb, _ in windows)]
+    return sorted(kept + windows)
+
+
+def _settled_index(q_dev: Float1D, q_band: float, start: int, hold: int) -> int:
+    """First index from ``start`` after which |q_dev| stays in the band for ``hold`` samples."""
+    outside = np.concatenate(([0], np.cumsum(np.abs(q_dev) > q_band)))
+    j = np.arange(start, max(start, q_dev.size - hold + 1))
+    ok = outside[j + hold] - outside[j] == 0
+    return int(j[np.argmax(ok)]) if ok.any() else q_dev.size - 1
+
+
+class _Flight(NamedTuple):
+    """The flight's signals as detection sees them."""
+
+    t: Float1D
+    dt: float
+    de: Float1D
+    x: Float1D  # de - trim [rad]
+    threshold: float  # activity threshold on |x| [rad]
+    q_dev: Float1D  # q - trim [rad/s]
+    q_band: float  # half-width of the pitch-rate trim band [rad/s]
+    airspeed: Float1D | None
+    phi: Float1D | None
+    mode_changes: tuple[tuple[float, str], ...]
+
+
+def _as_column(name: str, v: npt.ArrayLike, n: int) -> Float1D:
+    """``v`` as a float array of shape (n,); ValueError naming it otherwise."""
+    a = np.asarray(v, dtype=np.float64)
+    if a.shape != (n,):
+        raise ValueError(f"{name} has shape {a.shape}; time_s has {(n,)}")
+    return a
+
+
+def _column(name: str, v: npt.ArrayLike | None, n: int) -> Float1D | None:
+    """An optional channel (NaN allowed: its gaps are skipped)."""
+    return None if v is None else _as_column(name, v, n)
+
+
+def _required(name: str, v: npt.ArrayLike, n: int) -> Float1D:
+    """A channel detection cannot do without: the right shape and finite throughout."""
+    a = _as_column(name, v, n)
+    bad = int(np.count_nonzero(~np.isfinite(a)))
+    if bad:
+        raise ValueError(f"{name} has {bad} non-finite samples; resample with gap_fill='linear'")
+    return a
+
+
+def _flight(time_s: npt.ArrayLike, de: npt.ArrayLike, q: npt.ArrayLike, airspeed: npt.ArrayLike | None,
+            phi: npt.ArrayLike | None, mode_changes: Sequence[tuple[float, str]], opts: DetectionOptions) -> _Flight:
+    """Validate the inputs and find trims, noise levels and thresholds."""
+    t = np.asarray(time_s, dtype=np.float64)
+    if t.ndim != 1 or t.size < 8:
+        raise ValueError(f"time_s must be one-dimensional with at least 8 samples, got shape {t.shape}")
+    dt = float(t[-1] - t[0]) / (t.size - 1)
+    if not dt > 0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
+        raise ValueError("time_s is not a uniform increasing grid; resample first (ingest.resample.resample)")
+    de_a, q_a = _required("de", de, t.size), _required("q", q, t.size)
+    de_trim, de_sigma = _trim_and_noise(de_a, dt, opts.trim_window_s)
+    q_trim, q_sigma = _trim_and_noise(q_a, dt, opts.trim_window_s)
+    return _Flight(t=t, dt=dt, de=de_a, x=de_a - de_trim,
+                   threshold=max(opts.activity_k * de_sigma, opts.min_amplitude_rad),
+                   q_dev=q_a - q_trim, q_band=max(opts.activity_k * q_sigma, opts.q_floor_rad_s),
+                   airspeed=_column("airspeed", airspeed, t.size), phi=_column("phi", phi, t.size),
+                   mode_changes=tuple((float(tm), str(m)) for tm, m in mode_changes))
+
+
+def _window(fl: _Flight, a: int, b: int, next_start: int | None, opts: DetectionOptions) -> tuple[int, int]:
+    """Analysis window (first, last index) of the input from ``a`` to ``b``."""
+    lead = round(opts.lead_s / fl.dt)
+    hold = max(1, round(opts.settle_hold_s / fl.dt))
+    settled = _settled_index(fl.q_dev, fl.q_band, b + 1, hold)
+    last = min(max(settled, b + round(opts.settle_min_s / fl.dt)), b + round(opts.settle_max_s / fl.dt))
+    if next_start is not None:
+        last = min(last, next_start - lead - 1)  # the next maneuver's window starts there
+    return max(0, a - lead), max(b, min(last, fl.t.size - 1))
+
+
+def _quiet_before(fl: _Flight, a: int, opts: DetectionOptions) -> list[str]:
+    """Reasons the aircraft was not in quiet trim before the input starting at ``a``."""
+    need = round(opts.quiet_before_s / fl.dt)
+    if a - need < 0:
+        return [f"only {a * fl.dt:.1f} s of record before the input (need {opts.quiet_before_s:g} s of quiet trim)"]
+    before = slice(a - need, a)
+    if np.any(np.abs(fl.x[before]) > fl.threshold):
+        return [f"elevator not at trim in the {opts.quiet_before_s:g} s before the input"]
+    if np.any(np.abs(fl.q_dev[before]) > fl.q_band):
+        worst = float(np.max(np.abs(fl.q_dev[before])))
+        return [f"pitch rate not at trim before the input (|q - trim| up to {worst / DEG:.1f} deg/s)"]
+    return []
+
+
+def _conditions(fl: _Flight, first: int, last: int, opts: DetectionOptions) -> list[str]:
+    """Reasons from bank angle and airspeed over the analysis window."""
+    reasons = []
+    window = slice(first, last + 1)
+    phi = fl.phi[window] if fl.phi is not None else np.empty(0)
+    phi = phi[np.isfinite(phi)]  # a gap in an optional channel is not a reason to reject
+    if phi.size:
+        bank = float(np.max(np.abs(phi)))
+        if bank > opts.max_bank_rad:
+            reasons.append(f"in a turn: bank up to {bank / DEG:.0f} deg (limit {opts.max_bank_rad / DEG:.0f} deg)")
+    v = fl.airspeed[window] if fl.airspeed is not None else np.empty(0)
+    v = v[np.isfinite(v)]
+    if v.size:
+        change = float(np.ptp(v) / np.median(v))
+        if change > opts.max_airspeed_change:
+            reasons.append(f"airspeed changed by {change:.0%} (limit {opts.max_airspeed_change:.0%})")
+    return reasons
+
+
+def _input_faults(fl: _Flight, a: int, b: int, opts: DetectionOptions) -> list[str]:
+    """Reasons from the input itself: surface saturation, mode changes."""
+    reasons = []
+    if opts.de_limits is not None:
+        lo, hi = opts.de_limits
+        de = fl.de[a:b + 1]
+        frac = float(np.mean((de >= hi - opts.saturation_tol_rad) | (de <= lo + opts.saturation_tol_rad)))
+        if frac > opts.max_saturated_fraction:
+            reasons.append(f"elevator saturated at a travel limit for {frac:.0%} of the input "
+                           f"(limit {opts.max_saturated_fraction:.0%})")
+    for tm, mode in fl.mode_changes:
+        if fl.t[a] < tm < fl.t[b]:
+            reasons.append(f"flight mode changed to {mode!r} at {tm:.1f} s during the input")
+    return reasons
+
+
+def _maneuver(fl: _Flight, a: int, b: int, sysid: bool, next_start: int | None,
+              opts: DetectionOptions) -> Maneuver:
+    """Classify and vet the input from index ``a`` to ``b``."""
+    first, last = _window(fl, a, b, next_start, opts)
+    settle = (last - b) * fl.dt
+    reasons = _quiet_before(fl, a, opts)
+    if settle < opts.settle_min_s - fl.dt / 2:
+        reasons.append(f"only {settle:.1f} s after the input to settle (need {opts.settle_min_s:g} s)")
+    reasons += _conditions(fl, first, last, opts) + _input_faults(fl, a, b, opts)
+    segment = fl.x[a:b + 1]
+    kind: InputKind = "chirp" if sysid else classify_input(segment, fl.dt)
+    return Maneuver(t_start_s=float(fl.t[first]), t_end_s=float(fl.t[last]), input=kind,
+                    amplitude_rad=float(np.max(np.abs(segment))), accepted=not reasons, reason="; ".join(reasons),
+                    input_start_s=float(fl.t[a]), input_end_s=float(fl.t[b]))
+
+
+def detect_maneuvers(time_s: npt.ArrayLike, de: npt.ArrayLike, q: npt.ArrayLike, *,
+                     airspeed: npt.ArrayLike | None = None, phi: npt.ArrayLike | None = None,
+                     sysid_windows: Sequence[tuple[float, float]] = (),
+                     mode_changes: Sequence[tuple[float, str]] = (),
+                     options: DetectionOptions | None = None) -> tuple[Maneuver, ...]:
+    """Every elevator maneuver of a flight, classified and vetted (see the module notes).
+
+    Parameters
+    ----------
+    time_s : (n,) array
+        Uniform time grid [s].
+    de : (n,) array
+        Elevator deflection [rad, trailing edge down positive].
+    q : (n,) array
+        Pitch rate [rad/s].
+    airspeed : (n,) array, optional
+        True airspeed [m/s]; when given, maneuvers with a large speed change are rejected.
+    phi : (n,) array, optional
+        Bank angle [rad]; when given, maneuvers flown in a turn are rejected.
+    sysid_windows : sequence of (start, stop)
+        Times [s] of system-identification chirps from log markers; used as chirp inputs.
+    mode_changes : sequence of (time_s, mode name)
+        Flight-mode changes; one during an input rejects the maneuver.
+    options : DetectionOptions, optional
+        Thresholds; default ``DetectionOptions()``.
+
+    Returns
+    -------
+    tuple of Maneuver
+        In time order, rejected ones included with their reasons.
+    """
+    opts = DetectionOptions() if options is None else options
+    fl = _flight(time_s, de, q, airspeed, phi, mode_changes, opts)
+    spans = _activity(np.abs(fl.x) > fl.threshold, fl.dt, opts)
+    candidates = _with_sysid(spans, fl.t, sysid_windows, opts.merge_gap_s)
+    nexts = [c[0] for c in candidates[1:]]
+    return tuple(_maneuver(fl, a, b, sysid, nexts[k] if k < len(nexts) else None, opts)
+                 for k, (a, b, sysid) in enumerate(candidates))

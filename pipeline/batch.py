@@ -1,0 +1,291 @@
+"""Batch runs: one log per task, on local worker processes or a Dask cluster.
+
+Each task runs in its own process (a crash or hang in one log is recorded and the rest go
+on), with a time limit. Finished work is kept as one Parquet part per log, keyed by the
+log's content hash and the settings' hash and written atomically, so a rerun skips what is
+done and an interrupted run loses at most the logs in flight. A log that fails
+``QUARANTINE_AFTER`` times is quarantined and skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from model import Aircraft
+
+from .identify import IdentifySettings, file_sha256, identify_log, result_rows
+
+QUARANTINE_AFTER = 3
+DEFAULT_TIMEOUT_S = 600.0
+LOG_SUFFIXES = (".bin", ".tlog", ".ulg", ".mcap", ".log")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TaskOutcome:
+    """What one log gave: rows for the results table, or the reason it failed."""
+
+    path: str
+    sha256: str
+    ok: bool
+    reason: str = ""
+    rows: tuple[dict[str, Any], ...] = ()
+    maneuvers: tuple[dict[str, Any], ...] = ()
+    rejected: tuple[dict[str, Any], ...] = ()
+    warnings: tuple[str, ...] = ()
+    skipped: bool = False  # done in an earlier run
+
+
+@dataclass(frozen=True, kw_only=True)
+class BatchResult:
+    outcomes: tuple[TaskOutcome, ...]
+    settings_sha: str
+    parts_dir: Path
+    elapsed_s: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def failed(self) -> list[TaskOutcome]:
+        return [o for o in self.outcomes if not o.ok]
+
+
+def find_logs(paths: Iterable[str | Path]) -> list[Path]:
+    """Files given, and log files (by suffix) found below folders given, sorted, unique."""
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            found += sorted(q for q in p.rglob("*") if q.is_file() and q.suffix.lower() in LOG_SUFFIXES)
+        else:
+            found.append(p)
+    seen, out = set(), []
+    for p in found:
+        key = p.resolve()
+        if key not in seen:
+            seen.add(key)
+            out.append(p)
+    return out
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write via a temporary file in the same folder and rename: never a half-written file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with tmp.open("wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def _run_task(path: str, sha: str, aircraft: Aircraft, settings: IdentifySettings, digest: str) -> TaskOutcome:
+    """Identify one log; every failure becomes a one-line reason."""
+    from ingest.errors import IngestError
+
+    try:
+        res = identify_log(path, aircraft, settings)
+    except IngestError as exc:
+        return TaskOutcome(path=path, sha256=sha, ok=False, reason=exc.reason)
+    except Exception as exc:  # noqa: BLE001 - a bug in one log must not stop the batch
+        tb = traceback.extract_tb(exc.__traceback__)[-1]
+        return TaskOutcome(path=path, sha256=sha, ok=False,
+                           reason=f"internal error {type(exc).__name__}: {exc} ({Path(tb.filename).name}:{tb.lineno})")
+    name = Path(path).name
+    return TaskOutcome(path=path, sha256=sha, ok=True, rows=tuple(result_rows(res, digest)),
+                       maneuvers=tuple(m.to_dict(name) for m in res.maneuvers), rejected=res.rejected,
+                       warnings=res.warnings)
+
+
+def _child(conn: Any, args: tuple) -> None:
+    try:
+        conn.send(_run_task(*args))
+    finally:
+        conn.close()
+
+
+class Progress:
+    """A progress line on stderr: redrawn on a terminal, one line per log otherwise."""
+
+    def __init__(self, total: int, *, enabled: bool = True) -> None:
+        self.total, self.done, self.failed, self.t0 = total, 0, 0, time.monotonic()
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+
+    def update(self, outcome: TaskOutcome) -> None:
+        self.done += 1
+        self.failed += not outcome.ok
+        if not self.enabled:
+            return
+        el = time.monotonic() - self.t0
+        eta = el / self.done * (self.total - self.done)
+        state = "done earlier" if outcome.skipped else ("ok" if outcome.ok else f"FAILED: {outcome.reason}")
+        if self.tty:
+            bar = "#" * int(30 * self.done / max(self.total, 1))
+            sys.stderr.write(f"\r[{bar:<30}] {self.done}/{self.total} logs, {self.failed} failed, "
+                             f"{el:.0f}s elapsed, ~{eta:.0f}s left ")
+            if self.done == self.total:
+                sys.stderr.write("\n")
+        else:
+            sys.stderr.write(f"indicial: {self.done}/{self.total} {Path(outcome.path).name}: {state}\n")
+        sys.stderr.flush()
+
+
+def _local(tasks: Sequence[tuple], jobs: int, timeout_s: float, on_done: Callable[[TaskOutcome], None]) -> None:
+    """Run tasks in up to ``jobs`` child processes at once, each with a time limit."""
+    ctx = mp.get_context("fork")
+    pending, running = list(tasks), []
+    while pending or running:
+        while pending and len(running) < jobs:
+            args = pending.pop(0)
+            recv, send = ctx.Pipe(duplex=False)
+            proc = ctx.Process(target=_child, args=(send, args), daemon=True)
+            proc.start()
+            send.close()
+            running.append((proc, recv, args, time.monotonic()))
+        still = []
+        for proc, recv, args, t0 in running:
+            outcome = None
+            if recv.poll():
+                try:
+                    outcome = recv.recv()
+                except (EOFError, OSError):
+                    outcome = None
+                proc.join(5)
+                if outcome is None:
+                    outcome = TaskOutcome(path=args[0], sha256=args[1], ok=False,
+                                          reason=f"worker died (exit code {proc.exitcode})")
+            elif not proc.is_alive():
+                outcome = TaskOutcome(path=args[0], sha256=args[1], ok=False,
+                                      reason=f"worker died (exit code {proc.exitcode})")
+            elif time.monotonic() - t0 > timeout_s:
+                proc.kill()
+                proc.join(5)
+                outcome = TaskOutcome(path=args[0], sha256=args[1], ok=False, reason=f"timed out after {timeout_s:.0f} s")
+            if outcome is None:
+                still.append((proc, recv, args, t0))
+            else:
+                recv.close()
+                on_done(outcome)
+        running = still
+        if running:
+            time.sleep(0.01)
+
+
+def _dask(tasks: Sequence[tuple], address: str, on_done: Callable[[TaskOutcome], None]) -> None:
+    """Run tasks on an existing Dask cluster."""
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise RuntimeError("--scheduler needs dask.distributed: pip install 'indicial[dask]'") from None
+    with Client(address, timeout="20s") as client:
+        futures = {client.submit(_run_task, *args, pure=False): args for args in tasks}
+        for fut in as_completed(futures):
+            args = futures[fut]
+            try:
+                outcome = fut.result()
+            except Exception as exc:  # noqa: BLE001 - a worker lost mid-task
+                outcome = TaskOutcome(path=args[0], sha256=args[1], ok=False, reason=f"worker lost: {type(exc).__name__}: {exc}")
+            on_done(outcome)
+
+
+def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, settings: IdentifySettings | None = None,
+              jobs: int = 1, scheduler: str | None = None, timeout_s: float = DEFAULT_TIMEOUT_S,
+              progress: bool = True) -> BatchResult:
+    """Identify every log, keeping one part per finished log under ``out_dir/parts``."""
+    import pandas as pd
+
+    settings = settings or IdentifySettings()
+    digest = settings.digest(aircraft)
+    parts = out_dir / "parts"
+    parts.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    outcomes: list[TaskOutcome] = []
+    todo: list[tuple] = []
+    bar = Progress(len(paths), enabled=progress)
+    for p in paths:
+        try:
+            sha = file_sha256(p)
+        except OSError as exc:
+            o = TaskOutcome(path=str(p), sha256="", ok=False, reason=f"cannot be read ({exc.strerror or exc})")
+            outcomes.append(o)
+            bar.update(o)
+            continue
+        key = f"{sha[:20]}-{digest}"
+        done = parts / f"{key}.json"
+        fail = parts / f"{key}.failed.json"
+        if done.exists():
+            rec = json.loads(done.read_text())
+            o = TaskOutcome(path=str(p), sha256=sha, ok=True, maneuvers=tuple(rec["maneuvers"]),
+                            rejected=tuple(rec.get("rejected", ())), warnings=tuple(rec.get("warnings", ())), skipped=True)
+            outcomes.append(o)
+            bar.update(o)
+            continue
+        if fail.exists() and json.loads(fail.read_text()).get("attempts", 0) >= QUARANTINE_AFTER:
+            reason = json.loads(fail.read_text())["reason"]
+            o = TaskOutcome(path=str(p), sha256=sha, ok=False, reason=f"quarantined after {QUARANTINE_AFTER} failures: {reason}")
+            outcomes.append(o)
+            bar.update(o)
+            continue
+        todo.append((str(p), sha, aircraft, settings, digest))
+
+    def on_done(o: TaskOutcome) -> None:
+        key = f"{o.sha256[:20]}-{digest}"
+        if o.ok:
+            # The Parquet part first, then the JSON record that marks the log as done.
+            atomic_write_bytes(parts / f"{key}.parquet", _parquet_bytes(pd.DataFrame(list(o.rows))))
+            atomic_write_text(parts / f"{key}.json", json.dumps(
+                {"log": o.path, "sha256": o.sha256, "maneuvers": list(o.maneuvers), "rejected": list(o.rejected),
+                 "warnings": list(o.warnings)}, default=float))
+            (parts / f"{key}.failed.json").unlink(missing_ok=True)
+        elif o.sha256:
+            fail = parts / f"{key}.failed.json"
+            attempts = json.loads(fail.read_text()).get("attempts", 0) + 1 if fail.exists() else 1
+            atomic_write_text(fail, json.dumps({"log": o.path, "reason": o.reason, "attempts": attempts}))
+        outcomes.append(o)
+        bar.update(o)
+
+    if scheduler:
+        _dask(todo, scheduler, on_done)
+    else:
+        _local(todo, max(1, jobs), timeout_s, on_done)
+    order = {str(p): i for i, p in enumerate(paths)}
+    outcomes.sort(key=lambda o: order.get(o.path, 0))
+    return BatchResult(outcomes=tuple(outcomes), settings_sha=digest, parts_dir=parts, elapsed_s=time.monotonic() - t0)
+
+
+def _parquet_bytes(df: Any) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    df.to_parquet(buf, index=False)
+    return buf.getvalue()
+
+
+def collect_rows(result: BatchResult) -> Any:
+    """The results table of every successful log of the batch (from their parts)."""
+    import pandas as pd
+
+    frames = []
+    for o in result.outcomes:
+        if o.ok:
+            part = result.parts_dir / f"{o.sha256[:20]}-{result.settings_sha}.parquet"
+            df = pd.read_parquet(part)
+            if len(df):
+                df["log"] = Path(o.path).name
+                frames.append(df)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()

@@ -1,0 +1,146 @@
+"""Ensemble statistics: the paper's three problems, tested per parameter and model.
+
+Given one row per maneuver and model (``pipeline.identify.result_rows``):
+
+1. *Different values under similar conditions.* Within each flight-condition group
+   (airspeed bins of ``SPEED_BIN`` m/s), Cochran's homogeneity statistic
+   Q = sum (theta_i - theta_w)^2 / sigma_i^2 against chi^2(n - 1): a small p-value says the
+   estimates differ by more than their own error bars allow. Groups are pooled (Q and the
+   degrees of freedom add).
+2. *Variances too optimistic against the ensemble.* ratio = ensemble std / mean reported
+   std, with a 95 % interval from chi^2(n - 1) (the ensemble variance of n honest estimates
+   is sigma^2 chi^2(n-1)/(n-1)). An interval above 1 says the error bars are too small.
+   Both the conventional and the coloured-residual-corrected std are tested.
+3. *Dependence on the control input.* Weighted one-way ANOVA of the estimates by input
+   type (Welch's F test for unequal variances); a small p-value says the estimate depends on
+   the input flown.
+
+The verdict "present" uses ``ALPHA`` = 0.01 throughout.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, Final
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+ALPHA: Final = 0.01
+SPEED_BIN: Final = 3.0  # [m/s] flight-condition groups
+
+
+def ratio_ci(ratio: float, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Confidence interval of std_ensemble / std_true from chi^2(n - 1)."""
+    if n < 2 or not np.isfinite(ratio):
+        return (float("nan"), float("nan"))
+    a = (1 - level) / 2
+    lo = ratio * np.sqrt((n - 1) / stats.chi2.ppf(1 - a, n - 1))
+    hi = ratio * np.sqrt((n - 1) / stats.chi2.ppf(a, n - 1))
+    return (float(lo), float(hi))
+
+
+def homogeneity(values: np.ndarray, stds: np.ndarray, groups: np.ndarray) -> tuple[float, int, float]:
+    """Pooled Cochran Q over groups: (Q, dof, p-value)."""
+    Q, dof = 0.0, 0
+    for g in np.unique(groups):
+        sel = groups == g
+        v, s = values[sel], stds[sel]
+        if v.size < 2:
+            continue
+        w = 1.0 / np.maximum(s, 1e-12) ** 2
+        mean = np.sum(w * v) / np.sum(w)
+        Q += float(np.sum(w * (v - mean) ** 2))
+        dof += v.size - 1
+    p = float(stats.chi2.sf(Q, dof)) if dof > 0 else float("nan")
+    return Q, dof, p
+
+
+def welch_anova(values: np.ndarray, stds: np.ndarray, labels: np.ndarray) -> tuple[float, float]:
+    """Welch's heteroscedastic one-way ANOVA of values by label: (F, p-value)."""
+    groups = [values[labels == g] for g in np.unique(labels)]
+    groups = [g for g in groups if g.size >= 2]
+    k = len(groups)
+    if k < 2:
+        return float("nan"), float("nan")
+    n = np.array([g.size for g in groups], float)
+    m = np.array([g.mean() for g in groups])
+    var = np.array([g.var(ddof=1) for g in groups])
+    w = n / np.maximum(var, 1e-300)
+    mw = np.sum(w * m) / np.sum(w)
+    A = np.sum(w * (m - mw) ** 2) / (k - 1)
+    tmp = np.sum((1 - w / np.sum(w)) ** 2 / (n - 1))
+    B = 1 + 2 * (k - 2) / (k**2 - 1) * tmp
+    F = A / B
+    df2 = (k**2 - 1) / (3 * tmp)
+    return float(F), float(stats.f.sf(F, k - 1, df2))
+
+
+def parameter_stats(df: pd.DataFrame, param: str) -> dict[str, Any]:
+    """All figures for one parameter and one model's rows."""
+    v = df[f"{param}_value"].to_numpy(float)
+    s = df[f"{param}_std"].to_numpy(float)
+    sc = df[f"{param}_std_corrected"].to_numpy(float)
+    n = v.size
+    sd = float(np.std(v, ddof=1)) if n > 1 else float("nan")
+    ratio, ratio_c = sd / float(np.mean(s)), sd / float(np.mean(sc))
+    groups = np.round(df["airspeed_mps"].to_numpy(float) / SPEED_BIN).astype(int)
+    Q, dof, p_hom = homogeneity(v, sc, groups)
+    F, p_in = welch_anova(v, sc, df["input"].to_numpy(str))
+    by_input = {k: {"n": int(g.size), "mean": float(g.mean()), "std": float(g.std(ddof=1)) if g.size > 1 else float("nan")}
+                for k, g in df.groupby("input")[f"{param}_value"]}
+    by_condition = {f"{b * SPEED_BIN:.0f} m/s": {"n": int(g.size), "mean": float(g.mean()),
+                                                  "std": float(g.std(ddof=1)) if g.size > 1 else float("nan")}
+                    for b, g in pd.Series(v).groupby(groups)}
+    return {
+        "n": n, "mean": float(np.mean(v)), "std": sd,
+        "mean_reported_std": float(np.mean(s)), "mean_reported_std_corrected": float(np.mean(sc)),
+        "ratio": ratio, "ratio_ci": list(ratio_ci(ratio, n)),
+        "ratio_corrected": ratio_c, "ratio_corrected_ci": list(ratio_ci(ratio_c, n)),
+        "homogeneity_Q": Q, "homogeneity_dof": dof, "homogeneity_p": p_hom,
+        "input_dependence_F": F, "input_dependence_p": p_in,
+        "by_input": by_input, "by_condition": by_condition,
+    }
+
+
+def summarise(df: pd.DataFrame, params: Sequence[str]) -> dict[str, Any]:
+    """{param: {model: stats}} and the verdicts on the paper's three problems."""
+    out: dict[str, Any] = {}
+    for p in params:
+        out[p] = {m: parameter_stats(g, p) for m, g in df[df["converged"]].groupby("model") if len(g) >= 2}
+    return {"parameters": out, "verdicts": verdicts(out)}
+
+
+def verdicts(per_param: dict[str, Any]) -> dict[str, Any]:
+    """Per problem and model: which parameters show it, and a one-line reading."""
+    models = sorted({m for v in per_param.values() for m in v})
+    res: dict[str, Any] = {}
+    tests = {
+        "1_scatter_under_similar_conditions": lambda s: s["homogeneity_p"] < ALPHA,
+        "2_variances_too_optimistic": lambda s: s["ratio_corrected_ci"][0] > 1.0,
+        "3_input_dependence": lambda s: s["input_dependence_p"] < ALPHA,
+    }
+    for problem, test in tests.items():
+        res[problem] = {}
+        for m in models:
+            hits = [p for p, v in per_param.items() if m in v and bool(test(v[m]))]
+            res[problem][m] = {"present": bool(hits), "parameters": hits}
+    conventional = {m: [p for p, v in per_param.items() if m in v and v[m]["ratio_ci"][0] > 1.0] for m in models}
+    res["2_variances_too_optimistic"]["conventional_std"] = conventional
+    res["reading"] = _reading(res, models)
+    return res
+
+
+def _reading(res: dict[str, Any], models: list[str]) -> list[str]:
+    lines = []
+    names = {"1_scatter_under_similar_conditions": "scatter beyond the error bars under similar conditions",
+             "2_variances_too_optimistic": "reported variances too optimistic against the ensemble",
+             "3_input_dependence": "estimates that depend on the control input"}
+    for key, label in names.items():
+        parts = []
+        for m in models:
+            r = res[key][m]
+            parts.append(f"{m}: {'present in ' + ', '.join(r['parameters']) if r['present'] else 'not found'}")
+        lines.append(f"Problem {key[0]} ({label}) - " + "; ".join(parts))
+    return lines

@@ -1,0 +1,129 @@
+"""Figures of the reports, each a function returning PNG bytes."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+MODEL_COLORS = {"steady": "tab:red", "unsteady": "tab:blue"}
+MODEL_LABELS = {"steady": "quasi-steady", "unsteady": "unsteady (indicial)"}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _png(fig: Any) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    _plt().close(fig)
+    return buf.getvalue()
+
+
+def estimates_by_input(df: Any, params: Sequence[str], truth: Mapping[str, float] | None = None) -> bytes:
+    """Every maneuver's estimate with its corrected 1-sigma bar, grouped by input type."""
+    plt = _plt()
+    fig, axes = plt.subplots(len(params), 1, figsize=(11, 2.6 * len(params)), sharex=True)
+    axes = np.atleast_1d(axes)
+    order = df[df["model"] == df["model"].iloc[0]].sort_values(["input", "log", "index"])
+    keys = list(zip(order["log"], order["index"]))
+    xpos = {k: i for i, k in enumerate(keys)}
+    for ax, p in zip(axes, params):
+        for j, (model, g) in enumerate(df.groupby("model")):
+            x = np.array([xpos.get(k, np.nan) for k in zip(g["log"], g["index"])]) + (j - 0.5) * 0.3
+            ax.errorbar(x, g[f"{p}_value"], yerr=g[f"{p}_std_corrected"], fmt="o", ms=3, capsize=2,
+                        color=MODEL_COLORS.get(model), label=MODEL_LABELS.get(model, model))
+            ax.axhline(g[f"{p}_value"].mean(), color=MODEL_COLORS.get(model), lw=0.8, ls=":")
+        if truth and p in truth:
+            ax.axhline(truth[p], color="k", lw=1.2, label="truth (manifest)")
+        ax.set_ylabel(p)
+        ax.grid(alpha=0.3)
+        bounds = order.groupby("input").size().cumsum().to_numpy()
+        for b in bounds[:-1]:
+            ax.axvline(b - 0.5, color="0.6", lw=0.8)
+    labels = order.groupby("input").size()
+    starts = np.concatenate([[0], labels.cumsum().to_numpy()[:-1]])
+    axes[-1].set_xticks(starts + labels.to_numpy() / 2 - 0.5, [f"{k} (n={n})" for k, n in labels.items()])
+    axes[0].legend(loc="upper right", fontsize=8, ncol=3)
+    fig.suptitle("Estimates per maneuver (bars: corrected 1-sigma), grouped by input type; dotted: ensemble mean")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def ratio_chart(params_stats: Mapping[str, Mapping[str, Any]]) -> bytes:
+    """Ensemble std / mean reported std per parameter and model, with 95 % intervals."""
+    plt = _plt()
+    params = list(params_stats)
+    models = sorted({m for v in params_stats.values() for m in v})
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
+    for ax, (key, title) in zip(axes, (("ratio", "conventional Cramer-Rao std"), ("ratio_corrected", "corrected for coloured residuals"))):
+        for j, m in enumerate(models):
+            x = np.arange(len(params)) + (j - (len(models) - 1) / 2) * 0.35
+            r = np.array([params_stats[p][m][key] for p in params])
+            ci = np.array([params_stats[p][m][key + "_ci"] for p in params])
+            ax.bar(x, r, width=0.33, color=MODEL_COLORS.get(m), alpha=0.75, label=MODEL_LABELS.get(m, m))
+            ax.errorbar(x, r, yerr=[r - ci[:, 0], ci[:, 1] - r], fmt="none", ecolor="k", capsize=3)
+        ax.axhline(1.0, color="k", lw=1)
+        ax.set_xticks(np.arange(len(params)), params)
+        ax.set_yscale("log")
+        ax.set_title(f"ensemble std / mean reported std\n({title})", fontsize=10)
+        ax.grid(alpha=0.3, axis="y", which="both")
+    axes[0].set_ylabel("ratio (1 = honest error bars)")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    return _png(fig)
+
+
+def frf_overlay(omega: np.ndarray, measured: np.ndarray, fitted: Mapping[str, np.ndarray], title: str,
+                extra: Mapping[str, np.ndarray] | None = None) -> bytes:
+    """Measured Y/U against the fitted models: magnitude and phase of alpha/de and q/de."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
+    f = omega / (2 * np.pi)
+    names = (r"$\alpha/\delta_e$ [-]", r"$q/\delta_e$ [1/s]")
+    curves = dict(fitted)
+    for j in range(2):
+        axes[0, j].semilogy(f, np.abs(measured[j]), "k.", ms=5, label="measured (Fourier transforms)")
+        axes[1, j].plot(f, np.degrees(np.unwrap(np.angle(measured[j]))), "k.", ms=5)
+        for name, H in curves.items():
+            style = dict(color=MODEL_COLORS.get(name, None), label=MODEL_LABELS.get(name, name))
+            axes[0, j].semilogy(f, np.abs(H[j]), "-", **style)
+            axes[1, j].plot(f, np.degrees(np.unwrap(np.angle(H[j]))), "-", **style)
+        axes[0, j].set_ylabel("|" + names[j] + "|")
+        axes[1, j].set_ylabel("phase " + names[j] + " [deg]")
+        axes[1, j].set_xlabel("frequency [Hz]")
+        for ax in axes[:, j]:
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _png(fig)
+
+
+def residual_spectra(omega: np.ndarray, residuals: Mapping[str, np.ndarray], title: str,
+                     noise: Mapping[str, Sequence[float]] | None = None) -> bytes:
+    """|residual| per output and frequency for each model (and the noise floor, if known)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), sharex=True)
+    f = omega / (2 * np.pi)
+    for j, (ax, out) in enumerate(zip(axes, ("alpha [rad s]", "q [rad]"))):
+        for name, v in residuals.items():
+            ax.semilogy(f, np.abs(v[j]), "-o", ms=3, color=MODEL_COLORS.get(name), label=MODEL_LABELS.get(name, name))
+            if noise and name in noise:
+                ax.axhline(np.sqrt(noise[name][j]), color=MODEL_COLORS.get(name), ls=":", lw=1)
+        ax.set_title(f"residual |{out.split()[0]}|", fontsize=10)
+        ax.set_ylabel(f"|v| [{out.split('[')[1]}")
+        ax.set_xlabel("frequency [Hz]")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title + " (dotted: estimated noise level)")
+    fig.tight_layout()
+    return _png(fig)
