@@ -1,0 +1,278 @@
+"""PX4 ULog adapter, tested against independent truth: pyulog itself and the simulated flight."""
+
+from __future__ import annotations
+
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ingest import DamagedLog, ElevatorSetup, FlightLog, IngestError, MissingChannel, Topic, UnknownFormat, ulog
+from ingest.truth import SimulatedFlight
+from tests.ingest.flights import small_flight
+
+pytest.importorskip("pyulog")
+
+#: channel -> absolute tolerance of float32 storage: half an ulp of the largest value, or for
+#: angles from a float32 quaternion a few ulp of its unit components
+TOL = {"q": 1e-7, "alpha": 1e-7, "de": 1e-7, "theta": 1e-6, "phi": 1e-6, "airspeed": 4e-6,
+       "altitude": 1.3e-4, "rho": 1e-7}
+
+
+@pytest.fixture(scope="module")
+def flight() -> SimulatedFlight:
+    return small_flight()
+
+
+@pytest.fixture(scope="module")
+def ulg(flight: SimulatedFlight, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("ulog") / "flight.ulg"
+    ulog.write(flight, path)
+    return path
+
+
+def _pyulog(path: Path):  # noqa: ANN202 - pyulog has no types
+    from pyulog import ULog
+
+    return ULog(str(path))
+
+
+def assert_same_log(a: FlightLog, b: FlightLog) -> None:
+    assert list(a.topics) == list(b.topics)
+    for name in a.topics:
+        ta, tb = a.topics[name], b.topics[name]
+        assert list(ta.columns) == list(tb.columns), name
+        np.testing.assert_array_equal(ta.time_s, tb.time_s)
+        for col in ta.columns:
+            np.testing.assert_array_equal(ta.columns[col], tb.columns[col], err_msg=f"{name}.{col}")
+    assert dict(a.params) == dict(b.params)
+    assert a.messages == b.messages
+    assert (a.issues, a.partial) == (b.issues, b.partial)
+
+
+def test_pyulog_reads_the_written_file_cleanly(ulg: Path, flight: SimulatedFlight, capsys: pytest.CaptureFixture[str]) -> None:
+    u = _pyulog(ulg)
+    assert not u.file_corruption
+    assert capsys.readouterr().out == ""  # pyulog prints on any damage
+    names = {d.name for d in u.data_list}
+    assert names == set(ulog.DEFAULT_WRITE)
+    rates = {d.name: (len(d.data["timestamp"]) - 1) / flight.duration_s for d in u.data_list}
+    assert rates["vehicle_angular_velocity"] == pytest.approx(200, rel=0.01)
+    assert rates["vehicle_attitude"] == pytest.approx(50, rel=0.01)
+    assert u.msg_info_dict["sys_name"] == "PX4"
+    assert u.initial_parameters["CA_SV_CS1_TYPE"] == 3  # servo.channel 2 -> control surface 1
+    assert sorted(v for k, v in u.initial_parameters.items() if k.endswith("_TYPE")) == [1, 2, 3, 4]
+    assert [m.message for m in u.logged_messages][1] == "[commander] mode: SYSTEMID"
+
+
+def test_formats_follow_px4_layout(ulg: Path) -> None:
+    u = _pyulog(ulg)
+    att = u.message_formats["vehicle_attitude"].fields
+    assert att[0] == ("uint64_t", 0, "timestamp")
+    assert att[-2:] == [("uint8_t", 0, "quat_reset_counter"), ("uint8_t", 7, "_padding0")]
+    aoa = u.get_dataset("airflow_aoa")
+    assert "valid" in aoa.data and not any(k.startswith("_padding") for k in aoa.data)
+    for d in u.data_list:
+        assert np.all(np.diff(d.data["timestamp"].astype(np.int64)) > 0), d.name
+
+
+def test_read_equals_reference(ulg: Path) -> None:
+    log = ulog.read(ulg)
+    assert not log.issues and not log.partial
+    assert_same_log(log, ulog.read_reference(ulg))
+    assert log.topics["vehicle_angular_velocity"].columns["xyz[1]"].dtype == np.float64
+
+
+@pytest.mark.parametrize("name", sorted(TOL))
+def test_canonical_matches_truth(ulg: Path, flight: SimulatedFlight, name: str) -> None:
+    channels = ulog.canonical(ulog.read(ulg), flight.servo.elevator)
+    ch = channels[name]
+    np.testing.assert_allclose(ch.values, flight.sample(name, ch.time_s), rtol=0, atol=TOL[name])
+    assert ch.time_s[0] >= 0 and ch.time_s[-1] <= flight.duration_s
+    assert not ch.estimated
+
+
+def test_canonical_sources_and_elevator_sign(ulg: Path, flight: SimulatedFlight) -> None:
+    log = ulog.read(ulg)
+    channels = ulog.canonical(log, flight.servo.elevator)
+    assert channels["alpha"].source == "airflow_aoa.aoa_rad (vane)"
+    assert channels["q"].source == "vehicle_angular_velocity.xyz[1]"
+    assert channels["de"].source.startswith("actuator_servos.control[1]")
+    # PX4 convention: the logged output is trailing edge up, the opposite sign of de
+    control = log.topics["actuator_servos"].columns["control[1]"]
+    assert np.corrcoef(control, flight.sample("de", log.topics["actuator_servos"].time_s))[0, 1] < -0.999
+    flipped = ulog.canonical(log, ElevatorSetup(throw_rad=flight.servo.elevator.throw_rad, sign=-1))
+    np.testing.assert_allclose(flipped["de"].values, -channels["de"].values)
+
+
+def test_write_is_reproducible(flight: SimulatedFlight, ulg: Path, tmp_path: Path) -> None:
+    again = tmp_path / "again.ulg"
+    ulog.write(flight, again)
+    assert again.read_bytes() == ulg.read_bytes()
+    other = tmp_path / "other.ulg"
+    ulog.write(small_flight(seed=2), other)
+    assert other.read_bytes() != ulg.read_bytes()  # the seed drives the jitter
+
+
+def test_sniff(ulg: Path) -> None:
+    assert ulog.sniff(ulg.read_bytes()[:16])
+    assert not ulog.sniff(b"\x89MCAP0\r\n")
+    assert not ulog.sniff(b"")
+
+
+def test_truncated_file_is_flagged(ulg: Path, tmp_path: Path) -> None:
+    data = ulg.read_bytes()
+    cut = tmp_path / "cut.ulg"
+    cut.write_bytes(data[: len(data) // 2 + 1])
+    with pytest.warns(UserWarning, match="truncated|trailing bytes"):
+        log = ulog.read(cut)
+    assert log.partial and [i.kind for i in log.issues] == ["truncated"]
+    full = ulog.read(ulg)
+    n = len(log.topics["vehicle_angular_velocity"])
+    assert 0.4 < n / len(full.topics["vehicle_angular_velocity"]) < 0.6
+    assert not ulog.read_reference(cut).partial  # the trap: pyulog alone does not notice
+    with pytest.raises(DamagedLog, match="cut.ulg"):
+        ulog.read(cut, strict=True)
+
+
+@pytest.mark.parametrize("size", [100, 16])
+def test_cut_in_the_definitions_is_damaged(ulg: Path, tmp_path: Path, size: int) -> None:
+    cut = tmp_path / "defs.ulg"
+    cut.write_bytes(ulg.read_bytes()[:size])
+    with pytest.raises(DamagedLog, match="defs.ulg"):
+        ulog.read(cut)
+
+
+@pytest.mark.parametrize("content", [b"", b"hello world, not a log", bytes(range(256)) * 4])
+def test_garbage_is_an_ingest_error(tmp_path: Path, content: bytes) -> None:
+    path = tmp_path / "garbage.ulg"
+    path.write_bytes(content)
+    with pytest.raises(UnknownFormat, match="garbage.ulg"):
+        ulog.read(path)
+
+
+def _crafted(formats: list[bytes], subscribe: bytes) -> bytes:
+    """A minimal ULog: header, flag bits, the given format messages and one subscription."""
+    msgs = [struct.pack("<HB", 40, ord("B")) + bytes(40)]
+    msgs += [struct.pack("<HB", len(f), ord("F")) + f for f in formats]
+    msgs.append(struct.pack("<HB", 3 + len(subscribe), ord("A")) + struct.pack("<BH", 0, 0) + subscribe)
+    return ulog.MAGIC + b"\x01" + bytes(8) + b"".join(msgs)
+
+
+@pytest.mark.parametrize("formats, name", [
+    ([b"big:uint64_t timestamp;float[3000000] x;"], b"big"),
+    ([b"self:uint64_t timestamp;self[2] again;"], b"self"),
+    ([b"a:float[65535] x;", b"b:uint64_t timestamp;a[65535] y;"], b"b"),
+])
+def test_crafted_definitions_are_rejected_fast(tmp_path: Path, formats: list[bytes], name: bytes) -> None:
+    path = tmp_path / "crafted.ulg"
+    path.write_bytes(_crafted(formats, name))
+    start = time.perf_counter()
+    with pytest.raises(DamagedLog, match="crafted.ulg"):
+        ulog.read(path, topics="all")
+    assert time.perf_counter() - start < 0.5
+
+
+def test_corrupt_header_near_end_of_definitions(ulg: Path, tmp_path: Path) -> None:
+    data = bytearray(ulg.read_bytes()[:300])
+    data[16 + 43:16 + 46] = struct.pack("<HB", 60000, 0)  # the first format's header, now corrupt
+    path = tmp_path / "loop.ulg"
+    path.write_bytes(bytes(data))
+    with pytest.raises(DamagedLog, match="loop.ulg"):
+        ulog.read(path)
+
+
+def test_missing_vane_raises_missing_channel(flight: SimulatedFlight, tmp_path: Path) -> None:
+    path = tmp_path / "novane.ulg"
+    ulog.write(flight, path, topics=[t for t in ulog.DEFAULT_WRITE if t != "airflow_aoa"])
+    log = ulog.read(path)
+    with pytest.raises(MissingChannel, match="'alpha'.*vehicle_attitude") as err:
+        ulog.canonical(log, flight.servo.elevator)
+    assert err.value.channel == "alpha" and "airflow_aoa" not in err.value.available
+    rest = ulog.canonical(log, flight.servo.elevator, required=("q", "de"))
+    assert "alpha" not in rest and {"q", "de", "theta"} <= set(rest)
+
+
+def test_q_falls_back_to_odometry(flight: SimulatedFlight, tmp_path: Path) -> None:
+    path = tmp_path / "odom.ulg"
+    ulog.write(flight, path, topics=["vehicle_odometry", "airflow_aoa", "actuator_servos"])
+    channels = ulog.canonical(ulog.read(path), flight.servo.elevator)
+    assert channels["q"].source == "vehicle_odometry.angular_velocity[1]"
+    assert channels["theta"].source.startswith("vehicle_odometry.q")
+    np.testing.assert_allclose(channels["q"].values, flight.sample("q", channels["q"].time_s), atol=TOL["q"])
+
+
+def _air_data_log(**columns: np.ndarray) -> FlightLog:
+    t = np.linspace(0.0, 1.0, 11)
+    return FlightLog(format="ulog", source="hand.ulg", topics={
+        "vehicle_air_data": Topic(time_s=t, columns={"timestamp": t * 1e6, **columns})})
+
+
+def test_rho_falls_back_to_pressure_then_isa() -> None:
+    e = ElevatorSetup(throw_rad=0.3)
+    from_pt = ulog.canonical(_air_data_log(baro_pressure_pa=np.full(11, 89874.6), baro_temp_celcius=np.full(11, 8.5)),
+                             e, required=())["rho"]
+    np.testing.assert_allclose(from_pt.values, 89874.6 / (287.053 * 281.65))
+    assert not from_pt.estimated
+    isa = ulog.canonical(_air_data_log(baro_alt_meter=np.full(11, 1000.0)), e, required=())["rho"]
+    np.testing.assert_allclose(isa.values, 1.1117, atol=2e-4)  # ISA at 1000 m
+    assert isa.estimated and "ISA" in isa.source
+
+
+def test_sysid_windows_empty(ulg: Path) -> None:
+    assert ulog.sysid_windows(ulog.read(ulg)) == []
+
+
+def test_import_ingest_loads_no_format_library() -> None:
+    code = ("import sys, ingest, ingest.ulog, ingest.mcap_file; "
+            "print(sorted(m for m in ('pyulog', 'mcap', 'mcap_ros2', 'mcap_protobuf') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=Path(__file__).parents[2])
+    assert out.stdout.strip() == "[]"
+
+
+def test_unreadable_path_is_an_ingest_error(tmp_path: Path) -> None:
+    with pytest.raises(IngestError, match="missing.ulg"):
+        ulog.read(tmp_path / "missing.ulg")
+
+
+def damaged_copies(data: bytes, n: int, seed: int) -> list[bytes]:
+    """Reproducible random damage: cuts, single bit flips, bursts of random bytes, zeroed runs."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        d = bytearray(data)
+        i = int(rng.integers(len(d)))
+        kind = rng.integers(4)
+        if kind == 0:
+            d = d[:i]
+        elif kind == 1:
+            d[i] ^= 1 << int(rng.integers(8))
+        elif kind == 2:
+            for j in rng.integers(len(d), size=20):
+                d[j] = int(rng.integers(256))
+        else:
+            d[i:i + 64] = bytes(len(d[i:i + 64]))
+        out.append(bytes(d))
+    return out
+
+
+def test_damage_never_escapes_as_a_library_exception(tmp_path: Path) -> None:
+    import warnings
+
+    flight = small_flight(duration_s=8.0)
+    good = tmp_path / "good.ulg"
+    ulog.write(flight, good)
+    path = tmp_path / "damaged.ulg"
+    for data in damaged_copies(good.read_bytes(), 40, seed=3):
+        path.write_bytes(data)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                ulog.canonical(ulog.read(path), flight.servo.elevator, required=())
+            except IngestError as err:
+                assert str(err).startswith(str(path)) and "\n" not in str(err)
