@@ -461,9 +461,21 @@ def _input_faults(fl: _Flight, a: int, b: int, opts: DetectionOptions) -> list[s
     return reasons
 
 
+def _onset(fl: _Flight, a: int) -> int:
+    """Where the elevator actually left trim before crossing the activity threshold at ``a``.
+
+    A faded-in chirp or a slow pilot input moves the elevator (and the aircraft) for a while
+    below the threshold; the input starts where |de - trim| last fell under a tenth of it.
+    """
+    level = 0.1 * fl.threshold
+    quiet = np.flatnonzero(np.abs(fl.x[:a]) <= level)
+    return int(quiet[-1]) + 1 if quiet.size else a
+
+
 def _maneuver(fl: _Flight, a: int, b: int, sysid: bool, next_start: int | None,
               opts: DetectionOptions) -> Maneuver:
     """Classify and vet the input from index ``a`` to ``b``."""
+    a = a if sysid else _onset(fl, a)  # a system-ID marker gives the start itself
     first, last = _window(fl, a, b, next_start, opts)
     settle = (last - b) * fl.dt
     reasons = _quiet_before(fl, a, opts)

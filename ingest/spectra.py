@@ -520,9 +520,11 @@ def auto_band(freq_hz: npt.ArrayLike, input_spectrum: npt.ArrayLike, *, coherenc
     power = np.abs(s) ** 2 if np.iscomplexobj(s) else s.astype(np.float64)
     if np.any(power < 0) or not np.max(power) > 0:
         raise ValueError("input_spectrum must be a transform or a non-negative, non-zero auto-spectrum")
-    usable = power >= min_power_fraction * np.max(power)
-    if duration_s is not None:
-        usable &= f >= 2.0 / duration_s
+    resolvable = f >= 2.0 / duration_s if duration_s is not None else np.ones(f.size, bool)
+    # The peak is taken where the record resolves frequencies: an unequal doublet's net area
+    # puts its largest power near zero frequency, which says nothing about the band.
+    peak = np.max(power[resolvable]) if resolvable.any() else np.max(power)
+    usable = (power >= min_power_fraction * peak) & resolvable
     if coherence is not None:
         coh = np.asarray(coherence, dtype=np.float64).reshape(-1, f.size)
         usable &= np.all(coh >= min_coherence, axis=0)

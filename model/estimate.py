@@ -33,7 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .aircraft import Aircraft
-from .response import OUTPUTS, PARAMETERS, ModelName, ResponseBasis, evaluate, full_parameters
+from .response import OUTPUTS, PARAMETERS, ModelName, ResponseBasis, StackedBasis, evaluate, full_parameters
 
 PAPER_FOUR: Final = ("CLa_t", "Cmq", "Cmde", "CLde")
 
@@ -221,27 +221,56 @@ class OutputErrorEstimator:
         if basis is None or basis.omega.shape != omega.shape or not np.array_equal(basis.omega, omega):
             basis = ResponseBasis(omega=omega, aircraft=self.aircraft)
         Y, U = (data.Y, data.de) if isinstance(data, ManeuverData) else (data.H, np.ones(omega.size, complex))
-        theta = self._start(basis, Y, U)
+        scale = None
         if isinstance(data, FrequencyResponseData) and data.coherence is not None:
             var = (1.0 - data.coherence) / (2.0 * data.n_avg * data.coherence) * np.abs(Y) ** 2
             scale = 1.0 / np.maximum(var, 1e-30)
-            passes = 1
-        else:
+        return self._fit_arrays(basis, Y, U, np.zeros(omega.size, dtype=int), scale,
+                                getattr(data, "coherence", None))
+
+    def fit_many(self, items: Sequence[tuple[ManeuverData, Aircraft]], *,
+                 weights: Sequence[npt.ArrayLike] | None = None) -> Estimate:
+        """One set of parameters fitted to several maneuvers, each at its own flight condition.
+
+        Each maneuver keeps its own output noise densities (the Fourier coefficients of
+        records of different lengths have different noise levels): estimated from the
+        residuals, or given as ``weights`` (1 / noise density per output, one (2,) array per
+        maneuver), which are then held fixed.
+        """
+        if not items:
+            raise ValueError("fit_many needs at least one (ManeuverData, Aircraft) pair")
+        bases = [ResponseBasis(omega=d.omega, aircraft=ac) for d, ac in items]
+        basis = StackedBasis.of(bases)
+        Y = np.concatenate([d.Y for d, _ in items], axis=1)
+        U = np.concatenate([d.de for d, _ in items])
+        seg = np.concatenate([np.full(d.omega.size, i) for i, (d, _) in enumerate(items)])
+        scale = None
+        if weights is not None:
+            if len(weights) != len(items):
+                raise ValueError(f"{len(weights)} weights for {len(items)} maneuvers")
+            scale = np.concatenate([np.repeat(np.asarray(w, float).reshape(2, 1), d.omega.size, 1)
+                                    for w, (d, _) in zip(weights, items)], axis=1)
+        return self._fit_arrays(basis, Y, U, seg, scale, None, fixed_weights=scale is not None)
+
+    def _fit_arrays(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray, scale: np.ndarray | None,
+                    coherence: np.ndarray | None, *, fixed_weights: bool = False) -> Estimate:
+        theta = self._start(basis, Y, U, seg)
+        passes = 1 if scale is not None else self.noise_passes
+        if scale is None:
             # The first pass weights each output by its own power; later passes by S_jj.
-            scale = np.repeat(1.0 / np.maximum(np.mean(np.abs(Y) ** 2, axis=1, keepdims=True), 1e-300), omega.size, 1)
-            passes = self.noise_passes
+            scale = 1.0 / np.maximum(self._segment_mean(np.abs(Y) ** 2, seg), 1e-300)
         total_iter, converged, message = 0, False, ""
         for k in range(passes):
             theta, it, converged, message = self._levenberg_marquardt(basis, Y, U, scale, theta)
             total_iter += it
-            v = Y - self._predict(basis, theta, U)
-            S = self._noise_psd(v)
             if passes > 1:
-                new_scale = np.repeat((1.0 / np.maximum(S, 1e-300))[:, None], omega.size, 1)
+                v = Y - self._predict(basis, theta, U)
+                new_scale = 1.0 / np.maximum(self._noise_psd(v, seg), 1e-300)
                 if k > 0 and np.allclose(new_scale, scale, rtol=1e-3):
                     break
                 scale = new_scale
-        return self._result(basis, Y, U, scale, theta, total_iter, converged, message, data)
+        return self._result(basis, Y, U, seg, scale, theta, total_iter, converged, message, coherence,
+                            fixed_weights or coherence is not None)
 
     # -- pieces --------------------------------------------------------------------
     def _params(self, theta: np.ndarray) -> dict[str, float]:
@@ -249,16 +278,25 @@ class OutputErrorEstimator:
         p.update(zip(self.free, map(float, theta)))
         return p
 
-    def _predict(self, basis: ResponseBasis, theta: np.ndarray, U: np.ndarray) -> np.ndarray:
+    def _predict(self, basis: Any, theta: np.ndarray, U: np.ndarray) -> np.ndarray:
         return evaluate(basis, self._params(theta)).H * U
 
-    def _noise_psd(self, v: np.ndarray) -> np.ndarray:
-        """S_jj = mean |v_j|^2, with the degrees of freedom the fit used given back."""
+    @staticmethod
+    def _segment_mean(x: np.ndarray, seg: np.ndarray) -> np.ndarray:
+        """Mean of x (output, frequency) over each segment's frequencies, spread back to (output, frequency)."""
+        out = np.empty_like(x, dtype=float)
+        for i in np.unique(seg):
+            sel = seg == i
+            out[:, sel] = np.mean(x[:, sel], axis=1, keepdims=True)
+        return out
+
+    def _noise_psd(self, v: np.ndarray, seg: np.ndarray) -> np.ndarray:
+        """S_jj per segment = mean |v_j|^2, with the degrees of freedom the fit used given back."""
         n_real = 2 * v.size
         dof = max(n_real - len(self.free), 1)
-        return np.mean(np.abs(v) ** 2, axis=1) * n_real / dof
+        return self._segment_mean(np.abs(v) ** 2, seg) * n_real / dof
 
-    def _start(self, basis: ResponseBasis, Y: np.ndarray, U: np.ndarray) -> np.ndarray:
+    def _start(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray) -> np.ndarray:
         """Equation-error start: the parameters that enter linearly, by complex least squares."""
         theta0 = np.array([self.base[f] for f in self.free])
         lin = [i for i, f in enumerate(self.free) if f in _LINEAR]
@@ -279,7 +317,7 @@ class OutputErrorEstimator:
             cols.append((eq_error(pi) - e0).ravel())
         A = np.array(cols).T
         # Each equation scaled by its own size so alpha and q rows count alike.
-        w = np.repeat(1.0 / np.maximum(np.sqrt(np.mean(np.abs(e0) ** 2, axis=1)), 1e-300), e0.shape[1])
+        w = (1.0 / np.maximum(np.sqrt(self._segment_mean(np.abs(e0) ** 2, seg)), 1e-300)).ravel()
         Ar, br = np.vstack([(A * w[:, None]).real, (A * w[:, None]).imag]), -np.concatenate([(e0.ravel() * w).real, (e0.ravel() * w).imag])
         sol, *_ = np.linalg.lstsq(Ar, br, rcond=None)
         theta = theta0.copy()
@@ -288,7 +326,7 @@ class OutputErrorEstimator:
             theta[i] = np.clip(sol[j], lo, hi) if np.isfinite(sol[j]) else theta0[i]
         return theta
 
-    def _equation_error(self, basis: ResponseBasis, p: Mapping[str, float], Y: np.ndarray, U: np.ndarray) -> np.ndarray:
+    def _equation_error(self, basis: Any, p: Mapping[str, float], Y: np.ndarray, U: np.ndarray) -> np.ndarray:
         """Residuals of Eqs. (18)-(19) with measured alpha, q, de (affine in the linear parameters)."""
         c, s = basis.constants, basis.s
         a, q = Y
@@ -300,7 +338,7 @@ class OutputErrorEstimator:
                                 + p["Cmadot"] * c["c_2U"] * s * a + p["Cmde"] * d)
         return np.stack([e1, e2])
 
-    def _residual_and_jacobian(self, basis: ResponseBasis, Y: np.ndarray, U: np.ndarray, sw: np.ndarray,
+    def _residual_and_jacobian(self, basis: Any, Y: np.ndarray, U: np.ndarray, sw: np.ndarray,
                                theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r = evaluate(basis, self._params(theta), self.free)
         assert r.jacobian is not None
@@ -310,7 +348,7 @@ class OutputErrorEstimator:
                              Jv.imag.transpose(0, 2, 1).reshape(-1, theta.size)])
         return np.concatenate([v.real.ravel(), v.imag.ravel()]), Jr
 
-    def _levenberg_marquardt(self, basis: ResponseBasis, Y: np.ndarray, U: np.ndarray, scale: np.ndarray,
+    def _levenberg_marquardt(self, basis: Any, Y: np.ndarray, U: np.ndarray, scale: np.ndarray,
                              theta: np.ndarray) -> tuple[np.ndarray, int, bool, str]:
         sw = np.sqrt(scale)
         lo = np.array([BOUNDS[f][0] for f in self.free])
@@ -356,16 +394,15 @@ class OutputErrorEstimator:
             return 0
         return max(1, int(np.floor(4.0 * (n / 100.0) ** (2.0 / 9.0))))
 
-    def _result(self, basis: ResponseBasis, Y: np.ndarray, U: np.ndarray, scale: np.ndarray, theta: np.ndarray,
-                iterations: int, converged: bool, message: str, data: Any) -> Estimate:
+    def _result(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray, scale: np.ndarray,
+                theta: np.ndarray, iterations: int, converged: bool, message: str,
+                coherence: np.ndarray | None, fixed_weights: bool) -> Estimate:
         resp = evaluate(basis, self._params(theta), self.free)
         assert resp.jacobian is not None
         v = Y - resp.H * U
         Jm = resp.jacobian * U[None, None, :]  # d(model output)/d theta, (out, par, freq)
-        S = self._noise_psd(v)
-        W = 1.0 / np.maximum(S, 1e-300) if isinstance(data, ManeuverData) or getattr(data, "coherence", None) is None \
-            else None
-        Wk = np.repeat(W[:, None], v.shape[1], 1) if W is not None else scale
+        S = self._noise_psd(v, seg)
+        Wk = scale if fixed_weights else 1.0 / np.maximum(S, 1e-300)
         M = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real
         g = 2.0 * np.einsum("opk,ok,ok->kp", Jm.conj(), Wk, v).real  # score per frequency
         cov = _pinv_sym(M)
@@ -374,7 +411,8 @@ class OutputErrorEstimator:
         n_real = 2 * v.size
         B = g.T @ g
         for m in range(1, min(L, v.shape[1] - 1) + 1):
-            C = g[m:].T @ g[:-m]
+            same = seg[m:] == seg[:-m]  # neighbours within one maneuver only
+            C = (g[m:] * same[:, None]).T @ g[:-m]
             B += (1.0 - m / (L + 1.0)) * (C + C.T)
         B *= n_real / max(n_real - len(self.free), 1)  # fitted residuals are smaller than the noise
         cov_c = cov @ B @ cov
@@ -387,20 +425,20 @@ class OutputErrorEstimator:
             message += f"; on a bound: {', '.join(on_bound)}"
         fitp = {o: float(100.0 * (1.0 - np.linalg.norm(v[j]) / max(np.linalg.norm(Y[j]), 1e-300)))
                 for j, o in enumerate(OUTPUTS)}
-        coh = getattr(data, "coherence", None)
         est = Estimate(
             model=self.model, params=dict(zip(self.free, map(float, theta))), covariance=cov,
             covariance_corrected=cov_c, std=dict(zip(self.free, map(float, std))),
             std_corrected=dict(zip(self.free, map(float, std_c))), cost=float(np.sum(np.abs(v) ** 2 * Wk)),
-            residuals=v, omega=basis.omega, noise_psd=(float(S[0]), float(S[1])), fit_percent=fitp,
-            cifer_cost=cifer_cost(Y / U, resp.H, coh), iterations=iterations, converged=converged,
+            residuals=v, omega=basis.omega, noise_psd=(float(S[0, 0]), float(S[1, 0])), fit_percent=fitp,
+            cifer_cost=cifer_cost(Y / U, resp.H, coherence), iterations=iterations, converged=converged,
             message=message, on_bound=on_bound,
             settings={"model": self.model, "free": list(self.free),
                       "fixed": {k: v for k, v in self.base.items() if k not in self.free},
-                      "omega_min": float(basis.omega.min()), "omega_max": float(basis.omega.max()),
+                      "omega_min": float(np.min(basis.omega)), "omega_max": float(np.max(basis.omega)),
                       "n_freq": int(basis.omega.size), "correction_lags": L,
                       "residual_lag1_correlation": rho1,
-                      "weighting": "coherence" if coh is not None else "residual noise density",
+                      "weighting": "coherence" if coherence is not None else "residual noise density",
+                      "n_maneuvers": int(seg.max()) + 1,
                       "estimated_constants": list(self.aircraft.estimated)})
         if self.strict and not converged:
             raise NotConverged(f"{self.model} fit did not converge: {message}")

@@ -38,6 +38,11 @@ class InputDesign:
         Frequency sweep law (ArduPilot's system-ID mode flies "exponential").
     fade_s : float
         Chirp/multisine fade in and out [s] (cosine taper), as ArduPilot fades its chirp.
+    rise_s : float
+        Rise time of each pulse edge [s]: a pilot's (or a servo's) step is a ramp, not a jump.
+    periods : int
+        Multisine periods in ``duration_s``; repeated periods make it periodic (its lines
+        fall on the record's Fourier grid) and tell it apart from a chirp.
     """
 
     kind: InputKind
@@ -47,6 +52,8 @@ class InputDesign:
     band_hz: tuple[float, float] = (0.1, 2.0)
     chirp_law: Literal["linear", "exponential"] = "exponential"
     fade_s: float = 1.0
+    rise_s: float = 0.1
+    periods: int = 2
 
     def __post_init__(self) -> None:
         if self.kind not in INPUT_KINDS:
@@ -101,9 +108,10 @@ def chirp(t: np.ndarray, t0: float, T: float, f0: float, f1: float, amp: float, 
 
 
 def multisine(t: np.ndarray, t0: float, T: float, band_hz: tuple[float, float], amp: float, *,
-              fade_s: float = 1.0) -> np.ndarray:
-    """Schroeder-phased sum of harmonics of 1/T inside the band, scaled to peak ``amp``."""
-    f = np.arange(1, int(band_hz[1] * T) + 1) / T
+              fade_s: float = 1.0, periods: int = 1) -> np.ndarray:
+    """Schroeder-phased sum of harmonics of periods/T inside the band, scaled to peak ``amp``."""
+    Tp = T / periods
+    f = np.arange(1, int(band_hz[1] * Tp) + 1) / Tp
     f = f[f >= band_hz[0]]
     k = np.arange(1, f.size + 1)
     phases = -np.pi * k * (k - 1) / f.size  # Schroeder: low peak factor for a flat spectrum
@@ -129,8 +137,14 @@ def render(design: InputDesign, t: npt.NDArray[np.float64], t0: float, *,
         if pilot:
             widths *= rng.uniform(0.9, 1.1, widths.size)
             amps *= rng.uniform(0.85, 1.0, amps.size)
-        return pulses(t, t0, widths, amps), t0 + float(widths.sum())
+        x = pulses(t, t0, widths, amps)
+        dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+        m = int(round(design.rise_s / dt))
+        if m > 1:  # causal ramps: each edge starts on time and completes rise_s later
+            x = np.convolve(x, np.full(m, 1.0 / m))[: t.size]
+        return x, t0 + float(widths.sum()) + design.rise_s
     if design.kind == "chirp":
         f0, f1 = design.band_hz
         return chirp(t, t0, design.duration_s, f0, f1, a, law=design.chirp_law, fade_s=design.fade_s), t0 + design.duration_s
-    return multisine(t, t0, design.duration_s, design.band_hz, a, fade_s=design.fade_s), t0 + design.duration_s
+    return (multisine(t, t0, design.duration_s, design.band_hz, a, fade_s=design.fade_s, periods=design.periods),
+            t0 + design.duration_s)

@@ -141,6 +141,30 @@ class ResponseBasis:
         return ei + self.s * a.G / (self.s + 2.0 * a.H * U / cr)
 
 
+@dataclass(frozen=True, kw_only=True, eq=False)
+class StackedBasis:
+    """Several maneuvers' bases end to end: the constants become per-frequency arrays.
+
+    ``evaluate`` works on it unchanged (every operation is elementwise in frequency), so one
+    parameter set can be fitted to maneuvers flown at different flight conditions.
+    """
+
+    omega: npt.NDArray[np.float64]
+    s: npt.NDArray[np.complex128]
+    constants: Mapping[str, npt.NDArray[np.float64]]
+    P_w: npt.NDArray[np.complex128]
+    P_t: npt.NDArray[np.complex128]
+    Q: npt.NDArray[np.complex128]
+
+    @classmethod
+    def of(cls, bases: Sequence[ResponseBasis]) -> StackedBasis:
+        cat = np.concatenate
+        keys = bases[0].constants.keys()
+        return cls(omega=cat([b.omega for b in bases]), s=cat([b.s for b in bases]),
+                   constants=MappingProxyType({k: cat([np.full(b.omega.size, b.constants[k]) for b in bases]) for k in keys}),
+                   P_w=cat([b.P_w for b in bases]), P_t=cat([b.P_t for b in bases]), Q=cat([b.Q for b in bases]))
+
+
 def full_parameters(aircraft: Aircraft, model: ModelName, overrides: Mapping[str, float] | None = None) -> dict[str, float]:
     """Every response parameter: the aircraft's nominal values, the model's switches, overrides."""
     if model not in MODEL_SWITCHES:

@@ -219,4 +219,41 @@ def reg_ensemble(sub: Any) -> None:
     p.set_defaults(func=cmd_ensemble)
 
 
-REGISTRARS: list[Callable[[Any], None]] = [reg_simulate, reg_campaign, reg_inspect, reg_identify, reg_ensemble]
+# -- diagnose -------------------------------------------------------------------------
+def cmd_diagnose(args: argparse.Namespace) -> int:
+    from .cli import UsageError
+    from .diagnose import run_diagnose
+
+    try:
+        dg, doc = run_diagnose(args.log, _aircraft(args.aircraft), base=args.base,
+                               out_dir=Path(args.out) if args.out else None)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.json:
+        _dump(doc)
+        return EXIT_OK
+    print(dg.conclusion())
+    for w in doc["where"]:
+        print(f"  misses: {w['output']} {w['band_rad_s'][0]:.2f}-{w['band_rad_s'][1]:.2f} rad/s ({w['kind']}, "
+              f"{w['misfit']:.2f} x noise)")
+    for s in doc["steps"]:
+        vals = ", ".join(f"{k} = {v['value']:.4g} ± {v['std']:.2g}" for k, v in s["params"].items())
+        print(f"  added {s['effect']}: {vals}; misfit {s['misfit_before']:.2f} -> {s['misfit_after']:.2f} "
+              f"(p = {s['p_value']:.2g})")
+    if args.out:
+        print(f"report: {Path(args.out) / 'diagnose.html'}", file=sys.stderr)
+    return EXIT_OK
+
+
+def reg_diagnose(sub: Any) -> None:
+    p = sub.add_parser("diagnose", help="find where model and data disagree and name the missing effect")
+    p.add_argument("log", nargs="+", help="log files or folders")
+    p.add_argument("--aircraft", default=None, help="preset name or TOML file (default paper-table3)")
+    p.add_argument("--base", choices=["steady", "unsteady"], default="steady")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--out", help="folder for diagnose.html, diagnose.json and the figures")
+    p.set_defaults(func=cmd_diagnose)
+
+
+REGISTRARS: list[Callable[[Any], None]] = [reg_simulate, reg_campaign, reg_inspect, reg_identify, reg_ensemble,
+                                           reg_diagnose]

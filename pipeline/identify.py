@@ -39,6 +39,10 @@ class IdentifySettings:
     max_band_hz : float
         Upper limit of an automatic band [Hz]: above about 2.5 Hz the autopilots' alpha
         (10-20 Hz) and the short period's response carry little.
+    min_record_s : float
+        Shortest analysis record [s]: a short pulse input is analysed together with the
+        quiet trim after it (up to the next maneuver), so that the Fourier grid 1/T is fine
+        enough to resolve the short period.
     models : tuple of str
         Which models to fit.
     free : tuple of str
@@ -48,6 +52,7 @@ class IdentifySettings:
     rate_hz: float = 50.0
     band_hz: tuple[float, float] | None = None
     max_band_hz: float = 2.5
+    min_record_s: float = 10.0
     models: tuple[str, ...] = ("steady", "unsteady")
     free: tuple[str, ...] = PAPER_FOUR
 
@@ -128,6 +133,7 @@ def identify_log(path: str | Path, aircraft: Aircraft, settings: IdentifySetting
     warnings = [f"{i.kind}: {i.message}" for i in log.issues]
     warnings += [f"{k} is {c.source}" for k, c in chans.items() if c.estimated and k in wanted]
     results, rejected = [], []
+    found = _extend_records(found, float(t[0]), float(t[-1]), settings.min_record_s)
     for i, m in enumerate(found):
         if not m.accepted:
             rejected.append({"index": i, "t_start_s": m.t_start_s, "t_end_s": m.t_end_s, "input": m.input,
@@ -141,6 +147,25 @@ def identify_log(path: str | Path, aircraft: Aircraft, settings: IdentifySetting
     return LogResult(path=str(path), sha256=file_sha256(path), format=log.format, maneuvers=tuple(results),
                      rejected=tuple(rejected), warnings=tuple(warnings),
                      channel_sources={k: c.source for k, c in chans.items()})
+
+
+#: Quiet trim kept before the input [s]: the trim removal averages the first and last 0.5 s
+#: of the record, which must not reach into the input.
+LEAD_S = 1.5
+
+
+def _extend_records(found: Sequence[Any], t_first: float, t_last: float, min_record_s: float) -> list[Any]:
+    """Records with quiet trim before the input and, for short inputs, after it (up to the neighbours)."""
+    from dataclasses import replace
+
+    out = []
+    for i, m in enumerate(found):
+        prev_end = found[i - 1].t_end_s if i > 0 else t_first
+        nxt = found[i + 1].t_start_s - 0.25 if i + 1 < len(found) else t_last
+        start = max(min(m.t_start_s, m.input_start_s - LEAD_S), prev_end, t_first)
+        end = min(max(m.t_end_s, start + min_record_s), nxt)
+        out.append(replace(m, t_start_s=start, t_end_s=max(end, m.t_end_s)))
+    return out
 
 
 def _identify_maneuver(index: int, m: Any, t: np.ndarray, values: Mapping[str, np.ndarray], aircraft: Aircraft,

@@ -127,3 +127,25 @@ def residual_spectra(omega: np.ndarray, residuals: Mapping[str, np.ndarray], tit
     fig.suptitle(title + " (dotted: estimated noise level)")
     fig.tight_layout()
     return _png(fig)
+
+
+def band_misfit(table: Mapping[str, Mapping[str, tuple[float, float]]]) -> bytes:
+    """Misfit (x noise) per output and band, before and after the added effects."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(table), figsize=(11, 3.4), sharey=True)
+    axes = np.atleast_1d(axes)
+    for ax, (out, bands) in zip(axes, table.items()):
+        labels = list(bands)
+        x = np.arange(len(labels))
+        before = [bands[b][0] for b in labels]
+        after = [bands[b][1] for b in labels]
+        ax.bar(x - 0.18, before, 0.35, color="tab:red", alpha=0.75, label="base model")
+        ax.bar(x + 0.18, after, 0.35, color="tab:blue", alpha=0.75, label="with the named effects")
+        ax.axhline(1.0, color="k", lw=1, ls=":")
+        ax.set_xticks(x, [f"{b} rad/s" for b in labels], fontsize=8)
+        ax.set_yscale("log")
+        ax.set_title(f"{out}: misfit per band (1 = noise)", fontsize=10)
+        ax.grid(alpha=0.3, axis="y", which="both")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    return _png(fig)

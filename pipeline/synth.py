@@ -40,7 +40,7 @@ def designs_for(aircraft: Aircraft, kind: str, rng: np.random.Generator) -> Inpu
     if kind == "chirp":
         return InputDesign(kind="chirp", amplitude=amp, duration_s=float(rng.uniform(14, 18)),
                            band_hz=(0.1, 2.0), chirp_law="exponential", fade_s=1.5)
-    return InputDesign(kind="multisine", amplitude=amp, duration_s=12.0, band_hz=(0.15, 2.0), fade_s=1.0)
+    return InputDesign(kind="multisine", amplitude=amp, duration_s=12.0, band_hz=(0.15, 2.0), fade_s=0.5, periods=2)
 
 
 def short_period_estimate(aircraft: Aircraft) -> float:
@@ -80,7 +80,7 @@ def simulate_log(aircraft: Aircraft, spec: LogSpec, out: Path) -> dict[str, Any]
     rng = np.random.default_rng([spec.seed, 7])
     designs = tuple(designs_for(aircraft, k, rng) for k in spec.maneuvers)
     truth = full_parameters(aircraft, "steady", truth_overrides(dict(spec.effects)))
-    series = simulate_flight(aircraft, FlightPlan(designs=designs, sigma_w=spec.sigma_w), truth, seed=spec.seed)
+    series = simulate_flight(aircraft, FlightPlan(designs=designs, sigma_w=spec.sigma_w, quiet_s=10.0), truth, seed=spec.seed)
     fmt = SUFFIXES.get(Path(spec.file).suffix.lower())
     if fmt is None:
         raise ValueError(f"{spec.file}: the suffix must be one of {', '.join(SUFFIXES)}")

@@ -1,0 +1,116 @@
+"""`indicial diagnose`: where the model and the logs disagree, which effect is missing, the gap shrinking.
+
+The numerics are ``model.diagnose``; this module reads the logs (every accepted maneuver,
+as `identify` finds them), runs the workflow and writes ``DIR/diagnose.json``,
+``DIR/diagnose.html`` and its PNG figures.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from model import Aircraft, FlightCondition
+from model.diagnose import Diagnosis, diagnose, model_response
+
+from . import plots
+from .batch import atomic_write_bytes, atomic_write_text, find_logs
+from .identify import IdentifySettings, identify_log
+
+
+def collect_items(paths: Sequence[Path], aircraft: Aircraft, *, base: str = "steady") -> tuple[list, list[dict]]:
+    """(ManeuverData, Aircraft at its flight condition) for every accepted maneuver, and their labels."""
+    settings = IdentifySettings(models=(base,))
+    items, labels = [], []
+    for p in paths:
+        res = identify_log(p, aircraft, settings)
+        for m in res.maneuvers:
+            ac = aircraft.with_flight(FlightCondition(airspeed=m.flight["airspeed_mps"], rho=m.flight["rho_kgm3"]))
+            items.append((m.data, ac))
+            labels.append({"log": Path(p).name, "index": m.index, "input": m.input,
+                           "t_start_s": m.t_start_s, "t_end_s": m.t_end_s})
+    return items, labels
+
+
+def run_diagnose(inputs: Sequence[str | Path], aircraft: Aircraft, *, base: str = "steady",
+                 out_dir: Path | None = None, alpha: float = 0.01) -> tuple[Diagnosis, dict[str, Any]]:
+    """The workflow from log files to a Diagnosis and its JSON document (and files in out_dir)."""
+    paths = find_logs(inputs)
+    if not paths:
+        raise FileNotFoundError(f"no log files found in {', '.join(map(str, inputs))}")
+    items, labels = collect_items(paths, aircraft, base=base)
+    if len(items) < 2:
+        raise ValueError(f"diagnose needs at least 2 identified maneuvers; the logs gave {len(items)}")
+    dg = diagnose(items, base=base, alpha=alpha)  # type: ignore[arg-type]
+    doc = dg.to_dict()
+    doc["maneuvers"] = labels
+    doc["logs"] = [str(p) for p in paths]
+    if out_dir is not None:
+        write_outputs(dg, doc, items, labels, out_dir)
+    return dg, doc
+
+
+def _typical(items: list, dg: Diagnosis) -> int:
+    """The maneuver with the largest base-model misfit: where the missing effect shows most."""
+    costs = []
+    for i, (d, ac) in enumerate(items):
+        H0 = model_response((d, ac), dg.base, dg.base_estimate.params)  # type: ignore[arg-type]
+        costs.append(float(np.sum(np.abs(d.Y - H0) ** 2 / np.array(dg.noise[i])[:, None])))
+    return int(np.argmax(costs))
+
+
+def write_outputs(dg: Diagnosis, doc: dict[str, Any], items: list, labels: list[dict], out: Path) -> None:
+    """diagnose.json, diagnose.html and the figures, each written atomically."""
+    out.mkdir(parents=True, exist_ok=True)
+    i = _typical(items, dg)
+    d, ac = items[i]
+    fitted = {
+        "base": model_response((d, ac), dg.base, dg.base_estimate.params),  # type: ignore[arg-type]
+        "augmented": model_response((d, ac), dg.base, {**dg.final_fixed, **dg.final_estimate.params}),  # type: ignore[arg-type]
+    }
+    lab = labels[i]
+    title = f"{lab['log']} maneuver {lab['index']} ({lab['input']})"
+    names = {"base": f"base ({dg.base})", "augmented": "augmented: " + (" + ".join(dg.named) or "nothing added")}
+    figs = {
+        "diagnose_overlay.png": plots.frf_overlay(d.omega, d.Y / d.de, {names[k]: v / d.de for k, v in fitted.items()},
+                                                  "Data, base and augmented model: " + title),
+        "diagnose_residuals.png": plots.residual_spectra(d.omega, {names[k]: d.Y - v for k, v in fitted.items()},
+                                                         "Residual spectra before and after, " + title,
+                                                         {names[k]: dg.noise[i] for k in fitted}),
+        "diagnose_bands.png": plots.band_misfit(dg.band_misfit),
+    }
+    for name, png in figs.items():
+        atomic_write_bytes(out / name, png)
+    atomic_write_text(out / "diagnose.json", json.dumps(doc, indent=2, default=float))
+    atomic_write_text(out / "diagnose.html", _html(dg, doc, figs))
+
+
+def _html(dg: Diagnosis, doc: dict[str, Any], figs: dict[str, bytes]) -> str:
+    rows = "".join(f"<tr><td>{html.escape(s['effect'])}</td><td>{html.escape(s['description'])}</td>"
+                   f"<td>{', '.join(f'{k} = {v['value']:.4g} &plusmn; {v['std']:.2g}' for k, v in s['params'].items())}</td>"
+                   f"<td>{s['misfit_before']:.2f} &rarr; {s['misfit_after']:.2f}</td><td>{s['p_value']:.2g}</td>"
+                   f"<td>{html.escape(', '.join(s['indistinguishable_from']) or '-')}</td></tr>" for s in doc["steps"])
+    cands = "".join(f"<tr><td>{html.escape(c['effect'])}</td><td>{c['cv_misfit']:.3f}</td><td>{c['misfit']:.3f}</td>"
+                    f"<td>{c['p_value']:.2g}</td></tr>" for c in doc["candidates"])
+    where = "".join(f"<li>{w['output']}: {w['band_rad_s'][0]:.2f}-{w['band_rad_s'][1]:.2f} rad/s, {w['kind']} "
+                    f"(misfit {w['misfit']:.2f} x noise, p = {w['p_value']:.1g})</li>" for w in doc["where"]) or "<li>nowhere above the noise</li>"
+    imgs = "".join(f'<p><img style="max-width:100%" alt="{n}" src="data:image/png;base64,{base64.b64encode(b).decode()}"></p>'
+                   for n, b in figs.items())
+    return f"""<!doctype html><html><head><meta charset="utf-8"><title>indicial diagnose</title>
+<style>body{{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em}}table{{border-collapse:collapse;font-size:13px}}
+td,th{{border:1px solid #ccc;padding:3px 6px}}th{{background:#eee}}</style></head><body>
+<h1>Discrepancy workflow</h1><p><b>{html.escape(dg.conclusion())}</b></p>
+<p>{len(doc['maneuvers'])} maneuvers from {len(doc['logs'])} logs; base model {dg.base}; significance {dg.alpha:g}
+(Bonferroni over the candidates). Misfit is the mean squared residual over the noise density that the data themselves
+give (local polynomial method on each maneuver's base residuals): 1 is noise only; the gap is what lies above it.</p>
+<h2>Where the base model misses</h2><ul>{where}</ul>
+<h2>Effects added</h2><table><tr><th>effect</th><th>what it is</th><th>estimated</th><th>misfit</th><th>p</th><th>indistinguishable from</th></tr>{rows}</table>
+<h2>First-round ranking of the candidates (cross-validated over maneuvers)</h2>
+<table><tr><th>effect</th><th>CV misfit</th><th>misfit</th><th>F-test p</th></tr>{cands}</table>
+<h2>Figures</h2>{imgs}</body></html>"""
