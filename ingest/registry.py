@@ -75,12 +75,12 @@ def sysid_windows(log: FlightLog) -> list[tuple[float, float]]:
     return list(adapter(log.format).sysid_windows(log))
 
 
-def write_log(flight: SimulatedFlight, path: str | Path, fmt: str | None = None) -> Path:
-    """Write a simulated flight in ``fmt`` (default: from the suffix of ``path``)."""
+def write_log(flight: SimulatedFlight, path: str | Path, fmt: str | None = None, **options: object) -> Path:
+    """Write a simulated flight in ``fmt`` (default: from the suffix of ``path``), with writer options."""
     p = Path(path)
     fmt = fmt or SUFFIXES.get(p.suffix.lower())
     if fmt is None:
         raise ValueError(f"cannot tell the format of {p}; give fmt (one of {', '.join(ADAPTERS)}) "
                          f"or a suffix of {', '.join(SUFFIXES)}")
-    adapter(fmt).write(flight, p)
+    adapter(fmt).write(flight, p, **options)
     return p

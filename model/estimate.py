@@ -406,6 +406,13 @@ class OutputErrorEstimator:
         M = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real
         g = 2.0 * np.einsum("opk,ok,ok->kp", Jm.conj(), Wk, v).real  # score per frequency
         cov = _pinv_sym(M)
+        # Leverage of each frequency, h_k = tr(M_k M^-1): a fitted residual's variance is the
+        # noise's times (1 - h_k), least where the information is concentrated (a doublet's
+        # few lines). Scaling the scores by 1 / sqrt(1 - h_k) is the HC2 sandwich (MacKinnon
+        # and White), unbiased for independent residuals of any spectrum.
+        Mk = 2.0 * np.einsum("opk,ok,oqk->kpq", Jm.conj(), Wk, Jm).real
+        h = np.clip(np.einsum("kpq,qp->k", Mk, cov), 0.0, 0.9)
+        g = g / np.sqrt(1.0 - h)[:, None]
         rho1 = _lag1_correlation(v, Wk)
         L = self._lags(v.shape[1], rho1)
         n_real = 2 * v.size
@@ -414,7 +421,6 @@ class OutputErrorEstimator:
             same = seg[m:] == seg[:-m]  # neighbours within one maneuver only
             C = (g[m:] * same[:, None]).T @ g[:-m]
             B += (1.0 - m / (L + 1.0)) * (C + C.T)
-        B *= n_real / max(n_real - len(self.free), 1)  # fitted residuals are smaller than the noise
         cov_c = cov @ B @ cov
         std = np.sqrt(np.clip(np.diag(cov), 0, None))
         std_c = np.sqrt(np.clip(np.diag(cov_c), 0, None))

@@ -7,7 +7,7 @@ white noise. Everything is reproducible from the seed.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -94,8 +94,14 @@ def isa_altitude(rho: float) -> float:
     return float(288.15 / 0.0065 * (1.0 - (rho / 1.225) ** (1.0 / 4.2559)))
 
 
-def simulate_flight(aircraft: Aircraft, plan: FlightPlan, params: Mapping[str, float], *, seed: int = 0) -> SimulatedSeries:
-    """Fly ``plan`` with the truth ``params`` (see ``model.response.full_parameters``)."""
+def simulate_flight(aircraft: Aircraft, plan: FlightPlan, params: Mapping[str, float], *, seed: int = 0,
+                    actuator: Callable[[np.ndarray], np.ndarray] | None = None) -> SimulatedSeries:
+    """Fly ``plan`` with the truth ``params`` (see ``model.response.full_parameters``).
+
+    ``actuator`` maps the commanded deflection [rad] (trim included) to what the surface
+    does, e.g. the servo's PWM resolution; the aircraft responds to, and the log records,
+    its output.
+    """
     rng = np.random.default_rng(seed)
     dt = 1.0 / plan.rate_hz
     t_cursor, pieces = plan.lead_s, []
@@ -109,6 +115,8 @@ def simulate_flight(aircraft: Aircraft, plan: FlightPlan, params: Mapping[str, f
         x, t1 = render(d, t, t0, rng=rng, pilot=plan.pilot)
         de += x
         maneuvers.append((float(t0), float(t1), d.kind))
+    if actuator is not None:
+        de = np.asarray(actuator(plan.de_trim_rad + de), dtype=float) - plan.de_trim_rad
     U = aircraft.flight.airspeed
     ag = gust_alpha(t.size, dt, sigma_w=plan.sigma_w, L_w=plan.L_w, U=U, rng=rng)
     resp = time_response(aircraft, params, de, dt, gust_alpha=ag)

@@ -10,7 +10,10 @@ Given one row per maneuver and model (``pipeline.identify.result_rows``):
 2. *Variances too optimistic against the ensemble.* ratio = ensemble std / mean reported
    std, with a 95 % interval from chi^2(n - 1) (the ensemble variance of n honest estimates
    is sigma^2 chi^2(n-1)/(n-1)). An interval above 1 says the error bars are too small.
-   Both the conventional and the coloured-residual-corrected std are tested.
+   Both the conventional and the coloured-residual-corrected std are tested. The mean of
+   the reported std is the quadratic mean sqrt(mean sigma_i^2): maneuvers differ in
+   information (a chirp's error bar is a fraction of a doublet's), and for honest
+   estimates of one value the ensemble variance is the mean of their variances.
 3. *Dependence on the control input.* Weighted one-way ANOVA of the estimates by input
    type (Welch's F test for unequal variances); a small p-value says the estimate depends on
    the input flown.
@@ -84,7 +87,8 @@ def parameter_stats(df: pd.DataFrame, param: str) -> dict[str, Any]:
     sc = df[f"{param}_std_corrected"].to_numpy(float)
     n = v.size
     sd = float(np.std(v, ddof=1)) if n > 1 else float("nan")
-    ratio, ratio_c = sd / float(np.mean(s)), sd / float(np.mean(sc))
+    rep, rep_c = float(np.sqrt(np.mean(s**2))), float(np.sqrt(np.mean(sc**2)))
+    ratio, ratio_c = sd / rep, sd / rep_c
     groups = np.round(df["airspeed_mps"].to_numpy(float) / SPEED_BIN).astype(int)
     Q, dof, p_hom = homogeneity(v, sc, groups)
     F, p_in = welch_anova(v, sc, df["input"].to_numpy(str))
@@ -95,7 +99,7 @@ def parameter_stats(df: pd.DataFrame, param: str) -> dict[str, Any]:
                     for b, g in pd.Series(v).groupby(groups)}
     return {
         "n": n, "mean": float(np.mean(v)), "std": sd,
-        "mean_reported_std": float(np.mean(s)), "mean_reported_std_corrected": float(np.mean(sc)),
+        "mean_reported_std": rep, "mean_reported_std_corrected": rep_c,
         "ratio": ratio, "ratio_ci": list(ratio_ci(ratio, n)),
         "ratio_corrected": ratio_c, "ratio_corrected_ci": list(ratio_ci(ratio_c, n)),
         "homogeneity_Q": Q, "homogeneity_dof": dof, "homogeneity_p": p_hom,

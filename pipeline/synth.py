@@ -19,7 +19,7 @@ import numpy as np
 
 from ingest import ElevatorSetup, ServoSetup, SimulatedFlight, SysIdRun, TrueManeuver
 from ingest.registry import FORMAT_SUFFIX, SUFFIXES, write_log
-from model import Aircraft, FlightPlan, InputDesign, full_parameters, simulate_flight, truth_overrides
+from model import Aircraft, FlightCondition, FlightPlan, InputDesign, full_parameters, simulate_flight, truth_overrides
 from model.inputs import INPUT_KINDS
 
 
@@ -51,15 +51,31 @@ def short_period_estimate(aircraft: Aircraft) -> float:
     return float(np.sqrt(abs(np.linalg.det(A))))
 
 
+def _servo(aircraft: Aircraft) -> ServoSetup:
+    return ServoSetup(channel=2, elevator=ElevatorSetup(throw_rad=aircraft.elevator_throw_rad, sign=aircraft.elevator_sign))
+
+
+def pwm_quantised(servo: ServoSetup, de: np.ndarray) -> np.ndarray:
+    """The deflection [rad] a PWM servo executes for commanded de: whole us, truncated towards trim.
+
+    A millionth of a microsecond away from trim keeps the writers' own truncation of these
+    values on the same integer.
+    """
+    pwm = servo.pwm_from_command(servo.command_from_de(de))
+    q = servo.pwm_trim + np.trunc(pwm - servo.pwm_trim)
+    q = q + 1e-6 * np.sign(q - servo.pwm_trim)
+    return servo.de_from_command(servo.command_from_pwm(q))
+
+
 def to_flight(aircraft: Aircraft, series: Any, *, seed: int, sysid_chirps: bool) -> SimulatedFlight:
     """An ingest.SimulatedFlight from a model.SimulatedSeries, with the aircraft's elevator."""
-    elevator = ElevatorSetup(throw_rad=aircraft.elevator_throw_rad, sign=aircraft.elevator_sign)
+    servo = _servo(aircraft)
     runs = tuple(SysIdRun(t_start_s=t0, t_stop_s=t1, f_start_hz=0.1, f_stop_hz=2.0,
-                          magnitude=float(np.max(np.abs(series.channels["de"])) / aircraft.elevator_throw_rad))
+                          magnitude=float(np.max(np.abs(series.channels["de"])) / servo.elevator.throw_rad))
                  for t0, t1, kind in series.maneuvers if kind == "chirp" and sysid_chirps)
     return SimulatedFlight(
         time_s=series.time_s, channels=series.channels,
-        servo=ServoSetup(channel=2, elevator=elevator), sysid=runs, modes=((0.0, "FBWA"),),
+        servo=servo, sysid=runs, modes=((0.0, "FBWA"),),
         maneuvers=tuple(TrueManeuver(t_start_s=t0, t_end_s=t1, input=k) for t0, t1, k in series.maneuvers),
         seed=seed)
 
@@ -73,24 +89,34 @@ class LogSpec:
     effects: Mapping[str, float] = field(default_factory=dict)
     sigma_w: float = 0.5  # [m/s] RMS vertical turbulence
     seed: int = 0
+    airspeed: float | None = None  # [m/s] true airspeed; None: the aircraft's
+    options: Mapping[str, Any] = field(default_factory=dict)  # writer options (e.g. encoding for MCAP)
 
 
 def simulate_log(aircraft: Aircraft, spec: LogSpec, out: Path) -> dict[str, Any]:
     """Simulate and write one log; returns its manifest entry (truth, seed, maneuvers)."""
     rng = np.random.default_rng([spec.seed, 7])
+    if spec.airspeed is not None:
+        aircraft = aircraft.with_flight(FlightCondition(airspeed=spec.airspeed, rho=aircraft.flight.rho))
     designs = tuple(designs_for(aircraft, k, rng) for k in spec.maneuvers)
     truth = full_parameters(aircraft, "steady", truth_overrides(dict(spec.effects)))
-    series = simulate_flight(aircraft, FlightPlan(designs=designs, sigma_w=spec.sigma_w, quiet_s=10.0), truth, seed=spec.seed)
     fmt = SUFFIXES.get(Path(spec.file).suffix.lower())
     if fmt is None:
         raise ValueError(f"{spec.file}: the suffix must be one of {', '.join(SUFFIXES)}")
+    servo = _servo(aircraft)
+    # A PWM servo executes whole microseconds (ArduPilot truncates towards trim), so the
+    # aircraft flies the quantised command; ULog and MCAP carry the float command.
+    actuator = (lambda de: pwm_quantised(servo, de)) if fmt in ("dataflash", "tlog") else None
+    series = simulate_flight(aircraft, FlightPlan(designs=designs, sigma_w=spec.sigma_w, quiet_s=10.0), truth,
+                             seed=spec.seed, actuator=actuator)
     flight = to_flight(aircraft, series, seed=spec.seed, sysid_chirps=(fmt == "dataflash"))
     path = out / spec.file
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_log(flight, path, fmt)
+    write_log(flight, path, fmt, **spec.options)
     return {
         "file": spec.file, "format": fmt, "seed": spec.seed, "aircraft": aircraft.name,
-        "effects": dict(spec.effects), "sigma_w_mps": spec.sigma_w,
+        "effects": dict(spec.effects), "sigma_w_mps": spec.sigma_w, "airspeed_mps": aircraft.flight.airspeed,
+        "rho_kgm3": aircraft.flight.rho, "writer_options": dict(spec.options),
         "truth": {k: truth[k] for k in ("CLa_w", "CLa_t", "deps_dalpha", "Cmq", "Cmde", "CLde", "Cmadot",
                                         "k_lift", "k_downwash", "tau_de", "tau_alpha", "tau_q", "x_vane", "T_alpha")},
         "maneuvers": [{"t_start_s": round(t0, 4), "t_end_s": round(t1, 4), "input": k} for t0, t1, k in series.maneuvers],
@@ -101,7 +127,7 @@ def simulate_log(aircraft: Aircraft, spec: LogSpec, out: Path) -> dict[str, Any]
 
 def load_campaign(path: Path) -> tuple[Aircraft, list[LogSpec]]:
     """A campaign TOML: ``aircraft = NAME or PATH``, ``[[log]]`` tables with file, maneuvers,
-    effects = {NAME = VALUE}, sigma_w, seed."""
+    effects = {NAME = VALUE}, sigma_w [m/s], seed, airspeed [m/s], options = {writer options}."""
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, tomllib.TOMLDecodeError) as exc:
@@ -112,7 +138,9 @@ def load_campaign(path: Path) -> tuple[Aircraft, list[LogSpec]]:
         try:
             specs.append(LogSpec(file=str(log["file"]), maneuvers=tuple(log["maneuvers"]),
                                  effects={str(k): float(v) for k, v in log.get("effects", {}).items()},
-                                 sigma_w=float(log.get("sigma_w", 0.5)), seed=int(log.get("seed", i))))
+                                 sigma_w=float(log.get("sigma_w", 0.5)), seed=int(log.get("seed", i)),
+                                 airspeed=float(log["airspeed"]) if "airspeed" in log else None,
+                                 options=dict(log.get("options", {}))))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"{path}: log {i}: {exc!s} (needs file, maneuvers; optional effects, sigma_w, seed)") from None
     if not specs:
