@@ -22,13 +22,13 @@ install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
 demo: install
-	$(BIN)/indicial reproduce fig2 --out out/demo
+	$(BIN)/indicial ensemble sample_logs --aircraft paper-table3 --out out/demo --jobs 2
 
 test: install-test
 	$(PY) -m pytest -q
 
 samples: install
-	$(BIN)/indicial samples --out sample_logs
+	$(BIN)/indicial campaign sample_logs/campaign.toml --out sample_logs
 
 bench: install-test
 	$(PY) -m bench

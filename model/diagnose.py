@@ -3,7 +3,8 @@
 Given several maneuvers (Fourier coefficients with their flight conditions):
 
 1. *Noise.* Each maneuver's output noise density comes from the data alone
-   (``model.noise``, the local polynomial method); misfit is measured against it:
+   (``model.noise``, the local polynomial method, per frequency: turbulence colours it);
+   misfit is measured against it:
    ``misfit = mean |v|^2 / S_noise`` over all frequencies, 1 for a model that explains
    everything but the noise. The *gap* is what lies above 1; ``gap_shrink`` is the fraction
    of the base model's gap that the added effects remove.
@@ -15,7 +16,8 @@ Given several maneuvers (Fourier coefficients with their flight conditions):
    each is scored by its cross-validated misfit (K folds over maneuvers: fit on the others,
    score the held-out one) and by an F test of the cost reduction against its extra
    parameters. The best by cross-validation is added if its test is significant at
-   ``alpha / n_candidates`` (Bonferroni) and it lowers the cross-validated misfit;
+   ``alpha / n_candidates`` (Bonferroni) and it lowers the cross-validated misfit by a useful
+   amount (a tenth of the gap, or ``min_gain`` of the misfit);
    candidates whose cross-validated gain is within ``tie_fraction`` of the best's are
    reported as indistinguishable from it. Repeat with the remaining candidates until no
    gain is significant.
@@ -34,7 +36,7 @@ from scipy import stats
 from .aircraft import Aircraft
 from .effects import CANDIDATES, EFFECTS
 from .estimate import PAPER_FOUR, Estimate, ManeuverData, OutputErrorEstimator
-from .noise import noise_level
+from .noise import noise_spectrum
 from .response import OUTPUTS, ModelName, ResponseBasis, StackedBasis, evaluate, full_parameters
 
 Item = tuple[ManeuverData, Aircraft]
@@ -83,7 +85,7 @@ class Diagnosis:
     final_fixed: Mapping[str, float]
     alpha: float
     bands_rad_s: tuple[tuple[float, float], ...]
-    noise: tuple[tuple[float, float], ...]  # per maneuver (alpha, q) noise densities
+    noise: tuple[np.ndarray, ...]  # per maneuver, (output, frequency) noise densities
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     @property
@@ -148,7 +150,7 @@ class _Fitter:
             d, ac = self.items[i]
             p = full_parameters(ac, self.base, {**self.fixed, **est.params})  # type: ignore[arg-type]
             v = d.Y - evaluate(ResponseBasis(omega=d.omega, aircraft=ac), p).H * d.de
-            total += float(np.sum(np.abs(v) ** 2 / self.noise[i][:, None]))
+            total += float(np.sum(np.abs(v) ** 2 / self.noise[i]))
             n += v.size
         return total, n
 
@@ -190,7 +192,7 @@ def locate(f: _Fitter, est: Estimate, bands: Sequence[tuple[float, float]], alph
                 P = evaluate(ResponseBasis(omega=d.omega[sel], aircraft=ac), p).H[j] * d.de[sel]
                 v = d.Y[j, sel] - P
                 u = v * np.conj(P) / np.maximum(np.abs(P), 1e-300)
-                chi2 += float(np.sum(2 * np.abs(v) ** 2 / f.noise[i][j]))
+                chi2 += float(np.sum(2 * np.abs(v) ** 2 / f.noise[i][j, sel]))
                 mag += float(np.sum(u.real**2))
                 ph += float(np.sum(u.imag**2))
                 dof += 2 * int(sel.sum())
@@ -200,7 +202,7 @@ def locate(f: _Fitter, est: Estimate, bands: Sequence[tuple[float, float]], alph
             misfit = chi2 / dof
             pval = float(stats.chi2.sf(chi2, dof))
             table[out][f"{lo:.2f}-{hi:.2f}"] = misfit
-            if pval < alpha and misfit > 1.5:
+            if pval < alpha and misfit > 2.0:  # the noise estimate itself is good to some 20 %
                 found.append(Discrepancy(output=out, band_rad_s=(lo, hi), kind="magnitude" if mag >= ph else "phase",
                                          misfit=misfit, p_value=pval))
     return found, table
@@ -208,7 +210,7 @@ def locate(f: _Fitter, est: Estimate, bands: Sequence[tuple[float, float]], alph
 
 def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequence[str] = PAPER_FOUR,
              candidates: Sequence[str] = CANDIDATES, alpha: float = 0.01, folds: int = 4,
-             tie_fraction: float = 0.1, max_steps: int = 3) -> Diagnosis:
+             tie_fraction: float = 0.1, max_steps: int = 3, min_gain: float = 0.01) -> Diagnosis:
     """Run the workflow on maneuvers ``items`` = [(ManeuverData, Aircraft at its flight condition), ...]."""
     if len(items) < 2:
         raise ValueError(f"diagnose needs at least 2 maneuvers for cross-validation; got {len(items)}")
@@ -216,7 +218,7 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
     if unknown:
         raise ValueError(f"unknown candidates {unknown}; effects are {', '.join(EFFECTS)}")
     # Noise from each maneuver's own base-model residuals (see model.noise for why residuals).
-    noise = [np.maximum(noise_level(d.de, OutputErrorEstimator(ac, model=base, free=free).fit(d).residuals), 1e-300)
+    noise = [np.maximum(noise_spectrum(d.de, OutputErrorEstimator(ac, model=base, free=free).fit(d).residuals), 1e-300)
              for d, ac in items]
     fold_idx = _folds(len(items), folds)
     everything = list(range(len(items)))
@@ -246,7 +248,10 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
         if not first_round:
             first_round = [{k: v for k, v in s.items() if k in ("effect", "cv_misfit", "misfit", "p_value")} for s in scored]
         best = scored[0]
-        if not (best["p_value"] < alpha / len(candidates) and best["cv_misfit"] < cv_cur):
+        # Statistically significant is not enough with thousands of lines: the effect must also
+        # close a useful part of the gap (a tenth of it) or one per cent of the misfit.
+        useful = cv_cur - best["cv_misfit"] >= max(min_gain * cv_cur, 0.1 * max(cv_cur - 1.0, 0.0))
+        if not (best["p_value"] < alpha / len(candidates) and useful):
             break
         # Tied: another effect leaves a cross-validated misfit within tie_fraction of the best's
         # remaining excess over the noise (both leave about the same gap).
@@ -265,7 +270,7 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
     return Diagnosis(base=base, where=tuple(where), where_after=tuple(where_after), steps=tuple(steps),
                      candidates=tuple(first_round), misfit_base=c0 / n_lines, misfit_final=c_cur / n_lines,
                      band_misfit=band_misfit, base_estimate=est0, final_estimate=est_cur, final_fixed=dict(cur.fixed),
-                     alpha=alpha, bands_rad_s=bands, noise=tuple((float(n[0]), float(n[1])) for n in noise))
+                     alpha=alpha, bands_rad_s=bands, noise=tuple(noise))
 
 
 def model_response(item: Item, base: ModelName, params: Mapping[str, float]) -> np.ndarray:

@@ -248,7 +248,7 @@ class OutputErrorEstimator:
         if weights is not None:
             if len(weights) != len(items):
                 raise ValueError(f"{len(weights)} weights for {len(items)} maneuvers")
-            scale = np.concatenate([np.repeat(np.asarray(w, float).reshape(2, 1), d.omega.size, 1)
+            scale = np.concatenate([np.broadcast_to(np.asarray(w, float).reshape(2, -1), (2, d.omega.size))
                                     for w, (d, _) in zip(weights, items)], axis=1)
         return self._fit_arrays(basis, Y, U, seg, scale, None, fixed_weights=scale is not None)
 

@@ -59,3 +59,20 @@ def noise_level(U: npt.ArrayLike, Y: npt.ArrayLike, *, R: int = 6, order_h: int 
     dof = 2 * (2 * R + 1 - (order_h + order_t + 2))  # real degrees of freedom of each local estimate
     # Each local estimate is S chi^2(dof)/dof; its median lies below its mean by this factor.
     return np.median(local, axis=1) / (stats.chi2.median(dof) / dof)
+
+
+def noise_spectrum(U: npt.ArrayLike, Y: npt.ArrayLike, *, R: int = 6, order_h: int = 3, order_t: int = 1,
+                   smooth_lines: int = 9) -> np.ndarray:
+    """Noise density per output and frequency, shape (n_outputs, n_freq): the local estimates,
+    smoothed by a running median over ``smooth_lines`` lines and corrected from median to mean.
+
+    Turbulence makes the output noise coloured (strongest near the short period), so one level
+    per output would call the low band a misfit and the high band a good fit.
+    """
+    from scipy import ndimage
+
+    local = local_polynomial_noise(U, Y, R=R, order_h=order_h, order_t=order_t)
+    dof = 2 * (2 * R + 1 - (order_h + order_t + 2))
+    size = max(1, min(smooth_lines, local.shape[1]))
+    smooth = ndimage.median_filter(local, size=(1, size), mode="nearest")
+    return smooth / (stats.chi2.median(dof) / dof)

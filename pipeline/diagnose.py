@@ -61,7 +61,7 @@ def _typical(items: list, dg: Diagnosis) -> int:
     costs = []
     for i, (d, ac) in enumerate(items):
         H0 = model_response((d, ac), dg.base, dg.base_estimate.params)  # type: ignore[arg-type]
-        costs.append(float(np.sum(np.abs(d.Y - H0) ** 2 / np.array(dg.noise[i])[:, None])))
+        costs.append(float(np.sum(np.abs(d.Y - H0) ** 2 / dg.noise[i])))
     return int(np.argmax(costs))
 
 
@@ -92,10 +92,14 @@ def write_outputs(dg: Diagnosis, doc: dict[str, Any], items: list, labels: list[
 
 
 def _html(dg: Diagnosis, doc: dict[str, Any], figs: dict[str, bytes]) -> str:
-    rows = "".join(f"<tr><td>{html.escape(s['effect'])}</td><td>{html.escape(s['description'])}</td>"
-                   f"<td>{', '.join(f'{k} = {v['value']:.4g} &plusmn; {v['std']:.2g}' for k, v in s['params'].items())}</td>"
-                   f"<td>{s['misfit_before']:.2f} &rarr; {s['misfit_after']:.2f}</td><td>{s['p_value']:.2g}</td>"
-                   f"<td>{html.escape(', '.join(s['indistinguishable_from']) or '-')}</td></tr>" for s in doc["steps"])
+    def step_row(st: dict[str, Any]) -> str:
+        est = ", ".join(f"{k} = {v['value']:.4g} &plusmn; {v['std']:.2g}" for k, v in st["params"].items())
+        ties = html.escape(", ".join(st["indistinguishable_from"]) or "-")
+        return (f"<tr><td>{html.escape(st['effect'])}</td><td>{html.escape(st['description'])}</td><td>{est}</td>"
+                f"<td>{st['misfit_before']:.2f} &rarr; {st['misfit_after']:.2f}</td><td>{st['p_value']:.2g}</td>"
+                f"<td>{ties}</td></tr>")
+
+    rows = "".join(step_row(st) for st in doc["steps"])
     cands = "".join(f"<tr><td>{html.escape(c['effect'])}</td><td>{c['cv_misfit']:.3f}</td><td>{c['misfit']:.3f}</td>"
                     f"<td>{c['p_value']:.2g}</td></tr>" for c in doc["candidates"])
     where = "".join(f"<li>{w['output']}: {w['band_rad_s'][0]:.2f}-{w['band_rad_s'][1]:.2f} rad/s, {w['kind']} "

@@ -118,7 +118,8 @@ def residual_spectra(omega: np.ndarray, residuals: Mapping[str, np.ndarray], tit
         for name, v in residuals.items():
             ax.semilogy(f, np.abs(v[j]), "-o", ms=3, color=MODEL_COLORS.get(name), label=MODEL_LABELS.get(name, name))
             if noise and name in noise:
-                ax.axhline(np.sqrt(noise[name][j]), color=MODEL_COLORS.get(name), ls=":", lw=1)
+                level = np.sqrt(np.broadcast_to(np.asarray(noise[name][j], float), f.shape))
+                ax.plot(f, level, ls=":", lw=1.2, color=MODEL_COLORS.get(name, "0.4"))
         ax.set_title(f"residual |{out.split()[0]}|", fontsize=10)
         ax.set_ylabel(f"|v| [{out.split('[')[1]}")
         ax.set_xlabel("frequency [Hz]")

@@ -1,0 +1,57 @@
+"""The discrepancy workflow on logs with one effect hidden in the truth, written by the real writers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from model import Aircraft
+from pipeline.diagnose import run_diagnose
+from pipeline.synth import LogSpec, simulate_log
+
+#: effect -> (strength hidden in the truth, log format that carries it). Cmadot = -12 is twice
+#: the classical tail estimate -2 a_t (S_t/S)(l_t/c)^2 deps/dalpha = -6 of this aircraft; with
+#: elevator inputs alone most of it is absorbed into Cmq (the classic confounding), so its log
+#: carries twice the maneuvers.
+HIDDEN = {
+    "unsteady_lift": (1.0, "ulg"),
+    "downwash_lag": (1.0, "mcap"),
+    "Cmadot": (-12.0, "ulg"),
+    "input_delay": (0.06, "tlog"),
+    "alpha_sensor_delay": (0.06, "mcap"),
+    "q_sensor_delay": (0.06, "bin"),
+    "vane_offset": (1.5, "ulg"),
+    "alpha_sensor_lag": (0.08, "tlog"),
+}
+MANEUVERS = ("3211", "chirp", "doublet", "multisine", "3211", "doublet")
+
+
+@pytest.fixture(scope="module")
+def aircraft() -> Aircraft:
+    return Aircraft.preset("paper-table3")
+
+
+def _log(tmp: Path, aircraft: Aircraft, name: str, effects: dict, fmt: str, seed: int) -> Path:
+    repeats = 2 if "Cmadot" in effects else 1
+    spec = LogSpec(file=f"{name}.{fmt}", maneuvers=MANEUVERS * repeats, effects=effects, sigma_w=0.05, seed=seed)
+    simulate_log(aircraft, spec, tmp)
+    return tmp / spec.file
+
+
+@pytest.mark.parametrize("effect", sorted(HIDDEN))
+def test_hidden_effect_is_named_first_and_the_gap_shrinks(tmp_path, aircraft, effect):
+    value, fmt = HIDDEN[effect]
+    path = _log(tmp_path, aircraft, effect, {effect: value}, fmt, seed=100 + sorted(HIDDEN).index(effect))
+    dg, doc = run_diagnose([path], aircraft, out_dir=tmp_path / "out")
+    assert dg.named and dg.named[0] == effect, doc["candidates"][:3]
+    assert dg.gap_shrink >= 0.7, (dg.misfit_base, dg.misfit_final)
+    assert doc["where"], "the base model's disagreement must be located"
+    assert (tmp_path / "out" / "diagnose.html").exists() and (tmp_path / "out" / "diagnose_overlay.png").exists()
+
+
+def test_base_model_data_name_nothing(tmp_path, aircraft):
+    path = _log(tmp_path, aircraft, "null", {}, "bin", seed=7)
+    dg, doc = run_diagnose([path], aircraft)
+    assert dg.named == (), doc["steps"]
+    assert "no significant missing effect" in doc["conclusion"]
