@@ -128,8 +128,9 @@ class Diagnosis:
         for s in self.steps:
             alt = f" (indistinguishable from {', '.join(s.indistinguishable_from)} with these data)" if s.indistinguishable_from else ""
             parts.append(f"{s.effect}{alt}")
-        return (f"missing: {'; then '.join(parts)}; misfit {self.misfit_base:.2f} -> {self.misfit_final:.2f} x noise "
-                f"({100 * self.gap_shrink:.0f} % of the gap above the noise removed)")
+        shrink = (f"{100 * self.gap_shrink:.0f} % of the gap above the noise removed" if self.misfit_base > 1.0
+                  else "the base model was already within the noise; the effect is significant but small")
+        return f"missing: {'; then '.join(parts)}; misfit {self.misfit_base:.2f} -> {self.misfit_final:.2f} x noise ({shrink})"
 
 
 class _Fitter:
@@ -265,6 +266,15 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
                           cv_after=best["cv_misfit"], p_value=best["p_value"], indistinguishable_from=ties))
         cur, est_cur, c_cur, cv_cur = best["fitter"], est_b, best["cost"], best["cv_misfit"]
         remaining = [r for r in remaining if r != best["effect"] and r not in ties]
+    if steps:
+        # The first noise estimate came from base-model residuals, which a gross model error
+        # inflates; the named model's residuals give the better one. Report against it.
+        noise = [np.maximum(noise_spectrum(d.de, d.Y - model_response((d, ac), base, {**cur.fixed, **est_cur.params})),
+                            1e-300) for d, ac in items]
+        cur = _Fitter(items, noise, base, cur.free, cur.fixed)
+        first = _Fitter(items, noise, base, free, {})
+        c0, c_cur = first.cost(est0, everything)[0], cur.cost(est_cur, everything)[0]
+        where, table0 = locate(first, est0, bands, alpha)
     where_after, table1 = locate(cur, est_cur, bands, alpha)
     band_misfit = {o: {b: (table0[o][b], table1[o].get(b, float("nan"))) for b in table0[o]} for o in table0}
     return Diagnosis(base=base, where=tuple(where), where_after=tuple(where_after), steps=tuple(steps),
