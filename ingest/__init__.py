@@ -3,6 +3,7 @@
 from .channels import CANONICAL, REQUIRED
 from .errors import DamagedLog, IngestError, MissingChannel, UnknownFormat
 from .flightlog import Channel, FlightLog, LogIssue, Topic
+from .registry import canonical_channels, open_log, sniff, write_log
 from .truth import ElevatorSetup, ServoSetup, SimulatedFlight, SysIdRun, TrueManeuver
 
 __all__ = [
@@ -21,4 +22,8 @@ __all__ = [
     "Topic",
     "TrueManeuver",
     "UnknownFormat",
+    "canonical_channels",
+    "open_log",
+    "sniff",
+    "write_log",
 ]

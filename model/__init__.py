@@ -1,13 +1,15 @@
 """model: the physics and the statistics. numpy and scipy only; knows nothing about file formats."""
 
 from .aircraft import Aircraft, AircraftConfigError, FlightCondition, PRESETS, Surface
+from .diagnose import Diagnosis, Discrepancy, Step, diagnose
 from .effects import CANDIDATES, EFFECTS, Effect, truth_overrides
 from .estimate import (PAPER_FOUR, Estimate, FrequencyResponseData, ManeuverData, NotConverged,
                        OutputErrorEstimator, cifer_cost)
 from .flight import FlightPlan, SensorNoise, SimulatedSeries, simulate_flight
 from .indicial import FGHFit, LSolution, VortexGeometry, eq9, fit_fgh, indicial_lift, solve_l
 from .inputs import INPUT_KINDS, InputDesign, render
-from .response import (MODEL_SWITCHES, OUTPUTS, PARAMETERS, Response, ResponseBasis, downwash_ei_term,
+from .noise import noise_spectrum
+from .response import (MODEL_SWITCHES, StackedBasis, OUTPUTS, PARAMETERS, Response, ResponseBasis, downwash_ei_term,
                        evaluate, full_parameters, static_gain)
 from .timesim import TimeResponse, convolution_response, steady_state_space, time_response
 
@@ -18,5 +20,6 @@ __all__ = [
     "PARAMETERS", "PRESETS", "Response", "ResponseBasis", "SensorNoise", "SimulatedSeries", "Surface",
     "TimeResponse", "VortexGeometry", "cifer_cost", "convolution_response", "downwash_ei_term", "eq9",
     "evaluate", "fit_fgh", "full_parameters", "indicial_lift", "render", "simulate_flight", "solve_l",
-    "static_gain", "steady_state_space", "time_response", "truth_overrides",
+    "static_gain", "steady_state_space", "time_response", "truth_overrides", "Diagnosis", "Discrepancy", "Step",
+    "diagnose", "StackedBasis", "noise_spectrum",
 ]

@@ -138,7 +138,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
     from ingest.errors import IngestError
 
-    from .batch import atomic_write_bytes
+    from .batch import atomic_write_bytes, find_logs
     from .identify import IdentifySettings, identify_log, result_rows
 
     aircraft = _aircraft(args.aircraft)
@@ -146,7 +146,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     settings = IdentifySettings(models=models)
     digest = settings.digest(aircraft)
     maneuvers, rows, failed = [], [], []
-    for path in args.log:
+    paths = [str(p) for p in find_logs(args.log)]
+    for path in paths:
         try:
             res = identify_log(path, aircraft, settings)
         except IngestError as exc:
@@ -167,7 +168,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         atomic_write_bytes(Path(args.out), buf.getvalue())
     if args.json:
         _dump({"maneuvers": maneuvers, "failed": failed, "settings_sha": digest})
-    if failed and len(failed) == len(args.log):
+    if failed and len(failed) == len(paths):
         return EXIT_USAGE
     return EXIT_PARTIAL if failed else EXIT_OK
 
@@ -187,7 +188,7 @@ def _print_identify(path: str, res: Any) -> None:
 
 def reg_identify(sub: Any) -> None:
     p = sub.add_parser("identify", help="estimate the parameters of every maneuver in the logs")
-    p.add_argument("log", nargs="+")
+    p.add_argument("log", nargs="+", help="log files or folders")
     p.add_argument("--aircraft", default=None, help="preset name or TOML file (default paper-table3)")
     p.add_argument("--model", choices=["steady", "unsteady", "both"], default="both")
     p.add_argument("--json", action="store_true")

@@ -1,0 +1,136 @@
+"""Ensemble runs: outputs and their contract, resumption, failures, isolation, Dask."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from model import Aircraft
+from pipeline import batch
+from pipeline.cli import main
+from pipeline.ensemble import run_ensemble
+
+from ..conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def aircraft():
+    return Aircraft.preset("paper-table3")
+
+
+@pytest.fixture()
+def two_logs(tmp_path, sample_paths):
+    d = tmp_path / "logs"
+    d.mkdir()
+    for p in (sample_paths[1], sample_paths[3]):  # the tlog and the ROS 2 MCAP: the smallest
+        shutil.copy(p, d / p.name)
+    return d
+
+
+def _rows(out: Path) -> pd.DataFrame:
+    df = pd.read_parquet(out / "results.parquet")
+    return df.sort_values(["log", "index", "model"]).reset_index(drop=True)
+
+
+def test_ensemble_writes_results_summary_and_report(two_logs, tmp_path, aircraft):
+    out = tmp_path / "ens"
+    summary = run_ensemble([two_logs], aircraft, out, progress=False)
+    assert summary["n_logs"] == 2 and summary["n_maneuvers"] == 11 and summary["failed"] == []
+    doc = json.loads((out / "summary.json").read_text())
+    s = doc["parameters"]["Cmq"]["unsteady"]
+    assert {"mean", "std", "mean_reported_std", "ratio", "ratio_ci", "input_dependence_p"} <= set(s)
+    assert s["ratio_ci"][0] <= s["ratio"] <= s["ratio_ci"][1]
+    assert set(doc["verdicts"]) >= {"1_scatter_under_similar_conditions", "2_variances_too_optimistic", "3_input_dependence"}
+    df = _rows(out)
+    assert len(df) == 22 and set(df["model"]) == {"steady", "unsteady"}
+    assert {"log_sha256", "tool_version", "settings_sha"} <= set(df.columns)
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 4 and "Verdicts" in html
+    assert not list(out.rglob("*.tmp"))
+
+
+def test_rerun_skips_finished_logs(two_logs, tmp_path, aircraft):
+    out = tmp_path / "ens"
+    run_ensemble([two_logs], aircraft, out, progress=False)
+    first = _rows(out)
+    res = batch.run_batch(batch.find_logs([two_logs]), aircraft, out, progress=False)
+    assert all(o.skipped for o in res.outcomes)
+    run_ensemble([two_logs], aircraft, out, progress=False)
+    pd.testing.assert_frame_equal(_rows(out), first)
+
+
+def test_bad_logs_are_listed_and_good_ones_unchanged(two_logs, tmp_path, aircraft, capsys):
+    clean = tmp_path / "clean"
+    run_ensemble([two_logs], aircraft, clean, progress=False)
+    (two_logs / "garbage.bin").write_bytes(b"\xa3\x95" + os.urandom(300))
+    (two_logs / "empty.tlog").write_bytes(b"")
+    data = (two_logs / "cruise_b.tlog").read_bytes()
+    (two_logs / "cut.ulg").write_bytes(b"not a ulog at all")
+    out = tmp_path / "dirty"
+    code = main(["ensemble", str(two_logs), "--out", str(out), "--aircraft", "paper-table3"])
+    assert code == 3
+    doc = json.loads((out / "summary.json").read_text())
+    failed = {Path(f["log"]).name: f["reason"] for f in doc["failed"]}
+    assert set(failed) == {"garbage.bin", "empty.tlog", "cut.ulg"} and all(failed.values())
+    pd.testing.assert_frame_equal(_rows(out), _rows(clean))
+    assert data == (two_logs / "cruise_b.tlog").read_bytes()
+
+
+def test_a_crashing_or_hanging_worker_is_isolated_and_quarantined(two_logs, tmp_path, aircraft, monkeypatch):
+    real = batch.identify_log
+
+    def flaky(path, *a, **k):
+        if Path(path).name == "cruise_b.tlog":
+            os._exit(9)  # a segfaulting C extension, as the worker sees it
+        if Path(path).name == "cruise_d.mcap":
+            time.sleep(60)
+        return real(path, *a, **k)
+
+    monkeypatch.setattr(batch, "identify_log", flaky)
+    logs = batch.find_logs([two_logs])
+    out = tmp_path / "ens"
+    for attempt in range(batch.QUARANTINE_AFTER):
+        res = batch.run_batch(logs, aircraft, out, timeout_s=3, progress=False)
+        reasons = {Path(o.path).name: o.reason for o in res.outcomes}
+        assert "exit code 9" in reasons["cruise_b.tlog"] and "timed out" in reasons["cruise_d.mcap"]
+    res = batch.run_batch(logs, aircraft, out, timeout_s=3, progress=False)
+    assert all("quarantined" in o.reason for o in res.outcomes)
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning", "ignore::UserWarning")
+def test_dask_cluster_gives_the_same_results(two_logs, tmp_path, aircraft):
+    from distributed import LocalCluster
+
+    local = tmp_path / "local"
+    run_ensemble([two_logs], aircraft, local, progress=False)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        remote = tmp_path / "dask"
+        run_ensemble([two_logs], aircraft, remote, scheduler=cluster.scheduler_address, progress=False)
+    pd.testing.assert_frame_equal(_rows(remote), _rows(local))
+
+
+def test_killed_batch_resumes_to_identical_outputs(two_logs, tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "pipeline.cli", "ensemble", str(two_logs), "--out", str(out), "--aircraft", "paper-table3"]
+    for delay in (0.8, 1.6):
+        proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert subprocess.run(cmd, cwd=ROOT, capture_output=True).returncode == 0
+    clean = tmp_path / "clean"
+    assert subprocess.run([*cmd[:-4], "--out", str(clean), "--aircraft", "paper-table3"], cwd=ROOT,
+                          capture_output=True).returncode == 0
+    pd.testing.assert_frame_equal(_rows(out), _rows(clean))
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+    parts = sorted(p.name for p in (out / "parts").iterdir())
+    assert len([p for p in parts if p.endswith(".parquet")]) == 2
