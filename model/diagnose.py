@@ -94,9 +94,13 @@ class Diagnosis:
 
     @property
     def gap_shrink(self) -> float:
-        """Fraction of the base model's gap removed: the gap is the misfit above the noise (1)."""
+        """Fraction of the base model's gap removed: the gap is the misfit above the noise (1).
+
+        Capped at 1: a final misfit below 1 only says the noise estimate (good to some 20 %)
+        ran a little high; the gap is closed.
+        """
         ex = self.misfit_base - 1.0
-        return float((self.misfit_base - self.misfit_final) / ex) if ex > 0 else 0.0
+        return float(min((self.misfit_base - self.misfit_final) / ex, 1.0)) if ex > 0 else 0.0
 
     @property
     def raw_shrink(self) -> float:
@@ -128,8 +132,12 @@ class Diagnosis:
         for s in self.steps:
             alt = f" (indistinguishable from {', '.join(s.indistinguishable_from)} with these data)" if s.indistinguishable_from else ""
             parts.append(f"{s.effect}{alt}")
-        shrink = (f"{100 * self.gap_shrink:.0f} % of the gap above the noise removed" if self.misfit_base > 1.0
-                  else "the base model was already within the noise; the effect is significant but small")
+        if self.misfit_base <= 1.0:
+            shrink = "the base model was already within the noise; the effect is significant but small"
+        elif self.misfit_final <= 1.05:
+            shrink = "what remains is noise"
+        else:
+            shrink = f"{100 * self.gap_shrink:.0f} % of the gap above the noise removed"
         return f"missing: {'; then '.join(parts)}; misfit {self.misfit_base:.2f} -> {self.misfit_final:.2f} x noise ({shrink})"
 
 

@@ -38,11 +38,12 @@ from .response import OUTPUTS, PARAMETERS, ModelName, ResponseBasis, StackedBasi
 PAPER_FOUR: Final = ("CLa_t", "Cmq", "Cmde", "CLde")
 
 #: Physical bounds that keep an iteration out of nonsense; an estimate on a bound is flagged.
+#: Delays and lags cannot be negative: a "lead" would only stand in for some other effect.
 BOUNDS: Final = MappingProxyType({
     "CLa_w": (0.05, 12.0), "CLa_t": (0.05, 12.0), "deps_dalpha": (0.0, 0.95),
     "Cmq": (-200.0, 20.0), "Cmde": (-20.0, 20.0), "CLde": (-10.0, 10.0), "Cmadot": (-100.0, 100.0),
-    "k_lift": (-2.0, 4.0), "k_downwash": (-2.0, 4.0), "tau_de": (-0.1, 0.5),
-    "tau_alpha": (-0.1, 0.5), "tau_q": (-0.1, 0.5), "x_vane": (-10.0, 10.0), "T_alpha": (0.0, 1.0),
+    "k_lift": (-2.0, 4.0), "k_downwash": (-2.0, 4.0), "tau_de": (0.0, 0.5),
+    "tau_alpha": (0.0, 0.5), "tau_q": (0.0, 0.5), "x_vane": (-10.0, 10.0), "T_alpha": (0.0, 1.0),
 })
 
 #: Parameters that enter the equations of motion linearly (equation-error start).

@@ -33,7 +33,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         effects = parse_effects(args.effect or [])
         fmt = {"bin": "dataflash", "ulg": "ulog"}.get(args.format, args.format)
         entry = simulate_one(_aircraft(args.aircraft), args.maneuver, fmt, Path(args.out),
-                             seed=args.seed, effects=effects, repeats=args.repeats)
+                             seed=args.seed, effects=effects, repeats=args.repeats, sigma_w=args.turbulence)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     print(f"wrote {Path(args.out).parent / entry['file']}: {len(entry['maneuvers'])} {args.maneuver} maneuvers, "
@@ -50,6 +50,8 @@ def reg_simulate(sub: Any) -> None:
     p.add_argument("--out", required=True, help="log file to write")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--repeats", type=int, default=4, help="maneuvers in the log (default 4)")
+    p.add_argument("--turbulence", type=float, default=0.5, metavar="SIGMA_W",
+                   help="RMS vertical gust velocity [m/s] (default 0.5, light turbulence; 0 for still air)")
     p.add_argument("--effect", action="append", metavar="NAME=VALUE",
                    help="add an effect to the truth (repeatable), e.g. unsteady=1, input_delay=0.04")
     p.set_defaults(func=cmd_simulate)

@@ -161,7 +161,7 @@ def run_campaign(path: Path, out: Path, *, command: str) -> Path:
 
 
 def simulate_one(aircraft: Aircraft, maneuver: str, fmt: str, out: Path, *, seed: int,
-                 effects: Mapping[str, float], repeats: int = 4) -> dict[str, Any]:
+                 effects: Mapping[str, float], repeats: int = 4, sigma_w: float = 0.5) -> dict[str, Any]:
     """`indicial simulate`: a log with ``repeats`` maneuvers of one kind."""
     if not out.suffix:
         out = out.with_suffix(FORMAT_SUFFIX[fmt])
@@ -169,7 +169,10 @@ def simulate_one(aircraft: Aircraft, maneuver: str, fmt: str, out: Path, *, seed
         raise ValueError(f"{out}: this format writes {FORMAT_SUFFIX[fmt]} files; name the output accordingly")
     if repeats < 1:
         raise ValueError(f"{repeats=} must be at least 1")
-    spec = LogSpec(file=out.name, maneuvers=tuple([maneuver] * repeats), effects=dict(effects), seed=seed)
+    if sigma_w < 0:
+        raise ValueError(f"--turbulence {sigma_w}: an RMS gust velocity cannot be negative [m/s]")
+    spec = LogSpec(file=out.name, maneuvers=tuple([maneuver] * repeats), effects=dict(effects), seed=seed,
+                   sigma_w=sigma_w)
     return simulate_log(aircraft, spec, out.parent)
 
 
