@@ -84,6 +84,10 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        if exc.filename is None:  # say which file, e.g. for a full disk
+            exc.filename = str(path)
+        raise
     finally:
         if tmp.exists():
             tmp.unlink()

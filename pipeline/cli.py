@@ -9,6 +9,7 @@ to stderr.
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import os
 import sys
@@ -101,6 +102,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except (UsageError, IngestError, AircraftConfigError, FileNotFoundError, IsADirectoryError) as exc:
         print(f"indicial {args.command}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            where = f" writing {exc.filename}" if exc.filename else ""
+            print(f"indicial {args.command}: disk full{where}; nothing half-written was left, "
+                  "and finished logs are kept for the rerun", file=sys.stderr)
+            return EXIT_USAGE
+        if os.environ.get("INDICIAL_DEBUG"):
+            raise
+        print(f"indicial {args.command}: {exc.strerror or exc}{f': {exc.filename}' if exc.filename else ''}",
+              file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"indicial {args.command}: interrupted; finished work is kept", file=sys.stderr)

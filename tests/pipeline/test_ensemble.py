@@ -134,3 +134,24 @@ def test_killed_batch_resumes_to_identical_outputs(two_logs, tmp_path):
     assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
     parts = sorted(p.name for p in (out / "parts").iterdir())
     assert len([p for p in parts if p.endswith(".parquet")]) == 2
+
+
+def test_full_disk_is_reported_and_leaves_nothing_half_written(two_logs, tmp_path, monkeypatch, capsys):
+    import errno
+
+    real_replace = os.replace
+
+    def no_space(src, dst):
+        if str(dst).endswith(("results.parquet", "summary.json", "report.html")):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", no_space)
+    out = tmp_path / "full"
+    assert main(["ensemble", str(two_logs), "--out", str(out), "--aircraft", "paper-table3"]) == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]  # progress lines come before it
+    assert last.startswith("indicial ensemble: disk full writing") and "results.parquet" in last
+    assert not (out / "results.parquet").exists()
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert main(["ensemble", str(two_logs), "--out", str(out), "--aircraft", "paper-table3"]) == 0
