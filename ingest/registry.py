@@ -9,6 +9,7 @@ and ``sysid_windows(log)``; adapters (and their upstream libraries) are imported
 from __future__ import annotations
 
 import importlib
+from collections.abc import Mapping
 from pathlib import Path
 from types import ModuleType
 from typing import Final
@@ -60,13 +61,26 @@ def sniff(path: str | Path) -> FormatName:
                            f"(first bytes {head[:8].hex(' ')})")
 
 
-def open_log(path: str | Path) -> FlightLog:
-    """Read any supported log into a FlightLog (the format found from its content)."""
-    return adapter(sniff(path)).read(path)
+TopicMap = Mapping[str, Mapping[str, object]]
 
 
-def canonical_channels(log: FlightLog, elevator: ElevatorSetup) -> dict[str, Channel]:
+def open_log(path: str | Path, *, topic_map: TopicMap | None = None) -> FlightLog:
+    """Read any supported log into a FlightLog (the format found from its content).
+
+    ``topic_map`` (canonical name -> {topic, field, scale}) names where an MCAP recording
+    keeps a channel the presets do not know; the other formats have fixed message types and
+    ignore it.
+    """
+    fmt = sniff(path)
+    if fmt == "mcap" and topic_map:
+        return adapter(fmt).read(path, mapping=topic_map)
+    return adapter(fmt).read(path)
+
+
+def canonical_channels(log: FlightLog, elevator: ElevatorSetup, *, topic_map: TopicMap | None = None) -> dict[str, Channel]:
     """Canonical channels (SI, with provenance) of a log read by ``open_log``."""
+    if log.format == "mcap" and topic_map:
+        return adapter(log.format).canonical(log, elevator, mapping=topic_map)
     return adapter(log.format).canonical(log, elevator)
 
 

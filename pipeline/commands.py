@@ -24,6 +24,23 @@ def _aircraft(name: str | None) -> Aircraft:
     return Aircraft.load(name or "paper-table3")
 
 
+def _topic_map(args: argparse.Namespace) -> tuple:
+    from .cli import UsageError
+    from .identify import load_topic_map
+
+    if not getattr(args, "topic_map", None):
+        return ()
+    try:
+        return load_topic_map(args.topic_map)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _add_topic_map(p: Any) -> None:
+    p.add_argument("--topic-map", metavar="FILE.toml",
+                   help="where an MCAP recording keeps channels the presets do not know ([q] topic/field/scale ...)")
+
+
 # -- simulate -----------------------------------------------------------------------
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .cli import UsageError
@@ -75,15 +92,17 @@ def reg_campaign(sub: Any) -> None:
 
 
 # -- inspect --------------------------------------------------------------------------
-def inspect_doc(path: Path, aircraft: Aircraft) -> dict[str, Any]:
+def inspect_doc(path: Path, aircraft: Aircraft, topic_map: tuple = ()) -> dict[str, Any]:
     """The `inspect --json` document."""
     from ingest import ElevatorSetup
     from ingest.maneuvers import detect_maneuvers
     from ingest.registry import canonical_channels, open_log, sysid_windows
     from ingest.resample import resample
 
-    log = open_log(path)
-    chans = canonical_channels(log, ElevatorSetup(throw_rad=aircraft.elevator_throw_rad, sign=aircraft.elevator_sign))
+    tm = {name: dict(items) for name, items in topic_map}
+    log = open_log(path, topic_map=tm)
+    chans = canonical_channels(log, ElevatorSetup(throw_rad=aircraft.elevator_throw_rad, sign=aircraft.elevator_sign),
+                               topic_map=tm)
     t0 = min(float(c.time_s[0]) for c in chans.values() if c.time_s.size)
     wanted = {k: chans[k] for k in ("alpha", "q", "de", "airspeed", "rho", "altitude", "phi") if k in chans}
     grid = resample(wanted, 50.0)
@@ -106,7 +125,7 @@ def inspect_doc(path: Path, aircraft: Aircraft) -> dict[str, Any]:
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
-    doc = inspect_doc(Path(args.log), _aircraft(args.aircraft))
+    doc = inspect_doc(Path(args.log), _aircraft(args.aircraft), _topic_map(args))
     if args.json:
         _dump(doc)
         return EXIT_OK
@@ -131,6 +150,7 @@ def reg_inspect(sub: Any) -> None:
     p.add_argument("log")
     p.add_argument("--aircraft", default=None, help="for the elevator throw and sign (default paper-table3)")
     p.add_argument("--json", action="store_true")
+    _add_topic_map(p)
     p.set_defaults(func=cmd_inspect)
 
 
@@ -145,7 +165,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
     aircraft = _aircraft(args.aircraft)
     models = ("steady", "unsteady") if args.model == "both" else (args.model,)
-    settings = IdentifySettings(models=models)
+    settings = IdentifySettings(models=models, topic_map=_topic_map(args))
     digest = settings.digest(aircraft)
     maneuvers, rows, failed = [], [], []
     paths = [str(p) for p in find_logs(args.log)]
@@ -195,6 +215,7 @@ def reg_identify(sub: Any) -> None:
     p.add_argument("--model", choices=["steady", "unsteady", "both"], default="both")
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", help="Parquet file for the results table")
+    _add_topic_map(p)
     p.set_defaults(func=cmd_identify)
 
 
@@ -203,7 +224,10 @@ def cmd_ensemble(args: argparse.Namespace) -> int:
     from .ensemble import run_ensemble
 
     out = Path(args.out)
-    summary = run_ensemble(args.path, _aircraft(args.aircraft), out, jobs=args.jobs, scheduler=args.scheduler)
+    from .identify import IdentifySettings
+
+    summary = run_ensemble(args.path, _aircraft(args.aircraft), out, jobs=args.jobs, scheduler=args.scheduler,
+                           settings=IdentifySettings(topic_map=_topic_map(args)))
     print(f"{summary['n_logs']} logs, {summary['n_maneuvers']} maneuvers; report: {out / 'report.html'}", file=sys.stderr)
     for line in summary["verdicts"].get("reading", []):
         print(line)
@@ -219,6 +243,7 @@ def reg_ensemble(sub: Any) -> None:
     p.add_argument("--out", required=True, help="folder for results.parquet, summary.json, report.html")
     p.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    _add_topic_map(p)
     p.set_defaults(func=cmd_ensemble)
 
 
@@ -229,7 +254,7 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
 
     try:
         dg, doc = run_diagnose(args.log, _aircraft(args.aircraft), base=args.base,
-                               out_dir=Path(args.out) if args.out else None)
+                               out_dir=Path(args.out) if args.out else None, topic_map=_topic_map(args))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     if args.json:
@@ -255,6 +280,7 @@ def reg_diagnose(sub: Any) -> None:
     p.add_argument("--base", choices=["steady", "unsteady"], default="steady")
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", help="folder for diagnose.html, diagnose.json and the figures")
+    _add_topic_map(p)
     p.set_defaults(func=cmd_diagnose)
 
 

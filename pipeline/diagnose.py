@@ -24,9 +24,10 @@ from .batch import atomic_write_bytes, atomic_write_text, find_logs
 from .identify import IdentifySettings, identify_log
 
 
-def collect_items(paths: Sequence[Path], aircraft: Aircraft, *, base: str = "steady") -> tuple[list, list[dict]]:
+def collect_items(paths: Sequence[Path], aircraft: Aircraft, *, base: str = "steady",
+                  topic_map: tuple = ()) -> tuple[list, list[dict]]:
     """(ManeuverData, Aircraft at its flight condition) for every accepted maneuver, and their labels."""
-    settings = IdentifySettings(models=(base,))
+    settings = IdentifySettings(models=(base,), topic_map=topic_map)
     items, labels = [], []
     for p in paths:
         res = identify_log(p, aircraft, settings)
@@ -39,12 +40,13 @@ def collect_items(paths: Sequence[Path], aircraft: Aircraft, *, base: str = "ste
 
 
 def run_diagnose(inputs: Sequence[str | Path], aircraft: Aircraft, *, base: str = "steady",
-                 out_dir: Path | None = None, alpha: float = 0.01) -> tuple[Diagnosis, dict[str, Any]]:
+                 out_dir: Path | None = None, alpha: float = 0.01,
+                 topic_map: tuple = ()) -> tuple[Diagnosis, dict[str, Any]]:
     """The workflow from log files to a Diagnosis and its JSON document (and files in out_dir)."""
     paths = find_logs(inputs)
     if not paths:
         raise FileNotFoundError(f"no log files found in {', '.join(map(str, inputs))}")
-    items, labels = collect_items(paths, aircraft, base=base)
+    items, labels = collect_items(paths, aircraft, base=base, topic_map=topic_map)
     if len(items) < 2:
         raise ValueError(f"diagnose needs at least 2 identified maneuvers; the logs gave {len(items)}")
     dg = diagnose(items, base=base, alpha=alpha)  # type: ignore[arg-type]

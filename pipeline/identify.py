@@ -47,6 +47,9 @@ class IdentifySettings:
         Which models to fit.
     free : tuple of str
         Parameters to estimate.
+    topic_map : tuple
+        Where an MCAP recording keeps channels the presets do not know, as sorted
+        ``(canonical, ((key, value), ...))`` pairs (``load_topic_map`` makes it from TOML).
     """
 
     rate_hz: float = 50.0
@@ -55,6 +58,11 @@ class IdentifySettings:
     min_record_s: float = 10.0
     models: tuple[str, ...] = ("steady", "unsteady")
     free: tuple[str, ...] = PAPER_FOUR
+    topic_map: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = ()
+
+    @property
+    def topic_map_dict(self) -> dict[str, dict[str, Any]]:
+        return {name: dict(items) for name, items in self.topic_map}
 
     def digest(self, aircraft: Aircraft) -> str:
         """Hash of these settings and the aircraft (provenance and resume key)."""
@@ -112,6 +120,32 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
+def load_topic_map(path: str | Path) -> tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]:
+    """A topic-map TOML: one table per canonical channel with ``topic``, ``field`` and ``scale``::
+
+        [q]
+        topic = "/my_robot/imu"
+        field = "angular_velocity.y"
+        scale = -1.0          # FLU to FRD
+    """
+    import tomllib
+
+    from ingest.mcap_file import parse_mapping
+
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"{p}: topic map not found") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{p}: topic map is not valid TOML ({exc})") from None
+    try:
+        parse_mapping(data)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{p}: {exc}") from None
+    return tuple(sorted((k, tuple(sorted(v.items()))) for k, v in data.items()))
+
+
 def maneuver_grid(duration_s: float, band_hz: tuple[float, float]) -> np.ndarray:
     """Multiples of 1/T inside the band [Hz]: the grid on which the transforms are independent."""
     df = 1.0 / duration_s
@@ -122,9 +156,9 @@ def maneuver_grid(duration_s: float, band_hz: tuple[float, float]) -> np.ndarray
 def identify_log(path: str | Path, aircraft: Aircraft, settings: IdentifySettings | None = None) -> LogResult:
     """Identify every accepted maneuver of one log with the settings' models."""
     settings = settings or IdentifySettings()
-    log = open_log(path)
+    log = open_log(path, topic_map=settings.topic_map_dict)
     elevator = ElevatorSetup(throw_rad=aircraft.elevator_throw_rad, sign=aircraft.elevator_sign)
-    chans = canonical_channels(log, elevator)
+    chans = canonical_channels(log, elevator, topic_map=settings.topic_map_dict)
     wanted = {k: chans[k] for k in ("alpha", "q", "de", "airspeed", "rho", "altitude", "phi") if k in chans}
     grid = resample(wanted, settings.rate_hz)
     t = grid.time_s

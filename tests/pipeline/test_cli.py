@@ -70,3 +70,17 @@ def test_simulate_every_format_reads_back(tmp_path, capsys):
         assert main(["inspect", str(out), "--json"]) == 0
         doc = json.loads(capsys.readouterr().out)
         assert [m["input"] for m in doc["maneuvers"]] == ["3211", "3211"]
+
+
+def test_topic_map_toml_redirects_a_channel(tmp_path, capsys, sample_paths):
+    mcap = next(p for p in sample_paths if p.name == "cruise_d.mcap")
+    tm = tmp_path / "map.toml"
+    tm.write_text('[alpha]\ntopic = "/fmu/out/airflow_aoa"\nfield = "aoa_rad"\nscale = 1.0\n')
+    assert main(["inspect", str(mcap), "--json", "--topic-map", str(tm)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert "user mapping" in doc["channels"]["alpha"]["source"]
+    assert len([m for m in doc["maneuvers"] if m["accepted"]]) == 5
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[warp]\ntopic = "/x"\nfield = "y"\n')
+    assert main(["identify", str(mcap), "--topic-map", str(bad)]) == 2
+    assert "bad.toml" in capsys.readouterr().err
