@@ -3,6 +3,7 @@
 from .channels import CANONICAL, REQUIRED
 from .errors import DamagedLog, IngestError, MissingChannel, UnknownFormat
 from .flightlog import Channel, FlightLog, LogIssue, Topic
+from .bounded import open_log_bounded
 from .registry import canonical_channels, open_log, sniff, write_log
 from .truth import ElevatorSetup, ServoSetup, SimulatedFlight, SysIdRun, TrueManeuver
 
@@ -24,6 +25,7 @@ __all__ = [
     "UnknownFormat",
     "canonical_channels",
     "open_log",
+    "open_log_bounded",
     "sniff",
     "write_log",
 ]

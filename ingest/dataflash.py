@@ -80,6 +80,8 @@ _CHAR_DTYPE: Final = {
     "I": "<u4", "f": "<f4", "d": "<f8", "n": "S4", "N": "S16", "Z": "S64", "c": "<i2",
     "C": "<u2", "e": "<i4", "E": "<u4", "L": "<i4", "M": "u1", "q": "<i8", "Q": "<u8",
 }  # fmt: skip
+_INTEGER_CHARS: Final = "bBhHiIMqQ"  # format characters of integer fields (unscaled)
+_STRING_CHARS: Final = "nNZ"
 #: format character -> pymavlink's multiplier; it divides by 1/multiplier, and so do we
 _CHAR_MULT: Final = {"c": 0.01, "C": 0.01, "e": 0.01, "E": 0.01, "L": 1.0e-7}
 
@@ -312,8 +314,9 @@ def _decode(data: npt.NDArray[np.uint8], fmt: _Format, offsets: npt.NDArray[np.i
 def _fmtu_instances(data: npt.NDArray[np.uint8], walk: _Walk) -> dict[int, str]:
     """{type: instance column} from FMTU records whose UnitIds mark a field with '#'."""
     fmtu = next((f for f in walk.formats.values() if f.name == "FMTU"), None)
-    if fmtu is None or not {"FmtType", "UnitIds"} <= set(fmtu.columns):
-        return {}
+    if (fmtu is None or not {"FmtType", "UnitIds"} <= set(fmtu.columns)
+            or fmtu.char("FmtType") not in _INTEGER_CHARS or fmtu.char("UnitIds") not in _STRING_CHARS):
+        return {}  # no FMTU, or one laid out unlike ArduPilot's: the default instance columns
     cols = _decode(data, fmtu, walk.offsets(fmtu.type))
     found: dict[int, str] = {}
     for mtype, units in zip(cols["FmtType"], cols["UnitIds"]):
@@ -321,6 +324,19 @@ def _fmtu_instances(data: npt.NDArray[np.uint8], walk: _Walk) -> dict[int, str]:
         if fmt is not None and "#" in ids and ids.index("#") < len(fmt.columns):
             found[fmt.type] = fmt.columns[ids.index("#")]
     return found
+
+
+def _usable_layouts(raw: Mapping[str, _Columns]) -> tuple[dict[str, _Columns], list[LogIssue]]:
+    """``raw`` without PARM and MSG when their FMT gives the fields ``_assemble`` reads another
+    kind (a string where a number belongs, an array): those are reported, not read."""
+    usable, issues = dict(raw), []
+    for name, column in (("PARM", "Value"), ("MSG", "TimeUS")):
+        values = raw.get(name, {}).get(column)
+        if values is not None and not (isinstance(values, np.ndarray) and values.ndim == 1):
+            del usable[name]
+            issues.append(LogIssue(kind="corrupt", message=f"{name} records ignored: their FMT makes {column} "
+                                   "something other than a number"))
+    return usable, issues
 
 
 def _default_instance(fmt: _Format) -> str | None:
@@ -349,13 +365,14 @@ def _fast_columns(buf: bytes, walk: _Walk) -> tuple[dict[str, _Columns], dict[st
 # --- assembling a FlightLog -----------------------------------------------------------
 
 
+@np.errstate(invalid="ignore")  # copying a float32 signalling NaN from the file to float64 warns
 def _topics(name: str, cols: Mapping[str, npt.NDArray | list[str]], instance: str | None) -> dict[str, Topic]:
     """One message type's columns as topics, split by instance when it has one."""
     numeric = {k: v for k, v in cols.items() if isinstance(v, np.ndarray) and v.ndim == 1}
     if "TimeUS" not in numeric or numeric["TimeUS"].size == 0:
         return {}  # a FMT without records is no topic
     time_s = numeric["TimeUS"].astype(np.float64) * 1e-6
-    if instance is None or instance not in numeric:
+    if instance is None or instance not in numeric or numeric[instance].dtype.kind not in "iub":
         return {name: Topic(time_s=time_s, columns=numeric)}
     inst = numeric[instance]
     topics = {}
@@ -368,6 +385,8 @@ def _topics(name: str, cols: Mapping[str, npt.NDArray | list[str]], instance: st
 def _assemble(path: str, raw: Mapping[str, Mapping[str, npt.NDArray | list[str]]],
               instances: Mapping[str, str | None], issues: Sequence[LogIssue], partial: bool) -> FlightLog:
     """The FlightLog from decoded columns; shared by the fast and the reference reader."""
+    raw, unusable = _usable_layouts(raw)
+    issues = [*issues, *unusable]
     params: dict[str, float] = {}
     parm = raw.get("PARM", {})
     for name, value in zip(parm.get("Name", []), parm.get("Value", [])):

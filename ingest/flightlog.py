@@ -22,7 +22,10 @@ FormatName = Literal["dataflash", "tlog", "ulog", "mcap"]
 
 
 def _frozen(a: npt.ArrayLike, dtype: type = np.float64) -> npt.NDArray:
-    arr = np.array(a, dtype=dtype)  # always a copy: the caller's array stays theirs
+    # Always a copy: the caller's array stays theirs. A signalling NaN in a damaged log's
+    # float32 column must not raise "invalid value" while being widened.
+    with np.errstate(invalid="ignore"):
+        arr = np.array(a, dtype=dtype)
     arr.setflags(write=False)
     return arr
 

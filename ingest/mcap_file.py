@@ -62,6 +62,8 @@ MAVROS_IMU: Final = "/mavros/imu/data"
 MAVROS_RC_OUT: Final = "/mavros/rc/out"
 _PX4_TOPIC: Final = re.compile(r"^/fmu/out/(?P<name>[a-z0-9_]+?)(?:_v(?P<version>[0-9]+))?$")
 _MAX_CHUNK_BYTES: Final = 1 << 30
+_INFLATION_RATIO: Final = 64  # all chunks together may hold this many times the file size ...
+_INFLATION_FLOOR: Final = 8 << 20  # ... or this many bytes [bytes], whichever is more
 _MESSAGE_HEADER: Final = 31  # opcode 1 + length 8 + channel 2 + sequence 4 + log_time 8 + publish_time 8
 Encoding = Literal["ros2", "json"]
 
@@ -369,6 +371,7 @@ class _Assembly:
     issues: list[LogIssue] = field(default_factory=list)
     partial: bool = False
 
+    @np.errstate(invalid="ignore")  # copying a float32 signalling NaN from the file to float64 warns
     def add(self, topic: str, columns: Mapping[str, np.ndarray], log_time_ns: np.ndarray) -> None:
         """Add a decoded channel; of two versions of one PX4 topic the newer wins."""
         key, version = topic_key(topic), _topic_version(topic)
@@ -479,11 +482,35 @@ class _Gathered:
         return log[order], [flat[i] for i in order]
 
 
-def _decompress(chunk: Any, limit: int, validate_crc: bool) -> bytes:
-    """Uncompressed chunk records, refusing declared sizes that would exhaust memory."""
+@dataclass(kw_only=True)
+class _Inflation:
+    """What chunk decompression may still produce [bytes]: ``per_chunk`` for any one chunk
+    (memory), ``left`` for all of them together. The second bounds the time: the library walks
+    a chunk record by record (about 7 MB/s of empty records), and a few kilobytes of zstd can
+    declare a gigabyte of them.
+    """
+
+    per_chunk: int
+    left: int
+
+    @classmethod
+    def for_file(cls, size: int, per_chunk: int) -> _Inflation:
+        return cls(per_chunk=per_chunk, left=max(_INFLATION_FLOOR, _INFLATION_RATIO * size))
+
+    def take(self, n: int) -> None:
+        """Account for a chunk of ``n`` uncompressed bytes, or refuse it."""
+        if n > self.per_chunk:
+            raise _Damage("corrupt", f"chunk declares {n} uncompressed bytes, more than the limit {self.per_chunk}")
+        if n > self.left:
+            raise _Damage("corrupt", f"chunk declares {n} uncompressed bytes, more than the limit of "
+                          f"{_INFLATION_RATIO} times the file size on all chunks ({self.left} left)")
+        self.left -= n
+
+
+def _decompress(chunk: Any, limit: _Inflation, validate_crc: bool) -> bytes:
+    """Uncompressed chunk records, refusing declared sizes that would exhaust memory or time."""
     n = chunk.uncompressed_size
-    if n > limit:
-        raise _Damage("corrupt", f"chunk declares {n} uncompressed bytes, more than the limit {limit}")
+    limit.take(n)
     if chunk.compression == "zstd":
         import zstandard
 
@@ -505,7 +532,7 @@ def _decompress(chunk: Any, limit: int, validate_crc: bool) -> bytes:
     return raw
 
 
-def _read_chunk(f: Any, index: Any, size: int, limit: int, validate_crc: bool) -> bytes:
+def _read_chunk(f: Any, index: Any, size: int, limit: _Inflation, validate_crc: bool) -> bytes:
     """The decompressed records of the chunk an index entry points to."""
     from mcap.data_stream import ReadDataStream
     from mcap.records import Chunk
@@ -574,7 +601,7 @@ def _scan_chunk(raw: bytes, order: int, gathered: Mapping[int, _Gathered]) -> No
         gathered[cid].payloads.append(payloads)
 
 
-def _gather_indexed(f: Any, summary: Any, wanted_ids: Collection[int], size: int, limit: int,
+def _gather_indexed(f: Any, summary: Any, wanted_ids: Collection[int], size: int, limit: _Inflation,
                     validate_crc: bool, issues: list[LogIssue]) -> dict[int, _Gathered]:
     """Wanted channels' messages via the summary: only chunks that hold them are read."""
     gathered = {cid: _Gathered() for cid in wanted_ids}
@@ -637,7 +664,7 @@ def _damage_kind(e: Exception) -> str:
     return "truncated" if isinstance(e, (EndOfFile, struct.error, InvalidMagic, RecordLengthLimitExceeded)) else "corrupt"
 
 
-def _gather_streaming(f: Any, wanted: Callable[[str], bool], size: int, limit: int, validate_crc: bool,
+def _gather_streaming(f: Any, wanted: Callable[[str], bool], size: int, limit: _Inflation, validate_crc: bool,
                       issues: list[LogIssue]) -> tuple[_Stream, bool]:
     """Read the records in file order up to the first damage; returns (found, partial)."""
     from mcap.records import Chunk
@@ -760,7 +787,8 @@ def _assemble(out: _Assembly, channels: Mapping[int, Any], schemas: Mapping[int,
 
 
 def _read_open(f: Any, out: _Assembly, size: int, wanted: Callable[[str], bool], validate_crcs: bool,
-               limit: int) -> None:
+               max_chunk_bytes: int) -> None:
+    limit = _Inflation.for_file(size, max_chunk_bytes)
     summary = _summary(f, size)
     if summary is not None and summary.chunk_indexes:
         ids = [cid for cid, ch in summary.channels.items() if wanted(ch.topic)]
@@ -800,7 +828,8 @@ def read(path: str | Path, *, mapping: Mapping[str, Mapping[str, Any]] | None = 
         Raise DamagedLog on any damage instead of reading what can be read.
     max_chunk_bytes : int
         Largest uncompressed chunk accepted [bytes]; guards against declared sizes that
-        would exhaust memory.
+        would exhaust memory. All chunks read together may hold at most 64 times the file
+        size (at least 8 MiB): more is a compression bomb, refused chunk by chunk.
 
     Returns
     -------

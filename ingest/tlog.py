@@ -57,6 +57,7 @@ from .truth import ElevatorSetup, SimulatedFlight
 _UNIX_MIN_US: Final = 946_684_800_000_000  # 2000-01-01: earlier is not a plausible tlog time
 _UNIX_MAX_US: Final = 4_102_444_800_000_000  # 2100-01-01
 _RESYNC_WINDOW_US: Final = 3 * 24 * 3600 * 1_000_000  # as mavlogfile: a jump beyond 3 days is not a time
+_RESYNC_SCAN: Final = 4096  # bytes searched for a packet magic at a time while resynchronising
 _V1, _V2 = 0xFE, 0xFD
 _MAV_TYPE_GCS, _MAV_AUTOPILOT_INVALID = 6, 8  # HEARTBEATs that are not the vehicle's
 _MIN_HEAD: Final = 11  # receive time, magic, length and (MAVLink 2) flags: what sizes a record
@@ -159,15 +160,20 @@ def _stamp(buf: bytes, pos: int) -> int:
 
 def _resync(buf: bytes, pos: int, last_us: int) -> int | None:
     """The next record start after ``pos``: a packet magic, a receive time within 3 days of
-    ``last_us``, and a following record (or the end of the file)."""
+    ``last_us``, and a following record (or the end of the file).
+
+    The magic bytes are searched window by window, so that a file damaged in many places
+    costs time in proportion to its size, not to its size times the number of places.
+    """
     n = len(buf)
     data = np.frombuffer(buf, np.uint8)
-    for cand in np.flatnonzero((data[pos + 9:] == _V2) | (data[pos + 9:] == _V1)) + pos + 1:
-        cand = int(cand)
-        end = _record_end(buf, cand)
-        if 0 < end <= n and abs(_stamp(buf, cand) - last_us) <= _RESYNC_WINDOW_US:
-            if end == n or (0 < _record_end(buf, end) and abs(_stamp(buf, end) - last_us) <= _RESYNC_WINDOW_US):
-                return cand
+    for first in range(pos + 9, n, _RESYNC_SCAN):  # byte 8 of a record at pos + 1 onwards
+        window = data[first:first + _RESYNC_SCAN]
+        for cand in (np.flatnonzero((window == _V2) | (window == _V1)) + first - 8).tolist():
+            end = _record_end(buf, cand)
+            if 0 < end <= n and abs(_stamp(buf, cand) - last_us) <= _RESYNC_WINDOW_US:
+                if end == n or (0 < _record_end(buf, end) and abs(_stamp(buf, end) - last_us) <= _RESYNC_WINDOW_US):
+                    return cand
     return None
 
 
@@ -349,6 +355,7 @@ def _clock_offset(raw: Mapping[str, Mapping[str, Any]]) -> float | None:
     return best
 
 
+@np.errstate(invalid="ignore")  # copying a float32 signalling NaN from the file to float64 warns
 def _topic(name: str, cols: Mapping[str, Any], offset: float | None) -> Topic | None:
     rx = np.asarray(cols["_rx_s"], dtype=np.float64)
     if name in _CLOCKS:

@@ -2,9 +2,10 @@
 PX4 conventions (topics, parameters, canonical channels) shared with ``mcap_file``.
 
 Reading goes through pyulog, which is the reference; ``read`` adds what pyulog lacks:
-a pre-check of the definitions section (declared sizes, self-referencing types, headers
-that run past the end of the file, all of which make pyulog allocate gigabytes, recurse or
-loop), truncation detection (pyulog stops silently at a cut message), pyulog's
+a pre-check of the definitions section (declared sizes, field counts, self-referencing
+types, headers that run past the end of the file, all of which make pyulog allocate
+gigabytes, recurse or loop), a limit on the fields repeated subscriptions make it expand,
+truncation detection (pyulog stops silently at a cut message), pyulog's
 ``print`` output turned into ``LogIssue`` records, and every library exception turned into
 an ``IngestError`` naming the file.
 
@@ -49,6 +50,11 @@ MAGIC: Final = b"ULog\x01\x12\x35"
 SYNC: Final = b"\x2f\x73\x13\x20\x25\x0c\xbb\x12"
 _HEADER_SIZE: Final = 16
 _MAX_NESTING: Final = 16  # deeper nesting than any PX4 message; guards pyulog's recursion
+#: most fields (and nested-type visits) pyulog may expand for one format; its loop runs once for each
+_MAX_FIELDS: Final = 1 << 16
+#: most fields expanded over all subscriptions of a file (pyulog re-expands the format at each one,
+#: about 3 us per field); a large PX4 log needs a few ten thousand
+_MAX_SUBSCRIBED_FIELDS: Final = 1 << 18
 
 #: ULog basic type -> size [bytes]
 _ULOG_SIZES: Final = MappingProxyType(
@@ -383,52 +389,73 @@ def write(flight: SimulatedFlight, path: str | Path, *, topics: Collection[str] 
 
 
 def _parse_format(text: str) -> tuple[str, list[tuple[str, int]]] | None:
-    """(name, [(type, count)]) of a format message, None where pyulog would reject it too."""
-    name, sep, body = text.partition(":")
-    if not sep:
+    """(name, [(type, count)]) of a format message as pyulog's ``MessageFormat`` reads it
+    (count 1 for a scalar), None where pyulog rejects it.
+
+    It must read what pyulog reads: pyulog takes ``int()`` of the text between the brackets
+    (``a[6_5535]`` is 65535) of the UTF-8 text with bad bytes dropped, and a stricter parse
+    here would let such a format past the size checks unseen.
+    """
+    parts = text.split(":")
+    if len(parts) < 2:
         return None
     fields = []
-    for decl in filter(None, body.split(";")):
-        type_str = decl.split(" ")[0]
-        base, bracket, rest = type_str.partition("[")
-        count = 1
-        if bracket:
-            digits = rest.partition("]")[0]
-            if not digits.isdigit():
-                return None
-            count = int(digits)
-        fields.append((base, count))
-    return name, fields
+    for decl in filter(None, parts[1].split(";")):
+        words = decl.split(" ")
+        if len(words) < 2:
+            return None
+        type_str = words[0]
+        open_at = type_str.find("[")
+        if open_at == -1:
+            fields.append((type_str, 1))
+            continue
+        try:
+            count = int(type_str[open_at + 1:type_str.find("]")])
+        except ValueError:
+            return None
+        # pyulog reads [0] as a scalar; its newer versions reject counts over 65535, older
+        # ones allocate them: either way a count the size check must see
+        fields.append((type_str[:open_at], max(count, 1)))
+    return parts[0], fields
 
 
-def _check_formats(path: Path, formats: Mapping[str, list[tuple[str, int]]]) -> None:
-    """Reject formats whose flattened size exceeds a ULog message, cycles and deep nesting."""
-    sizes: dict[str, int] = {}
+def _check_formats(path: Path, formats: Mapping[str, list[tuple[str, int]]]) -> dict[str, int]:
+    """Reject formats whose flattened size exceeds a ULog message, that expand into more
+    than ``_MAX_FIELDS`` fields (types of no size nest for free), cycles and deep nesting.
 
-    def size_of(name: str, chain: tuple[str, ...]) -> int:
+    Returns the number of fields pyulog expands for each format (its work per subscription).
+    """
+    costs: dict[str, tuple[int, int]] = {}  # name -> (bytes, fields and nested visits)
+
+    def cost(name: str, chain: tuple[str, ...]) -> tuple[int, int]:
         if name in _ULOG_SIZES:
-            return _ULOG_SIZES[name]
-        if name in sizes or name not in formats:
-            return sizes.get(name, 0)  # unknown types: pyulog flags them as corruption
+            return _ULOG_SIZES[name], 1
+        if name not in formats:
+            return 0, 1  # unknown types: pyulog flags them as corruption and stops there
+        if name in costs:
+            return costs[name]
         if name in chain or len(chain) > _MAX_NESTING:
             raise DamagedLog(path, f"format {chain[0]!r} nests types too deeply or refers to itself ({name!r})")
-        total = 0
+        size, fields = 0, 1
         for type_name, count in formats[name]:
-            total += count * size_of(type_name, chain + (name,))
-            if total > 0xFFFF:
+            s, f = cost(type_name, chain + (name,))
+            size, fields = size + count * s, fields + count * f
+            if size > 0xFFFF:
                 raise DamagedLog(path, f"format {name!r} declares more than 65535 bytes, more than a ULog message holds")
-        sizes[name] = total
-        return total
+            if fields > _MAX_FIELDS:
+                raise DamagedLog(path, f"format {name!r} expands into more than {_MAX_FIELDS} fields")
+        costs[name] = (size, fields)
+        return size, fields
 
-    for name in formats:
-        size_of(name, ())
+    return {name: cost(name, ())[1] for name in formats}
 
 
-def _check_definitions(path: Path, buf: mmap.mmap | bytes) -> None:
+def _check_definitions(path: Path, buf: mmap.mmap | bytes) -> dict[str, int]:
     """Walk the definitions section as pyulog will, rejecting what would trap pyulog.
 
     pyulog's definitions loop seeks backwards on a corrupt header and can loop forever near
     the end of the file; declared array sizes are trusted. Both are checked here first.
+    Returns the fields each format expands into (``_check_formats``).
     """
     size = len(buf)
     if size <= _HEADER_SIZE:
@@ -443,35 +470,60 @@ def _check_definitions(path: Path, buf: mmap.mmap | bytes) -> None:
         if chr(msg_type) not in "FIMPQB" and (msg_type == 0 or msg_size == 0 or msg_size > 10000):
             raise DamagedLog(path, f"corrupt message header in the definitions section (type {msg_type})", offset=pos)
         if chr(msg_type) == "F":
-            parsed = _parse_format(bytes(buf[pos + 3:pos + 3 + msg_size]).decode("utf-8", "replace"))
+            parsed = _parse_format(bytes(buf[pos + 3:pos + 3 + msg_size]).decode("utf-8", "ignore"))  # as pyulog
             if parsed is not None:
                 formats[parsed[0]] = parsed[1]
         pos += 3 + msg_size
-    _check_formats(path, formats)
+    if pos < size < pos + 3:
+        raise DamagedLog(path, "definitions section cut off by the end of the file", offset=pos)
+    return _check_formats(path, formats)
+
+
+class _Expansion(Exception):
+    """Internal: raised through pyulog (which catches only its own few types) to stop it."""
+
+    def __init__(self, message: str, offset: int) -> None:
+        super().__init__(message)
+        self.offset = offset
 
 
 class _TrackedFile:
     """A read-only file handed to pyulog that records where its last complete read ended.
 
     pyulog stops without a word when a message is cut; a file is truncated when the
-    furthest complete read ends before the end of the file. (pyulog reads two pieces per
-    message, so this wrapper costs about a fifth of its time; ``__slots__`` keeps it so.)
+    furthest complete read ends before the end of the file. pyulog also expands a format's
+    fields anew at every subscription ('A' message) to it, so the wrapper counts those fields
+    and stops pyulog past ``_MAX_SUBSCRIBED_FIELDS``. (pyulog reads two pieces per message, so
+    this wrapper costs about a fifth of its time; ``__slots__`` keeps it so.)
     """
 
-    __slots__ = ("_f", "_read", "_pos", "complete_end")
+    __slots__ = ("_f", "_read", "_pos", "complete_end", "_fields", "_subscribing", "expanded")
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, fields: Mapping[str, int]) -> None:
         self._f = open(path, "rb")  # noqa: SIM115 - closed by pyulog or by read()
         self._read = self._f.read
         self._pos = 0
         self.complete_end = 0
+        self._fields = fields  # format name -> fields pyulog expands at each subscription to it
+        self._subscribing = False  # the last read was the header of a subscription ('A')
+        self.expanded = 0
 
     def read(self, n: int) -> bytes:
         data = self._read(n)
         self._pos += len(data)
         if len(data) == n and self._pos > self.complete_end:
             self.complete_end = self._pos
+        if self._subscribing:
+            self._charge(data)
+        self._subscribing = n == 3 and len(data) == 3 and data[2] == 0x41  # pyulog reads each header alone
         return data
+
+    def _charge(self, payload: bytes) -> None:
+        """Count the fields pyulog is about to expand for a subscription; stop it past the budget."""
+        self.expanded += self._fields.get(payload[3:].decode("utf-8", "ignore"), 1)
+        if self.expanded > _MAX_SUBSCRIBED_FIELDS:
+            raise _Expansion(f"subscriptions expand into more than {_MAX_SUBSCRIBED_FIELDS} fields in all "
+                             "(pyulog expands the format again at each)", self._pos)
 
     def seek(self, offset: int, whence: int = 0) -> int:
         self._pos = self._f.seek(offset, whence)
@@ -500,6 +552,7 @@ def _parse(source: Any, topics: Collection[str] | Literal["all"] | None) -> tupl
     return ulog, printed.getvalue()
 
 
+@np.errstate(invalid="ignore")  # copying a float32 signalling NaN from the file to float64 warns
 def _flightlog(ulog: Any, path: Path, issues: Sequence[LogIssue], partial: bool) -> FlightLog:
     """FlightLog from a parsed pyulog object: topics, initial parameters, logged strings."""
     topics: dict[str, Topic] = {}
@@ -519,24 +572,29 @@ def _flightlog(ulog: Any, path: Path, issues: Sequence[LogIssue], partial: bool)
 
 def _issues(ulog: Any, printed: str, tracked: _TrackedFile, size: int) -> list[LogIssue]:
     issues = []
-    if tracked.complete_end < size:
+    left = size - tracked.complete_end
+    if left > 3 + 0xFFFF:  # more than one message could hold: pyulog gave up on damage, not the end
         issues.append(LogIssue(kind="truncated", offset=tracked.complete_end, message=(
-            f"file ends inside a message: {size - tracked.complete_end} trailing bytes ignored")))
+            f"pyulog stopped at a damaged message: the {left} bytes after it ignored")))
+    elif left > 0:
+        issues.append(LogIssue(kind="truncated", offset=tracked.complete_end, message=(
+            f"file ends inside a message: {left} trailing bytes ignored")))
     if ulog.file_corruption:
         said = "; ".join(line.strip() for line in printed.splitlines() if line.strip())
         issues.append(LogIssue(kind="corrupt", message=f"pyulog found corrupt data{': ' + said if said else ''}"))
     return issues
 
 
-def _open_checked(path: Path) -> None:
-    """Sniff and pre-check ``path``; raise UnknownFormat or DamagedLog."""
+def _open_checked(path: Path) -> dict[str, int]:
+    """Sniff and pre-check ``path``; raise UnknownFormat or DamagedLog. Returns the fields
+    each format expands into."""
     try:
         size = path.stat().st_size
         with open(path, "rb") as f:
             if size < 7 or not sniff(f.read(7)):
                 raise UnknownFormat(path, "not a ULog file (no 'ULog' magic)")
             with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as buf:
-                _check_definitions(path, buf)
+                return _check_definitions(path, buf)
     except OSError as e:
         raise IngestError(path, f"cannot read: {e.strerror or e}") from e
 
@@ -567,12 +625,13 @@ def read(path: str | Path, *, topics: Collection[str] | Literal["all"] | None = 
         One line naming the file; never a raw pyulog exception.
     """
     p = Path(path)
-    _open_checked(p)
-    tracked = _TrackedFile(p)
+    tracked = _TrackedFile(p, _open_checked(p))
     try:
         ulog, printed = _parse(tracked, topics)
         issues = _issues(ulog, printed, tracked, p.stat().st_size)
         log = _flightlog(ulog, p, issues, partial=any(i.kind == "truncated" for i in issues))
+    except _Expansion as e:
+        raise DamagedLog(p, str(e), offset=e.offset) from None
     except Exception as e:  # pyulog raises many unrelated types on damaged input
         reason = " ".join(str(e).split()) or type(e).__name__
         raise DamagedLog(p, f"pyulog cannot read it: {reason}") from e

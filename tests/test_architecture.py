@@ -48,7 +48,7 @@ def test_public_surface_is_pinned():
     assert sorted(ingest.__all__) == sorted([
         "CANONICAL", "REQUIRED", "Channel", "DamagedLog", "ElevatorSetup", "FlightLog", "IngestError", "LogIssue",
         "MissingChannel", "ServoSetup", "SimulatedFlight", "SysIdRun", "Topic", "TrueManeuver", "UnknownFormat",
-        "open_log", "canonical_channels", "sniff", "write_log"])
+        "open_log", "open_log_bounded", "canonical_channels", "sniff", "write_log"])
     assert {"Aircraft", "OutputErrorEstimator", "Estimate", "ResponseBasis", "evaluate", "diagnose",
             "time_response", "fit_fgh", "solve_l"} <= set(model.__all__)
     for name in ingest.__all__:

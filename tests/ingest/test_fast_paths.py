@@ -1,0 +1,199 @@
+"""Every adapter's ``read`` equals its ``read_reference`` field by field, on the bundled sample
+logs (all five) and on logs whose topics come in several instances or from several sources.
+
+The adapter tests compare the two readers on small analytic flights; these add the sample logs
+(real simulated flights, every input type) and the multi-instance layouts the writers do not
+produce by themselves: a DataFlash log without FMTU (instances from the ``I`` column alone), a
+tlog with a ground station and a second vehicle on the link, and an MCAP file with two versions
+of one PX4 topic.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from ingest import ElevatorSetup, FlightLog, registry
+
+ROOT = Path(__file__).resolve().parents[2]
+SAMPLES = sorted(p for p in (ROOT / "sample_logs").iterdir() if p.suffix in (".bin", ".tlog", ".ulg", ".mcap"))
+ELEVATOR = ElevatorSetup(throw_rad=float(np.deg2rad(25.0)), sign=1)
+
+
+def assert_identical(fast: FlightLog, ref: FlightLog) -> None:
+    """Same topics in the same order, same columns in the same order, equal values and dtypes."""
+    assert (fast.format, fast.source) == (ref.format, ref.source)
+    assert list(fast.topics) == list(ref.topics)
+    for name, a in fast.topics.items():
+        b = ref.topics[name]
+        assert list(a.columns) == list(b.columns), name
+        for col, x, y in [("time_s", a.time_s, b.time_s)] + [(c, a.columns[c], b.columns[c]) for c in a.columns]:
+            assert x.dtype == y.dtype, f"{name}.{col}: {x.dtype} != {y.dtype}"
+            np.testing.assert_array_equal(x, y, err_msg=f"{name}.{col}")
+    assert dict(fast.params) == dict(ref.params)
+    assert fast.messages == ref.messages
+    assert (fast.issues, fast.partial) == (ref.issues, ref.partial)
+
+
+def assert_same_channels(fast: FlightLog, ref: FlightLog, **kw: Any) -> None:
+    ad = registry.adapter(fast.format)
+    a, b = ad.canonical(fast, ELEVATOR, **kw), ad.canonical(ref, ELEVATOR, **kw)
+    assert list(a) == list(b)
+    for name in a:
+        assert (a[name].unit, a[name].source, a[name].estimated) == (b[name].unit, b[name].source, b[name].estimated)
+        np.testing.assert_array_equal(a[name].time_s, b[name].time_s, err_msg=name)
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+
+
+def both(path: Path) -> tuple[FlightLog, FlightLog]:
+    ad = registry.adapter(registry.sniff(path))
+    return ad.read(path), ad.read_reference(path)
+
+
+def test_every_format_is_sampled() -> None:
+    assert sorted({registry.sniff(p) for p in SAMPLES}) == sorted(registry.ADAPTERS)
+    assert len(SAMPLES) == 5
+
+
+@pytest.mark.parametrize("path", SAMPLES, ids=[p.name for p in SAMPLES])
+def test_sample_log_read_equals_reference(path: Path) -> None:
+    fast, ref = both(path)
+    assert fast.topics and not fast.issues
+    assert_identical(fast, ref)
+    assert_same_channels(fast, ref)
+
+
+# --- DataFlash: instances without FMTU --------------------------------------------------------
+
+
+def _dataflash_records(buf: bytes) -> list[tuple[int, int, int]]:
+    """(offset, length, type) of every record, walked by the FMT lengths (independent of the adapter)."""
+    lengths, out, pos = {0x80: 89}, [], 0
+    while pos < len(buf):
+        assert buf[pos:pos + 2] == b"\xa3\x95", pos
+        mtype = buf[pos + 2]
+        if mtype == 0x80:
+            lengths[buf[pos + 3]] = buf[pos + 4]
+        out.append((pos, lengths[mtype], mtype))
+        pos += lengths[mtype]
+    return out
+
+
+def test_dataflash_instances_from_the_i_column_when_there_is_no_fmtu(tmp_path: Path) -> None:
+    buf = (ROOT / "sample_logs" / "cruise_a.bin").read_bytes()
+    records = _dataflash_records(buf)
+    fmtu = next(buf[p + 3] for p, _, t in records if t == 0x80 and buf[p + 5:p + 9].rstrip(b"\0") == b"FMTU")
+    kept = [buf[p:p + n] for p, n, t in records if t != fmtu and not (t == 0x80 and buf[p + 3] == fmtu)]
+    path = tmp_path / "no_fmtu.bin"
+    path.write_bytes(b"".join(kept))
+    fast, ref = both(path)
+    assert {"IMU[0]", "IMU[1]", "ARSP[0]", "BARO[0]"} <= set(fast.topics) and "IMU" not in fast.topics
+    assert_identical(fast, ref)
+    assert_same_channels(fast, ref)
+
+
+# --- tlog: a ground station and a second vehicle on the link ------------------------------------
+
+
+def _tlog_records(buf: bytes) -> list[bytes]:
+    out, pos = [], 0
+    while pos < len(buf):
+        n = 8 + (12 + buf[pos + 9] + (13 if buf[pos + 10] & 1 else 0) if buf[pos + 8] == 0xFD else 8 + buf[pos + 9])
+        out.append(buf[pos:pos + n])
+        pos += n
+    return out
+
+
+def test_tlog_keeps_only_the_vehicle_with_other_systems_on_the_link(tmp_path: Path) -> None:
+    from ingest.mavlink_common import import_mavutil
+
+    import_mavutil()
+    from pymavlink.dialects.v20 import ardupilotmega as m
+
+    gcs = m.MAVLink(None, srcSystem=255, srcComponent=190)
+    other = m.MAVLink(None, srcSystem=2, srcComponent=1)
+    records = _tlog_records((ROOT / "sample_logs" / "cruise_b.tlog").read_bytes())
+    out = []
+    for i, rec in enumerate(records):
+        out.append(rec)
+        stamp = rec[:8]
+        if i % 50 == 0:
+            out.append(stamp + m.MAVLink_heartbeat_message(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3).pack(gcs))
+        if i % 7 == 0 and i > 100:  # after the vehicle's first HEARTBEAT: it stays the vehicle
+            t_ms = i * 10
+            out.append(stamp + m.MAVLink_attitude_message(t_ms, 0.1, 0.2, 0.3, 0.0, 9.0, 0.0).pack(other))
+            out.append(stamp + m.MAVLink_aoa_ssa_message(t_ms * 1000, 45.0, 0.0).pack(other))
+            if i % 70 == 0:
+                out.append(stamp + m.MAVLink_heartbeat_message(m.MAV_TYPE_FIXED_WING, m.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                                               0, 0, 0, 3).pack(other))
+    path = tmp_path / "three_systems.tlog"
+    path.write_bytes(b"".join(out))
+    fast, ref = both(path)
+    plain = registry.adapter("tlog").read(ROOT / "sample_logs" / "cruise_b.tlog")
+    assert {k: len(v) for k, v in fast.topics.items()} == {k: len(v) for k, v in plain.topics.items()}
+    assert np.all(fast.topics["ATTITUDE"].columns["pitchspeed"] != 9.0)
+    assert_identical(fast, ref)
+    assert_same_channels(fast, ref)
+
+
+# --- MCAP: two versions of one PX4 topic ------------------------------------------------------------
+
+
+def _mcap_with_twin(dst: Path, twin_topic: str, *, move: bool) -> Path:
+    """cruise_d.mcap with a second channel for ``/fmu/out/vehicle_attitude`` named ``twin_topic``,
+    carrying every other message: copied there (``move=False``) or moved there (``move=True``)."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with open(ROOT / "sample_logs" / "cruise_d.mcap", "rb") as f, open(dst, "wb") as g:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        writer = Writer(g)
+        writer.start(profile="ros2", library="indicial tests")
+        schema_ids = {sid: writer.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
+        channel_ids, twin = {}, {}
+        for cid, ch in sorted(summary.channels.items()):
+            channel_ids[cid] = writer.register_channel(ch.topic, ch.message_encoding, schema_ids[ch.schema_id])
+            if ch.topic == "/fmu/out/vehicle_attitude":
+                twin[cid] = writer.register_channel(twin_topic, ch.message_encoding, schema_ids[ch.schema_id])
+        for _, ch, msg in reader.iter_messages():
+            to_twin = ch.id in twin and msg.sequence % 2 == 0
+            if not (to_twin and move):
+                writer.add_message(channel_ids[ch.id], msg.log_time, msg.data, msg.publish_time, msg.sequence)
+            if to_twin:
+                writer.add_message(twin[ch.id], msg.log_time, msg.data, msg.publish_time, msg.sequence)
+        writer.finish()
+    return dst
+
+
+def test_mcap_two_versions_of_a_topic(tmp_path: Path) -> None:
+    """``vehicle_attitude`` and ``vehicle_attitude_v1`` in one recording: both readers keep the newer."""
+    path = _mcap_with_twin(tmp_path / "versions.mcap", "/fmu/out/vehicle_attitude_v1", move=False)
+    fast, ref = both(path)
+    plain = registry.adapter("mcap").read(ROOT / "sample_logs" / "cruise_d.mcap")
+    assert len(fast.topics["vehicle_attitude"]) == (len(plain.topics["vehicle_attitude"]) + 1) // 2
+    assert_identical(fast, ref)
+    assert_same_channels(fast, ref)
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")
+@pytest.mark.xfail(strict=True, reason="mcap_file.read keeps only the first channel of a topic recorded on two "
+                                       "channels (and flags a duplicate); read_reference merges both")
+def test_mcap_one_topic_on_two_channels(tmp_path: Path) -> None:
+    """Half of ``/fmu/out/vehicle_attitude``'s messages on a second channel of the same topic
+    (as ``mcap merge`` of two recordings, or two publishers, can give): nothing may be lost."""
+    path = _mcap_with_twin(tmp_path / "two_channels.mcap", "/fmu/out/vehicle_attitude", move=True)
+    fast, ref = both(path)
+    plain = registry.adapter("mcap").read(ROOT / "sample_logs" / "cruise_d.mcap")
+    assert len(ref.topics["vehicle_attitude"]) == len(plain.topics["vehicle_attitude"])
+    assert_identical(fast, ref)
+
+
+def test_dataflash_records_walk_matches_the_file() -> None:
+    """The helper above walks the sample log to its last byte (so the surgery keeps whole records)."""
+    buf = (ROOT / "sample_logs" / "cruise_a.bin").read_bytes()
+    p, n, _ = _dataflash_records(buf)[-1]
+    assert p + n == len(buf)
