@@ -78,6 +78,7 @@ _NP_TYPE: Final = MappingProxyType(
 WANTED: Final = (
     "vehicle_angular_velocity", "vehicle_attitude", "airspeed_validated", "airflow_aoa",
     "actuator_servos", "vehicle_air_data", "vehicle_odometry", "sensor_combined",
+    "vehicle_local_position", "wind",
 )
 #: The topics the writers produce unless told otherwise.
 DEFAULT_WRITE: Final = WANTED[:6]
@@ -150,6 +151,25 @@ def _body_rates(flight: SimulatedFlight, t: np.ndarray) -> np.ndarray:
     return np.stack([np.zeros_like(q), q, np.zeros_like(q)], axis=-1)
 
 
+def _velocity_ned(flight: SimulatedFlight, t: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(n, 3) ground velocity in NED [m/s] in calm air: the body velocity (u, 0, w) rotated by q.
+
+    The body velocity is the flight's inertial ``u``, ``w`` when it has them (so that gusts,
+    which the vane sees, are not in it), else airspeed and alpha.
+    """
+    if "u" in flight.channels and "w" in flight.channels:
+        u, w = flight.sample("u", t), flight.sample("w", t)
+    else:
+        v, a = flight.sample("airspeed", t), flight.sample("alpha", t)
+        u, w = v * np.cos(a), v * np.sin(a)
+    body = np.stack([u, np.zeros_like(u), w], axis=-1)
+    from .derived import rotate_to_body
+
+    # R v_b: the transpose of rotate_to_body, obtained by rotating with the conjugate quaternion.
+    conj = q * np.array([1.0, -1.0, -1.0, -1.0])
+    return rotate_to_body(conj, body)
+
+
 def _phi(flight: SimulatedFlight, t: np.ndarray) -> np.ndarray:
     return flight.sample("phi", t) if "phi" in flight.channels else np.zeros_like(t)
 
@@ -171,7 +191,7 @@ def _topic_values(topic: str, flight: SimulatedFlight, t: np.ndarray) -> dict[st
         if topic == "vehicle_attitude":
             return {"q": q}
         return {"q": q, "angular_velocity": _body_rates(flight, t), "pose_frame": np.ones(n),
-                "velocity_frame": np.ones(n)}
+                "velocity_frame": np.ones(n), "velocity": _velocity_ned(flight, t, q)}
     if topic == "airspeed_validated":
         tas, rho = flight.sample("airspeed", t), flight.sample("rho", t)
         cas = tas * np.sqrt(rho / 1.225)
@@ -708,6 +728,35 @@ def _alpha(log: FlightLog, elevator: ElevatorSetup) -> Channel | None:
     return _channel("alpha", (found[0][keep], found[1][keep]), "airflow_aoa.aoa_rad (vane)")
 
 
+def _alpha_derived(log: FlightLog, elevator: ElevatorSetup) -> Channel | None:
+    """Alpha from the estimator's velocity and the attitude (and the wind estimate, if logged)."""
+    from .derived import alpha_from_velocity, interpolate_quaternions
+
+    vel, src = None, ""
+    odo = [_column(log, "vehicle_odometry", f"velocity[{i}]") for i in range(3)]
+    frame = _column(log, "vehicle_odometry", "velocity_frame")
+    if all(c is not None for c in odo) and (frame is None or np.all(frame[1] == 1)):  # 1 = NED
+        vel, src = (odo[0][0], np.stack([c[1] for c in odo], -1)), "vehicle_odometry.velocity"  # type: ignore[index]
+    else:
+        lp = [_column(log, "vehicle_local_position", k) for k in ("vx", "vy", "vz")]
+        if all(c is not None for c in lp):
+            vel, src = (lp[0][0], np.stack([c[1] for c in lp], -1)), "vehicle_local_position.v[xyz]"  # type: ignore[index]
+    att = [_column(log, "vehicle_attitude", f"q[{i}]") for i in range(4)]
+    if vel is None or not all(c is not None for c in att):
+        return None
+    t, v = vel
+    ok = np.all(np.isfinite(v), axis=1)
+    t, v = t[ok], v[ok]
+    q = interpolate_quaternions(att[0][0], np.stack([c[1] for c in att], -1), t)  # type: ignore[index]
+    wn, we = _column(log, "wind", "windspeed_north"), _column(log, "wind", "windspeed_east")
+    wind, wsrc = None, "no wind estimate: calm air assumed"
+    if wn is not None and we is not None:
+        wind = np.stack([np.interp(t, *wn), np.interp(t, *we), np.zeros_like(t)], -1)
+        wsrc = "wind.windspeed_north/east"
+    return Channel(name="alpha", time_s=t, values=alpha_from_velocity(q, v, wind), unit="rad", estimated=True,
+                   source=f"derived from {src} and vehicle_attitude.q ({wsrc}; vertical gusts not seen)")
+
+
 def elevator_index(params: Mapping[str, float]) -> int | None:
     """Index i of the first control surface with ``CA_SV_CS{i}_TYPE == 3``, or None."""
     count = int(params.get("CA_SV_CS_COUNT", 8))
@@ -754,7 +803,7 @@ def _rho(log: FlightLog, elevator: ElevatorSetup) -> Channel | None:
 
 #: canonical name -> finders tried in order (shared with mcap_file for PX4-bridge logs)
 PX4_FINDERS: Final[Mapping[str, tuple[Finder, ...]]] = MappingProxyType({
-    "alpha": (_alpha,),
+    "alpha": (_alpha, _alpha_derived),
     "q": (_q,),
     "de": (_de,),
     "theta": (lambda log, e: _attitude(log, "theta"),),
@@ -803,14 +852,16 @@ def canonical(log: FlightLog, elevator: ElevatorSetup, *, required: Collection[s
     dict of str to Channel
         ``q`` from ``vehicle_angular_velocity.xyz[1]`` (else ``vehicle_odometry`` or
         ``sensor_combined``), ``theta``/``phi`` from the attitude quaternion, ``alpha``
-        from the ``airflow_aoa`` vane (valid samples), ``de`` from ``actuator_servos``,
+        from the ``airflow_aoa`` vane (valid samples) or derived (estimated), ``de`` from ``actuator_servos``,
         ``airspeed`` (true), ``altitude`` (baro), ``rho`` (logged, else from pressure and
         temperature, else ISA and ``estimated``).
 
     Raises
     ------
     MissingChannel
-        A required channel has no source (deriving alpha without a vane is out of scope).
+        A required channel has no source. Without a vane, alpha is derived from the
+        estimator's velocity (``vehicle_odometry`` or ``vehicle_local_position``), the
+        attitude and the wind estimate, and flagged as estimated.
     """
     return resolve(log, elevator, PX4_FINDERS, required)
 

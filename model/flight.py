@@ -140,5 +140,8 @@ def simulate_flight(aircraft: Aircraft, plan: FlightPlan, params: Mapping[str, f
         "altitude": h0 + np.cumsum(U * np.sin(gamma)) * dt + n.altitude_m * rng.standard_normal(t.size),
         "rho": np.full(t.size, aircraft.flight.rho),
         "nz": -(G0 + U * (resp.q - np.gradient(alpha_i, dt))),
+        # Inertial body velocities (what a navigation filter estimates; no gust in them).
+        "u": U * np.cos(alpha_trim + alpha_i),
+        "w": U * np.sin(alpha_trim + alpha_i),
     }
     return SimulatedSeries(time_s=t, channels=channels, maneuvers=tuple(maneuvers), truth=dict(params))
