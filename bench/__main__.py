@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-SUITES = ("estimator",)
+SUITES = ("estimator", "ingest", "identify", "batch", "fuzz")
 
 
 def main(argv: list[str]) -> int:
