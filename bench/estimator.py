@@ -19,6 +19,8 @@ from model import (PAPER_FOUR, Aircraft, ManeuverData, OutputErrorEstimator, Res
 from model.inputs import InputDesign, render
 from model.timesim import convolution_response
 
+from .identify import median_time as best_of  # one timing helper for all the suites
+
 SIGMA = (np.deg2rad(0.1), np.deg2rad(0.3))  # alpha [rad], q [rad/s] noise per sample
 
 
@@ -33,13 +35,6 @@ def maneuver(ac: Aircraft, rng: np.random.Generator, *, dt: float = 0.02, T: flo
     return t, de, y, ManeuverData(omega=2 * np.pi * f[band], de=X[0], Y=X[1:])
 
 
-def best_of(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
 
 
 def time_domain_fit(ac: Aircraft, de: np.ndarray, y: np.ndarray, dt: float):
