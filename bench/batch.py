@@ -2,7 +2,8 @@
 
 The work: the five sample logs plus ``INDICIAL_BENCH_BATCH_COPIES`` (default 5) re-simulations
 of their campaign with other seeds (``bench._data.campaign_copies``: distinct contents, so
-``run_batch``'s content-hash resume skips nothing), each run into a fresh output folder.
+``run_batch``'s content-hash resume skips nothing), each run into a fresh output folder. The
+suite runs in a process of its own (``python -m bench.batch``), as ``indicial ensemble`` would.
 
 1. Throughput in maneuvers per second through ``pipeline.batch.run_batch``: ``jobs=1`` (the
    baseline), ``jobs=2``, and a Dask ``LocalCluster(n_workers=2, threads_per_worker=1,
@@ -20,6 +21,8 @@ of their campaign with other seeds (``bench._data.campaign_copies``: distinct co
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -68,6 +71,14 @@ def batches(paths: Sequence[Path], ac: Any, repeat: int = REPEAT, **kw: Any) -> 
 
 
 def main() -> None:
+    """Measure in a fresh process (as ``indicial ensemble`` runs): ``run_batch`` forks its tasks
+    from the calling process, and forking the bench's own process after other suites have
+    grown its heap would tax every task with copying that heap's page tables."""
+    sys.stdout.flush()
+    subprocess.run([sys.executable, "-m", "bench.batch"], cwd=_data.ROOT, check=True)
+
+
+def here() -> None:
     with _data.OtherLoad() as load:
         _main()
     print(f"   ({load.text})")
@@ -126,4 +137,4 @@ def _timed(fn: Callable[[], Any]) -> float:
 
 
 if __name__ == "__main__":
-    main()
+    here()
