@@ -139,12 +139,16 @@ def verdicts(per_param: dict[str, Any]) -> dict[str, Any]:
 def _reading(res: dict[str, Any], models: list[str]) -> list[str]:
     lines = []
     names = {"1_scatter_under_similar_conditions": "scatter beyond the error bars under similar conditions",
-             "2_variances_too_optimistic": "reported variances too optimistic against the ensemble",
+             "2_variances_too_optimistic": "reported variances (corrected for coloured residuals) too optimistic",
              "3_input_dependence": "estimates that depend on the control input"}
     for key, label in names.items():
         parts = []
         for m in models:
             r = res[key][m]
-            parts.append(f"{m}: {'present in ' + ', '.join(r['parameters']) if r['present'] else 'not found'}")
+            text = f"{m}: {'present in ' + ', '.join(r['parameters']) if r['present'] else 'not found'}"
+            conv = res[key].get("conventional_std", {}).get(m)
+            if conv is not None and conv != r["parameters"]:
+                text += f" (with the conventional std: {'present in ' + ', '.join(conv) if conv else 'not found'})"
+            parts.append(text)
         lines.append(f"Problem {key[0]} ({label}) - " + "; ".join(parts))
     return lines
