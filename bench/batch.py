@@ -12,7 +12,9 @@ suite runs in a process of its own (``python -m bench.batch``), as ``indicial en
    throughput.
    Then ``jobs=1`` and ``jobs=2`` again after this process has identified one log of every
    format: ``run_batch`` forks one process per task, and a task whose format library the
-   parent never imported imports it itself; the difference is that cost.
+   parent never imported imports it itself; the difference is that cost. Last, the plain
+   loop ``identify_log(p)`` over the same logs in this process: what isolation, hashing and
+   writing the parts cost in all.
 2. Fixed cost per task: a batch of one tiny log (one doublet) against ``identify_log`` of the
    same log in this process (median of 5; the difference is forking or shipping the task,
    hashing the file, and writing its Parquet and JSON parts).
@@ -113,6 +115,8 @@ def _main() -> None:
         results["dask 2 workers"] = batches(paths, ac, scheduler=address)
     for sample in _data.sample_logs():  # every adapter and its library imported in this process
         identify_log(sample, ac)
+    loop = [_timed(lambda: [identify_log(p, ac) for p in paths]) for _ in range(REPEAT)]
+    results["plain loop"] = (float(np.median(loop)), results["jobs=1"][1], 0)
     results["jobs=1 preimport"] = batches(paths, ac, jobs=1)
     results["jobs=2 preimport"] = batches(paths, ac, jobs=2)
     base = results["jobs=1"]
@@ -123,7 +127,8 @@ def _main() -> None:
               f"{(man / wall) / (base[1] / base[0]):9.2f}x")
     print(f"   (Dask LocalCluster start {t_start:.1f} s and first batch {t_warm:.1f} s, not in its throughput; "
           "preimport: the same after this process has read every format once, so that the forked tasks "
-          "inherit the format libraries instead of importing them)")
+          "inherit the format libraries instead of importing them; plain loop: identify_log on every log in "
+          "this process, no isolation, no parts written)")
     print("2. fixed cost of one task: a batch of one tiny log against identify_log in this process [ms, median of 5]")
     print(f"   {'runner':<16} {'batch':>8} {'in-process':>11} {'overhead':>9} {'batch/in-process':>17}")
     for name, t in (("jobs=1", t_local), ("dask 2 workers", t_dask_one)):
