@@ -1,6 +1,6 @@
 """Benchmark inputs, made at bench time by the project's own simulator and writers.
 
-Nothing here is committed: files go to ``bench/_data/`` (git-ignored) and are reused while
+Nothing made here is committed: files go to ``bench/_data/`` (git-ignored) and are reused while
 their parameters (and this module's ``VERSION``) stay the same; a JSON sidecar beside each
 file records how it was made.
 
@@ -8,12 +8,14 @@ file records how it was made.
   format. ``pipeline.synth.simulate_log`` is quadratic in the number of maneuvers
   (``model.inputs.render`` convolves every pulse input over the whole flight's grid), so a
   long flight is simulated in segments of ``SEGMENT`` maneuvers exactly as ``simulate_log``
-  simulates one log (same designs, truth, PWM-quantised actuator, ``to_flight``), joined end
-  to end on one uniform time grid and written once by ``ingest.registry.write_log``.
+  simulates one log (same designs, PWM-quantised actuator, ``to_flight``; the sample logs'
+  unsteady truth and 0.1 m/s turbulence), joined end to end on one uniform time grid (the
+  altitude made continuous) and written once by ``ingest.registry.write_log``.
 * ``campaign_copies(copies)``: the sample-log campaign (``sample_logs/campaign.toml``)
   re-simulated with other seeds by ``pipeline.synth.simulate_log``: distinct contents (hence
   distinct content hashes for ``run_batch``), the same mix of formats and maneuvers.
 * ``tiny_log()``: one short doublet, for the fixed cost of a batch task.
+* ``OtherLoad``: how much CPU the machine's other processes took while a suite ran.
 """
 
 from __future__ import annotations

@@ -22,6 +22,7 @@ suite runs in a process of its own (``python -m bench.batch``), as ``indicial en
 
 from __future__ import annotations
 
+import logging
 import os
 import subprocess
 import sys
@@ -107,7 +108,10 @@ def _main() -> None:
     from distributed import LocalCluster
 
     t0 = time.perf_counter()
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+    # silence_logs: a worker's heartbeat racing the cluster's close logs a harmless traceback; a
+    # failed task is still counted (the "failed" column)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.CRITICAL) as cluster:
         t_start = time.perf_counter() - t0
         address = cluster.scheduler_address
         t_warm = one_batch([tiny], ac, scheduler=address)[0]

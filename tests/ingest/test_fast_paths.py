@@ -184,7 +184,7 @@ def test_mcap_two_versions_of_a_topic(tmp_path: Path) -> None:
                                        "channels (and flags a duplicate); read_reference merges both")
 def test_mcap_one_topic_on_two_channels(tmp_path: Path) -> None:
     """Half of ``/fmu/out/vehicle_attitude``'s messages on a second channel of the same topic
-    (as ``mcap merge`` of two recordings, or two publishers, can give): nothing may be lost."""
+    (merging two recordings of one topic can give it): nothing may be lost."""
     path = _mcap_with_twin(tmp_path / "two_channels.mcap", "/fmu/out/vehicle_attitude", move=True)
     fast, ref = both(path)
     plain = registry.adapter("mcap").read(ROOT / "sample_logs" / "cruise_d.mcap")
