@@ -71,7 +71,7 @@ def bench_mb(default: float = 100.0) -> float:
 
 
 def aircraft() -> Any:
-    from model import Aircraft
+    from indicial.model import Aircraft
 
     return Aircraft.preset(AIRCRAFT)
 
@@ -94,8 +94,8 @@ def _record(path: Path, params: dict[str, Any], **extra: Any) -> None:
 
 def _segment(ac: Any, fmt: str, kinds: tuple[str, ...], seed: int) -> Any:
     """One ``model.SimulatedSeries`` of ``kinds``, simulated as ``pipeline.synth.simulate_log`` does."""
-    from model import FlightPlan, full_parameters, simulate_flight, truth_overrides
-    from pipeline.synth import _servo, designs_for, pwm_quantised
+    from indicial.model import FlightPlan, full_parameters, simulate_flight, truth_overrides
+    from indicial.pipeline.synth import _servo, designs_for, pwm_quantised
 
     rng = np.random.default_rng([seed, 7])
     designs = tuple(designs_for(ac, k, rng) for k in kinds)
@@ -108,8 +108,8 @@ def _segment(ac: Any, fmt: str, kinds: tuple[str, ...], seed: int) -> Any:
 
 def long_flight(fmt: str, maneuvers: int, seed: int) -> Any:
     """An ``ingest.SimulatedFlight`` of ``maneuvers`` maneuvers (segments joined end to end)."""
-    from ingest import SimulatedFlight
-    from pipeline.synth import to_flight
+    from indicial.ingest import SimulatedFlight
+    from indicial.pipeline.synth import to_flight
 
     ac = aircraft()
     kinds = [KINDS[i % len(KINDS)] for i in range(maneuvers)]
@@ -147,7 +147,7 @@ def long_flight(fmt: str, maneuvers: int, seed: int) -> Any:
 
 def long_log(case: Case, mb: float, *, seed: int = 1, quiet: bool = False) -> Path:
     """A log of about ``mb`` MB in the case's format (made once, then reused from bench/_data)."""
-    from ingest.registry import SUFFIXES, write_log
+    from indicial.ingest.registry import SUFFIXES, write_log
 
     fmt = SUFFIXES[case.suffix]
     maneuvers = max(1, int(round(mb / case.mb_per_maneuver)))
@@ -172,7 +172,7 @@ def long_log(case: Case, mb: float, *, seed: int = 1, quiet: bool = False) -> Pa
 
 def campaign_copies(copies: int) -> list[Path]:
     """The sample campaign re-simulated ``copies`` times with other seeds (cached)."""
-    from pipeline.synth import LogSpec, load_campaign, simulate_log
+    from indicial.pipeline.synth import LogSpec, load_campaign, simulate_log
 
     ac, specs = load_campaign(SAMPLES / "campaign.toml")
     out: list[Path] = []
@@ -193,7 +193,7 @@ def campaign_copies(copies: int) -> list[Path]:
 
 def tiny_log() -> Path:
     """A short DataFlash log with one doublet (cached)."""
-    from pipeline.synth import LogSpec, simulate_log
+    from indicial.pipeline.synth import LogSpec, simulate_log
 
     path = DATA / "tiny" / "tiny.bin"
     params = {"version": VERSION, "maneuvers": ["doublet"], "seed": 5, "sigma_w": 0.1}

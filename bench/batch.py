@@ -50,7 +50,7 @@ def copies() -> int:
 
 def one_batch(paths: Sequence[Path], ac: Any, **kw: Any) -> tuple[float, int, int]:
     """(wall seconds, maneuvers identified, failed logs) of one run_batch into a fresh folder."""
-    from pipeline.batch import run_batch
+    from indicial.pipeline.batch import run_batch
 
     with tempfile.TemporaryDirectory(prefix="indicial-bench-") as out:
         t0 = time.perf_counter()
@@ -88,7 +88,7 @@ def here() -> None:
 
 
 def _main() -> None:
-    from pipeline.identify import identify_log
+    from indicial.pipeline.identify import identify_log
 
     ac = _data.aircraft()
     n_copies = copies()

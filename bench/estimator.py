@@ -14,10 +14,10 @@ import time
 import numpy as np
 from scipy import optimize
 
-from model import (PAPER_FOUR, Aircraft, ManeuverData, OutputErrorEstimator, ResponseBasis, full_parameters,
+from indicial.model import (PAPER_FOUR, Aircraft, ManeuverData, OutputErrorEstimator, ResponseBasis, full_parameters,
                    time_response)
-from model.inputs import InputDesign, render
-from model.timesim import convolution_response
+from indicial.model.inputs import InputDesign, render
+from indicial.model.timesim import convolution_response
 
 from .identify import median_time as best_of  # one timing helper for all the suites
 

@@ -40,7 +40,7 @@ def median_time(fn: Callable[[], Any], repeat: int) -> float:
 
 def fit_times(m: Any, aircraft: Any, settings: Any) -> dict[str, float]:
     """Median seconds of the steady, the unsteady and both fits of one identified maneuver."""
-    from model import FlightCondition, OutputErrorEstimator
+    from indicial.model import FlightCondition, OutputErrorEstimator
 
     ac = aircraft.with_flight(FlightCondition(airspeed=m.flight["airspeed_mps"], rho=m.flight["rho_kgm3"]))
 
@@ -58,9 +58,9 @@ def main() -> None:
 
 
 def _main() -> None:
-    from ingest import ElevatorSetup
-    from ingest.registry import canonical_channels, open_log
-    from pipeline.identify import IdentifySettings, identify_log
+    from indicial.ingest import ElevatorSetup
+    from indicial.ingest.registry import canonical_channels, open_log
+    from indicial.pipeline.identify import IdentifySettings, identify_log
 
     ac = _data.aircraft()
     settings = IdentifySettings()

@@ -75,13 +75,13 @@ def _case(name: str) -> _data.Case:
 
 
 def _adapter(case: _data.Case) -> Any:
-    from ingest.registry import SUFFIXES, adapter
+    from indicial.ingest.registry import SUFFIXES, adapter
 
     return adapter(SUFFIXES[case.suffix])
 
 
 def _elevator() -> Any:
-    from ingest import ElevatorSetup
+    from indicial.ingest import ElevatorSetup
 
     ac = _data.aircraft()
     return ElevatorSetup(throw_rad=ac.elevator_throw_rad, sign=ac.elevator_sign)
@@ -162,7 +162,7 @@ def child(which: str, case_name: str, path: str) -> dict[str, Any]:
     ad = _adapter(case)
     elevator = _elevator()
     if LIBRARIES[case_name, which] and case_name in ("dataflash", "tlog"):
-        from ingest.mavlink_common import import_mavutil
+        from indicial.ingest.mavlink_common import import_mavutil
 
         import_mavutil()  # MAVLINK20 before pymavlink, as the adapters do
     for name in LIBRARIES[case_name, which]:

@@ -20,10 +20,10 @@ from .truth import ElevatorSetup, SimulatedFlight
 
 #: format name -> adapter module; order is the sniffing order (strongest magic first).
 ADAPTERS: Final[dict[str, str]] = {
-    "mcap": "ingest.mcap_file",
-    "ulog": "ingest.ulog",
-    "dataflash": "ingest.dataflash",
-    "tlog": "ingest.tlog",
+    "mcap": "indicial.ingest.mcap_file",
+    "ulog": "indicial.ingest.ulog",
+    "dataflash": "indicial.ingest.dataflash",
+    "tlog": "indicial.ingest.tlog",
 }
 #: suffix -> format, for `simulate --format` and for messages.
 SUFFIXES: Final[dict[str, str]] = {".mcap": "mcap", ".ulg": "ulog", ".bin": "dataflash", ".tlog": "tlog"}

@@ -201,7 +201,7 @@ class Aircraft:
         """A built-in aircraft; ``PRESETS`` lists the names."""
         if name not in PRESETS:
             raise AircraftConfigError("<preset>", name, f"unknown preset; built-in presets are {', '.join(PRESETS)}")
-        text = resources.files("model.presets").joinpath(f"{name}.toml").read_text(encoding="utf-8")
+        text = resources.files("indicial.model.presets").joinpath(f"{name}.toml").read_text(encoding="utf-8")
         return _from_mapping(tomllib.loads(text), f"preset {name}")
 
     @classmethod

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from model import Aircraft
+from indicial.model import Aircraft
 
 from .identify import IdentifySettings, file_sha256, identify_log, result_rows
 
@@ -99,7 +99,7 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 def _run_task(path: str, sha: str, aircraft: Aircraft, settings: IdentifySettings, digest: str) -> TaskOutcome:
     """Identify one log; every failure becomes a one-line reason."""
-    from ingest.errors import IngestError
+    from indicial.ingest.errors import IngestError
 
     try:
         res = identify_log(path, aircraft, settings)

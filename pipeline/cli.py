@@ -95,8 +95,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse already printed its one-line usage error
         return EXIT_OK if exc.code == 0 else EXIT_USAGE
-    from ingest.errors import IngestError
-    from model.aircraft import AircraftConfigError
+    from indicial.ingest.errors import IngestError
+    from indicial.model.aircraft import AircraftConfigError
 
     try:
         return int(args.func(args))

@@ -9,7 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from model import Aircraft
+from indicial.model import Aircraft
 
 EXIT_OK, EXIT_USAGE, EXIT_PARTIAL = 0, 2, 3
 
@@ -94,10 +94,10 @@ def reg_campaign(sub: Any) -> None:
 # -- inspect --------------------------------------------------------------------------
 def inspect_doc(path: Path, aircraft: Aircraft, topic_map: tuple = ()) -> dict[str, Any]:
     """The `inspect --json` document."""
-    from ingest import ElevatorSetup
-    from ingest.maneuvers import detect_maneuvers
-    from ingest.registry import canonical_channels, open_log, sysid_windows
-    from ingest.resample import resample
+    from indicial.ingest import ElevatorSetup
+    from indicial.ingest.signals.maneuvers import detect_maneuvers
+    from indicial.ingest.registry import canonical_channels, open_log, sysid_windows
+    from indicial.ingest.signals.resample import resample
 
     tm = {name: dict(items) for name, items in topic_map}
     log = open_log(path, topic_map=tm)
@@ -158,7 +158,7 @@ def reg_inspect(sub: Any) -> None:
 def cmd_identify(args: argparse.Namespace) -> int:
     import pandas as pd
 
-    from ingest.errors import IngestError
+    from indicial.ingest.errors import IngestError
 
     from .batch import atomic_write_bytes, find_logs
     from .identify import IdentifySettings, identify_log, result_rows

@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from model import Aircraft, FlightCondition
-from model.diagnose import Diagnosis, diagnose, model_response
+from indicial.model import Aircraft, FlightCondition
+from indicial.model.diagnose import Diagnosis, diagnose, model_response
 
 from . import plots
 from .batch import atomic_write_bytes, atomic_write_text, find_logs

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from model import Aircraft, FlightCondition, ResponseBasis, evaluate, full_parameters
+from indicial.model import Aircraft, FlightCondition, ResponseBasis, evaluate, full_parameters
 
 from . import plots
 from .batch import BatchResult, atomic_write_bytes, atomic_write_text, collect_rows, find_logs, run_batch

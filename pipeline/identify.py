@@ -16,14 +16,15 @@ from typing import Any
 
 import numpy as np
 
-from ingest import ElevatorSetup
-from ingest.maneuvers import detect_maneuvers
-from ingest.registry import canonical_channels, open_log, sysid_windows
-from ingest.resample import resample
-from ingest.spectra import auto_band, maneuver_spectra
-from model import PAPER_FOUR, Aircraft, Estimate, FlightCondition, ManeuverData, OutputErrorEstimator
+from indicial import __version__
+from indicial.ingest import ElevatorSetup
+from indicial.ingest.signals.maneuvers import detect_maneuvers
+from indicial.ingest.registry import canonical_channels, open_log, sysid_windows
+from indicial.ingest.signals.resample import resample
+from indicial.ingest.signals.spectra import auto_band, maneuver_spectra
+from indicial.model import PAPER_FOUR, Aircraft, Estimate, FlightCondition, ManeuverData, OutputErrorEstimator
 
-TOOL_VERSION = "0.1.0"
+TOOL_VERSION = __version__
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -130,7 +131,7 @@ def load_topic_map(path: str | Path) -> tuple[tuple[str, tuple[tuple[str, Any], 
     """
     import tomllib
 
-    from ingest.mcap_file import parse_mapping
+    from indicial.ingest.mcap_file import parse_mapping
 
     p = Path(path)
     try:

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from model import (PAPER_FOUR, Aircraft, FrequencyResponseData, OutputErrorEstimator, ResponseBasis, evaluate,
+from indicial.model import (PAPER_FOUR, Aircraft, FrequencyResponseData, OutputErrorEstimator, ResponseBasis, evaluate,
                    full_parameters)
 
 PAPER_TABLES: Mapping[str, Mapping[str, Any]] = {

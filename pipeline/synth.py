@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from ingest import ElevatorSetup, ServoSetup, SimulatedFlight, SysIdRun, TrueManeuver
-from ingest.registry import FORMAT_SUFFIX, SUFFIXES, write_log
-from model import Aircraft, FlightCondition, FlightPlan, InputDesign, full_parameters, simulate_flight, truth_overrides
-from model.inputs import INPUT_KINDS
+from indicial.ingest import ElevatorSetup, ServoSetup, SimulatedFlight, SysIdRun, TrueManeuver
+from indicial.ingest.registry import FORMAT_SUFFIX, SUFFIXES, write_log
+from indicial.model import Aircraft, FlightCondition, FlightPlan, InputDesign, full_parameters, simulate_flight, truth_overrides
+from indicial.model.inputs import INPUT_KINDS
 
 
 def designs_for(aircraft: Aircraft, kind: str, rng: np.random.Generator) -> InputDesign:
@@ -45,7 +45,7 @@ def designs_for(aircraft: Aircraft, kind: str, rng: np.random.Generator) -> Inpu
 
 def short_period_estimate(aircraft: Aircraft) -> float:
     """Undamped short-period frequency of the quasi-steady model [rad/s]."""
-    from model.timesim import steady_state_space
+    from indicial.model.timesim import steady_state_space
 
     A = steady_state_space(aircraft, full_parameters(aircraft, "steady")).A
     return float(np.sqrt(abs(np.linalg.det(A))))
@@ -178,7 +178,7 @@ def simulate_one(aircraft: Aircraft, maneuver: str, fmt: str, out: Path, *, seed
 
 def parse_effects(items: Sequence[str]) -> dict[str, float]:
     """``NAME=VALUE`` strings to a dict, with errors that list the effects."""
-    from model import EFFECTS
+    from indicial.model import EFFECTS
 
     out: dict[str, float] = {}
     for item in items:

@@ -12,20 +12,52 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+ROOMS = ("ingest", "model", "pipeline")
+
+
+def _absolute_imports(path: Path) -> set[str]:
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.add(node.module)
+            if node.module == "indicial":  # `from indicial import model`
+                found |= {f"indicial.{a.name}" for a in node.names}
+    return found
+
+
 def _imports(package: str) -> set[str]:
+    """Top-level names a room imports, with `indicial.<room>` shortened to `<room>`."""
     found = set()
     for path in (ROOT / package).rglob("*.py"):
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Import):
-                found |= {a.name.split(".")[0] for a in node.names}
-            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                found.add(node.module.split(".")[0])
+        for name in _absolute_imports(path):
+            parts = name.split(".")
+            found.add(parts[1] if parts[0] == "indicial" and len(parts) > 1 else parts[0])
     return found
 
 
 def test_ingest_and_model_never_import_each_other():
     assert not {"model", "pipeline"} & _imports("ingest")
     assert not {"ingest", "pipeline"} & _imports("model")
+
+
+@pytest.mark.parametrize("folder", ["ingest", "model", "pipeline", "tests", "bench"])
+def test_no_bare_room_imports(folder):
+    """Every import goes through the one namespace: a bare `import model` would load the
+    checkout's folder a second time under another name (or someone else's `model`)."""
+    bare = {f"{path.relative_to(ROOT)}: {name}" for path in (ROOT / folder).rglob("*.py")
+            for name in _absolute_imports(path) if name.split(".")[0] in ROOMS}
+    assert not bare
+
+
+def test_installed_under_one_namespace(tmp_path):
+    """Outside the checkout only `indicial` is importable; the version comes from the metadata."""
+    code = ("import importlib.util as u, importlib.metadata as m, indicial; "
+            "print([n for n in ('ingest', 'model', 'pipeline', 'synth') if u.find_spec(n)], "
+            "indicial.__version__ == m.version('indicial'))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[] True"
 
 
 def test_model_needs_numpy_and_scipy_only():
@@ -35,16 +67,15 @@ def test_model_needs_numpy_and_scipy_only():
 
 @pytest.mark.parametrize("package", ["model", "ingest"])
 def test_import_loads_no_log_library(package):
-    code = (f"import sys, {package}; bad = [m for m in ('pymavlink', 'mcap', 'pyulog', 'pandas', 'matplotlib') "
+    code = (f"import sys, indicial.{package}; bad = [m for m in ('pymavlink', 'mcap', 'pyulog', 'pandas', 'matplotlib') "
             "if m in sys.modules]; print(','.join(bad))")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
 
 
 def test_public_surface_is_pinned():
-    import ingest
-    import model
-
+    from indicial import ingest
+    from indicial import model
     assert sorted(ingest.__all__) == sorted([
         "CANONICAL", "REQUIRED", "Channel", "DamagedLog", "ElevatorSetup", "FlightLog", "IngestError", "LogIssue",
         "MissingChannel", "ServoSetup", "SimulatedFlight", "SysIdRun", "Topic", "TrueManeuver", "UnknownFormat",
@@ -55,3 +86,18 @@ def test_public_surface_is_pinned():
         assert hasattr(ingest, name)
     for name in model.__all__:
         assert hasattr(model, name)
+
+
+def test_every_package_folder_is_installed():
+    """pyproject lists the packages by hand (the folders map into one namespace): a new
+    sub-package left off the list would be missing from a wheel."""
+    import tomllib
+
+    conf = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    folders = {v: k for k, v in conf["package-dir"].items()}
+    found = set()
+    for folder, name in folders.items():
+        for init in (ROOT / folder).rglob("__init__.py"):
+            rel = init.parent.relative_to(ROOT / folder).parts
+            found.add(".".join((name, *rel)))
+    assert found == set(conf["packages"])

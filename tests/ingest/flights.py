@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ingest import ServoSetup, ElevatorSetup, SimulatedFlight, SysIdRun, TrueManeuver
+from indicial.ingest import ServoSetup, ElevatorSetup, SimulatedFlight, SysIdRun, TrueManeuver
 
 
 def doublet(t: np.ndarray, t0: float, width: float, amp: float) -> np.ndarray:

@@ -13,8 +13,8 @@ from typing import Any, Callable
 import numpy as np
 import pytest
 
-from ingest import DamagedLog, ElevatorSetup, IngestError, MissingChannel, ServoSetup, SimulatedFlight, SysIdRun
-from ingest import dataflash
+from indicial.ingest import DamagedLog, ElevatorSetup, IngestError, MissingChannel, ServoSetup, SimulatedFlight, SysIdRun
+from indicial.ingest import dataflash
 from tests.ingest.flights import small_flight
 
 DEG = np.pi / 180.0

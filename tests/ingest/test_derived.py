@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ingest import ElevatorSetup, mcap_file, ulog
-from ingest.derived import alpha_from_velocity, interpolate_quaternions, rotate_to_body
+from indicial.ingest import ElevatorSetup, mcap_file, ulog
+from indicial.ingest.derived import alpha_from_velocity, interpolate_quaternions, rotate_to_body
 
 from .flights import small_flight
 

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ingest import ElevatorSetup, FlightLog, registry
+from indicial.ingest import ElevatorSetup, FlightLog, registry
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = sorted(p for p in (ROOT / "sample_logs").iterdir() if p.suffix in (".bin", ".tlog", ".ulg", ".mcap"))
@@ -108,7 +108,7 @@ def _tlog_records(buf: bytes) -> list[bytes]:
 
 
 def test_tlog_keeps_only_the_vehicle_with_other_systems_on_the_link(tmp_path: Path) -> None:
-    from ingest.mavlink_common import import_mavutil
+    from indicial.ingest.mavlink_common import import_mavutil
 
     import_mavutil()
     from pymavlink.dialects.v20 import ardupilotmega as m

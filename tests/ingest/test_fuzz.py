@@ -26,7 +26,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ingest import IngestError, open_log
+from indicial.ingest import IngestError, open_log
 from tests.ingest.hostile import CRAFTED, GENERIC, SEEDS, SUFFIX, Op, mutate, seed
 
 GENERIC_EXAMPLES = 1400

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ingest import DamagedLog, FlightLog, IngestError, mcap_file, open_log
-from ingest.bounded import open_log_bounded
+from indicial.ingest import DamagedLog, FlightLog, IngestError, mcap_file, open_log
+from indicial.ingest.bounded import open_log_bounded
 from tests.ingest.hostile import SEEDS, SUFFIX, VECTORS, Vector, df_unknown_type_mid_file, record_starts, seed
 from tests.ingest.hostile import tlog_swallowing_length
 from tests.ingest.test_ulog import assert_same_log

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from ingest.flightlog import Channel
-from ingest.maneuvers import DetectionOptions, Maneuver, classify_input, detect_maneuvers
-from ingest.resample import resample
+from indicial.ingest.flightlog import Channel
+from indicial.ingest.signals.maneuvers import DetectionOptions, Maneuver, classify_input, detect_maneuvers
+from indicial.ingest.signals.resample import resample
 
 from .flights import small_flight
 

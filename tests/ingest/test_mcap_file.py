@@ -12,10 +12,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ingest import DamagedLog, ElevatorSetup, IngestError, MissingChannel, ServoSetup, UnknownFormat
-from ingest import mcap_file, ulog
-from ingest.channels import DEG
-from ingest.truth import SimulatedFlight
+from indicial.ingest import DamagedLog, ElevatorSetup, IngestError, MissingChannel, ServoSetup, UnknownFormat
+from indicial.ingest import mcap_file, ulog
+from indicial.ingest.channels import DEG
+from indicial.ingest.truth import SimulatedFlight
 from tests.ingest.flights import small_flight
 from tests.ingest.test_ulog import TOL, assert_same_log
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ingest.flightlog import Channel
-from ingest.resample import Gap, Resampled, resample
+from indicial.ingest.flightlog import Channel
+from indicial.ingest.signals.resample import Gap, Resampled, resample
 
 F_SINE = 0.5  # [Hz] well inside every band used below
 RATE = 50.0  # [Hz] target grid

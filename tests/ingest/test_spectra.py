@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy import signal
 
-from ingest.spectra import (
+from indicial.ingest.signals.spectra import (
     FrequencyResponse,
     ManeuverSpectra,
     auto_band,
@@ -18,7 +18,7 @@ from ingest.spectra import (
     frequency_response,
     maneuver_spectra,
 )
-from ingest.windows import _WINDOWS, remove_trim, window_values
+from indicial.ingest.signals.windows import _WINDOWS, remove_trim, window_values
 
 PROPS = settings(max_examples=100, deadline=None)
 

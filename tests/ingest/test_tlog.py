@@ -11,8 +11,8 @@ from typing import Any, Callable
 import numpy as np
 import pytest
 
-from ingest import DamagedLog, ElevatorSetup, MissingChannel, ServoSetup, SimulatedFlight
-from ingest import tlog
+from indicial.ingest import DamagedLog, ElevatorSetup, MissingChannel, ServoSetup, SimulatedFlight
+from indicial.ingest import tlog
 from tests.ingest.flights import small_flight
 from tests.ingest.test_dataflash import minimal_flight, with_timeout
 
@@ -50,7 +50,7 @@ def records(buf: bytes) -> list[tuple[int, int]]:
 
 
 def test_pymavlink_reads_every_packet(path: Path, fast: Any, flight: SimulatedFlight) -> None:
-    from ingest.mavlink_common import import_mavutil
+    from indicial.ingest.mavlink_common import import_mavutil
 
     log = import_mavutil().mavlogfile(str(path))
     counts: Counter[str] = Counter()

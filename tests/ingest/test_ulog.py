@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ingest import DamagedLog, ElevatorSetup, FlightLog, IngestError, MissingChannel, Topic, UnknownFormat, ulog
-from ingest.truth import SimulatedFlight
+from indicial.ingest import DamagedLog, ElevatorSetup, FlightLog, IngestError, MissingChannel, Topic, UnknownFormat, ulog
+from indicial.ingest.truth import SimulatedFlight
 from tests.ingest.flights import small_flight
 
 pytest.importorskip("pyulog")

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from model import Aircraft, AircraftConfigError
-from model.planform import downwash_gradient, helmbold_lift_slope
+from indicial.model import Aircraft, AircraftConfigError
+from indicial.model.planform import downwash_gradient, helmbold_lift_slope
 
 PRESET = Path(__file__).resolve().parents[2] / "model" / "presets" / "paper-table1.toml"
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from model import (Aircraft, FrequencyResponseData, ManeuverData, OutputErrorEstimator, ResponseBasis,
+from indicial.model import (Aircraft, FrequencyResponseData, ManeuverData, OutputErrorEstimator, ResponseBasis,
                    evaluate, full_parameters, time_response)
-from model.inputs import InputDesign, render
+from indicial.model.inputs import InputDesign, render
 
 TRUTH_KEYS = ("CLa_t", "Cmq", "Cmde", "CLde")
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from model.indicial import VortexGeometry, eq9, fit_fgh, indicial_lift, solve_l
+from indicial.model.indicial import VortexGeometry, eq9, fit_fgh, indicial_lift, solve_l
 
 
 def biot_savart_segment(a, b, p, n=4000):
@@ -79,6 +79,6 @@ def test_solve_l_recovers_the_paper_fgh(A, cr, y, z, F, G, H, l_preset, tol):
 
 @pytest.mark.parametrize("name", ["paper-table1", "paper-table3"])
 def test_preset_l_gives_a_plausible_tail_volume(name):
-    from model import Aircraft
+    from indicial.model import Aircraft
 
     assert 0.5 <= Aircraft.preset(name).tail_volume <= 0.8  # light aircraft with l_t = l

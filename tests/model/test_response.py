@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from model import Aircraft, ResponseBasis, evaluate, full_parameters, static_gain, downwash_ei_term, PARAMETERS
-from model.response import MODEL_SWITCHES
+from indicial.model import Aircraft, ResponseBasis, evaluate, full_parameters, static_gain, downwash_ei_term, PARAMETERS
+from indicial.model.response import MODEL_SWITCHES
 
 
 @pytest.fixture(scope="module")

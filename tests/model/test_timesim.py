@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from model import Aircraft, full_parameters, time_response, steady_state_space, convolution_response
-from model.inputs import chirp, InputDesign, render
-from model.turbulence import gust_alpha
-import model.response as response
+from indicial.model import Aircraft, full_parameters, time_response, steady_state_space, convolution_response
+from indicial.model.inputs import chirp, InputDesign, render
+from indicial.model.turbulence import gust_alpha
+import indicial.model.response as response
 
 
 @pytest.fixture(scope="module")

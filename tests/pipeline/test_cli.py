@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from pipeline.cli import main
+from indicial.pipeline.cli import main
 
 from ..conftest import ROOT
 
@@ -55,7 +55,7 @@ def test_bad_aircraft_toml_names_file_and_key(tmp_path, capsys):
 
 
 def test_json_mode_keeps_stdout_clean():
-    r = subprocess.run([sys.executable, "-m", "pipeline.cli", "identify", "sample_logs/cruise_b.tlog", "--json"],
+    r = subprocess.run([sys.executable, "-m", "indicial.pipeline.cli", "identify", "sample_logs/cruise_b.tlog", "--json"],
                        cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0
     json.loads(r.stdout)  # one document and nothing else

@@ -14,10 +14,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from model import Aircraft
-from pipeline import batch
-from pipeline.cli import main
-from pipeline.ensemble import run_ensemble
+from indicial.model import Aircraft
+from indicial.pipeline import batch
+from indicial.pipeline.cli import main
+from indicial.pipeline.ensemble import run_ensemble
 
 from ..conftest import ROOT
 
@@ -120,7 +120,7 @@ def test_dask_cluster_gives_the_same_results(two_logs, tmp_path, aircraft):
 
 def test_killed_batch_resumes_to_identical_outputs(two_logs, tmp_path):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "pipeline.cli", "ensemble", str(two_logs), "--out", str(out), "--aircraft", "paper-table3"]
+    cmd = [sys.executable, "-m", "indicial.pipeline.cli", "ensemble", str(two_logs), "--out", str(out), "--aircraft", "paper-table3"]
     for delay in (0.8, 1.6):
         proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
         time.sleep(delay)

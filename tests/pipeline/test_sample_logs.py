@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from model import Aircraft
-from pipeline.cli import main
-from pipeline.identify import identify_log
-from pipeline.synth import load_campaign, simulate_log
+from indicial.model import Aircraft
+from indicial.pipeline.cli import main
+from indicial.pipeline.identify import identify_log
+from indicial.pipeline.synth import load_campaign, simulate_log
 
 from ..conftest import SAMPLES
 

@@ -35,7 +35,7 @@ from typing import Final, Literal, NamedTuple
 import numpy as np
 from scipy import interpolate, signal
 
-from .flightlog import Channel, Float1D
+from ..flightlog import Channel, Float1D
 
 Interpolation = Literal["linear", "pchip", "makima", "cubic"]
 GapFill = Literal["linear", "nan"]

@@ -40,7 +40,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage, stats
 
-from .channels import DEG
+from ..channels import DEG
 
 Float1D = npt.NDArray[np.float64]
 InputKind = Literal["doublet", "3211", "chirp", "multisine", "other"]
