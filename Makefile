@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 BIN    := $(VENV)/bin
 
-.PHONY: demo test samples bench install install-test clean
+.PHONY: demo test lint samples bench install install-test clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -24,8 +24,18 @@ install-test: $(VENV)/.installed-test
 demo: install
 	$(BIN)/indicial ensemble sample_logs --aircraft paper-table3 --out out/demo --jobs 2
 
-test: install-test
+test: lint
 	$(PY) -m pytest -q
+
+# mypy cannot follow the package-dir mapping, so it reads the rooms through links laid
+# out as they install (build/typecheck/indicial/ingest -> ingest/, ...).
+TYPED := build/typecheck/indicial
+lint: install-test
+	$(BIN)/ruff check .
+	rm -rf $(TYPED) && mkdir -p $(TYPED)
+	ln -s $(CURDIR)/indicial/__init__.py $(CURDIR)/indicial/py.typed $(TYPED)/
+	for room in ingest model synth pipeline; do [ -d $$room ] && ln -s $(CURDIR)/$$room $(TYPED)/$$room; done; true
+	cd build/typecheck && $(CURDIR)/$(BIN)/mypy -p indicial
 
 samples: install
 	$(BIN)/indicial campaign sample_logs/campaign.toml --out sample_logs

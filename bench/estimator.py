@@ -12,12 +12,18 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy import optimize
-
-from indicial.model import (PAPER_FOUR, Aircraft, ManeuverData, OutputErrorEstimator, ResponseBasis, full_parameters,
-                   time_response)
+from indicial.model import (
+    PAPER_FOUR,
+    Aircraft,
+    ManeuverData,
+    OutputErrorEstimator,
+    ResponseBasis,
+    full_parameters,
+    time_response,
+)
 from indicial.model.inputs import InputDesign, render
 from indicial.model.timesim import convolution_response
+from scipy import optimize
 
 from .identify import median_time as best_of  # one timing helper for all the suites
 

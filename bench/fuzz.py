@@ -27,6 +27,7 @@ from pathlib import Path
 from types import FrameType
 
 from indicial.ingest import FlightLog, IngestError, open_log
+
 from tests.ingest.hostile import SEEDS, SUFFIX, VECTORS, Op, Vector, mutate, random_ops, seed
 
 CASE_BOUND_S = 2.0  # slower than this is a failure

@@ -1,9 +1,9 @@
 """ingest: logs in and out. Knows nothing about aerodynamics."""
 
+from .bounded import open_log_bounded
 from .channels import CANONICAL, REQUIRED
 from .errors import DamagedLog, IngestError, MissingChannel, UnknownFormat
 from .flightlog import Channel, FlightLog, LogIssue, Topic
-from .bounded import open_log_bounded
 from .registry import canonical_channels, open_log, sniff, write_log
 from .truth import ElevatorSetup, ServoSetup, SimulatedFlight, SysIdRun, TrueManeuver
 

@@ -40,9 +40,9 @@ from typing import Any, Final, Literal
 import numpy as np
 import numpy.typing as npt
 
+from .channels import REQUIRED, unit_of
 from .errors import DamagedLog, IngestError, MissingChannel, UnknownFormat
 from .flightlog import Channel, FlightLog, LogIssue, Topic
-from .channels import REQUIRED, unit_of
 from .ros2_msgs import MsgField, px4_fields
 from .truth import ElevatorSetup, SimulatedFlight
 

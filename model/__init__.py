@@ -1,16 +1,33 @@
 """model: the physics and the statistics. numpy and scipy only; knows nothing about file formats."""
 
-from .aircraft import Aircraft, AircraftConfigError, FlightCondition, PRESETS, Surface
+from .aircraft import PRESETS, Aircraft, AircraftConfigError, FlightCondition, Surface
 from .diagnose import Diagnosis, Discrepancy, Step, diagnose
 from .effects import CANDIDATES, EFFECTS, Effect, truth_overrides
-from .estimate import (PAPER_FOUR, Estimate, FrequencyResponseData, ManeuverData, NotConverged,
-                       OutputErrorEstimator, cifer_cost)
+from .estimate import (
+                       PAPER_FOUR,
+                       Estimate,
+                       FrequencyResponseData,
+                       ManeuverData,
+                       NotConverged,
+                       OutputErrorEstimator,
+                       cifer_cost,
+)
 from .flight import FlightPlan, SensorNoise, SimulatedSeries, simulate_flight
 from .indicial import FGHFit, LSolution, VortexGeometry, eq9, fit_fgh, indicial_lift, solve_l
 from .inputs import INPUT_KINDS, InputDesign, render
 from .noise import noise_spectrum
-from .response import (MODEL_SWITCHES, StackedBasis, OUTPUTS, PARAMETERS, Response, ResponseBasis, downwash_ei_term,
-                       evaluate, full_parameters, static_gain)
+from .response import (
+                       MODEL_SWITCHES,
+                       OUTPUTS,
+                       PARAMETERS,
+                       Response,
+                       ResponseBasis,
+                       StackedBasis,
+                       downwash_ei_term,
+                       evaluate,
+                       full_parameters,
+                       static_gain,
+)
 from .timesim import TimeResponse, convolution_response, steady_state_space, time_response
 
 __all__ = [

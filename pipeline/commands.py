@@ -95,8 +95,8 @@ def reg_campaign(sub: Any) -> None:
 def inspect_doc(path: Path, aircraft: Aircraft, topic_map: tuple = ()) -> dict[str, Any]:
     """The `inspect --json` document."""
     from indicial.ingest import ElevatorSetup
-    from indicial.ingest.signals.maneuvers import detect_maneuvers
     from indicial.ingest.registry import canonical_channels, open_log, sysid_windows
+    from indicial.ingest.signals.maneuvers import detect_maneuvers
     from indicial.ingest.signals.resample import resample
 
     tm = {name: dict(items) for name, items in topic_map}
@@ -157,7 +157,6 @@ def reg_inspect(sub: Any) -> None:
 # -- identify -------------------------------------------------------------------------
 def cmd_identify(args: argparse.Namespace) -> int:
     import pandas as pd
-
     from indicial.ingest.errors import IngestError
 
     from .batch import atomic_write_bytes, find_logs

@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from indicial.model import Aircraft, FlightCondition
 from indicial.model.diagnose import Diagnosis, diagnose, model_response
 

@@ -15,14 +15,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from indicial import __version__
 from indicial.ingest import ElevatorSetup
-from indicial.ingest.signals.maneuvers import detect_maneuvers
 from indicial.ingest.registry import canonical_channels, open_log, sysid_windows
+from indicial.ingest.signals.maneuvers import detect_maneuvers
 from indicial.ingest.signals.resample import resample
 from indicial.ingest.signals.spectra import auto_band, maneuver_spectra
 from indicial.model import PAPER_FOUR, Aircraft, Estimate, FlightCondition, ManeuverData, OutputErrorEstimator
+
+from indicial import __version__
 
 TOOL_VERSION = __version__
 

@@ -22,9 +22,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from indicial.model import (PAPER_FOUR, Aircraft, FrequencyResponseData, OutputErrorEstimator, ResponseBasis, evaluate,
-                   full_parameters)
+from indicial.model import (
+    PAPER_FOUR,
+    Aircraft,
+    FrequencyResponseData,
+    OutputErrorEstimator,
+    ResponseBasis,
+    evaluate,
+    full_parameters,
+)
 
 PAPER_TABLES: Mapping[str, Mapping[str, Any]] = {
     "2": {

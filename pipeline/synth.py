@@ -16,10 +16,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from indicial.ingest import ElevatorSetup, ServoSetup, SimulatedFlight, SysIdRun, TrueManeuver
 from indicial.ingest.registry import FORMAT_SUFFIX, SUFFIXES, write_log
-from indicial.model import Aircraft, FlightCondition, FlightPlan, InputDesign, full_parameters, simulate_flight, truth_overrides
+from indicial.model import (
+    Aircraft,
+    FlightCondition,
+    FlightPlan,
+    InputDesign,
+    full_parameters,
+    simulate_flight,
+    truth_overrides,
+)
 from indicial.model.inputs import INPUT_KINDS
 
 

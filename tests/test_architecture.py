@@ -74,8 +74,7 @@ def test_import_loads_no_log_library(package):
 
 
 def test_public_surface_is_pinned():
-    from indicial import ingest
-    from indicial import model
+    from indicial import ingest, model
     assert sorted(ingest.__all__) == sorted([
         "CANONICAL", "REQUIRED", "Channel", "DamagedLog", "ElevatorSetup", "FlightLog", "IngestError", "LogIssue",
         "MissingChannel", "ServoSetup", "SimulatedFlight", "SysIdRun", "Topic", "TrueManeuver", "UnknownFormat",

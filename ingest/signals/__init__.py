@@ -8,7 +8,14 @@ array and frequency on the last axis of every spectrum; frequencies are in Hz
 
 from .maneuvers import DetectionOptions, Maneuver, classify_input, detect_maneuvers
 from .resample import resample
-from .spectra import FrequencyResponse, ManeuverSpectra, auto_band, fourier_transform, frequency_response, maneuver_spectra
+from .spectra import (
+    FrequencyResponse,
+    ManeuverSpectra,
+    auto_band,
+    fourier_transform,
+    frequency_response,
+    maneuver_spectra,
+)
 from .windows import remove_trim, window_values
 
 __all__ = [

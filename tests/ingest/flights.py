@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-
-from indicial.ingest import ServoSetup, ElevatorSetup, SimulatedFlight, SysIdRun, TrueManeuver
+from indicial.ingest import ElevatorSetup, ServoSetup, SimulatedFlight, SysIdRun, TrueManeuver
 
 
 def doublet(t: np.ndarray, t0: float, width: float, amp: float) -> np.ndarray:

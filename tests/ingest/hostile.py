@@ -27,9 +27,9 @@ from pathlib import Path
 from typing import Final, Literal
 
 import numpy as np
-
 from indicial.ingest import dataflash, mcap_file, tlog, ulog
 from indicial.ingest.errors import DamagedLog, IngestError, UnknownFormat
+
 from tests.ingest.flights import small_flight
 
 SEEDS: Final = ("dataflash", "tlog", "ulog", "mcap-ros2", "mcap-json")

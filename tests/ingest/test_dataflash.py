@@ -7,14 +7,23 @@ import subprocess
 import sys
 import threading
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import pytest
+from indicial.ingest import (
+    DamagedLog,
+    ElevatorSetup,
+    IngestError,
+    MissingChannel,
+    ServoSetup,
+    SimulatedFlight,
+    SysIdRun,
+    dataflash,
+)
 
-from indicial.ingest import DamagedLog, ElevatorSetup, IngestError, MissingChannel, ServoSetup, SimulatedFlight, SysIdRun
-from indicial.ingest import dataflash
 from tests.ingest.flights import small_flight
 
 DEG = np.pi / 180.0

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
-
 from indicial.ingest import ElevatorSetup, mcap_file, ulog
 from indicial.ingest.derived import alpha_from_velocity, interpolate_quaternions, rotate_to_body
+from scipy.spatial.transform import Rotation
 
 from .flights import small_flight
 

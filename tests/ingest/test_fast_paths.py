@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-
 from indicial.ingest import ElevatorSetup, FlightLog, registry
 
 ROOT = Path(__file__).resolve().parents[2]

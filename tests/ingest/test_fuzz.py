@@ -25,8 +25,8 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
 from indicial.ingest import IngestError, open_log
+
 from tests.ingest.hostile import CRAFTED, GENERIC, SEEDS, SUFFIX, Op, mutate, seed
 
 GENERIC_EXAMPLES = 1400

@@ -12,11 +12,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from indicial.ingest import DamagedLog, FlightLog, IngestError, mcap_file, open_log
 from indicial.ingest.bounded import open_log_bounded
-from tests.ingest.hostile import SEEDS, SUFFIX, VECTORS, Vector, df_unknown_type_mid_file, record_starts, seed
-from tests.ingest.hostile import tlog_swallowing_length
+
+from tests.ingest.hostile import (
+    SEEDS,
+    SUFFIX,
+    VECTORS,
+    Vector,
+    df_unknown_type_mid_file,
+    record_starts,
+    seed,
+    tlog_swallowing_length,
+)
 from tests.ingest.test_ulog import assert_same_log
 
 TIME_BOUND_S = 2.0  # per vector, fork and transfer included

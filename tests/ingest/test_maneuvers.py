@@ -12,11 +12,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
-from scipy import signal
-
 from indicial.ingest.flightlog import Channel
 from indicial.ingest.signals.maneuvers import DetectionOptions, Maneuver, classify_input, detect_maneuvers
 from indicial.ingest.signals.resample import resample
+from scipy import signal
 
 from .flights import small_flight
 

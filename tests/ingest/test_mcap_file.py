@@ -11,11 +11,19 @@ from typing import Any
 
 import numpy as np
 import pytest
-
-from indicial.ingest import DamagedLog, ElevatorSetup, IngestError, MissingChannel, ServoSetup, UnknownFormat
-from indicial.ingest import mcap_file, ulog
+from indicial.ingest import (
+    DamagedLog,
+    ElevatorSetup,
+    IngestError,
+    MissingChannel,
+    ServoSetup,
+    UnknownFormat,
+    mcap_file,
+    ulog,
+)
 from indicial.ingest.channels import DEG
 from indicial.ingest.truth import SimulatedFlight
+
 from tests.ingest.flights import small_flight
 from tests.ingest.test_ulog import TOL, assert_same_log
 

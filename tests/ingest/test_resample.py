@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from indicial.ingest.flightlog import Channel
 from indicial.ingest.signals.resample import Gap, Resampled, resample
 

@@ -8,8 +8,6 @@ import scipy.fft
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-from scipy import signal
-
 from indicial.ingest.signals.spectra import (
     FrequencyResponse,
     ManeuverSpectra,
@@ -19,6 +17,7 @@ from indicial.ingest.signals.spectra import (
     maneuver_spectra,
 )
 from indicial.ingest.signals.windows import _WINDOWS, remove_trim, window_values
+from scipy import signal
 
 PROPS = settings(max_examples=100, deadline=None)
 

@@ -5,14 +5,14 @@ from __future__ import annotations
 import dataclasses
 import struct
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import pytest
+from indicial.ingest import DamagedLog, ElevatorSetup, MissingChannel, ServoSetup, SimulatedFlight, tlog
 
-from indicial.ingest import DamagedLog, ElevatorSetup, MissingChannel, ServoSetup, SimulatedFlight
-from indicial.ingest import tlog
 from tests.ingest.flights import small_flight
 from tests.ingest.test_dataflash import minimal_flight, with_timeout
 

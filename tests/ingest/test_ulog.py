@@ -10,9 +10,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from indicial.ingest import DamagedLog, ElevatorSetup, FlightLog, IngestError, MissingChannel, Topic, UnknownFormat, ulog
+from indicial.ingest import (
+    DamagedLog,
+    ElevatorSetup,
+    FlightLog,
+    IngestError,
+    MissingChannel,
+    Topic,
+    UnknownFormat,
+    ulog,
+)
 from indicial.ingest.truth import SimulatedFlight
+
 from tests.ingest.flights import small_flight
 
 pytest.importorskip("pyulog")

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
 from indicial.model import Aircraft, AircraftConfigError
 from indicial.model.planform import downwash_gradient, helmbold_lift_slope
 

@@ -2,9 +2,16 @@
 
 import numpy as np
 import pytest
-
-from indicial.model import (Aircraft, FrequencyResponseData, ManeuverData, OutputErrorEstimator, ResponseBasis,
-                   evaluate, full_parameters, time_response)
+from indicial.model import (
+    Aircraft,
+    FrequencyResponseData,
+    ManeuverData,
+    OutputErrorEstimator,
+    ResponseBasis,
+    evaluate,
+    full_parameters,
+    time_response,
+)
 from indicial.model.inputs import InputDesign, render
 
 TRUTH_KEYS = ("CLa_t", "Cmq", "Cmde", "CLde")

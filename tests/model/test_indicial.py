@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from indicial.model.indicial import VortexGeometry, eq9, fit_fgh, indicial_lift, solve_l
 
 

@@ -2,10 +2,9 @@
 
 import numpy as np
 import pytest
-from scipy import integrate
-
-from indicial.model import Aircraft, ResponseBasis, evaluate, full_parameters, static_gain, downwash_ei_term, PARAMETERS
+from indicial.model import PARAMETERS, Aircraft, ResponseBasis, downwash_ei_term, evaluate, full_parameters, static_gain
 from indicial.model.response import MODEL_SWITCHES
+from scipy import integrate
 
 
 @pytest.fixture(scope="module")

@@ -1,13 +1,12 @@
 """Time responses: frequency-domain route against lsim and against the direct convolution."""
 
+import indicial.model.response as response
 import numpy as np
 import pytest
-from scipy import signal
-
-from indicial.model import Aircraft, full_parameters, time_response, steady_state_space, convolution_response
-from indicial.model.inputs import chirp, InputDesign, render
+from indicial.model import Aircraft, convolution_response, full_parameters, steady_state_space, time_response
+from indicial.model.inputs import InputDesign, chirp, render
 from indicial.model.turbulence import gust_alpha
-import indicial.model.response as response
+from scipy import signal
 
 
 @pytest.fixture(scope="module")

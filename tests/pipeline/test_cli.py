@@ -7,7 +7,6 @@ import subprocess
 import sys
 
 import pytest
-
 from indicial.pipeline.cli import main
 
 from ..conftest import ROOT

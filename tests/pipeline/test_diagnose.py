@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
 from indicial.model import Aircraft
 from indicial.pipeline.diagnose import run_diagnose
 from indicial.pipeline.synth import LogSpec, simulate_log

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-
 from indicial.model import Aircraft
 from indicial.pipeline import batch
 from indicial.pipeline.cli import main

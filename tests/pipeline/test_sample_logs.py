@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import hashlib
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
-
 from indicial.model import Aircraft
 from indicial.pipeline.cli import main
 from indicial.pipeline.identify import identify_log
