@@ -5,8 +5,9 @@ Data are ``Y(w) ~ H(w, theta) U(w)`` with Y the measured outputs (alpha, q) and 
 - ``ManeuverData``: Fourier coefficients of alpha, q and de of one maneuver (U = de(w)).
   The output noise spectral densities S_jj are estimated from the residuals, and the fit is
   repeated until they settle (Morelli's frequency-domain output error).
-- ``FrequencyResponseData``: measured frequency responses alpha/de and q/de (U = 1), the
-  paper's route through its Fig. 5, weighted by coherence when it is given.
+- a frequency response (``ingest.signals.FrequencyResponse``, or anything shaped like it:
+  ``measurements.FrequencyResponseLike``) of alpha and q to de (U = 1), the paper's route
+  through its Fig. 5, weighted by coherence when it is given.
 
 The cost is J = sum_k v_k^H W v_k with v = Y - H U and W = diag(1/S_jj). Minimised by
 Levenberg-Marquardt with the analytic Jacobian of ``model.response`` from an equation-error
@@ -33,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .aircraft import Aircraft
+from .measurements import FrequencyResponseLike, ManeuverData, response_pair
 from .response import OUTPUTS, PARAMETERS, ModelName, ResponseBasis, StackedBasis, evaluate, full_parameters
 
 PAPER_FOUR: Final = ("CLa_t", "Cmq", "Cmde", "CLde")
@@ -48,70 +50,6 @@ BOUNDS: Final = MappingProxyType({
 
 #: Parameters that enter the equations of motion linearly (equation-error start).
 _LINEAR: Final = ("CLa_w", "CLa_t", "CLde", "Cmq", "Cmde", "Cmadot")
-
-
-def _frozen(a: npt.ArrayLike, dtype: Any = float) -> np.ndarray:
-    arr = np.array(a, dtype=dtype)
-    arr.setflags(write=False)
-    return arr
-
-
-@dataclass(frozen=True, kw_only=True, eq=False)
-class ManeuverData:
-    """Fourier coefficients of one maneuver on a frequency grid.
-
-    Parameters
-    ----------
-    omega : (n,) array
-        Angular frequencies [rad/s].
-    de : (n,) complex array
-        Elevator transform [rad s].
-    Y : (2, n) complex array
-        Transforms of alpha [rad s] and q [rad].
-    """
-
-    omega: npt.NDArray[np.float64]
-    de: npt.NDArray[np.complex128]
-    Y: npt.NDArray[np.complex128]
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "omega", _frozen(self.omega))
-        object.__setattr__(self, "de", _frozen(self.de, complex))
-        object.__setattr__(self, "Y", _frozen(self.Y, complex))
-        n = self.omega.size
-        if self.de.shape != (n,) or self.Y.shape != (2, n):
-            raise ValueError(f"need de (n,) and Y (2, n) for n={n}; got {self.de.shape}, {self.Y.shape}")
-
-
-@dataclass(frozen=True, kw_only=True, eq=False)
-class FrequencyResponseData:
-    """Measured frequency responses alpha/de and q/de.
-
-    Parameters
-    ----------
-    omega : (n,) array
-        Angular frequencies [rad/s].
-    H : (2, n) complex array
-        alpha/de [-] and q/de [1/s].
-    coherence : (2, n) array, optional
-        Squared coherence; when given each point is weighted by 1 / var(H), with
-        var(H) = (1 - g^2) / (2 n_avg g^2) |H|^2 (Bendat and Piersol).
-    n_avg : int
-        Number of averaged segments behind the coherence.
-    """
-
-    omega: npt.NDArray[np.float64]
-    H: npt.NDArray[np.complex128]
-    coherence: npt.NDArray[np.float64] | None = None
-    n_avg: int = 1
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "omega", _frozen(self.omega))
-        object.__setattr__(self, "H", _frozen(self.H, complex))
-        if self.H.shape != (2, self.omega.size):
-            raise ValueError(f"H must be (2, {self.omega.size}); got {self.H.shape}")
-        if self.coherence is not None:
-            object.__setattr__(self, "coherence", _frozen(np.clip(self.coherence, 1e-6, 1 - 1e-9)))
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -216,18 +154,20 @@ class OutputErrorEstimator:
         self.correction_lags, self.noise_passes, self.strict = correction_lags, noise_passes, strict
 
     # -- public --------------------------------------------------------------------
-    def fit(self, data: ManeuverData | FrequencyResponseData, *, basis: ResponseBasis | None = None) -> Estimate:
-        """Fit the model to one maneuver's transforms or to measured frequency responses."""
-        omega = data.omega
+    def fit(self, data: ManeuverData | FrequencyResponseLike, *, basis: ResponseBasis | None = None) -> Estimate:
+        """Fit the model to one maneuver's transforms or to a measured frequency response."""
+        scale, coherence = None, None
+        if isinstance(data, ManeuverData):
+            omega, Y, U = data.omega, data.Y, data.de
+        else:
+            pair = response_pair(data)
+            omega, Y, U, coherence = pair.omega, pair.H, np.ones(pair.omega.size, complex), pair.coherence
+            if coherence is not None:  # each point weighted by 1 / var(H) (Bendat and Piersol)
+                var = (1.0 - coherence) / (2.0 * pair.n_segments * coherence) * np.abs(Y) ** 2
+                scale = 1.0 / np.maximum(var, 1e-30)
         if basis is None or basis.omega.shape != omega.shape or not np.array_equal(basis.omega, omega):
             basis = ResponseBasis(omega=omega, aircraft=self.aircraft)
-        Y, U = (data.Y, data.de) if isinstance(data, ManeuverData) else (data.H, np.ones(omega.size, complex))
-        scale = None
-        if isinstance(data, FrequencyResponseData) and data.coherence is not None:
-            var = (1.0 - data.coherence) / (2.0 * data.n_avg * data.coherence) * np.abs(Y) ** 2
-            scale = 1.0 / np.maximum(var, 1e-30)
-        return self._fit_arrays(basis, Y, U, np.zeros(omega.size, dtype=int), scale,
-                                getattr(data, "coherence", None))
+        return self._fit_arrays(basis, Y, U, np.zeros(omega.size, dtype=int), scale, coherence)
 
     def fit_many(self, items: Sequence[tuple[ManeuverData, Aircraft]], *,
                  weights: Sequence[npt.ArrayLike] | None = None) -> Estimate:
@@ -319,7 +259,8 @@ class OutputErrorEstimator:
         A = np.array(cols).T
         # Each equation scaled by its own size so alpha and q rows count alike.
         w = (1.0 / np.maximum(np.sqrt(self._segment_mean(np.abs(e0) ** 2, seg)), 1e-300)).ravel()
-        Ar, br = np.vstack([(A * w[:, None]).real, (A * w[:, None]).imag]), -np.concatenate([(e0.ravel() * w).real, (e0.ravel() * w).imag])
+        Aw, bw = A * w[:, None], e0.ravel() * w
+        Ar, br = np.vstack([Aw.real, Aw.imag]), -np.concatenate([bw.real, bw.imag])
         sol, *_ = np.linalg.lstsq(Ar, br, rcond=None)
         theta = theta0.copy()
         for j, i in enumerate(lin):
@@ -416,7 +357,6 @@ class OutputErrorEstimator:
         g = g / np.sqrt(1.0 - h)[:, None]
         rho1 = _lag1_correlation(v, Wk)
         L = self._lags(v.shape[1], rho1)
-        n_real = 2 * v.size
         B = g.T @ g
         for m in range(1, min(L, v.shape[1] - 1) + 1):
             same = seg[m:] == seg[:-m]  # neighbours within one maneuver only
@@ -430,7 +370,7 @@ class OutputErrorEstimator:
         on_bound = tuple(f for f, t, a, b in zip(self.free, theta, lo, hi) if np.isclose(t, a) or np.isclose(t, b))
         if on_bound:
             message += f"; on a bound: {', '.join(on_bound)}"
-        fitp = {o: float(100.0 * (1.0 - np.linalg.norm(v[j]) / max(np.linalg.norm(Y[j]), 1e-300)))
+        fitp = {o: float(100.0 * (1.0 - np.linalg.norm(v[j]) / max(float(np.linalg.norm(Y[j])), 1e-300)))
                 for j, o in enumerate(OUTPUTS)}
         est = Estimate(
             model=self.model, params=dict(zip(self.free, map(float, theta))), covariance=cov,

@@ -22,10 +22,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from indicial.ingest.signals import FrequencyResponse
 from indicial.model import (
+    OUTPUTS,
     PAPER_FOUR,
     Aircraft,
-    FrequencyResponseData,
     OutputErrorEstimator,
     ResponseBasis,
     evaluate,
@@ -64,7 +65,7 @@ def extract(aircraft: Aircraft, omega: np.ndarray, *, truth_aircraft: Aircraft |
     """Noise-free unsteady responses of ``truth_aircraft`` fitted with both models of ``aircraft``."""
     truth_ac = truth_aircraft or aircraft
     H = evaluate(ResponseBasis(omega=omega, aircraft=truth_ac), full_parameters(truth_ac, "unsteady")).H
-    data = FrequencyResponseData(omega=omega, H=H)
+    data = FrequencyResponse(freq_hz=omega / (2 * np.pi), H=H[:, None, :], outputs=OUTPUTS)
     basis = ResponseBasis(omega=omega, aircraft=aircraft)
     out: dict[str, Any] = {}
     for model in ("steady", "unsteady"):

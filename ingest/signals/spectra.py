@@ -146,33 +146,39 @@ class FrequencyResponse:
         Frequencies [Hz].
     H : (n_outputs, n_inputs, n_freq) complex array
         Frequency response [output unit / input unit].
-    coherence : (n_outputs, n_inputs, n_freq) array
-        Ordinary coherence [-], in [0, 1].
+    coherence : (n_outputs, n_inputs, n_freq) array or None
+        Ordinary coherence [-], in [0, 1]; None for a response that was not estimated from
+        data (computed from a model, or tabulated), which the estimators then weight evenly.
     outputs, inputs : tuple of str
         Channel names along the first two axes.
     n_segments : (n_freq,) int array
         Number of segments averaged at each frequency (it varies across the band of a
-        composite estimate). An int is broadcast.
+        composite estimate). An int is broadcast; default 1.
     segment_s : (n_freq,) array
-        Segment length used at each frequency [s]. A float is broadcast.
+        Segment length used at each frequency [s]. A float is broadcast; default NaN (not
+        estimated from segments).
+
+    This is the one frequency-response type of the project: ``model``'s estimators fit it
+    directly (``model.measurements.FrequencyResponseLike`` states the part they read).
     """
 
     freq_hz: Float1D
     H: Complex
-    coherence: Float1D
+    coherence: Float1D | None = None
     outputs: tuple[str, ...]
     inputs: tuple[str, ...] = ("de",)
-    n_segments: npt.NDArray[np.int64]
-    segment_s: Float1D
+    n_segments: npt.NDArray[np.int64] | int = 1
+    segment_s: Float1D | float = float("nan")
 
     def __post_init__(self) -> None:
         f = _frozen(self.freq_hz, np.float64)
         h = _frozen(self.H, np.complex128)
-        c = _frozen(self.coherence, np.float64)
         shape = (len(self.outputs), len(self.inputs), f.size)
-        if h.shape != shape or c.shape != shape:
-            raise ValueError(f"H {h.shape} and coherence {c.shape} must both be (output, input, frequency) = {shape}")
-        if np.any((c < 0) | (c > 1)):
+        c = None if self.coherence is None else _frozen(self.coherence, np.float64)
+        if h.shape != shape or (c is not None and c.shape != shape):
+            got = "none" if c is None else c.shape
+            raise ValueError(f"H {h.shape} and coherence {got} must both be (output, input, frequency) = {shape}")
+        if c is not None and np.any((c < 0) | (c > 1)):
             raise ValueError("coherence must lie in [0, 1]")
         object.__setattr__(self, "freq_hz", f)
         object.__setattr__(self, "H", h)
@@ -189,6 +195,8 @@ class FrequencyResponse:
         :math:`\varepsilon_r = \sqrt{1-\gamma^2} / (|\gamma| \sqrt{2 n_d})` (Bendat & Piersol),
         infinite where the coherence is zero.
         """
+        if self.coherence is None:
+            raise ValueError("this frequency response has no coherence (it was not estimated from data)")
         g2 = self.coherence
         with np.errstate(divide="ignore"):
             err = np.sqrt(1.0 - g2) / np.sqrt(g2 * 2.0 * self.n_segments)

@@ -2,9 +2,10 @@
 
 import numpy as np
 import pytest
+from indicial.ingest.signals import FrequencyResponse
 from indicial.model import (
+    OUTPUTS,
     Aircraft,
-    FrequencyResponseData,
     ManeuverData,
     OutputErrorEstimator,
     ResponseBasis,
@@ -22,9 +23,14 @@ def ac():
     return Aircraft.preset("paper-table1")
 
 
+def as_frf(w, H):
+    """A model's (2, n) response on w [rad/s] as the project's one frequency-response type."""
+    return FrequencyResponse(freq_hz=w / (2 * np.pi), H=H[:, None, :], outputs=OUTPUTS)
+
+
 def frf_data(ac, model="unsteady", w=np.linspace(0.5, 15, 60)):
     H = evaluate(ResponseBasis(omega=w, aircraft=ac), full_parameters(ac, model)).H
-    return FrequencyResponseData(omega=w, H=H)
+    return as_frf(w, H)
 
 
 def test_unsteady_fit_returns_the_truth(ac):
@@ -57,7 +63,7 @@ def test_other_parameters_can_be_freed(ac):
     w = np.linspace(0.5, 15, 60)
     H = evaluate(ResponseBasis(omega=w, aircraft=ac), truth).H
     est = OutputErrorEstimator(ac, model="steady", free=(*TRUTH_KEYS, "tau_de")).fit(
-        FrequencyResponseData(omega=w, H=H))
+        as_frf(w, H))
     assert est.params["tau_de"] == pytest.approx(0.04, rel=1e-6)
 
 

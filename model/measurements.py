@@ -1,0 +1,99 @@
+"""What the estimators fit: one maneuver's Fourier coefficients, or a frequency response.
+
+The frequency response is the one type of ``ingest.signals.FrequencyResponse``: frequencies
+in Hz, ``H`` and ``coherence`` ordered (output, input, frequency), named outputs and inputs.
+``model`` never imports ``ingest``, so it states here, as a Protocol, the part of that type
+it reads; anything shaped like it (a response computed from another tool) fits as well.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+import numpy.typing as npt
+
+from .response import OUTPUTS
+
+
+def _frozen(a: npt.ArrayLike, dtype: Any = float) -> np.ndarray:
+    arr = np.array(a, dtype=dtype)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ManeuverData:
+    """Fourier coefficients of one maneuver on a frequency grid.
+
+    Parameters
+    ----------
+    omega : (n,) array
+        Angular frequencies [rad/s].
+    de : (n,) complex array
+        Elevator transform [rad s].
+    Y : (2, n) complex array
+        Transforms of alpha [rad s] and q [rad].
+    """
+
+    omega: npt.NDArray[np.float64]
+    de: npt.NDArray[np.complex128]
+    Y: npt.NDArray[np.complex128]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "omega", _frozen(self.omega))
+        object.__setattr__(self, "de", _frozen(self.de, complex))
+        object.__setattr__(self, "Y", _frozen(self.Y, complex))
+        n = self.omega.size
+        if self.de.shape != (n,) or self.Y.shape != (2, n):
+            raise ValueError(f"need de (n,) and Y (2, n) for n={n}; got {self.de.shape}, {self.Y.shape}")
+
+
+@runtime_checkable
+class FrequencyResponseLike(Protocol):
+    """A frequency response as ``ingest.signals.FrequencyResponse`` holds it.
+
+    ``freq_hz`` (n,) [Hz]; ``H`` (n_outputs, n_inputs, n) with ``outputs`` naming the first
+    axis (it must hold "alpha" [rad/rad] and "q" [1/s]) and ``inputs`` the second ("de");
+    ``coherence`` the same shape [-] or None for a response not estimated from data;
+    ``n_segments`` (n,) the segments averaged behind the coherence.
+    """
+
+    @property
+    def freq_hz(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def H(self) -> npt.NDArray[np.complex128]: ...  # noqa: N802 - the field's name in the type it mirrors
+    @property
+    def coherence(self) -> npt.NDArray[np.float64] | None: ...
+    @property
+    def outputs(self) -> tuple[str, ...]: ...
+    @property
+    def inputs(self) -> tuple[str, ...]: ...
+    @property
+    def n_segments(self) -> npt.NDArray[np.int64]: ...
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ResponsePair:
+    """alpha/de and q/de taken out of a frequency response, on angular frequency."""
+
+    omega: npt.NDArray[np.float64]  # [rad/s]
+    H: npt.NDArray[np.complex128]  # (2, n): alpha/de [-], q/de [1/s]
+    coherence: npt.NDArray[np.float64] | None  # (2, n) [-], clipped away from 0 and 1
+    n_segments: npt.NDArray[np.float64]  # (n,)
+
+
+def response_pair(fr: FrequencyResponseLike) -> ResponsePair:
+    """The model's outputs over de from any frequency response shaped like ingest's."""
+    missing = [name for name in OUTPUTS if name not in fr.outputs]
+    if missing or "de" not in fr.inputs:
+        raise ValueError(f"the frequency response has outputs {fr.outputs} and inputs {fr.inputs}; "
+                         f"need outputs {OUTPUTS} over input 'de'")
+    rows = [fr.outputs.index(name) for name in OUTPUTS]
+    col = fr.inputs.index("de")
+    H = np.asarray(fr.H)[rows, col, :]
+    coh = None if fr.coherence is None else np.clip(np.asarray(fr.coherence)[rows, col, :], 1e-6, 1 - 1e-9)
+    return ResponsePair(omega=_frozen(2 * np.pi * np.asarray(fr.freq_hz)), H=_frozen(H, complex),
+                        coherence=None if coh is None else _frozen(coh),
+                        n_segments=_frozen(np.broadcast_to(np.asarray(fr.n_segments, float), H.shape[-1:])))
