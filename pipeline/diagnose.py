@@ -7,8 +7,6 @@ as `identify` finds them), runs the workflow and writes ``DIR/diagnose.json``,
 
 from __future__ import annotations
 
-import base64
-import html
 import json
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,7 +16,7 @@ import numpy as np
 from indicial.model import Aircraft, FlightCondition
 from indicial.model.diagnose import Diagnosis, diagnose, model_response
 
-from . import plots
+from . import plots, report_html
 from .batch import atomic_write_bytes, atomic_write_text, find_logs
 from .identify import IdentifySettings, identify_log
 
@@ -93,29 +91,4 @@ def write_outputs(dg: Diagnosis, doc: dict[str, Any], items: list, labels: list[
 
 
 def _html(dg: Diagnosis, doc: dict[str, Any], figs: dict[str, bytes]) -> str:
-    def step_row(st: dict[str, Any]) -> str:
-        est = ", ".join(f"{k} = {v['value']:.4g} &plusmn; {v['std']:.2g}" for k, v in st["params"].items())
-        ties = html.escape(", ".join(st["indistinguishable_from"]) or "-")
-        return (f"<tr><td>{html.escape(st['effect'])}</td><td>{html.escape(st['description'])}</td><td>{est}</td>"
-                f"<td>{st['misfit_before']:.2f} &rarr; {st['misfit_after']:.2f}</td><td>{st['p_value']:.2g}</td>"
-                f"<td>{ties}</td></tr>")
-
-    rows = "".join(step_row(st) for st in doc["steps"])
-    cands = "".join(f"<tr><td>{html.escape(c['effect'])}</td><td>{c['cv_misfit']:.3f}</td><td>{c['misfit']:.3f}</td>"
-                    f"<td>{c['p_value']:.2g}</td></tr>" for c in doc["candidates"])
-    where = "".join(f"<li>{w['output']}: {w['band_rad_s'][0]:.2f}-{w['band_rad_s'][1]:.2f} rad/s, {w['kind']} "
-                    f"(misfit {w['misfit']:.2f} x noise, p = {w['p_value']:.1g})</li>" for w in doc["where"]) or "<li>nowhere above the noise</li>"
-    imgs = "".join(f'<p><img style="max-width:100%" alt="{n}" src="data:image/png;base64,{base64.b64encode(b).decode()}"></p>'
-                   for n, b in figs.items())
-    return f"""<!doctype html><html><head><meta charset="utf-8"><title>indicial diagnose</title>
-<style>body{{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em}}table{{border-collapse:collapse;font-size:13px}}
-td,th{{border:1px solid #ccc;padding:3px 6px}}th{{background:#eee}}</style></head><body>
-<h1>Discrepancy workflow</h1><p><b>{html.escape(dg.conclusion())}</b></p>
-<p>{len(doc['maneuvers'])} maneuvers from {len(doc['logs'])} logs; base model {dg.base}; significance {dg.alpha:g}
-(Bonferroni over the candidates). Misfit is the mean squared residual over the noise density that the data themselves
-give (local polynomial method on each maneuver's base residuals): 1 is noise only; the gap is what lies above it.</p>
-<h2>Where the base model misses</h2><ul>{where}</ul>
-<h2>Effects added</h2><table><tr><th>effect</th><th>what it is</th><th>estimated</th><th>misfit</th><th>p</th><th>indistinguishable from</th></tr>{rows}</table>
-<h2>First-round ranking of the candidates (cross-validated over maneuvers)</h2>
-<table><tr><th>effect</th><th>CV misfit</th><th>misfit</th><th>F-test p</th></tr>{cands}</table>
-<h2>Figures</h2>{imgs}</body></html>"""
+    return report_html.diagnose_page(doc, figs=figs)

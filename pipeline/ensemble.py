@@ -7,8 +7,6 @@ log's content hash, the tool version and the settings hash), ``DIR/summary.json`
 
 from __future__ import annotations
 
-import base64
-import html
 import io
 import json
 from collections.abc import Mapping, Sequence
@@ -18,7 +16,7 @@ from typing import Any
 import numpy as np
 from indicial.model import Aircraft, FlightCondition, ResponseBasis, evaluate, full_parameters
 
-from . import plots
+from . import plots, report_html
 from .batch import BatchResult, atomic_write_bytes, atomic_write_text, collect_rows, find_logs, run_batch
 from .ensemble_stats import ALPHA, summarise
 from .identify import TOOL_VERSION, IdentifySettings, identify_log
@@ -79,12 +77,9 @@ def _num(x: Any) -> Any:
     raise TypeError(type(x).__name__)
 
 
-def _img(png: bytes, alt: str) -> str:
-    return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
-
-
-def typical_maneuver_figures(df: Any, batch: BatchResult, aircraft: Aircraft, settings: IdentifySettings) -> list[str]:
-    """Measured against fitted responses, and residual spectra, for the median-cost maneuver."""
+def typical_maneuver_figures(df: Any, batch: BatchResult, aircraft: Aircraft,
+                             settings: IdentifySettings) -> list[tuple[str, bytes]]:
+    """(alt, PNG): measured against fitted responses, and residual spectra, for the median-cost maneuver."""
     uns = df[df["model"] == settings.models[-1]].sort_values("cost")
     if not len(uns):
         return []
@@ -96,10 +91,10 @@ def typical_maneuver_figures(df: Any, batch: BatchResult, aircraft: Aircraft, se
     basis = ResponseBasis(omega=m.data.omega, aircraft=ac)
     fitted = {k: evaluate(basis, full_parameters(ac, k, e.params)).H for k, e in m.estimates.items()}  # type: ignore[arg-type]
     title = f"{row['log']} maneuver {m.index} ({m.input}, {m.t_start_s:.1f}-{m.t_end_s:.1f} s)"
-    figs = [_img(plots.frf_overlay(m.data.omega, m.data.Y / m.data.de, fitted, "Typical maneuver: " + title), "frf"),
-            _img(plots.residual_spectra(m.data.omega, {k: e.residuals for k, e in m.estimates.items()},
-                                        "Residual spectra, " + title,
-                                        {k: e.noise_psd for k, e in m.estimates.items()}), "residuals")]
+    figs = [("frf", plots.frf_overlay(m.data.omega, m.data.Y / m.data.de, fitted, "Typical maneuver: " + title)),
+            ("residuals", plots.residual_spectra(m.data.omega, {k: e.residuals for k, e in m.estimates.items()},
+                                                 "Residual spectra, " + title,
+                                                 {k: e.noise_psd for k, e in m.estimates.items()}))]
     return figs
 
 
@@ -107,46 +102,7 @@ def render_report(df: Any, summary: Mapping[str, Any], batch: BatchResult, aircr
                   settings: IdentifySettings, truth: Mapping[str, float] | None) -> str:
     """The self-contained HTML report."""
     params = list(settings.free)
-    P = summary["parameters"]
-    rows = []
-    for p in params:
-        for m, s in P.get(p, {}).items():
-            rows.append(
-                f"<tr><td>{p}</td><td>{m}</td><td>{s['n']}</td><td>{s['mean']:.4g}</td><td>{s['std']:.3g}</td>"
-                f"<td>{s['mean_reported_std']:.3g}</td><td>{s['ratio']:.2f} [{s['ratio_ci'][0]:.2f}, {s['ratio_ci'][1]:.2f}]</td>"
-                f"<td>{s['mean_reported_std_corrected']:.3g}</td>"
-                f"<td>{s['ratio_corrected']:.2f} [{s['ratio_corrected_ci'][0]:.2f}, {s['ratio_corrected_ci'][1]:.2f}]</td>"
-                f"<td>{s['homogeneity_p']:.2g}</td><td>{s['input_dependence_p']:.2g}</td>"
-                f"<td>{'' if not truth else f'{truth[p]:.4g}'}</td></tr>")
-    by_input = []
-    for p in params:
-        for m, s in P.get(p, {}).items():
-            cells = ", ".join(f"{k}: {v['mean']:.4g} &plusmn; {v['std']:.2g} (n={v['n']})" for k, v in s["by_input"].items())
-            conds = ", ".join(f"{k}: {v['mean']:.4g} (n={v['n']})" for k, v in s["by_condition"].items())
-            by_input.append(f"<tr><td>{p}</td><td>{m}</td><td>{cells}</td><td>{conds}</td></tr>")
-    failed = "".join(f"<li>{html.escape(f['log'])}: {html.escape(f['reason'])}</li>" for f in summary["failed"]) or "<li>none</li>"
-    rejected = "".join(f"<li>{html.escape(Path(r['log']).name)} {r['t_start_s']:.1f}-{r['t_end_s']:.1f} s "
-                       f"({html.escape(r['input'])}): {html.escape(r['reason'])}</li>" for r in summary["rejected_maneuvers"]) or "<li>none</li>"
-    reading = "".join(f"<li>{html.escape(line)}</li>" for line in summary["verdicts"].get("reading", []))
-    figs = [_img(plots.estimates_by_input(df, params, truth), "estimates"), _img(plots.ratio_chart(P), "ratios")]
+    figs = [("estimates", plots.estimates_by_input(df, params, truth)),
+            ("ratios", plots.ratio_chart(summary["parameters"]))]
     figs += typical_maneuver_figures(df, batch, aircraft, settings)
-    est = ", ".join(aircraft.estimated) or "none"
-    return f"""<!doctype html><html><head><meta charset="utf-8"><title>indicial ensemble report</title>
-<style>body{{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em}}table{{border-collapse:collapse;font-size:13px}}
-td,th{{border:1px solid #ccc;padding:3px 6px;text-align:right}}th{{background:#eee}}img{{max-width:100%}}</style></head><body>
-<h1>Ensemble-consistency report</h1>
-<p>{summary['n_logs']} logs, {summary['n_maneuvers']} maneuvers identified, {len(summary['failed'])} logs failed.
-Aircraft <b>{html.escape(aircraft.name)}</b> (constants estimated from the planform: {html.escape(est)}).
-Tool {TOOL_VERSION}, settings {summary['settings_sha']}. Tests at the {ALPHA:g} level.</p>
-<h2>Verdicts on the paper's three problems</h2><ul>{reading}</ul>
-<p>Problem 1: Cochran's homogeneity test of the estimates within flight-condition groups against their corrected
-error bars. Problem 2: the 95 % interval of ensemble std / mean reported (corrected) std lies above 1.
-Problem 3: Welch's ANOVA of the estimates by input type.</p>
-<h2>Per parameter and model</h2>
-<table><tr><th>param</th><th>model</th><th>n</th><th>mean</th><th>ensemble std</th><th>mean reported std</th>
-<th>ratio [95 %]</th><th>mean corrected std</th><th>ratio corrected [95 %]</th><th>homogeneity p</th><th>input dependence p</th><th>truth</th></tr>
-{''.join(rows)}</table>
-<h2>By input type and by flight condition</h2><table><tr><th>param</th><th>model</th><th>by input</th><th>by airspeed</th></tr>{''.join(by_input)}</table>
-<h2>Figures</h2>{''.join(f'<p>{f}</p>' for f in figs)}
-<h2>Logs that failed</h2><ul>{failed}</ul><h2>Maneuvers rejected</h2><ul>{rejected}</ul>
-</body></html>"""
+    return report_html.ensemble_page(summary, params=params, truth=truth, figs=figs)

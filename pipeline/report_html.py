@@ -1,0 +1,119 @@
+"""The HTML reports: page templates (``templates/``) filled from the JSON documents.
+
+`ensemble_page` renders ``report.html`` from what ``summary.json`` holds, `diagnose_page`
+renders ``diagnose.html`` from ``diagnose.json``; both take the figures as PNG bytes and
+embed them. The markup lives in the templates, filled with `string.Template.substitute`,
+so a missing field fails loudly. Every value that reaches a page goes through `esc`
+(log and file names are anyone's text): the helpers here escape what they are given, and
+the only markup they pass through is markup that they built themselves.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+from collections.abc import Iterable, Mapping, Sequence
+from functools import cache
+from importlib.resources import files
+from pathlib import PurePath
+from string import Template
+from typing import Any
+
+_TEMPLATES = files(__package__) / "templates"
+
+
+@cache
+def template(name: str) -> Template:
+    """The template ``templates/NAME``, read from the installed package."""
+    return Template((_TEMPLATES / name).read_text(encoding="utf-8"))
+
+
+def render(name: str, **fields: str) -> str:
+    """Template NAME with every placeholder filled; `stylesheet` is the shared report.css.
+
+    Raises KeyError for a placeholder without a field and ValueError for a field without a
+    placeholder (a misspelt name would otherwise vanish silently).
+    """
+    t = template(name)
+    fields = {"stylesheet": template("report.css").template.strip(), **fields}
+    unused = set(fields) - set(t.get_identifiers())
+    if unused:
+        raise ValueError(f"template {name} has no placeholder for {', '.join(sorted(unused))}")
+    return t.substitute(fields)
+
+
+def esc(value: object) -> str:
+    """VALUE as HTML text, quotes included."""
+    return html.escape(str(value))
+
+
+def img(png: bytes, alt: str) -> str:
+    """A PNG embedded as a base64 data URL."""
+    return f'<img alt="{esc(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
+
+
+def row(*cells: object) -> str:
+    """One table row, each cell escaped."""
+    return "<tr>" + "".join(f"<td>{esc(c)}</td>" for c in cells) + "</tr>"
+
+
+def bullets(lines: Iterable[object], empty: str | None = None) -> str:
+    """List items, each escaped; EMPTY as the single item when there are none."""
+    items = [f"<li>{esc(line)}</li>" for line in lines]
+    if not items and empty is not None:
+        items = [f"<li>{esc(empty)}</li>"]
+    return "".join(items)
+
+
+def figures(figs: Iterable[tuple[str, bytes]]) -> str:
+    """(alt, PNG) pairs as one embedded image per paragraph."""
+    return "".join(f"<p>{img(png, alt)}</p>" for alt, png in figs)
+
+
+def _ci(ratio: float, ci: Sequence[float]) -> str:
+    return f"{ratio:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]"
+
+
+def ensemble_page(summary: Mapping[str, Any], *, params: Sequence[str], truth: Mapping[str, float] | None,
+                  figs: Sequence[tuple[str, bytes]]) -> str:
+    """The ensemble report from a summary document (as in summary.json) and its figures."""
+    P = summary["parameters"]
+    stats = [(p, m, s) for p in params for m, s in P.get(p, {}).items()]
+    rows = [row(p, m, s["n"], f"{s['mean']:.4g}", f"{s['std']:.3g}", f"{s['mean_reported_std']:.3g}",
+                _ci(s["ratio"], s["ratio_ci"]), f"{s['mean_reported_std_corrected']:.3g}",
+                _ci(s["ratio_corrected"], s["ratio_corrected_ci"]), f"{s['homogeneity_p']:.2g}",
+                f"{s['input_dependence_p']:.2g}", "" if not truth else f"{truth[p]:.4g}")
+            for p, m, s in stats]
+    groups = [row(p, m, ", ".join(f"{k}: {g['mean']:.4g} ± {g['std']:.2g} (n={g['n']})"
+                                  for k, g in s["by_input"].items()),
+                  ", ".join(f"{k}: {g['mean']:.4g} (n={g['n']})" for k, g in s["by_condition"].items()))
+              for p, m, s in stats]
+    rejected = (f"{PurePath(r['log']).name} {r['t_start_s']:.1f}-{r['t_end_s']:.1f} s ({r['input']}): {r['reason']}"
+                for r in summary["rejected_maneuvers"])
+    return render(
+        "ensemble.html", n_logs=esc(summary["n_logs"]), n_maneuvers=esc(summary["n_maneuvers"]),
+        n_failed=esc(len(summary["failed"])), aircraft=esc(summary["aircraft"]),
+        estimated=esc(", ".join(summary["estimated_constants"]) or "none"),
+        tool_version=esc(summary["tool_version"]), settings_sha=esc(summary["settings_sha"]),
+        alpha=esc(f"{summary['alpha_level']:g}"), verdicts=bullets(summary["verdicts"].get("reading", [])),
+        parameter_rows="".join(rows), group_rows="".join(groups), figures=figures(figs),
+        failed=bullets((f"{f['log']}: {f['reason']}" for f in summary["failed"]), "none"),
+        rejected=bullets(rejected, "none"))
+
+
+def diagnose_page(doc: Mapping[str, Any], *, figs: Mapping[str, bytes]) -> str:
+    """The diagnose report from a Diagnosis document (as in diagnose.json) and its figures by file name."""
+    steps = [row(st["effect"], st["description"],
+                 ", ".join(f"{k} = {v['value']:.4g} ± {v['std']:.2g}" for k, v in st["params"].items()),
+                 f"{st['misfit_before']:.2f} → {st['misfit_after']:.2f}", f"{st['p_value']:.2g}",
+                 ", ".join(st["indistinguishable_from"]) or "-")
+             for st in doc["steps"]]
+    cands = [row(c["effect"], f"{c['cv_misfit']:.3f}", f"{c['misfit']:.3f}", f"{c['p_value']:.2g}")
+             for c in doc["candidates"]]
+    where = (f"{w['output']}: {w['band_rad_s'][0]:.2f}-{w['band_rad_s'][1]:.2f} rad/s, {w['kind']} "
+             f"(misfit {w['misfit']:.2f} x noise, p = {w['p_value']:.1g})" for w in doc["where"])
+    return render(
+        "diagnose.html", conclusion=esc(doc["conclusion"]), n_maneuvers=esc(len(doc["maneuvers"])),
+        n_logs=esc(len(doc["logs"])),
+        base=esc(doc["base"]), alpha=esc(f"{doc['alpha']:g}"), where=bullets(where, "nowhere above the noise"),
+        step_rows="".join(steps), candidate_rows="".join(cands), figures=figures(figs.items()))
