@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, replace
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -244,9 +244,19 @@ class _Reader:
                 raise AircraftConfigError(self.source, sec, "must be a table")
             for key in table:
                 if key not in allowed:
-                    raise AircraftConfigError(self.source, f"{sec}.{key}", f"unknown key; allowed: {', '.join(allowed)}")
+                    raise AircraftConfigError(self.source, f"{sec}.{key}",
+                                              f"unknown key; allowed: {', '.join(allowed)}")
 
-    def num(self, sec: str, key: str, unit: str, *, default: float | None = None, required: bool = True) -> float | None:
+    @overload
+    def num(self, sec: str, key: str, unit: str, *, default: float | None = None,
+            required: Literal[True] = True) -> float: ...
+
+    @overload
+    def num(self, sec: str, key: str, unit: str, *, default: None = None, required: Literal[False]) -> float | None: ...
+
+    def num(self, sec: str, key: str, unit: str, *, default: float | None = None,
+            required: bool = True) -> float | None:
+        """[SEC] KEY as a float; when absent, DEFAULT, else None if not REQUIRED, else an error naming UNIT."""
         table = self.data.get(sec, {})
         if key not in table:
             if default is not None or not required:
@@ -264,7 +274,6 @@ def _surface(r: _Reader, sec: str) -> Surface:
     sweep = np.deg2rad(r.num(sec, "sweep_deg", "[deg]", default=0.0))
     cr = r.num(sec, "root_chord", "[m]")
     S = r.num(sec, "area", "[m^2]")
-    assert A is not None and taper is not None and cr is not None and S is not None
     cla = r.num(sec, "CLa", "[per rad]", required=False)
     if cla is None:
         cla = planform.helmbold_lift_slope(A, float(sweep))
@@ -296,11 +305,9 @@ def _from_mapping(data: Mapping[str, Any], source: str) -> Aircraft:
     mass = r.num("mass", "mass", "[kg]", required=False)
     if mass is None:
         weight = r.num("mass", "weight", "[N] (or give mass in kg)")
-        assert weight is not None
         mass = weight / G0
     Iy = r.num("mass", "Iy", "[kg m^2]")
     l = r.num("geometry", "l", "[m]")
-    assert l is not None
     if l <= wing.root_chord:
         raise AircraftConfigError(source, "geometry.l", f"{l} m must exceed the wing root chord {wing.root_chord} m")
     l_t = r.num("geometry", "l_t", "[m]", default=l)
@@ -308,25 +315,26 @@ def _from_mapping(data: Mapping[str, Any], source: str) -> Aircraft:
     if deps is None:
         deps = planform.downwash_gradient(wing.CLa, wing.aspect_ratio)
         r.estimated.append("aero.deps_dalpha")
-    fgh = [r.num("wing", k, "[-]", required=False) for k in ("F", "G", "H")]
-    if any(v is None for v in fgh):
+    given = [r.num("wing", k, "[-]", required=False) for k in ("F", "G", "H")]
+    fgh = [v for v in given if v is not None]
+    if len(fgh) < len(given):
         fit = fit_fgh(VortexGeometry(aspect_ratio=wing.aspect_ratio, taper=wing.taper,
                                      sweep_rad=wing.sweep_rad, L=l / wing.root_chord), wing.y, wing.z)
-        fgh = [v if v is not None else f for v, f in zip(fgh, (fit.F, fit.G, fit.H))]
-        r.estimated.extend(f"wing.{k}" for k, v in zip("FGH", (data.get("wing", {}).get(k) for k in "FGH")) if v is None)
+        fgh = [v if v is not None else f for v, f in zip(given, (fit.F, fit.G, fit.H))]
+        r.estimated.extend(f"wing.{k}" for k, v in zip("FGH", given) if v is None)
     sign = data.get("elevator", {}).get("sign", 1)
     if sign not in (1, -1):
         raise AircraftConfigError(source, "elevator.sign", f"{sign!r}; allowed: 1 or -1")
     try:
-        flight = FlightCondition(airspeed=r.num("flight", "airspeed", "[m/s]"), rho=r.num("flight", "rho", "[kg/m^3]"))  # type: ignore[arg-type]
+        flight = FlightCondition(airspeed=r.num("flight", "airspeed", "[m/s]"), rho=r.num("flight", "rho", "[kg/m^3]"))
         return Aircraft(
             name=str(data.get("name", Path(source).stem)), description=str(data.get("description", "")),
-            mass=mass, Iy=Iy, wing=wing, tail=tail, l=l, l_t=l_t, deps_dalpha=deps,  # type: ignore[arg-type]
-            F=fgh[0], G=fgh[1], H=fgh[2],  # type: ignore[arg-type]
-            Cmq=r.num("aero", "Cmq", "[per rad]"), Cmde=r.num("aero", "Cmde", "[per rad]"),  # type: ignore[arg-type]
-            CLde=r.num("aero", "CLde", "[per rad]"), Cmadot=r.num("aero", "Cmadot", "[per rad]", default=0.0),  # type: ignore[arg-type]
+            mass=mass, Iy=Iy, wing=wing, tail=tail, l=l, l_t=l_t, deps_dalpha=deps,
+            F=fgh[0], G=fgh[1], H=fgh[2],
+            Cmq=r.num("aero", "Cmq", "[per rad]"), Cmde=r.num("aero", "Cmde", "[per rad]"),
+            CLde=r.num("aero", "CLde", "[per rad]"), Cmadot=r.num("aero", "Cmadot", "[per rad]", default=0.0),
             flight=flight,
-            elevator_throw_rad=float(np.deg2rad(r.num("elevator", "throw_deg", "[deg]", default=25.0))),  # type: ignore[arg-type]
+            elevator_throw_rad=float(np.deg2rad(r.num("elevator", "throw_deg", "[deg]", default=25.0))),
             elevator_sign=int(sign), estimated=tuple(r.estimated),
             notes=tuple(str(n) for n in data.get("notes", ())), source=source)
     except ValueError as exc:

@@ -113,9 +113,10 @@ class Diagnosis:
                   "p_value": d.p_value} for d in self.where]
         return {
             "base": self.base, "where": where,
-            "steps": [{"effect": s.effect, "description": s.description, "params": {k: dict(v) for k, v in s.params.items()},
-                       "misfit_before": s.misfit_before, "misfit_after": s.misfit_after, "cv_misfit_before": s.cv_before,
-                       "cv_misfit_after": s.cv_after, "p_value": s.p_value,
+            "steps": [{"effect": s.effect, "description": s.description,
+                       "params": {k: dict(v) for k, v in s.params.items()},
+                       "misfit_before": s.misfit_before, "misfit_after": s.misfit_after,
+                       "cv_misfit_before": s.cv_before, "cv_misfit_after": s.cv_after, "p_value": s.p_value,
                        "indistinguishable_from": list(s.indistinguishable_from)} for s in self.steps],
             "named": list(self.named), "gap_shrink": self.gap_shrink, "raw_shrink": self.raw_shrink,
             "misfit_base": self.misfit_base, "misfit_final": self.misfit_final,
@@ -130,15 +131,16 @@ class Diagnosis:
             return f"no significant missing effect at the {self.alpha:g} level (misfit {self.misfit_base:.2f} x noise)"
         parts = []
         for s in self.steps:
-            alt = f" (indistinguishable from {', '.join(s.indistinguishable_from)} with these data)" if s.indistinguishable_from else ""
-            parts.append(f"{s.effect}{alt}")
+            ties = f" (indistinguishable from {', '.join(s.indistinguishable_from)} with these data)"
+            parts.append(s.effect + (ties if s.indistinguishable_from else ""))
         if self.misfit_base <= 1.0:
             shrink = "the base model was already within the noise; the effect is significant but small"
         elif self.misfit_final <= 1.05:
             shrink = "what remains is noise"
         else:
             shrink = f"{100 * self.gap_shrink:.0f} % of the gap above the noise removed"
-        return f"missing: {'; then '.join(parts)}; misfit {self.misfit_base:.2f} -> {self.misfit_final:.2f} x noise ({shrink})"
+        return (f"missing: {'; then '.join(parts)}; misfit {self.misfit_base:.2f} -> {self.misfit_final:.2f} x noise "
+                f"({shrink})")
 
 
 class _Fitter:
@@ -146,7 +148,8 @@ class _Fitter:
 
     def __init__(self, items: Sequence[Item], noise: Sequence[np.ndarray], base: ModelName, free: Sequence[str],
                  fixed: Mapping[str, float]) -> None:
-        self.items, self.noise, self.base, self.free, self.fixed = list(items), list(noise), base, tuple(free), dict(fixed)
+        self.items, self.noise, self.base = list(items), list(noise), base
+        self.free, self.fixed = tuple(free), dict(fixed)
 
     def fit(self, idx: Sequence[int]) -> Estimate:
         est = OutputErrorEstimator(self.items[0][1], model=self.base, free=self.free, fixed=self.fixed, noise_passes=1)
@@ -157,11 +160,28 @@ class _Fitter:
         total, n = 0.0, 0
         for i in idx:
             d, ac = self.items[i]
-            p = full_parameters(ac, self.base, {**self.fixed, **est.params})  # type: ignore[arg-type]
+            p = full_parameters(ac, self.base, {**self.fixed, **est.params})
             v = d.Y - evaluate(ResponseBasis(omega=d.omega, aircraft=ac), p).H * d.de
             total += float(np.sum(np.abs(v) ** 2 / self.noise[i]))
             n += v.size
         return total, n
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class _Trial:
+    """One candidate effect fitted on top of the current model, and its scores."""
+
+    effect: str
+    cv_misfit: float
+    misfit: float
+    p_value: float
+    fitter: _Fitter
+    estimate: Estimate
+    cost: float
+
+    def ranking(self) -> dict[str, Any]:
+        """The scores as the Diagnosis's first-round ranking lists them."""
+        return {"effect": self.effect, "cv_misfit": self.cv_misfit, "misfit": self.misfit, "p_value": self.p_value}
 
 
 def _folds(n: int, k: int) -> list[list[int]]:
@@ -186,9 +206,11 @@ def _bands(items: Sequence[Item], n_bands: int = 3) -> tuple[tuple[float, float]
     return tuple((float(a), float(b)) for a, b in zip(edges[:-1], edges[1:]))
 
 
-def locate(f: _Fitter, est: Estimate, bands: Sequence[tuple[float, float]], alpha: float) -> tuple[list[Discrepancy], dict]:
+def locate(f: _Fitter, est: Estimate, bands: Sequence[tuple[float, float]],
+           alpha: float) -> tuple[list[Discrepancy], dict[str, dict[str, float]]]:
     """Per output and band: misfit against the noise, its significance, and its kind."""
-    found, table = [], {}
+    found: list[Discrepancy] = []
+    table: dict[str, dict[str, float]] = {}
     for j, out in enumerate(OUTPUTS):
         table[out] = {}
         for lo, hi in bands:
@@ -197,7 +219,7 @@ def locate(f: _Fitter, est: Estimate, bands: Sequence[tuple[float, float]], alph
                 sel = (d.omega >= lo) & (d.omega < hi)
                 if not sel.any():
                     continue
-                p = full_parameters(ac, f.base, {**f.fixed, **est.params})  # type: ignore[arg-type]
+                p = full_parameters(ac, f.base, {**f.fixed, **est.params})
                 P = evaluate(ResponseBasis(omega=d.omega[sel], aircraft=ac), p).H[j] * d.de[sel]
                 v = d.Y[j, sel] - P
                 u = v * np.conj(P) / np.maximum(np.abs(P), 1e-300)
@@ -241,7 +263,7 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
     remaining = list(candidates)
     first_round: list[dict[str, Any]] = []
     for _ in range(max_steps):
-        scored = []
+        scored: list[_Trial] = []
         for name in remaining:
             eff = EFFECTS[name]
             trial = _Fitter(items, noise, base, (*cur.free, *eff.params), cur.fixed)
@@ -249,31 +271,32 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
             c1, _ = trial.cost(est, everything)
             k, dof2 = len(eff.params), 2 * n_lines - len(trial.free)
             F = max((c_cur - c1) / k, 0.0) / max(c1 / dof2, 1e-300)
-            scored.append({"effect": name, "cv_misfit": _cv(trial, fold_idx), "misfit": c1 / n_lines,
-                           "p_value": float(stats.f.sf(F, k, dof2)), "fitter": trial, "estimate": est, "cost": c1})
+            scored.append(_Trial(effect=name, cv_misfit=_cv(trial, fold_idx), misfit=c1 / n_lines,
+                                 p_value=float(stats.f.sf(F, k, dof2)), fitter=trial, estimate=est, cost=c1))
         if not scored:
             break
-        scored.sort(key=lambda s: s["cv_misfit"])
+        scored.sort(key=lambda s: s.cv_misfit)
         if not first_round:
-            first_round = [{k: v for k, v in s.items() if k in ("effect", "cv_misfit", "misfit", "p_value")} for s in scored]
+            first_round = [s.ranking() for s in scored]
         best = scored[0]
         # Statistically significant is not enough with thousands of lines: the effect must also
         # close a useful part of the gap (a tenth of it) or one per cent of the misfit.
-        useful = cv_cur - best["cv_misfit"] >= max(min_gain * cv_cur, 0.1 * max(cv_cur - 1.0, 0.0))
-        if not (best["p_value"] < alpha / len(candidates) and useful):
+        useful = cv_cur - best.cv_misfit >= max(min_gain * cv_cur, 0.1 * max(cv_cur - 1.0, 0.0))
+        if not (best.p_value < alpha / len(candidates) and useful):
             break
         # Tied: another effect leaves a cross-validated misfit within tie_fraction of the best's
         # remaining excess over the noise (both leave about the same gap).
-        ties = tuple(s["effect"] for s in scored[1:] if s["p_value"] < alpha / len(candidates)
-                     and s["cv_misfit"] - best["cv_misfit"] <= tie_fraction * max(best["cv_misfit"] - 1.0, 0.0) + 0.02 * best["cv_misfit"])
-        est_b = best["estimate"]
-        eff = EFFECTS[best["effect"]]
-        steps.append(Step(effect=best["effect"], description=eff.description,
+        tie_gap = tie_fraction * max(best.cv_misfit - 1.0, 0.0) + 0.02 * best.cv_misfit
+        ties = tuple(s.effect for s in scored[1:] if s.p_value < alpha / len(candidates)
+                     and s.cv_misfit - best.cv_misfit <= tie_gap)
+        est_b = best.estimate
+        eff = EFFECTS[best.effect]
+        steps.append(Step(effect=best.effect, description=eff.description,
                           params={p: {"value": est_b.params[p], "std": est_b.std_corrected[p]} for p in eff.params},
-                          misfit_before=c_cur / n_lines, misfit_after=best["cost"] / n_lines, cv_before=cv_cur,
-                          cv_after=best["cv_misfit"], p_value=best["p_value"], indistinguishable_from=ties))
-        cur, est_cur, c_cur, cv_cur = best["fitter"], est_b, best["cost"], best["cv_misfit"]
-        remaining = [r for r in remaining if r != best["effect"] and r not in ties]
+                          misfit_before=c_cur / n_lines, misfit_after=best.cost / n_lines, cv_before=cv_cur,
+                          cv_after=best.cv_misfit, p_value=best.p_value, indistinguishable_from=ties))
+        cur, est_cur, c_cur, cv_cur = best.fitter, est_b, best.cost, best.cv_misfit
+        remaining = [r for r in remaining if r != best.effect and r not in ties]
     if steps:
         # The first noise estimate came from base-model residuals, which a gross model error
         # inflates; the named model's residuals give the better one. Report against it.

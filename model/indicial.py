@@ -202,7 +202,8 @@ class LSolution:
 
 
 def solve_l(aspect_ratio: float, taper: float, sweep_rad: float, root_chord_m: float,
-            y: float, z: float, F: float, G: float, H: float, *, L_bounds: tuple[float, float] = (1.5, 12.0)) -> LSolution:
+            y: float, z: float, F: float, G: float, H: float, *,
+            L_bounds: tuple[float, float] = (1.5, 12.0)) -> LSolution:
     """The l [m] whose Eq. (9) fit gives the F, G, H closest (relative least squares) to those given."""
 
     def fit_at(L: float) -> FGHFit:

@@ -74,7 +74,8 @@ class InputDesign:
         return self.duration_s
 
 
-def pulses(t: np.ndarray, t0: float, widths: Sequence[float], amps: Sequence[float]) -> np.ndarray:
+def pulses(t: np.ndarray, t0: float, widths: Sequence[float] | npt.NDArray[np.float64],
+           amps: Sequence[float] | npt.NDArray[np.float64]) -> np.ndarray:
     """A train of rectangular pulses starting at t0 [s] with the given widths [s] and amplitudes."""
     out = np.zeros_like(t, dtype=float)
     start = t0
@@ -145,6 +146,7 @@ def render(design: InputDesign, t: npt.NDArray[np.float64], t0: float, *,
         return x, t0 + float(widths.sum()) + design.rise_s
     if design.kind == "chirp":
         f0, f1 = design.band_hz
-        return chirp(t, t0, design.duration_s, f0, f1, a, law=design.chirp_law, fade_s=design.fade_s), t0 + design.duration_s
+        return (chirp(t, t0, design.duration_s, f0, f1, a, law=design.chirp_law, fade_s=design.fade_s),
+                t0 + design.duration_s)
     return (multisine(t, t0, design.duration_s, design.band_hz, a, fade_s=design.fade_s, periods=design.periods),
             t0 + design.duration_s)

@@ -103,7 +103,8 @@ class ResponseBasis:
 
     @cached_property
     def s(self) -> npt.NDArray[np.complex128]:
-        return 1j * self.omega
+        # numpy's stubs type 1j * float64 as complexfloating[Any, Any]; at run time it is complex128
+        return (1j * self.omega).astype(np.complex128, copy=False)
 
     @cached_property
     def constants(self) -> Mapping[str, float]:
@@ -161,11 +162,13 @@ class StackedBasis:
         cat = np.concatenate
         keys = bases[0].constants.keys()
         return cls(omega=cat([b.omega for b in bases]), s=cat([b.s for b in bases]),
-                   constants=MappingProxyType({k: cat([np.full(b.omega.size, b.constants[k]) for b in bases]) for k in keys}),
+                   constants=MappingProxyType({k: cat([np.full(b.omega.size, b.constants[k]) for b in bases])
+                                               for k in keys}),
                    P_w=cat([b.P_w for b in bases]), P_t=cat([b.P_t for b in bases]), Q=cat([b.Q for b in bases]))
 
 
-def full_parameters(aircraft: Aircraft, model: ModelName, overrides: Mapping[str, float] | None = None) -> dict[str, float]:
+def full_parameters(aircraft: Aircraft, model: ModelName,
+                    overrides: Mapping[str, float] | None = None) -> dict[str, float]:
     """Every response parameter: the aircraft's nominal values, the model's switches, overrides."""
     if model not in MODEL_SWITCHES:
         raise ValueError(f"model={model!r}; allowed: {', '.join(MODEL_SWITCHES)}")
@@ -216,7 +219,7 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
     A11 = s + k1 * (CLw + sig * CLt)
     A21 = k2 * lt_c * sig * CLt - k2 * p["Cmadot"] * c2U * s
     A22 = s - k2 * p["Cmq"] * c2U
-    delay = np.exp(-s * p["tau_de"])
+    delay: npt.NDArray[np.complex128] = np.exp(-s * p["tau_de"])  # numpy's stubs leave exp's dtype open
     b1, b2 = -k1 * p["CLde"] * delay, k2 * p["Cmde"] * delay
     det = A11 * A22 + A21
     Ha, Hq = (A22 * b1 + b2) / det, (A11 * b2 - A21 * b1) / det

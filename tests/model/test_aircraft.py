@@ -49,7 +49,8 @@ def test_left_out_constants_are_estimated_and_marked(tmp_path):
     import re
 
     text = PRESET.read_text()
-    for start in ("CLa = 4.529", "F = 1.0894", "G = 0.5023", "H = 0.0856", "deps_dalpha = 0.49", "y = 0.379", "z = 0.380"):
+    starts = ("CLa = 4.529", "F = 1.0894", "G = 0.5023", "H = 0.0856", "deps_dalpha = 0.49", "y = 0.379", "z = 0.380")
+    for start in starts:
         text = re.sub(rf"^{re.escape(start)}.*\n", "", text, count=1, flags=re.M)
     a = Aircraft.from_toml(_write(tmp_path, text))
     assert set(a.estimated) == {"wing.CLa", "wing.F", "wing.G", "wing.H", "aero.deps_dalpha", "tail.y", "tail.z"}

@@ -28,7 +28,8 @@ def as_frf(w, H):
     return FrequencyResponse(freq_hz=w / (2 * np.pi), H=H[:, None, :], outputs=OUTPUTS)
 
 
-def frf_data(ac, model="unsteady", w=np.linspace(0.5, 15, 60)):
+def frf_data(ac, model="unsteady", w=None):
+    w = np.linspace(0.5, 15, 60) if w is None else w
     H = evaluate(ResponseBasis(omega=w, aircraft=ac), full_parameters(ac, model)).H
     return as_frf(w, H)
 
@@ -74,7 +75,8 @@ def test_bad_settings_name_the_value(ac):
         OutputErrorEstimator(ac, model="quasi")
 
 
-def one_maneuver(ac, rng, *, truth, sigma=(np.deg2rad(0.1), np.deg2rad(0.3)), dt=0.02, T=24.0):
+def one_maneuver(ac, rng, *, truth, sigma=None, dt=0.02, T=24.0):
+    sigma = (np.deg2rad(0.1), np.deg2rad(0.3)) if sigma is None else sigma
     t = np.arange(0, T, dt)
     de, _ = render(InputDesign(kind="3211", amplitude=np.deg2rad(2.0), pulse_s=0.35), t, 1.0)
     r = time_response(ac, truth, de, dt)

@@ -31,7 +31,8 @@ def loop_downwash(A, taper, sweep, L, tau):
     return -w * np.pi  # z up: downwash is -w_z; units Gamma/(pi c_r) with c_r = 1
 
 
-@pytest.mark.parametrize("A,taper,sweep_deg,L", [(6, 1, 0, 2.8), (7.35, 1, 0, 3.5), (5, 0.5, 20, 3.0), (8, 0.3, 35, 4.0)])
+@pytest.mark.parametrize("A,taper,sweep_deg,L",
+                         [(6, 1, 0, 2.8), (7.35, 1, 0, 3.5), (5, 0.5, 20, 3.0), (8, 0.3, 35, 4.0)])
 @pytest.mark.parametrize("tau", [0.0, 0.7, 1.5, 3.3, 6.0])
 def test_eq3_matches_biot_savart(A, taper, sweep_deg, L, tau):
     g = VortexGeometry(aspect_ratio=A, taper=taper, sweep_rad=np.deg2rad(sweep_deg), L=L)

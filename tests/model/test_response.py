@@ -16,8 +16,10 @@ def ac():
 def test_ei_term_is_the_principal_value_integral(omega):
     T0 = 0.043
     # PV int_0^{2T0} e^{-iwt}/(T0 - t) dt by QAWC, then the tail int_{2T0}^inf by QAWF.
-    f = lambda t, part: (np.cos(omega * t) if part == 0 else -np.sin(omega * t))
-    pv = [-integrate.quad(lambda t: f(t, k), 0, 2 * T0, weight="cauchy", wvar=T0)[0] for k in (0, 1)]
+    def f(t, part):
+        return np.cos(omega * t) if part == 0 else -np.sin(omega * t)
+
+    pv = [-integrate.quad(f, 0, 2 * T0, args=(k,), weight="cauchy", wvar=T0)[0] for k in (0, 1)]
     # tail: int_{2T0}^inf e^{-iwt}/(T0-t) dt = -int_0^inf e^{-iw(u+2T0)}/(u+T0) du
     re = -integrate.quad(lambda u: 1 / (u + T0), 0, np.inf, weight="cos", wvar=omega)[0]
     im = integrate.quad(lambda u: 1 / (u + T0), 0, np.inf, weight="sin", wvar=omega)[0]
