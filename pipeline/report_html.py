@@ -19,12 +19,12 @@ from pathlib import PurePath
 from string import Template
 from typing import Any
 
-_TEMPLATES = files(__package__) / "templates"
+_TEMPLATES = files(f"{__package__}.templates")
 
 
 @cache
 def template(name: str) -> Template:
-    """The template ``templates/NAME``, read from the installed package."""
+    """The template ``templates/NAME``, read from the installed package (``indicial.pipeline.templates``)."""
     return Template((_TEMPLATES / name).read_text(encoding="utf-8"))
 
 

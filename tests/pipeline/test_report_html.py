@@ -62,7 +62,8 @@ def _stats() -> dict:
 
 def _summary() -> dict:
     return {
-        "n_logs": 3, "n_maneuvers": 6, "failed": [{"log": f"/logs/{HOSTILE}", "reason": "not a log: <b>bad</b> & worse"}],
+        "n_logs": 3, "n_maneuvers": 6,
+        "failed": [{"log": f"/logs/{HOSTILE}", "reason": "not a log: <b>bad</b> & worse"}],
         "parameters": {"Cmq": {"steady": _stats(), "unsteady": _stats()}, "Cmde": {"steady": _stats()}},
         "verdicts": {"reading": ["Problem 1 ... <not found>", "Problem 3 ... present in Cmde"]},
         "aircraft": "paper-table3 <x>", "estimated_constants": ["deps_dalpha"], "tool_version": "0.1.0",
@@ -77,7 +78,8 @@ def _doc() -> dict:
             "params": {"x_vane": {"value": 1.571, "std": 0.061}}, "misfit_before": 2.82, "misfit_after": 1.25,
             "p_value": 2.1e-97, "indistinguishable_from": ["<q_lag>"]}
     return {"base": "steady", "alpha": 0.01, "conclusion": f"missing: {HOSTILE}",
-            "where": [{"output": "alpha<", "band_rad_s": [1.88, 3.82], "kind": "phase", "misfit": 8.69, "p_value": 1e-9}],
+            "where": [{"output": "alpha<", "band_rad_s": [1.88, 3.82], "kind": "phase", "misfit": 8.69,
+                       "p_value": 1e-9}],
             "steps": [step], "candidates": [{"effect": "<tail>", "cv_misfit": 1.2, "misfit": 1.1, "p_value": 0.2}],
             "maneuvers": [{}] * 6, "logs": [f"/logs/{HOSTILE_NAME}"]}
 
@@ -132,6 +134,7 @@ def test_a_missing_or_unknown_field_fails_loudly():
 
 def test_templates_ship_as_package_data():
     conf = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
-    globs = conf["indicial.pipeline"]
-    shipped = sorted(p.relative_to(ROOT / "pipeline").as_posix() for p in (ROOT / "pipeline" / "templates").iterdir())
+    globs = conf["indicial.pipeline.templates"]
+    shipped = sorted(p.name for p in (ROOT / "pipeline" / "templates").iterdir() if p.suffix in (".html", ".css"))
     assert shipped and all(any(fnmatch(f, g) for g in globs) for f in shipped), shipped
+    assert all(report_html.template(f).template for f in shipped)  # read back through importlib.resources
