@@ -133,11 +133,15 @@ class OutputErrorEstimator:
         Passes of (fit, re-estimate S_jj) for Fourier-coefficient data.
     strict : bool
         Raise ``NotConverged`` instead of returning a flagged estimate.
+    bounds : mapping of str to (float, float), optional
+        Physical bounds per parameter [its unit]; default ``BOUNDS``. Parameters left out
+        keep the default bounds.
     """
 
     def __init__(self, aircraft: Aircraft, *, model: ModelName = "steady", free: Sequence[str] = PAPER_FOUR,
                  fixed: Mapping[str, float] | None = None, max_iter: int = 60, tol: float = 1e-10,
-                 correction_lags: int | None = None, noise_passes: int = 3, strict: bool = False) -> None:
+                 correction_lags: int | None = None, noise_passes: int = 3, strict: bool = False,
+                 bounds: Mapping[str, tuple[float, float]] | None = None) -> None:
         unknown = [f for f in free if f not in PARAMETERS]
         if unknown:
             raise ValueError(f"free={unknown!r} unknown; parameters are {', '.join(PARAMETERS)}")
@@ -152,6 +156,7 @@ class OutputErrorEstimator:
         self.base = full_parameters(aircraft, model, self.fixed)
         self.max_iter, self.tol = max_iter, tol
         self.correction_lags, self.noise_passes, self.strict = correction_lags, noise_passes, strict
+        self.bounds = MappingProxyType({**BOUNDS, **(bounds or {})})
 
     # -- public --------------------------------------------------------------------
     def fit(self, data: ManeuverData | FrequencyResponseLike, *, basis: ResponseBasis | None = None) -> Estimate:
@@ -264,7 +269,7 @@ class OutputErrorEstimator:
         sol, *_ = np.linalg.lstsq(Ar, br, rcond=None)
         theta = theta0.copy()
         for j, i in enumerate(lin):
-            lo, hi = BOUNDS[self.free[i]]
+            lo, hi = self.bounds[self.free[i]]
             theta[i] = np.clip(sol[j], lo, hi) if np.isfinite(sol[j]) else theta0[i]
         return theta
 
@@ -293,8 +298,8 @@ class OutputErrorEstimator:
     def _levenberg_marquardt(self, basis: Any, Y: np.ndarray, U: np.ndarray, scale: np.ndarray,
                              theta: np.ndarray) -> tuple[np.ndarray, int, bool, str]:
         sw = np.sqrt(scale)
-        lo = np.array([BOUNDS[f][0] for f in self.free])
-        hi = np.array([BOUNDS[f][1] for f in self.free])
+        lo = np.array([self.bounds[f][0] for f in self.free])
+        hi = np.array([self.bounds[f][1] for f in self.free])
         theta = np.clip(theta, lo, hi)
         r, J = self._residual_and_jacobian(basis, Y, U, sw, theta)
         cost, lam = float(r @ r), 1e-3
@@ -365,8 +370,8 @@ class OutputErrorEstimator:
         cov_c = cov @ B @ cov
         std = np.sqrt(np.clip(np.diag(cov), 0, None))
         std_c = np.sqrt(np.clip(np.diag(cov_c), 0, None))
-        lo = np.array([BOUNDS[f][0] for f in self.free])
-        hi = np.array([BOUNDS[f][1] for f in self.free])
+        lo = np.array([self.bounds[f][0] for f in self.free])
+        hi = np.array([self.bounds[f][1] for f in self.free])
         on_bound = tuple(f for f, t, a, b in zip(self.free, theta, lo, hi) if np.isclose(t, a) or np.isclose(t, b))
         if on_bound:
             message += f"; on a bound: {', '.join(on_bound)}"

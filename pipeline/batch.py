@@ -9,6 +9,7 @@ done and an interrupted run loses at most the logs in flight. A log that fails
 
 from __future__ import annotations
 
+import io
 import json
 import multiprocessing as mp
 import os
@@ -20,9 +21,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from indicial.model import Aircraft
 
-from .identify import IdentifySettings, file_sha256, identify_log, result_rows
+from .extract import file_sha256
+from .identify import identify_log
+from .results import FitTrace, Rejected
+from .settings import Settings
 
 QUARANTINE_AFTER = 3
 DEFAULT_TIMEOUT_S = 600.0
@@ -38,9 +43,10 @@ class TaskOutcome:
     ok: bool
     reason: str = ""
     rows: tuple[dict[str, Any], ...] = ()
-    maneuvers: tuple[dict[str, Any], ...] = ()
-    rejected: tuple[dict[str, Any], ...] = ()
+    maneuvers: tuple[dict[str, Any], ...] = ()  # the JSON records of the CLI contract
+    rejected: tuple[Rejected, ...] = ()
     warnings: tuple[str, ...] = ()
+    traces: tuple[FitTrace, ...] = ()  # empty when skipped: they stay in the part until a report asks
     skipped: bool = False  # done in an earlier run
 
 
@@ -97,7 +103,7 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def _run_task(path: str, sha: str, aircraft: Aircraft, settings: IdentifySettings, digest: str) -> TaskOutcome:
+def _run_task(path: str, sha: str, aircraft: Aircraft, settings: Settings, digest: str) -> TaskOutcome:
     """Identify one log; every failure becomes a one-line reason."""
     from indicial.ingest.errors import IngestError
 
@@ -110,9 +116,9 @@ def _run_task(path: str, sha: str, aircraft: Aircraft, settings: IdentifySetting
         return TaskOutcome(path=path, sha256=sha, ok=False,
                            reason=f"internal error {type(exc).__name__}: {exc} ({Path(tb.filename).name}:{tb.lineno})")
     name = Path(path).name
-    return TaskOutcome(path=path, sha256=sha, ok=True, rows=tuple(result_rows(res, digest)),
+    return TaskOutcome(path=path, sha256=sha, ok=True, rows=tuple(res.rows(digest)),
                        maneuvers=tuple(m.to_dict(name) for m in res.maneuvers), rejected=res.rejected,
-                       warnings=res.warnings)
+                       warnings=res.warnings, traces=tuple(m.trace() for m in res.maneuvers))
 
 
 def _child(conn: Any, args: tuple) -> None:
@@ -179,7 +185,8 @@ def _local(tasks: Sequence[tuple], jobs: int, timeout_s: float, on_done: Callabl
             elif time.monotonic() - t0 > timeout_s:
                 proc.kill()
                 proc.join(5)
-                outcome = TaskOutcome(path=args[0], sha256=args[1], ok=False, reason=f"timed out after {timeout_s:.0f} s")
+                outcome = TaskOutcome(path=args[0], sha256=args[1], ok=False,
+                                      reason=f"timed out after {timeout_s:.0f} s")
             if outcome is None:
                 still.append((proc, recv, args, t0))
             else:
@@ -203,17 +210,22 @@ def _dask(tasks: Sequence[tuple], address: str, on_done: Callable[[TaskOutcome],
             try:
                 outcome = fut.result()
             except Exception as exc:  # noqa: BLE001 - a worker lost mid-task
-                outcome = TaskOutcome(path=args[0], sha256=args[1], ok=False, reason=f"worker lost: {type(exc).__name__}: {exc}")
+                outcome = TaskOutcome(path=args[0], sha256=args[1], ok=False,
+                                      reason=f"worker lost: {type(exc).__name__}: {exc}")
             on_done(outcome)
 
 
-def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, settings: IdentifySettings | None = None,
+def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, settings: Settings | None = None,
               jobs: int = 1, scheduler: str | None = None, timeout_s: float = DEFAULT_TIMEOUT_S,
               progress: bool = True) -> BatchResult:
-    """Identify every log, keeping one part per finished log under ``out_dir/parts``."""
+    """Identify every log, keeping one part per finished log under ``out_dir/parts``.
+
+    A part is keyed by the log's content hash and the digest of the whole settings tree
+    with the aircraft and tool version: any change of an option recomputes.
+    """
     import pandas as pd
 
-    settings = settings or IdentifySettings()
+    settings = settings or Settings()
     digest = settings.digest(aircraft)
     parts = out_dir / "parts"
     parts.mkdir(parents=True, exist_ok=True)
@@ -235,13 +247,15 @@ def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, setti
         if done.exists():
             rec = json.loads(done.read_text())
             o = TaskOutcome(path=str(p), sha256=sha, ok=True, maneuvers=tuple(rec["maneuvers"]),
-                            rejected=tuple(rec.get("rejected", ())), warnings=tuple(rec.get("warnings", ())), skipped=True)
+                            rejected=tuple(map(Rejected.from_dict, rec.get("rejected", ()))),
+                            warnings=tuple(rec.get("warnings", ())), skipped=True)
             outcomes.append(o)
             bar.update(o)
             continue
         if fail.exists() and json.loads(fail.read_text()).get("attempts", 0) >= QUARANTINE_AFTER:
             reason = json.loads(fail.read_text())["reason"]
-            o = TaskOutcome(path=str(p), sha256=sha, ok=False, reason=f"quarantined after {QUARANTINE_AFTER} failures: {reason}")
+            o = TaskOutcome(path=str(p), sha256=sha, ok=False,
+                            reason=f"quarantined after {QUARANTINE_AFTER} failures: {reason}")
             outcomes.append(o)
             bar.update(o)
             continue
@@ -250,11 +264,12 @@ def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, setti
     def on_done(o: TaskOutcome) -> None:
         key = f"{o.sha256[:20]}-{digest}"
         if o.ok:
-            # The Parquet part first, then the JSON record that marks the log as done.
+            # The Parquet part and the fit traces first, then the JSON record that marks the log as done.
             atomic_write_bytes(parts / f"{key}.parquet", _parquet_bytes(pd.DataFrame(list(o.rows))))
+            atomic_write_bytes(parts / f"{key}.traces.npz", _npz_bytes(o.traces))
             atomic_write_text(parts / f"{key}.json", json.dumps(
-                {"log": o.path, "sha256": o.sha256, "maneuvers": list(o.maneuvers), "rejected": list(o.rejected),
-                 "warnings": list(o.warnings)}, default=float))
+                {"log": o.path, "sha256": o.sha256, "maneuvers": list(o.maneuvers),
+                 "rejected": [r.to_dict() for r in o.rejected], "warnings": list(o.warnings)}, default=float))
             (parts / f"{key}.failed.json").unlink(missing_ok=True)
         elif o.sha256:
             fail = parts / f"{key}.failed.json"
@@ -273,11 +288,29 @@ def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, setti
 
 
 def _parquet_bytes(df: Any) -> bytes:
-    import io
-
     buf = io.BytesIO()
     df.to_parquet(buf, index=False)
     return buf.getvalue()
+
+
+def _npz_bytes(traces: Sequence[FitTrace]) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, **{k: v for t in traces for k, v in t.arrays().items()})
+    return buf.getvalue()
+
+
+def part_path(result: BatchResult, outcome: TaskOutcome, suffix: str) -> Path:
+    """A finished log's part file: ``.parquet`` (its rows), ``.json`` (its records), ``.traces.npz``."""
+    return result.parts_dir / f"{outcome.sha256[:20]}-{result.settings_sha}{suffix}"
+
+
+def load_trace(result: BatchResult, outcome: TaskOutcome, index: int) -> FitTrace:
+    """One maneuver's fit trace, from the outcome or, for a log done in an earlier run, from its part."""
+    for t in outcome.traces:
+        if t.index == index:
+            return t
+    with np.load(part_path(result, outcome, ".traces.npz")) as arrays:
+        return FitTrace.from_arrays({k: arrays[k] for k in arrays.files}, index)
 
 
 def collect_rows(result: BatchResult) -> Any:
@@ -287,8 +320,7 @@ def collect_rows(result: BatchResult) -> Any:
     frames = []
     for o in result.outcomes:
         if o.ok:
-            part = result.parts_dir / f"{o.sha256[:20]}-{result.settings_sha}.parquet"
-            df = pd.read_parquet(part)
+            df = pd.read_parquet(part_path(result, o, ".parquet"))
             if len(df):
                 df["log"] = Path(o.path).name
                 frames.append(df)

@@ -9,50 +9,87 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from indicial.model import Aircraft, FlightCondition
+from indicial.model import Aircraft
 from indicial.model.diagnose import Diagnosis, diagnose, model_response
 
 from . import plots, report_html
 from .batch import atomic_write_bytes, atomic_write_text, find_logs
-from .identify import IdentifySettings, identify_log
+from .extract import extract_log
+from .settings import Settings
+from .transform import TransformedRecord, transform_record
 
 
-def collect_items(paths: Sequence[Path], aircraft: Aircraft, *, base: str = "steady",
-                  topic_map: tuple = ()) -> tuple[list, list[dict]]:
-    """(ManeuverData, Aircraft at its flight condition) for every accepted maneuver, and their labels."""
-    settings = IdentifySettings(models=(base,), topic_map=topic_map)
+@dataclass(frozen=True, kw_only=True)
+class ManeuverLabel:
+    """Which maneuver of which log an item of the workflow is ([s] on the log's clock)."""
+
+    log: str
+    index: int
+    input: str
+    t_start_s: float
+    t_end_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"log": self.log, "index": self.index, "input": self.input, "t_start_s": self.t_start_s,
+                "t_end_s": self.t_end_s}
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class DiagnoseResult:
+    """The workflow's Diagnosis with the maneuvers and logs it used; ``to_dict`` is ``diagnose.json``."""
+
+    diagnosis: Diagnosis
+    maneuvers: tuple[ManeuverLabel, ...]
+    logs: tuple[str, ...]
+    items: tuple[tuple[Any, Aircraft], ...] = field(repr=False)  # (ManeuverData, Aircraft at its condition)
+
+    def to_dict(self) -> dict[str, Any]:
+        doc = self.diagnosis.to_dict()
+        doc["maneuvers"] = [m.to_dict() for m in self.maneuvers]
+        doc["logs"] = list(self.logs)
+        return doc
+
+
+def collect_items(paths: Sequence[Path], aircraft: Aircraft, settings: Settings | None = None
+                  ) -> tuple[list[tuple[Any, Aircraft]], list[ManeuverLabel]]:
+    """(ManeuverData, Aircraft at its flight condition) for every accepted maneuver, and their labels.
+
+    The maneuvers are the ones identify finds, transformed as identify does; the fits are
+    left to the workflow, which makes its own (jointly over maneuvers).
+    """
+    settings = settings or Settings()
     items, labels = [], []
     for p in paths:
-        res = identify_log(p, aircraft, settings)
-        for m in res.maneuvers:
-            ac = aircraft.with_flight(FlightCondition(airspeed=m.flight["airspeed_mps"], rho=m.flight["rho_kgm3"]))
-            items.append((m.data, ac))
-            labels.append({"log": Path(p).name, "index": m.index, "input": m.input,
-                           "t_start_s": m.t_start_s, "t_end_s": m.t_end_s})
+        for record in extract_log(p, aircraft, settings).records:
+            rec = transform_record(record, aircraft, settings)
+            if not isinstance(rec, TransformedRecord):
+                continue
+            items.append((rec.data, rec.aircraft_at(aircraft)))
+            labels.append(ManeuverLabel(log=Path(p).name, index=record.index, input=record.input,
+                                        t_start_s=record.t_start_s, t_end_s=record.t_end_s))
     return items, labels
 
 
 def run_diagnose(inputs: Sequence[str | Path], aircraft: Aircraft, *, base: str = "steady",
-                 out_dir: Path | None = None, alpha: float = 0.01,
-                 topic_map: tuple = ()) -> tuple[Diagnosis, dict[str, Any]]:
+                 out_dir: Path | None = None, settings: Settings | None = None) -> DiagnoseResult:
     """The workflow from log files to a Diagnosis and its JSON document (and files in out_dir)."""
+    settings = settings or Settings()
     paths = find_logs(inputs)
     if not paths:
         raise FileNotFoundError(f"no log files found in {', '.join(map(str, inputs))}")
-    items, labels = collect_items(paths, aircraft, base=base, topic_map=topic_map)
+    items, labels = collect_items(paths, aircraft, settings)
     if len(items) < 2:
         raise ValueError(f"diagnose needs at least 2 identified maneuvers; the logs gave {len(items)}")
-    dg = diagnose(items, base=base, alpha=alpha)  # type: ignore[arg-type]
-    doc = dg.to_dict()
-    doc["maneuvers"] = labels
-    doc["logs"] = [str(p) for p in paths]
+    dg = diagnose(items, base=base, free=settings.estimator.free, alpha=settings.diagnose.alpha)  # type: ignore[arg-type]
+    result = DiagnoseResult(diagnosis=dg, maneuvers=tuple(labels), logs=tuple(map(str, paths)), items=tuple(items))
     if out_dir is not None:
-        write_outputs(dg, doc, items, labels, out_dir)
-    return dg, doc
+        write_outputs(dg, result.to_dict(), items, [m.to_dict() for m in labels], out_dir)
+    return result
 
 
 def _typical(items: list, dg: Diagnosis) -> int:

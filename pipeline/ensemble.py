@@ -10,16 +10,67 @@ from __future__ import annotations
 import io
 import json
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 from indicial.model import Aircraft, FlightCondition, ResponseBasis, evaluate, full_parameters
 
 from . import plots, report_html
-from .batch import BatchResult, atomic_write_bytes, atomic_write_text, collect_rows, find_logs, run_batch
-from .ensemble_stats import ALPHA, summarise
-from .identify import TOOL_VERSION, IdentifySettings, identify_log
+from .batch import BatchResult, atomic_write_bytes, atomic_write_text, collect_rows, find_logs, load_trace, run_batch
+from .ensemble_stats import summarise
+from .results import Rejected
+from .settings import TOOL_VERSION, Settings
+
+
+@dataclass(frozen=True, kw_only=True)
+class Failure:
+    """A log that gave no result, and why (one line)."""
+
+    log: str
+    reason: str
+
+    def to_dict(self) -> dict[str, str]:
+        return {"log": self.log, "reason": self.reason}
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class EnsembleResult:
+    """An ensemble run: its statistics and verdicts (``to_dict`` is ``summary.json``) and the batch behind them.
+
+    ``parameters`` is {param: {model: figures}} (``ensemble_stats.parameter_stats``);
+    ``verdicts`` the paper's three problems per model with a one-line ``reading`` each;
+    ``rejected_maneuvers`` pairs each log path with a maneuver it could not identify.
+    """
+
+    n_logs: int
+    n_maneuvers: int
+    failed: tuple[Failure, ...]
+    parameters: Mapping[str, Any] = field(repr=False)
+    verdicts: Mapping[str, Any] = field(repr=False)
+    aircraft: str
+    estimated_constants: tuple[str, ...]
+    tool_version: str
+    settings_sha: str
+    alpha_level: float
+    rejected_maneuvers: tuple[tuple[str, Rejected], ...] = field(repr=False)
+    batch: BatchResult = field(repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "parameters", MappingProxyType(dict(self.parameters)))
+        object.__setattr__(self, "verdicts", MappingProxyType(dict(self.verdicts)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``summary.json`` document."""
+        return {
+            "n_logs": self.n_logs, "n_maneuvers": self.n_maneuvers, "failed": [f.to_dict() for f in self.failed],
+            "parameters": dict(self.parameters), "verdicts": dict(self.verdicts),
+            "aircraft": self.aircraft, "estimated_constants": list(self.estimated_constants),
+            "tool_version": self.tool_version, "settings_sha": self.settings_sha, "alpha_level": self.alpha_level,
+            "rejected_maneuvers": [{"log": log, **r.to_dict()} for log, r in self.rejected_maneuvers],
+        }
 
 
 def manifest_truth(paths: Sequence[Path], params: Sequence[str]) -> dict[str, float] | None:
@@ -38,10 +89,10 @@ def manifest_truth(paths: Sequence[Path], params: Sequence[str]) -> dict[str, fl
 
 
 def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path, *, jobs: int = 1,
-                 scheduler: str | None = None, settings: IdentifySettings | None = None,
-                 progress: bool = True) -> dict[str, Any]:
+                 scheduler: str | None = None, settings: Settings | None = None,
+                 progress: bool = True) -> EnsembleResult:
     """Identify every log found, then write results.parquet, summary.json and report.html."""
-    settings = settings or IdentifySettings()
+    settings = settings or Settings()
     paths = find_logs(inputs)
     if not paths:
         raise FileNotFoundError(f"no log files found in {', '.join(map(str, inputs))}")
@@ -52,21 +103,24 @@ def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path
         buf = io.BytesIO()
         df.to_parquet(buf, index=False)
         atomic_write_bytes(out_dir / "results.parquet", buf.getvalue())
-    params = list(settings.free)
-    stats = summarise(df, params) if len(df) else {"parameters": {}, "verdicts": {}}
-    summary = {
-        "n_logs": len(paths), "n_maneuvers": int(df[df["model"] == settings.models[0]].shape[0]) if len(df) else 0,
-        "failed": [{"log": o.path, "reason": o.reason} for o in batch.failed],
-        "parameters": stats["parameters"], "verdicts": stats["verdicts"],
-        "aircraft": aircraft.name, "estimated_constants": list(aircraft.estimated),
-        "tool_version": TOOL_VERSION, "settings_sha": batch.settings_sha, "alpha_level": ALPHA,
-        "rejected_maneuvers": [{"log": o.path, **r} for o in batch.outcomes for r in o.rejected],
-    }
+    params = list(settings.estimator.free)
+    ens = settings.ensemble
+    stats = (summarise(df, params, alpha=ens.alpha, ratio_level=ens.ratio_level, speed_bin_mps=ens.speed_bin_mps)
+             if len(df) else {"parameters": {}, "verdicts": {}})
+    first_model = settings.estimator.models[0]
+    result = EnsembleResult(
+        n_logs=len(paths), n_maneuvers=int(df[df["model"] == first_model].shape[0]) if len(df) else 0,
+        failed=tuple(Failure(log=o.path, reason=o.reason) for o in batch.failed),
+        parameters=stats["parameters"], verdicts=stats["verdicts"],
+        aircraft=aircraft.name, estimated_constants=tuple(aircraft.estimated),
+        tool_version=TOOL_VERSION, settings_sha=batch.settings_sha, alpha_level=ens.alpha,
+        rejected_maneuvers=tuple((o.path, r) for o in batch.outcomes for r in o.rejected), batch=batch)
+    summary = result.to_dict()
     atomic_write_text(out_dir / "summary.json", json.dumps(summary, indent=2, default=_num))
     truth = manifest_truth(paths, params)
     if len(df):
         atomic_write_text(out_dir / "report.html", render_report(df, summary, batch, aircraft, settings, truth))
-    return summary
+    return result
 
 
 def _num(x: Any) -> Any:
@@ -78,30 +132,33 @@ def _num(x: Any) -> Any:
 
 
 def typical_maneuver_figures(df: Any, batch: BatchResult, aircraft: Aircraft,
-                             settings: IdentifySettings) -> list[tuple[str, bytes]]:
-    """(alt, PNG): measured against fitted responses, and residual spectra, for the median-cost maneuver."""
-    uns = df[df["model"] == settings.models[-1]].sort_values("cost")
+                             settings: Settings) -> list[tuple[str, bytes]]:
+    """(alt, PNG): measured against fitted responses, and residual spectra, for the median-cost maneuver.
+
+    Drawn from the batch's own fits (their traces and rows), never by identifying the log again.
+    """
+    uns = df[df["model"] == settings.estimator.models[-1]].sort_values("cost")
     if not len(uns):
         return []
     row = uns.iloc[len(uns) // 2]
-    path = next(o.path for o in batch.outcomes if o.ok and Path(o.path).name == row["log"])
-    res = identify_log(path, aircraft, settings)
-    m = next(x for x in res.maneuvers if x.index == row["index"])
-    ac = aircraft.with_flight(FlightCondition(airspeed=m.flight["airspeed_mps"], rho=m.flight["rho_kgm3"]))
-    basis = ResponseBasis(omega=m.data.omega, aircraft=ac)
-    fitted = {k: evaluate(basis, full_parameters(ac, k, e.params)).H for k, e in m.estimates.items()}  # type: ignore[arg-type]
-    title = f"{row['log']} maneuver {m.index} ({m.input}, {m.t_start_s:.1f}-{m.t_end_s:.1f} s)"
-    figs = [("frf", plots.frf_overlay(m.data.omega, m.data.Y / m.data.de, fitted, "Typical maneuver: " + title)),
-            ("residuals", plots.residual_spectra(m.data.omega, {k: e.residuals for k, e in m.estimates.items()},
-                                                 "Residual spectra, " + title,
-                                                 {k: e.noise_psd for k, e in m.estimates.items()}))]
+    outcome = next(o for o in batch.outcomes if o.ok and Path(o.path).name == row["log"])
+    m = load_trace(batch, outcome, int(row["index"]))
+    rows = df[(df["log"] == row["log"]) & (df["index"] == row["index"])]
+    ac = aircraft.with_flight(FlightCondition(airspeed=float(row["airspeed_mps"]), rho=float(row["rho_kgm3"])))
+    basis = ResponseBasis(omega=m.omega, aircraft=ac)
+    params = {r["model"]: {k: float(r[f"{k}_value"]) for k in settings.estimator.free} for _, r in rows.iterrows()}
+    fitted = {k: evaluate(basis, full_parameters(ac, k, params[k])).H for k in m.residuals}  # type: ignore[arg-type]
+    title = f"{row['log']} maneuver {m.index} ({row['input']}, {row['t_start_s']:.1f}-{row['t_end_s']:.1f} s)"
+    figs = [("frf", plots.frf_overlay(m.omega, m.Y / m.de, fitted, "Typical maneuver: " + title)),
+            ("residuals", plots.residual_spectra(m.omega, dict(m.residuals), "Residual spectra, " + title,
+                                                 dict(m.noise_psd)))]
     return figs
 
 
 def render_report(df: Any, summary: Mapping[str, Any], batch: BatchResult, aircraft: Aircraft,
-                  settings: IdentifySettings, truth: Mapping[str, float] | None) -> str:
+                  settings: Settings, truth: Mapping[str, float] | None) -> str:
     """The self-contained HTML report."""
-    params = list(settings.free)
+    params = list(settings.estimator.free)
     figs = [("estimates", plots.estimates_by_input(df, params, truth)),
             ("ratios", plots.ratio_chart(summary["parameters"]))]
     figs += typical_maneuver_figures(df, batch, aircraft, settings)

@@ -18,7 +18,8 @@ Given one row per maneuver and model (``pipeline.identify.result_rows``):
    type (Welch's F test for unequal variances); a small p-value says the estimate depends on
    the input flown.
 
-The verdict "present" uses ``ALPHA`` = 0.01 throughout.
+The verdict "present" uses ``ALPHA`` = 0.01 throughout unless the settings
+(``EnsembleOptions``) say otherwise.
 """
 
 from __future__ import annotations
@@ -80,8 +81,9 @@ def welch_anova(values: np.ndarray, stds: np.ndarray, labels: np.ndarray) -> tup
     return float(F), float(stats.f.sf(F, k - 1, df2))
 
 
-def parameter_stats(df: pd.DataFrame, param: str) -> dict[str, Any]:
-    """All figures for one parameter and one model's rows."""
+def parameter_stats(df: pd.DataFrame, param: str, *, ratio_level: float = 0.95,
+                    speed_bin_mps: float = SPEED_BIN) -> dict[str, Any]:
+    """All figures for one parameter and one model's rows (airspeed groups ``speed_bin_mps`` wide [m/s])."""
     v = df[f"{param}_value"].to_numpy(float)
     s = df[f"{param}_std"].to_numpy(float)
     sc = df[f"{param}_std_corrected"].to_numpy(float)
@@ -89,41 +91,44 @@ def parameter_stats(df: pd.DataFrame, param: str) -> dict[str, Any]:
     sd = float(np.std(v, ddof=1)) if n > 1 else float("nan")
     rep, rep_c = float(np.sqrt(np.mean(s**2))), float(np.sqrt(np.mean(sc**2)))
     ratio, ratio_c = sd / rep, sd / rep_c
-    groups = np.round(df["airspeed_mps"].to_numpy(float) / SPEED_BIN).astype(int)
+    groups = np.round(df["airspeed_mps"].to_numpy(float) / speed_bin_mps).astype(int)
     Q, dof, p_hom = homogeneity(v, sc, groups)
     F, p_in = welch_anova(v, sc, df["input"].to_numpy(str))
-    by_input = {k: {"n": int(g.size), "mean": float(g.mean()), "std": float(g.std(ddof=1)) if g.size > 1 else float("nan")}
+    by_input = {k: {"n": int(g.size), "mean": float(g.mean()),
+                    "std": float(g.std(ddof=1)) if g.size > 1 else float("nan")}
                 for k, g in df.groupby("input")[f"{param}_value"]}
-    by_condition = {f"{b * SPEED_BIN:.0f} m/s": {"n": int(g.size), "mean": float(g.mean()),
+    by_condition = {f"{b * speed_bin_mps:.0f} m/s": {"n": int(g.size), "mean": float(g.mean()),
                                                   "std": float(g.std(ddof=1)) if g.size > 1 else float("nan")}
                     for b, g in pd.Series(v).groupby(groups)}
     return {
         "n": n, "mean": float(np.mean(v)), "std": sd,
         "mean_reported_std": rep, "mean_reported_std_corrected": rep_c,
-        "ratio": ratio, "ratio_ci": list(ratio_ci(ratio, n)),
-        "ratio_corrected": ratio_c, "ratio_corrected_ci": list(ratio_ci(ratio_c, n)),
+        "ratio": ratio, "ratio_ci": list(ratio_ci(ratio, n, ratio_level)),
+        "ratio_corrected": ratio_c, "ratio_corrected_ci": list(ratio_ci(ratio_c, n, ratio_level)),
         "homogeneity_Q": Q, "homogeneity_dof": dof, "homogeneity_p": p_hom,
         "input_dependence_F": F, "input_dependence_p": p_in,
         "by_input": by_input, "by_condition": by_condition,
     }
 
 
-def summarise(df: pd.DataFrame, params: Sequence[str]) -> dict[str, Any]:
-    """{param: {model: stats}} and the verdicts on the paper's three problems."""
+def summarise(df: pd.DataFrame, params: Sequence[str], *, alpha: float = ALPHA, ratio_level: float = 0.95,
+              speed_bin_mps: float = SPEED_BIN) -> dict[str, Any]:
+    """{param: {model: stats}} and the verdicts on the paper's three problems at test level ``alpha``."""
     out: dict[str, Any] = {}
     for p in params:
-        out[p] = {m: parameter_stats(g, p) for m, g in df[df["converged"]].groupby("model") if len(g) >= 2}
-    return {"parameters": out, "verdicts": verdicts(out)}
+        out[p] = {m: parameter_stats(g, p, ratio_level=ratio_level, speed_bin_mps=speed_bin_mps)
+                  for m, g in df[df["converged"]].groupby("model") if len(g) >= 2}
+    return {"parameters": out, "verdicts": verdicts(out, alpha=alpha)}
 
 
-def verdicts(per_param: dict[str, Any]) -> dict[str, Any]:
-    """Per problem and model: which parameters show it, and a one-line reading."""
+def verdicts(per_param: dict[str, Any], *, alpha: float = ALPHA) -> dict[str, Any]:
+    """Per problem and model: which parameters show it (at test level ``alpha``), and a one-line reading."""
     models = sorted({m for v in per_param.values() for m in v})
     res: dict[str, Any] = {}
     tests = {
-        "1_scatter_under_similar_conditions": lambda s: s["homogeneity_p"] < ALPHA,
+        "1_scatter_under_similar_conditions": lambda s: s["homogeneity_p"] < alpha,
         "2_variances_too_optimistic": lambda s: s["ratio_corrected_ci"][0] > 1.0,
-        "3_input_dependence": lambda s: s["input_dependence_p"] < ALPHA,
+        "3_input_dependence": lambda s: s["input_dependence_p"] < alpha,
     }
     for problem, test in tests.items():
         res[problem] = {}

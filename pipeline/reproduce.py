@@ -112,12 +112,14 @@ def table(number: str) -> dict[str, Any]:
 def format_table(doc: Mapping[str, Any]) -> str:
     """A text table: truth, paper's columns, ours (std), and the shift's direction."""
     lines = [f"Table {doc['table']}: parameters from unsteady data, fitted without and with unsteady aerodynamics",
-             f"{'param':>7} {'truth':>8} | {'paper omit':>10} {'ours omit (std)':>20} | {'paper ret':>9} {'ours ret':>10}  direction"]
+             f"{'param':>7} {'truth':>8} | {'paper omit':>10} {'ours omit (std)':>20} | {'paper ret':>9} "
+             f"{'ours ret':>10}  direction"]
     for k in PAPER_FOUR:
         t, ps, pu = doc["truth"][k], doc["paper"]["steady"][k], doc["paper"]["unsteady"][k]
         os_, ou = doc["steady"][k], doc["unsteady"][k]
         same = np.sign(os_["value"] - t) == np.sign(ps - t) or abs(ps - t) < 0.005 * abs(t)
-        lines.append(f"{k:>7} {t:8.3f} | {ps:10.3f} {os_['value']:10.3f} ({os_['std']:7.4f}) | {pu:9.3f} {ou['value']:10.4f}"
+        lines.append(f"{k:>7} {t:8.3f} | {ps:10.3f} {os_['value']:10.3f} ({os_['std']:7.4f}) | {pu:9.3f} "
+                     f"{ou['value']:10.4f}"
                      f"  {'same as paper' if same else 'OPPOSITE to paper'}")
     s = doc["settings"]
     lines.append(f"grid {s['band_rad_s'][0]}-{s['band_rad_s'][1]} rad/s, {s['n_freq']} points; l = {s['l_m']:.3f} m"
@@ -157,7 +159,8 @@ def fig2(out_dir: Path, omega: Sequence[float] | None = None) -> tuple[Path, Pat
               "q": (r"$|q/\delta_e|$ [1/s]", r"phase $q/\delta_e$ [deg]")}
     for j, o in enumerate(("alpha", "q")):
         for m, style in (("steady", "--"), ("unsteady", "-")):
-            axes[0, j].loglog(w, np.abs(H[m][j]), style, label=f"unsteady aerodynamics {'omitted' if m == 'steady' else 'included'}")
+            label = f"unsteady aerodynamics {'omitted' if m == 'steady' else 'included'}"
+            axes[0, j].loglog(w, np.abs(H[m][j]), style, label=label)
             axes[1, j].semilogx(w, np.degrees(np.unwrap(np.angle(H[m][j]))), style)
         axes[0, j].set_ylabel(labels[o][0])
         axes[1, j].set_ylabel(labels[o][1])
@@ -165,7 +168,8 @@ def fig2(out_dir: Path, omega: Sequence[float] | None = None) -> tuple[Path, Pat
         for ax in axes[:, j]:
             ax.grid(True, which="both", alpha=0.3)
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"Fig. 2: frequency responses of the Table 1 aircraft (U = {ac.flight.airspeed} m/s, l = {ac.l:.2f} m)")
+    fig.suptitle(f"Fig. 2: frequency responses of the Table 1 aircraft "
+                 f"(U = {ac.flight.airspeed} m/s, l = {ac.l:.2f} m)")
     fig.tight_layout()
     fig.savefig(png_path, dpi=120)
     plt.close(fig)

@@ -93,7 +93,8 @@ class ManeuverSpectra:
 
 
 def maneuver_spectra(time_s: npt.ArrayLike, values: Mapping[str, npt.ArrayLike], freq_hz: npt.ArrayLike, *,
-                     detrend: TrimMode | None = "endpoints", window: WindowName | None = None) -> ManeuverSpectra:
+                     detrend: TrimMode | None = "endpoints", window: WindowName | None = None,
+                     trim_end_s: float = 0.5) -> ManeuverSpectra:
     """Transform every channel of a maneuver record onto one frequency grid.
 
     Parameters
@@ -110,6 +111,8 @@ def maneuver_spectra(time_s: npt.ArrayLike, values: Mapping[str, npt.ArrayLike],
     window : {"rectangular", "hann", "tukey"} or None
         Taper applied after trim removal; None (the default) applies none, since a record
         from trim to trim is already a transient and a taper would weight its ends down.
+    trim_end_s : float
+        Length of each end that the ``"endpoints"`` trim removal averages [s]; default 0.5.
 
     Returns
     -------
@@ -124,7 +127,7 @@ def maneuver_spectra(time_s: npt.ArrayLike, values: Mapping[str, npt.ArrayLike],
         raise ValueError(f"every channel must have the shape of time_s {t.shape}; got {shapes}")
     x = np.stack([np.asarray(values[k], dtype=np.float64) for k in names])
     if detrend is not None:
-        x = remove_trim(x, t, mode=detrend)
+        x = remove_trim(x, t, mode=detrend, end_s=trim_end_s)
     if window is not None:
         x = x * window_values(window, t.size, sym=True)
     X = fourier_transform(x, dt, freq_hz, end_correction=True)
@@ -353,7 +356,8 @@ def _bridge(runs: list[tuple[int, int]], f: Float1D, max_gap_hz: float) -> list[
 
 def auto_band(freq_hz: npt.ArrayLike, input_spectrum: npt.ArrayLike, *, coherence: npt.ArrayLike | None = None,
               min_power_fraction: float = BAND_MIN_POWER_FRACTION, min_coherence: float = BAND_MIN_COHERENCE,
-              duration_s: float | None = None) -> tuple[float, float]:
+              duration_s: float | None = None, min_cycles: float = 2.0,
+              bridge_cells: float = 2.0) -> tuple[float, float]:
     """The frequency band in which a maneuver's input excites the aircraft.
 
     A frequency is usable when the input power there is at least ``min_power_fraction`` of
@@ -380,6 +384,12 @@ def auto_band(freq_hz: npt.ArrayLike, input_spectrum: npt.ArrayLike, *, coherenc
         Coherence floor [-]; default 0.6.
     duration_s : float, optional
         Record length [s], for the 2/T floor and the bridging width.
+    min_cycles : float
+        The floor in cycles per record [-]: usable frequencies lie at or above
+        ``min_cycles / duration_s``; default 2.
+    bridge_cells : float
+        Width of the dips bridged, in resolution cells ``1 / duration_s`` (or grid steps
+        when the duration is not given) [-]; default 2.
 
     Returns
     -------
@@ -395,7 +405,7 @@ def auto_band(freq_hz: npt.ArrayLike, input_spectrum: npt.ArrayLike, *, coherenc
     power = np.abs(s) ** 2 if np.iscomplexobj(s) else s.astype(np.float64)
     if np.any(power < 0) or not np.max(power) > 0:
         raise ValueError("input_spectrum must be a transform or a non-negative, non-zero auto-spectrum")
-    resolvable = f >= 2.0 / duration_s if duration_s is not None else np.ones(f.size, bool)
+    resolvable = f >= min_cycles / duration_s if duration_s is not None else np.ones(f.size, bool)
     # The peak is taken where the record resolves frequencies: an unequal doublet's net area
     # puts its largest power near zero frequency, which says nothing about the band.
     peak = np.max(power[resolvable]) if resolvable.any() else np.max(power)
@@ -406,7 +416,7 @@ def auto_band(freq_hz: npt.ArrayLike, input_spectrum: npt.ArrayLike, *, coherenc
     if not usable.any():
         raise ValueError(f"no frequency has {min_power_fraction:.0%} of the peak input power"
                          + (f" and coherence >= {min_coherence}" if coherence is not None else ""))
-    bridge = 2.0 / duration_s if duration_s is not None else 2.0 * float(np.median(np.diff(f)))
+    bridge = bridge_cells / duration_s if duration_s is not None else bridge_cells * float(np.median(np.diff(f)))
     runs = _bridge(true_runs(usable), f, bridge)
     first, last = max(runs, key=lambda r: float(np.sum(power[r[0]:r[1] + 1] * usable[r[0]:r[1] + 1])))
     return float(f[first]), float(f[last])

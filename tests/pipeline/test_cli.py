@@ -35,7 +35,8 @@ def test_reproduce_fig2_writes_png_and_csv(tmp_path, capsys):
     (["inspect", str(ROOT / "pyproject.toml")], "is not a DataFlash, tlog, ULog or MCAP log"),
     (["identify", str(ROOT / "sample_logs"), "--aircraft", "nope"], "nope"),
     (["simulate", "--maneuver", "doublet", "--format", "bin", "--out", "/tmp/x.tlog"], "writes .bin files"),
-    (["simulate", "--maneuver", "doublet", "--format", "bin", "--out", "/tmp/x.bin", "--effect", "warp=1"], "NAME one of"),
+    (["simulate", "--maneuver", "doublet", "--format", "bin", "--out", "/tmp/x.bin", "--effect", "warp=1"],
+     "NAME one of"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, needle, capsys):
     assert main(argv) == 2
@@ -54,8 +55,8 @@ def test_bad_aircraft_toml_names_file_and_key(tmp_path, capsys):
 
 
 def test_json_mode_keeps_stdout_clean():
-    r = subprocess.run([sys.executable, "-m", "indicial.pipeline.cli", "identify", "sample_logs/cruise_b.tlog", "--json"],
-                       cwd=ROOT, capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "indicial.pipeline.cli", "identify", "sample_logs/cruise_b.tlog",
+                        "--json"], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0
     json.loads(r.stdout)  # one document and nothing else
     assert "warning" in r.stderr  # ArduPilot's alpha is an estimate, said on stderr

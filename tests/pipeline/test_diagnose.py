@@ -42,7 +42,8 @@ def _log(tmp: Path, aircraft: Aircraft, name: str, effects: dict, fmt: str, seed
 def test_hidden_effect_is_named_first_and_the_gap_shrinks(tmp_path, aircraft, effect):
     value, fmt = HIDDEN[effect]
     path = _log(tmp_path, aircraft, effect, {effect: value}, fmt, seed=100 + sorted(HIDDEN).index(effect))
-    dg, doc = run_diagnose([path], aircraft, out_dir=tmp_path / "out")
+    result = run_diagnose([path], aircraft, out_dir=tmp_path / "out")
+    dg, doc = result.diagnosis, result.to_dict()
     assert dg.named and dg.named[0] == effect, doc["candidates"][:3]
     assert dg.gap_shrink >= 0.7, (dg.misfit_base, dg.misfit_final)
     assert doc["where"], "the base model's disagreement must be located"
@@ -51,6 +52,7 @@ def test_hidden_effect_is_named_first_and_the_gap_shrinks(tmp_path, aircraft, ef
 
 def test_base_model_data_name_nothing(tmp_path, aircraft):
     path = _log(tmp_path, aircraft, "null", {}, "bin", seed=7)
-    dg, doc = run_diagnose([path], aircraft)
+    result = run_diagnose([path], aircraft)
+    dg, doc = result.diagnosis, result.to_dict()
     assert dg.named == (), doc["steps"]
     assert "no significant missing effect" in doc["conclusion"]

@@ -42,13 +42,15 @@ def _rows(out: Path) -> pd.DataFrame:
 
 def test_ensemble_writes_results_summary_and_report(two_logs, tmp_path, aircraft):
     out = tmp_path / "ens"
-    summary = run_ensemble([two_logs], aircraft, out, progress=False)
-    assert summary["n_logs"] == 2 and summary["n_maneuvers"] == 11 and summary["failed"] == []
+    result = run_ensemble([two_logs], aircraft, out, progress=False)
+    assert result.n_logs == 2 and result.n_maneuvers == 11 and result.failed == ()
     doc = json.loads((out / "summary.json").read_text())
     s = doc["parameters"]["Cmq"]["unsteady"]
     assert {"mean", "std", "mean_reported_std", "ratio", "ratio_ci", "input_dependence_p"} <= set(s)
     assert s["ratio_ci"][0] <= s["ratio"] <= s["ratio_ci"][1]
-    assert set(doc["verdicts"]) >= {"1_scatter_under_similar_conditions", "2_variances_too_optimistic", "3_input_dependence"}
+    assert set(doc["verdicts"]) >= {"1_scatter_under_similar_conditions", "2_variances_too_optimistic",
+                                    "3_input_dependence"}
+    assert doc["settings_sha"] == result.settings_sha and doc["n_maneuvers"] == result.n_maneuvers
     df = _rows(out)
     assert len(df) == 22 and set(df["model"]) == {"steady", "unsteady"}
     assert {"log_sha256", "tool_version", "settings_sha"} <= set(df.columns)
@@ -97,7 +99,7 @@ def test_a_crashing_or_hanging_worker_is_isolated_and_quarantined(two_logs, tmp_
     monkeypatch.setattr(batch, "identify_log", flaky)
     logs = batch.find_logs([two_logs])
     out = tmp_path / "ens"
-    for attempt in range(batch.QUARANTINE_AFTER):
+    for _attempt in range(batch.QUARANTINE_AFTER):
         res = batch.run_batch(logs, aircraft, out, timeout_s=3, progress=False)
         reasons = {Path(o.path).name: o.reason for o in res.outcomes}
         assert "exit code 9" in reasons["cruise_b.tlog"] and "timed out" in reasons["cruise_d.mcap"]
@@ -119,7 +121,8 @@ def test_dask_cluster_gives_the_same_results(two_logs, tmp_path, aircraft):
 
 def test_killed_batch_resumes_to_identical_outputs(two_logs, tmp_path):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "indicial.pipeline.cli", "ensemble", str(two_logs), "--out", str(out), "--aircraft", "paper-table3"]
+    cmd = [sys.executable, "-m", "indicial.pipeline.cli", "ensemble", str(two_logs), "--out", str(out),
+           "--aircraft", "paper-table3"]
     for delay in (0.8, 1.6):
         proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
         time.sleep(delay)

@@ -1,0 +1,38 @@
+"""`indicial ensemble`: identify a campaign of logs and test the ensemble's consistency."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..ensemble import run_ensemble
+from .command import Command
+from .errors import EXIT_OK, EXIT_PARTIAL
+from .options import add_aircraft, add_settings, add_topic_map, aircraft, settings
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("path", nargs="+", help="log files or folders")
+    add_aircraft(p)
+    p.add_argument("--out", required=True, help="folder for results.parquet, summary.json, report.html")
+    p.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
+    p.add_argument("--scheduler", help="address of a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    add_topic_map(p)
+    add_settings(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    result = run_ensemble(args.path, aircraft(args), out, jobs=args.jobs, scheduler=args.scheduler,
+                          settings=settings(args))
+    print(f"{result.n_logs} logs, {result.n_maneuvers} maneuvers; report: {out / 'report.html'}", file=sys.stderr)
+    for line in result.verdicts.get("reading", []):
+        print(line)
+    for f in result.failed:
+        print(f"failed: {f.log}: {f.reason}", file=sys.stderr)
+    return EXIT_PARTIAL if result.failed else EXIT_OK
+
+
+COMMAND = Command(name="ensemble", help="identify a campaign of logs and test the ensemble's consistency",
+                  add_arguments=add_arguments, run=run)

@@ -1,0 +1,50 @@
+"""`indicial inspect`: the channels and maneuvers of a log."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..inspection import Inspection, inspect_log
+from .command import Command
+from .errors import EXIT_OK
+from .options import add_aircraft, add_settings, add_topic_map, aircraft, settings
+from .output import print_json
+
+DEG = 57.29578  # [deg/rad] for the listing only
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("log")
+    add_aircraft(p, help="for the elevator throw and sign (default paper-table3)")
+    p.add_argument("--json", action="store_true")
+    add_topic_map(p)
+    add_settings(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    found = inspect_log(Path(args.log), aircraft(args), settings(args))
+    if args.json:
+        print_json(found.to_dict())
+    else:
+        print_listing(found)
+    return EXIT_OK
+
+
+def print_listing(found: Inspection) -> None:
+    print(f"{found.file}: {found.format}{' (PARTIAL)' if found.partial else ''}")
+    print("channels:")
+    for k, c in found.channels.items():
+        print(f"  {k:<9} {c.rate_hz:7.1f} Hz  [{c.unit}]  {c.source}")
+    print(f"maneuvers ({sum(m.accepted for m in found.maneuvers)} accepted of {len(found.maneuvers)}):")
+    for i, m in enumerate(found.maneuvers):
+        fl = m.flight
+        cond = f"U {fl['airspeed_mps']:.1f} m/s, rho {fl['rho_kgm3']:.3f}" if fl["airspeed_mps"] else ""
+        status = "" if m.accepted else f"  REJECTED: {m.reason}"
+        print(f"  {i:2d} {m.t_start_s:8.2f}-{m.t_end_s:8.2f} s  {m.input:<9} "
+              f"{m.amplitude_rad * DEG:5.2f} deg  {cond}{status}")
+    for w in found.warnings:
+        print(f"warning: {w}")
+
+
+COMMAND = Command(name="inspect", help="the channels and maneuvers of a log", add_arguments=add_arguments, run=run)

@@ -1,0 +1,162 @@
+"""From a log file to its maneuver records: the one front end of inspect, identify, ensemble and diagnose.
+
+log file -> canonical channels -> common grid -> detected maneuvers -> analysis records
+(each widened into the quiet trim before the input and, for short inputs, after it) with
+the record's samples, ready for the Fourier transforms.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+from indicial.ingest import Channel, ElevatorSetup
+from indicial.ingest.registry import canonical_channels, open_log, sysid_windows
+from indicial.ingest.signals import Maneuver, detect_maneuvers, resample
+from indicial.ingest.signals.resample import Resampled
+from indicial.model import Aircraft
+
+from .settings import RecordOptions, Settings
+
+#: Channels brought onto the common grid; the others are listed by inspect but not used.
+GRID_CHANNELS = ("alpha", "q", "de", "airspeed", "rho", "altitude", "phi")
+
+
+def file_sha256(path: str | Path) -> str:
+    """Content hash of a file (streams; never loads it whole)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with Path(path).open("rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ManeuverRecord:
+    """One detected maneuver and the analysis record around it.
+
+    Parameters
+    ----------
+    index : int
+        Position among the log's detected maneuvers (rejected ones counted).
+    detected : ingest.signals.Maneuver
+        As detection found it: from just before the input until the response settled.
+    t_start_s, t_end_s : float
+        The analysis record [s, log clock]: ``RecordOptions.lead_s`` of quiet trim before
+        the input, at least ``min_record_s`` long where the neighbours leave room.
+    time_s : (n,) array
+        The record's samples on the common grid [s].
+    values : mapping of str to (n,) arrays
+        The grid channels over the record, in their SI units.
+    """
+
+    index: int
+    detected: Maneuver
+    t_start_s: float
+    t_end_s: float
+    time_s: np.ndarray = field(repr=False)
+    values: Mapping[str, np.ndarray] = field(repr=False)
+
+    @property
+    def input(self) -> str:
+        return self.detected.input
+
+    @property
+    def accepted(self) -> bool:
+        return self.detected.accepted
+
+    @property
+    def reason(self) -> str:
+        return self.detected.reason
+
+    @property
+    def amplitude_rad(self) -> float:
+        return float(self.detected.amplitude_rad)
+
+    def mean(self, channel: str) -> float | None:
+        """Mean of a channel over the record (None when the log lacks it) [its SI unit]."""
+        v = self.values.get(channel)
+        return float(np.mean(v)) if v is not None and v.size else None
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ExtractedLog:
+    """A log's canonical channels, common grid and maneuver records.
+
+    Parameters
+    ----------
+    path, sha256, format : str
+        The file, its content hash and its format.
+    partial : bool
+        Whether the log was cut short (the adapter read what it could).
+    channels : mapping of str to Channel
+        Every canonical channel found, with its provenance.
+    grid : Resampled
+        ``GRID_CHANNELS`` (those present) on the common grid.
+    records : tuple of ManeuverRecord
+        Every detected maneuver in time order, rejected ones included.
+    issues : tuple of str
+        The adapter's notes about the log (``kind: message``).
+    """
+
+    path: str
+    sha256: str
+    format: str
+    partial: bool
+    channels: Mapping[str, Channel] = field(repr=False)
+    grid: Resampled = field(repr=False)
+    records: tuple[ManeuverRecord, ...]
+    issues: tuple[str, ...] = ()
+
+    @property
+    def t0_s(self) -> float:
+        """First sample of any channel [s, log clock]: inspect's time origin."""
+        return min(float(c.time_s[0]) for c in self.channels.values() if c.time_s.size)
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """The log's issues and the grid channels that are estimates rather than measurements."""
+        return self.issues + tuple(f"{k} is {c.source}" for k, c in self.channels.items()
+                                   if c.estimated and k in self.grid.values)
+
+
+def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None = None) -> ExtractedLog:
+    """Open a log and cut it into maneuver records (see the module notes)."""
+    settings = settings or Settings()
+    opts = settings.records
+    log = open_log(path, topic_map=settings.topic_map_dict)
+    elevator = ElevatorSetup(throw_rad=aircraft.elevator_throw_rad, sign=aircraft.elevator_sign)
+    chans = canonical_channels(log, elevator, topic_map=settings.topic_map_dict)
+    grid = resample({k: chans[k] for k in GRID_CHANNELS if k in chans}, opts.rate_hz, max_gap_s=opts.max_gap_s,
+                    interpolation=opts.interpolation, gap_fill=opts.gap_fill)
+    t = grid.time_s
+    found = detect_maneuvers(t, grid["de"], grid["q"], airspeed=grid.values.get("airspeed"),
+                             phi=grid.values.get("phi"), sysid_windows=tuple(sysid_windows(log)),
+                             options=settings.detection)
+    records = []
+    for i, (m, (start, end)) in enumerate(zip(found, record_spans(found, float(t[0]), float(t[-1]), opts))):
+        sel = (t >= start) & (t <= end)
+        values = MappingProxyType({k: v[sel] for k, v in grid.values.items()})
+        records.append(ManeuverRecord(index=i, detected=m, t_start_s=start, t_end_s=end, time_s=t[sel], values=values))
+    return ExtractedLog(path=str(path), sha256=file_sha256(path), format=log.format, partial=log.partial,
+                        channels=MappingProxyType(dict(chans)), grid=grid, records=tuple(records),
+                        issues=tuple(f"{i.kind}: {i.message}" for i in log.issues))
+
+
+def record_spans(found: Sequence[Maneuver], t_first: float, t_last: float,
+                 opts: RecordOptions) -> list[tuple[float, float]]:
+    """Each maneuver's record [s]: quiet trim before the input and, for short inputs, after it (to the neighbours)."""
+    out = []
+    for i, m in enumerate(found):
+        prev_end = found[i - 1].t_end_s if i > 0 else t_first
+        nxt = found[i + 1].t_start_s - opts.neighbour_margin_s if i + 1 < len(found) else t_last
+        assert m.input_start_s is not None  # Maneuver fills it in
+        start = max(min(m.t_start_s, m.input_start_s - opts.lead_s), prev_end, t_first)
+        end = min(max(m.t_end_s, start + opts.min_record_s), nxt)
+        out.append((float(start), float(max(end, m.t_end_s))))
+    return out

@@ -1,0 +1,100 @@
+"""What is in a log: its channels with their provenance, and the maneuvers detection finds.
+
+Built from ``extract.extract_log``, as identify is, so that what inspect shows is what
+identify analyses. Maneuvers are shown as detected (from just before the input until the
+response settled) on a clock that starts at the log's first sample.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from indicial.model import Aircraft
+
+from .extract import ExtractedLog, extract_log
+from .settings import Settings
+
+
+@dataclass(frozen=True, kw_only=True)
+class ChannelSummary:
+    """One canonical channel: its native rate [Hz], unit, source and whether it is an estimate."""
+
+    rate_hz: float
+    unit: str
+    source: str
+    estimated: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"rate_hz": self.rate_hz, "unit": self.unit, "source": self.source, "estimated": self.estimated}
+
+
+@dataclass(frozen=True, kw_only=True)
+class DetectedManeuver:
+    """A maneuver as detection found it ([s] from the log's first sample).
+
+    ``flight`` holds the mean ``airspeed_mps`` [m/s], ``rho_kgm3`` [kg/m^3] and
+    ``altitude_m`` [m] over the maneuver, None where the log lacks the channel.
+    """
+
+    t_start_s: float
+    t_end_s: float
+    input: str
+    amplitude_rad: float
+    accepted: bool
+    reason: str
+    flight: Mapping[str, float | None]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"t_start_s": self.t_start_s, "t_end_s": self.t_end_s, "input": self.input,
+                "amplitude_rad": self.amplitude_rad, "accepted": self.accepted, "reason": self.reason,
+                "flight": dict(self.flight)}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Inspection:
+    """The ``inspect --json`` document as an object."""
+
+    file: str
+    format: str
+    partial: bool
+    channels: Mapping[str, ChannelSummary]
+    maneuvers: tuple[DetectedManeuver, ...]
+    warnings: tuple[str, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"file": self.file, "format": self.format, "partial": self.partial,
+                "channels": {k: c.to_dict() for k, c in self.channels.items()},
+                "maneuvers": [m.to_dict() for m in self.maneuvers], "warnings": list(self.warnings)}
+
+
+def inspect_log(path: str | Path, aircraft: Aircraft, settings: Settings | None = None) -> Inspection:
+    """Channels, detected maneuvers and warnings of one log."""
+    return inspection(extract_log(path, aircraft, settings), str(path))
+
+
+def inspection(ext: ExtractedLog, file: str) -> Inspection:
+    grid, t0 = ext.grid, ext.t0_s
+
+    def mean(channel: str, sel: np.ndarray) -> float | None:
+        return float(grid[channel][sel].mean()) if channel in grid.values and sel.any() else None
+
+    maneuvers = []
+    for r in ext.records:
+        m = r.detected
+        sel = (grid.time_s >= m.t_start_s) & (grid.time_s <= m.t_end_s)
+        maneuvers.append(DetectedManeuver(
+            t_start_s=m.t_start_s - t0, t_end_s=m.t_end_s - t0, input=m.input, amplitude_rad=m.amplitude_rad,
+            accepted=m.accepted, reason=m.reason,
+            flight={"airspeed_mps": mean("airspeed", sel), "rho_kgm3": mean("rho", sel),
+                    "altitude_m": mean("altitude", sel)}))
+    warnings = list(ext.issues)
+    warnings += [f"{k} is {c.source}" for k, c in ext.channels.items() if c.estimated]
+    warnings += [f"gap in {g.channel} from {g.t0 - t0:.2f} s to {g.t1 - t0:.2f} s" for g in getattr(grid, "gaps", ())]
+    channels = {k: ChannelSummary(rate_hz=round(c.rate_hz, 2), unit=c.unit, source=c.source, estimated=c.estimated)
+                for k, c in ext.channels.items()}
+    return Inspection(file=file, format=ext.format, partial=ext.partial, channels=channels,
+                      maneuvers=tuple(maneuvers), warnings=tuple(warnings))

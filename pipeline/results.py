@@ -1,0 +1,178 @@
+"""What identification returns: frozen results at every seam, with their JSON and table forms.
+
+The JSON records (``to_dict``) and the table rows (``LogResult.rows``) are the command-line
+contract's; their keys do not change with the Python names.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+from indicial.model import Estimate, ManeuverData
+
+from .settings import TOOL_VERSION
+
+
+@dataclass(frozen=True, kw_only=True)
+class Rejected:
+    """A maneuver that was found but not identified, and why.
+
+    Parameters
+    ----------
+    index : int
+        Position among the log's detected maneuvers.
+    t_start_s, t_end_s : float
+        Its analysis record [s, log clock].
+    input : str
+        Input type as classified.
+    reason : str
+        One line: why detection rejected it, or why it could not be identified.
+    """
+
+    index: int
+    t_start_s: float
+    t_end_s: float
+    input: str
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"index": self.index, "t_start_s": self.t_start_s, "t_end_s": self.t_end_s, "input": self.input,
+                "reason": self.reason}
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any]) -> Rejected:
+        return cls(index=int(doc["index"]), t_start_s=float(doc["t_start_s"]), t_end_s=float(doc["t_end_s"]),
+                   input=str(doc["input"]), reason=str(doc["reason"]))
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ManeuverResult:
+    """One maneuver's identification with every model.
+
+    ``flight`` holds ``airspeed_mps`` [m/s], ``rho_kgm3`` [kg/m^3] and ``altitude_m`` [m];
+    ``band_hz`` the first and last frequency of the fit [Hz]; ``data`` the transforms fitted.
+    """
+
+    index: int
+    t_start_s: float
+    t_end_s: float
+    input: str
+    amplitude_rad: float
+    flight: Mapping[str, float]
+    band_hz: tuple[float, float]
+    estimates: Mapping[str, Estimate] = field(repr=False)
+    data: ManeuverData = field(repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "flight", MappingProxyType(dict(self.flight)))
+        object.__setattr__(self, "estimates", MappingProxyType(dict(self.estimates)))
+
+    def to_dict(self, log: str) -> dict[str, Any]:
+        """The JSON record of the CLI contract."""
+        return {
+            "log": log, "index": self.index, "t_start_s": self.t_start_s, "t_end_s": self.t_end_s,
+            "input": self.input, "amplitude_rad": self.amplitude_rad, "flight": dict(self.flight),
+            "band_hz": list(self.band_hz),
+            "models": {m: {"params": {k: {"value": e.params[k], "std": e.std[k], "std_corrected": e.std_corrected[k]}
+                                      for k in e.params},
+                           "cost": e.cost, "converged": e.converged, "fit_percent": dict(e.fit_percent),
+                           "cifer_cost": e.cifer_cost, "message": e.message}
+                       for m, e in self.estimates.items()},
+        }
+
+    def trace(self) -> FitTrace:
+        """The arrays a report draws this maneuver's fits from."""
+        return FitTrace(index=self.index, omega=self.data.omega, de=self.data.de, Y=self.data.Y,
+                        residuals={m: e.residuals for m, e in self.estimates.items()},
+                        noise_psd={m: tuple(map(float, e.noise_psd)) for m, e in self.estimates.items()})
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class FitTrace:
+    """One maneuver's transforms and each model's residuals, kept with a batch's parts so
+    that the report draws its typical maneuver without identifying it again.
+
+    Parameters
+    ----------
+    index : int
+        The maneuver's index in its log.
+    omega : (n,) array
+        Angular frequencies [rad/s].
+    de : (n,) complex array
+        Elevator transform [rad s].
+    Y : (2, n) complex array
+        Transforms of alpha [rad s] and q [rad].
+    residuals : mapping of model to (2, n) complex arrays
+        Output residuals of each fit [as Y].
+    noise_psd : mapping of model to (float, float)
+        Each fit's noise density of alpha and q.
+    """
+
+    index: int
+    omega: np.ndarray = field(repr=False)
+    de: np.ndarray = field(repr=False)
+    Y: np.ndarray = field(repr=False)
+    residuals: Mapping[str, np.ndarray] = field(repr=False)
+    noise_psd: Mapping[str, tuple[float, ...]] = field(repr=False)
+
+    @property
+    def data(self) -> ManeuverData:
+        return ManeuverData(omega=self.omega, de=self.de, Y=self.Y)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Flat named arrays for ``numpy.savez`` (``from_arrays`` reads them back)."""
+        out = {f"{self.index}/omega": self.omega, f"{self.index}/de": self.de, f"{self.index}/Y": self.Y}
+        for m, r in self.residuals.items():
+            out[f"{self.index}/residuals/{m}"] = r
+            out[f"{self.index}/noise_psd/{m}"] = np.asarray(self.noise_psd[m], float)
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray], index: int) -> FitTrace:
+        p = f"{index}/"
+        models = [k.removeprefix(f"{p}residuals/") for k in arrays if k.startswith(f"{p}residuals/")]
+        return cls(index=index, omega=arrays[f"{p}omega"], de=arrays[f"{p}de"], Y=arrays[f"{p}Y"],
+                   residuals={m: arrays[f"{p}residuals/{m}"] for m in models},
+                   noise_psd={m: tuple(map(float, arrays[f"{p}noise_psd/{m}"])) for m in models})
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class LogResult:
+    """Everything identified in one log, with provenance."""
+
+    path: str
+    sha256: str
+    format: str
+    maneuvers: tuple[ManeuverResult, ...]
+    rejected: tuple[Rejected, ...] = ()
+    warnings: tuple[str, ...] = ()
+    channel_sources: Mapping[str, str] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        return (f"LogResult({Path(self.path).name!r}, {self.format}, {len(self.maneuvers)} maneuvers, "
+                f"{len(self.rejected)} rejected)")
+
+    def rows(self, settings_digest: str) -> list[dict[str, Any]]:
+        """One row per maneuver and model, flat, for Parquet."""
+        rows = []
+        for m in self.maneuvers:
+            for model, e in m.estimates.items():
+                row: dict[str, Any] = {
+                    "log": Path(self.path).name, "log_sha256": self.sha256, "format": self.format, "index": m.index,
+                    "t_start_s": m.t_start_s, "t_end_s": m.t_end_s, "input": m.input, "amplitude_rad": m.amplitude_rad,
+                    "airspeed_mps": m.flight["airspeed_mps"], "rho_kgm3": m.flight["rho_kgm3"],
+                    "altitude_m": m.flight["altitude_m"], "band_lo_hz": m.band_hz[0], "band_hi_hz": m.band_hz[1],
+                    "model": model, "converged": e.converged, "cost": e.cost, "cifer_cost": e.cifer_cost,
+                    "fit_alpha_pct": e.fit_percent["alpha"], "fit_q_pct": e.fit_percent["q"],
+                    "tool_version": TOOL_VERSION, "settings_sha": settings_digest,
+                }
+                for k in e.params:
+                    row[f"{k}_value"], row[f"{k}_std"], row[f"{k}_std_corrected"] = (
+                        e.params[k], e.std[k], e.std_corrected[k])
+                rows.append(row)
+        return rows

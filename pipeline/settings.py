@@ -1,0 +1,314 @@
+"""One settings object for everything that shapes a result, hashed whole to key stored results.
+
+Every choice between a log and its statistics lives here, in nested frozen tables
+(detection, records, band, estimator, ensemble, diagnose, topic map), with the defaults the
+tool has always used. ``Settings.digest(aircraft)`` hashes all of it together with the
+aircraft and the tool version: the batch runner keys its finished parts by that digest, so a
+rerun after changing *any* option recomputes instead of reusing stale parts.
+
+``Settings.from_toml(path)`` reads the same tree from a file (``--settings FILE.toml``)::
+
+    [band]
+    max_hz = 2.0
+
+    [estimator]
+    models = ["unsteady"]
+    tol = 1e-9
+
+    [estimator.bounds]
+    tau_de = [0.0, 0.2]     # merged into the default table
+
+    [detection]
+    activity_k = 6.0
+
+    [topic_map.q]
+    topic = "/my_robot/imu"
+    field = "angular_velocity.y"
+    scale = -1.0
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from indicial.ingest.signals import DetectionOptions
+from indicial.model import PAPER_FOUR, Aircraft
+from indicial.model.estimate import BOUNDS
+from indicial.model.response import PARAMETERS
+
+from indicial import __version__
+
+from .topic_map import TopicMapItems
+
+TOOL_VERSION = __version__
+
+#: ``(parameter, (low, high))`` pairs in the order of ``model.estimate.BOUNDS``.
+BoundsItems = tuple[tuple[str, tuple[float, float]], ...]
+
+ModelName = Literal["steady", "unsteady"]
+TrimMode = Literal["endpoints", "mean", "linear"]
+Interpolation = Literal["linear", "pchip", "makima", "cubic"]
+GapFill = Literal["linear", "nan"]
+
+
+class SettingsError(ValueError):
+    """A settings file or value that cannot be used; the message is one line naming file and key."""
+
+
+def _positive(obj: Any, *names: str) -> None:
+    for name in names:
+        if not getattr(obj, name) > 0:
+            raise SettingsError(f"{name}={getattr(obj, name)!r} must be positive")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RecordOptions:
+    """How a detected maneuver becomes an analysis record.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Common grid the channels are resampled to [Hz].
+    interpolation, gap_fill, max_gap_s
+        ``ingest.signals.resample``'s interpolant, gap filling and gap threshold [s] (None:
+        its own rule).
+    lead_s : float
+        Quiet trim kept before the input [s]: the trim removal averages the first and last
+        ``trim_end_s`` of the record, which must not reach into the input.
+    min_record_s : float
+        Shortest record [s]: a short pulse is analysed with the quiet trim after it (up to
+        the next maneuver), so that the Fourier grid 1/T resolves the short period.
+    neighbour_margin_s : float
+        A record ends this long before the next maneuver's window starts [s].
+    min_samples : int
+        Records with fewer samples are rejected as too short to identify [-].
+    trim_mode : {"endpoints", "mean", "linear"}
+        Trim removal before the Fourier transform (``ingest.signals.remove_trim``).
+    trim_end_s : float
+        Length of each end averaged by the ``"endpoints"`` trim removal [s].
+    """
+
+    rate_hz: float = 50.0
+    interpolation: Interpolation = "makima"
+    gap_fill: GapFill = "linear"
+    max_gap_s: float | None = None
+    lead_s: float = 1.5
+    min_record_s: float = 10.0
+    neighbour_margin_s: float = 0.25
+    min_samples: int = 20
+    trim_mode: TrimMode = "endpoints"
+    trim_end_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        _positive(self, "rate_hz", "min_record_s", "min_samples", "trim_end_s")
+        if self.lead_s < 0 or self.neighbour_margin_s < 0:
+            raise SettingsError(f"lead_s={self.lead_s!r} and neighbour_margin_s={self.neighbour_margin_s!r} "
+                                "must not be negative")
+
+
+@dataclass(frozen=True, kw_only=True)
+class BandOptions:
+    """The frequency band of each maneuver.
+
+    Parameters
+    ----------
+    fixed_hz : (float, float) or None
+        A fixed band [Hz]; None picks it per maneuver from the input power.
+    max_hz : float
+        Upper limit of an automatic band [Hz]: above about 2.5 Hz the autopilots' alpha
+        (10-20 Hz) and the short period's response carry little.
+    search_min_hz : float
+        Lowest frequency of the grid the band is searched on [Hz].
+    search_points : int
+        Points of that grid, from ``search_min_hz`` to ``max_hz`` [-].
+    min_power_fraction : float
+        Input power floor relative to its peak [-] (``ingest.signals.auto_band``).
+    min_cycles : float
+        Lowest usable frequency in cycles per record [-]: f >= min_cycles / T.
+    bridge_cells : float
+        Dips in the input power narrower than this many resolution cells 1/T are bridged
+        (the gaps between a multisine's lines) [-].
+    min_freqs_per_param : int
+        A band must hold at least this many frequencies per free parameter [-].
+    """
+
+    fixed_hz: tuple[float, float] | None = None
+    max_hz: float = 2.5
+    search_min_hz: float = 0.02
+    search_points: int = 400
+    min_power_fraction: float = 0.05
+    min_cycles: float = 2.0
+    bridge_cells: float = 2.0
+    min_freqs_per_param: int = 2
+
+    def __post_init__(self) -> None:
+        _positive(self, "max_hz", "search_min_hz", "min_cycles", "bridge_cells", "min_freqs_per_param")
+        if self.search_points < 2:
+            raise SettingsError(f"search_points={self.search_points!r} must be at least 2")
+        if not 0 < self.min_power_fraction < 1:
+            raise SettingsError(f"min_power_fraction={self.min_power_fraction!r} must lie in (0, 1)")
+        if self.fixed_hz is not None:
+            object.__setattr__(self, "fixed_hz", tuple(map(float, self.fixed_hz)))
+            if not 0 <= self.fixed_hz[0] < self.fixed_hz[1]:
+                raise SettingsError(f"fixed_hz={self.fixed_hz!r} must be (low, high) with 0 <= low < high [Hz]")
+
+
+@dataclass(frozen=True, kw_only=True)
+class EstimatorOptions:
+    """The output-error fits (``model.OutputErrorEstimator``).
+
+    Parameters
+    ----------
+    models : tuple of {"steady", "unsteady"}
+        Which models to fit; the last one is the report's typical-maneuver model.
+    free : tuple of str
+        Parameters to estimate.
+    bounds : tuple of (name, (low, high))
+        Physical bounds of every parameter, in its unit; default ``model.estimate.BOUNDS``.
+    max_iter : int
+        Levenberg-Marquardt iterations [-].
+    tol : float
+        Relative convergence tolerance on the cost [-].
+    correction_lags : int or None
+        Bartlett lags of the coloured-residual correction; None: the estimator's rule.
+    noise_passes : int
+        Passes that re-estimate the output noise weights [-].
+    """
+
+    models: tuple[ModelName, ...] = ("steady", "unsteady")
+    free: tuple[str, ...] = PAPER_FOUR
+    bounds: BoundsItems = tuple(BOUNDS.items())
+    max_iter: int = 60
+    tol: float = 1e-10
+    correction_lags: int | None = None
+    noise_passes: int = 3
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "models", tuple(self.models))
+        object.__setattr__(self, "free", tuple(self.free))
+        object.__setattr__(self, "bounds", tuple((k, (float(lo), float(hi))) for k, (lo, hi) in self.bounds))
+        if not self.models or any(m not in ("steady", "unsteady") for m in self.models):
+            raise SettingsError(f"models={list(self.models)!r} must name steady and/or unsteady")
+        unknown = [p for p in (*self.free, *self.bounds_dict) if p not in PARAMETERS]
+        if unknown:
+            raise SettingsError(f"unknown parameters {unknown}; parameters are {', '.join(PARAMETERS)}")
+        for name, (lo, hi) in self.bounds:
+            if not lo < hi:
+                raise SettingsError(f"bounds of {name} ({lo}, {hi}) must have low < high")
+        _positive(self, "max_iter", "tol", "noise_passes")
+        if self.correction_lags is not None and self.correction_lags < 0:
+            raise SettingsError(f"correction_lags={self.correction_lags!r} must not be negative")
+
+    @property
+    def bounds_dict(self) -> dict[str, tuple[float, float]]:
+        return dict(self.bounds)
+
+
+@dataclass(frozen=True, kw_only=True)
+class EnsembleOptions:
+    """The ensemble's statistics (``pipeline.ensemble_stats``).
+
+    Parameters
+    ----------
+    alpha : float
+        Test level of the verdicts "present" [-].
+    ratio_level : float
+        Confidence level of the ensemble / reported std ratio's interval [-].
+    speed_bin_mps : float
+        Width of the airspeed bins that make the flight-condition groups [m/s].
+    """
+
+    alpha: float = 0.01
+    ratio_level: float = 0.95
+    speed_bin_mps: float = 3.0
+
+    def __post_init__(self) -> None:
+        _positive(self, "speed_bin_mps")
+        for name in ("alpha", "ratio_level"):
+            if not 0 < getattr(self, name) < 1:
+                raise SettingsError(f"{name}={getattr(self, name)!r} must lie in (0, 1)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class DiagnoseOptions:
+    """The discrepancy workflow (``model.diagnose``).
+
+    Parameters
+    ----------
+    alpha : float
+        Significance of an added effect, before the Bonferroni correction [-].
+    """
+
+    alpha: float = 0.01
+
+    def __post_init__(self) -> None:
+        if not 0 < self.alpha < 1:
+            raise SettingsError(f"alpha={self.alpha!r} must lie in (0, 1)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Settings:
+    """Every option from a log to its statistics; hashed whole into every result's provenance.
+
+    Parameters
+    ----------
+    detection : ingest.signals.DetectionOptions
+        Maneuver detection thresholds.
+    records : RecordOptions
+        Resampling and analysis records.
+    band : BandOptions
+        Frequency band of each maneuver.
+    estimator : EstimatorOptions
+        Models, free parameters and the fit.
+    ensemble : EnsembleOptions
+        Ensemble statistics.
+    diagnose : DiagnoseOptions
+        The discrepancy workflow.
+    topic_map : tuple
+        Where an MCAP recording keeps channels the presets do not know, as sorted
+        ``(canonical, ((key, value), ...))`` pairs (``pipeline.topic_map.load_topic_map``).
+    """
+
+    detection: DetectionOptions = field(default_factory=DetectionOptions)
+    records: RecordOptions = field(default_factory=RecordOptions)
+    band: BandOptions = field(default_factory=BandOptions)
+    estimator: EstimatorOptions = field(default_factory=EstimatorOptions)
+    ensemble: EnsembleOptions = field(default_factory=EnsembleOptions)
+    diagnose: DiagnoseOptions = field(default_factory=DiagnoseOptions)
+    topic_map: TopicMapItems = ()
+
+    @property
+    def topic_map_dict(self) -> dict[str, dict[str, Any]]:
+        return {name: dict(items) for name, items in self.topic_map}
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Settings:
+        """Read a settings file; unknown keys and wrong types raise SettingsError naming file and key."""
+        from .settings_file import read_settings
+
+        return read_settings(Path(path))
+
+    def to_toml(self) -> str:
+        """This tree as TOML text that ``from_toml`` reads back to an equal object."""
+        from .settings_file import settings_toml
+
+        return settings_toml(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every option, nested (JSON-ready)."""
+        return json.loads(json.dumps(asdict(self), default=str))
+
+    def with_models(self, models: tuple[ModelName, ...]) -> Settings:
+        return replace(self, estimator=replace(self.estimator, models=models))
+
+    def with_topic_map(self, topic_map: TopicMapItems) -> Settings:
+        return replace(self, topic_map=topic_map)
+
+    def digest(self, aircraft: Aircraft) -> str:
+        """Hash of all these settings, the aircraft and the tool version (provenance and resume key)."""
+        doc = {"settings": self.to_dict(), "aircraft": aircraft.to_dict(), "version": TOOL_VERSION}
+        return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:16]

@@ -1,0 +1,89 @@
+"""A maneuver record's Fourier coefficients on its own grid: what both identify and diagnose fit.
+
+The band is chosen from the input power (``ingest.signals.auto_band``) on a fine search
+grid, then the transforms are taken on the multiples of 1/T inside it, where the
+coefficients of a record of length T are independent.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from indicial.ingest.signals import auto_band, maneuver_spectra
+from indicial.model import Aircraft, FlightCondition, ManeuverData
+
+from .extract import ManeuverRecord
+from .results import Rejected
+from .settings import Settings
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class TransformedRecord:
+    """One record ready to fit.
+
+    Parameters
+    ----------
+    record : ManeuverRecord
+        Where it came from.
+    band_hz : (float, float)
+        First and last frequency of the grid [Hz].
+    flight : mapping
+        ``airspeed_mps`` [m/s], ``rho_kgm3`` [kg/m^3] and ``altitude_m`` [m] over the record
+        (the aircraft file's condition where the log lacks a channel; altitude NaN).
+    data : model.ManeuverData
+        The transforms of de, alpha and q.
+    """
+
+    record: ManeuverRecord = field(repr=False)
+    band_hz: tuple[float, float]
+    flight: Mapping[str, float]
+    data: ManeuverData
+
+    def aircraft_at(self, aircraft: Aircraft) -> Aircraft:
+        """The aircraft at this record's airspeed and density."""
+        return aircraft.with_flight(FlightCondition(airspeed=self.flight["airspeed_mps"], rho=self.flight["rho_kgm3"]))
+
+
+def maneuver_grid(duration_s: float, band_hz: tuple[float, float]) -> np.ndarray:
+    """Multiples of 1/T inside the band [Hz]: the grid on which the transforms are independent."""
+    df = 1.0 / duration_s
+    k = np.arange(np.ceil(band_hz[0] / df), np.floor(band_hz[1] / df) + 1)
+    return k * df
+
+
+def rejected(record: ManeuverRecord, reason: str) -> Rejected:
+    return Rejected(index=record.index, t_start_s=record.t_start_s, t_end_s=record.t_end_s, input=record.input,
+                    reason=reason)
+
+
+def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Settings) -> TransformedRecord | Rejected:
+    """The record's band, flight condition and transforms, or why it cannot be identified."""
+    if not record.accepted:
+        return rejected(record, record.reason)
+    if record.time_s.size < settings.records.min_samples:
+        return rejected(record, "too short to identify")
+    ts, values, band_opts, trim = record.time_s, record.values, settings.band, settings.records
+    duration = float(ts[-1] - ts[0])
+    if band_opts.fixed_hz is not None:
+        band = band_opts.fixed_hz
+    else:
+        search = np.linspace(band_opts.search_min_hz, band_opts.max_hz, band_opts.search_points)
+        spec_full = maneuver_spectra(ts, {"de": values["de"]}, search, detrend=trim.trim_mode,
+                                     trim_end_s=trim.trim_end_s)
+        lo, hi = auto_band(spec_full.freq_hz, spec_full["de"], duration_s=duration,
+                           min_power_fraction=band_opts.min_power_fraction, min_cycles=band_opts.min_cycles,
+                           bridge_cells=band_opts.bridge_cells)
+        band = (max(lo, band_opts.min_cycles / duration), min(hi, band_opts.max_hz))
+    f = maneuver_grid(duration, band)
+    if f.size < band_opts.min_freqs_per_param * len(settings.estimator.free):
+        return rejected(record, f"band {band[0]:.2f}-{band[1]:.2f} Hz holds only {f.size} frequencies")
+    spec = maneuver_spectra(ts, {k: values[k] for k in ("de", "alpha", "q")}, f, detrend=trim.trim_mode,
+                            trim_end_s=trim.trim_end_s)
+    data = ManeuverData(omega=2 * np.pi * f, de=spec["de"], Y=np.stack([spec["alpha"], spec["q"]]))
+    airspeed, rho, altitude = record.mean("airspeed"), record.mean("rho"), record.mean("altitude")
+    flight = {"airspeed_mps": aircraft.flight.airspeed if airspeed is None else airspeed,
+              "rho_kgm3": aircraft.flight.rho if rho is None else rho,
+              "altitude_m": float("nan") if altitude is None else altitude}
+    return TransformedRecord(record=record, band_hz=(float(f[0]), float(f[-1])), flight=flight, data=data)
