@@ -5,14 +5,14 @@ their parameters (and this module's ``VERSION``) stay the same; a JSON sidecar b
 file records how it was made.
 
 * ``long_log(case, mb)``: one long flight of many maneuvers, about ``mb`` MB in the case's
-  format. ``pipeline.synth.simulate_log`` is quadratic in the number of maneuvers
+  format. ``synth.campaign.simulate_log`` is quadratic in the number of maneuvers
   (``model.inputs.render`` convolves every pulse input over the whole flight's grid), so a
   long flight is simulated in segments of ``SEGMENT`` maneuvers exactly as ``simulate_log``
   simulates one log (same designs, PWM-quantised actuator, ``to_flight``; the sample logs'
   unsteady truth and 0.1 m/s turbulence), joined end to end on one uniform time grid (the
-  altitude made continuous) and written once by ``ingest.registry.write_log``.
+  altitude made continuous) and written once by ``synth.writers.write_log``.
 * ``campaign_copies(copies)``: the sample-log campaign (``sample_logs/campaign.toml``)
-  re-simulated with other seeds by ``pipeline.synth.simulate_log``: distinct contents (hence
+  re-simulated with other seeds by ``synth.campaign.simulate_log``: distinct contents (hence
   distinct content hashes for ``run_batch``), the same mix of formats and maneuvers.
 * ``tiny_log()``: one short doublet, for the fixed cost of a batch task.
 * ``OtherLoad``: how much CPU the machine's other processes took while a suite ran.
@@ -93,23 +93,23 @@ def _record(path: Path, params: dict[str, Any], **extra: Any) -> None:
 
 
 def _segment(ac: Any, fmt: str, kinds: tuple[str, ...], seed: int) -> Any:
-    """One ``model.SimulatedSeries`` of ``kinds``, simulated as ``pipeline.synth.simulate_log`` does."""
+    """One ``model.SimulatedSeries`` of ``kinds``, simulated as ``synth.campaign.simulate_log`` does."""
     from indicial.model import FlightPlan, full_parameters, simulate_flight, truth_overrides
-    from indicial.pipeline.synth import _servo, designs_for, pwm_quantised
+    from indicial.synth.flights import designs_for, pwm_quantised, servo_for
 
     rng = np.random.default_rng([seed, 7])
     designs = tuple(designs_for(ac, k, rng) for k in kinds)
     truth = full_parameters(ac, "steady", truth_overrides({"unsteady": 1.0}))
-    servo = _servo(ac)
+    servo = servo_for(ac)
     actuator = (lambda de: pwm_quantised(servo, de)) if fmt in ("dataflash", "tlog") else None
     return simulate_flight(ac, FlightPlan(designs=designs, sigma_w=0.1, quiet_s=10.0), truth, seed=seed,
                            actuator=actuator)
 
 
 def long_flight(fmt: str, maneuvers: int, seed: int) -> Any:
-    """An ``ingest.SimulatedFlight`` of ``maneuvers`` maneuvers (segments joined end to end)."""
-    from indicial.ingest import SimulatedFlight
-    from indicial.pipeline.synth import to_flight
+    """A ``synth.SimulatedFlight`` of ``maneuvers`` maneuvers (segments joined end to end)."""
+    from indicial.synth import SimulatedFlight
+    from indicial.synth.flights import to_flight
 
     ac = aircraft()
     kinds = [KINDS[i % len(KINDS)] for i in range(maneuvers)]
@@ -147,7 +147,8 @@ def long_flight(fmt: str, maneuvers: int, seed: int) -> Any:
 
 def long_log(case: Case, mb: float, *, seed: int = 1, quiet: bool = False) -> Path:
     """A log of about ``mb`` MB in the case's format (made once, then reused from bench/_data)."""
-    from indicial.ingest.registry import SUFFIXES, write_log
+    from indicial.ingest.registry import SUFFIXES
+    from indicial.synth.writers import write_log
 
     fmt = SUFFIXES[case.suffix]
     maneuvers = max(1, int(round(mb / case.mb_per_maneuver)))
@@ -172,7 +173,7 @@ def long_log(case: Case, mb: float, *, seed: int = 1, quiet: bool = False) -> Pa
 
 def campaign_copies(copies: int) -> list[Path]:
     """The sample campaign re-simulated ``copies`` times with other seeds (cached)."""
-    from indicial.pipeline.synth import LogSpec, load_campaign, simulate_log
+    from indicial.synth.campaign import LogSpec, load_campaign, simulate_log
 
     ac, specs = load_campaign(SAMPLES / "campaign.toml")
     out: list[Path] = []
@@ -193,7 +194,7 @@ def campaign_copies(copies: int) -> list[Path]:
 
 def tiny_log() -> Path:
     """A short DataFlash log with one doublet (cached)."""
-    from indicial.pipeline.synth import LogSpec, simulate_log
+    from indicial.synth.campaign import LogSpec, simulate_log
 
     path = DATA / "tiny" / "tiny.bin"
     params = {"version": VERSION, "maneuvers": ["doublet"], "seed": 5, "sigma_w": 0.1}

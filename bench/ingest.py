@@ -162,7 +162,7 @@ def child(which: str, case_name: str, path: str) -> dict[str, Any]:
     ad = _adapter(case)
     elevator = _elevator()
     if LIBRARIES[case_name, which] and case_name in ("dataflash", "tlog"):
-        from indicial.ingest.mavlink_common import import_mavutil
+        from indicial.ingest.ardupilot import import_mavutil
 
         import_mavutil()  # MAVLINK20 before pymavlink, as the adapters do
     for name in LIBRARIES[case_name, which]:

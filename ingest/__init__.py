@@ -1,11 +1,14 @@
-"""ingest: logs in and out. Knows nothing about aerodynamics."""
+"""ingest: logs in. Format sniffing, one adapter per format behind one Protocol, canonical
+channels with units and provenance, and signal analysis (``signals``). Reads logs, never
+writes them (the writers are ``indicial.synth``'s); knows nothing about aerodynamics."""
 
+from .adapter import LogAdapter, ReadOptions
 from .bounded import open_log_bounded
 from .channels import CANONICAL, REQUIRED
+from .elevator import ElevatorSetup, ServoSetup
 from .errors import DamagedLog, IngestError, MissingChannel, UnknownFormat
 from .flightlog import Channel, FlightLog, LogIssue, Topic
-from .registry import canonical_channels, open_log, sniff, write_log
-from .truth import ElevatorSetup, ServoSetup, SimulatedFlight, SysIdRun, TrueManeuver
+from .registry import canonical_channels, open_log, sniff, sysid_windows
 
 __all__ = [
     "CANONICAL",
@@ -15,17 +18,16 @@ __all__ = [
     "ElevatorSetup",
     "FlightLog",
     "IngestError",
+    "LogAdapter",
     "LogIssue",
     "MissingChannel",
+    "ReadOptions",
     "ServoSetup",
-    "SimulatedFlight",
-    "SysIdRun",
     "Topic",
-    "TrueManeuver",
     "UnknownFormat",
     "canonical_channels",
     "open_log",
     "open_log_bounded",
     "sniff",
-    "write_log",
+    "sysid_windows",
 ]

@@ -29,7 +29,9 @@ CANONICAL: Final = MappingProxyType(
 #: The channels every identification needs.
 REQUIRED: Final = ("alpha", "q", "de")
 
-DEG: Final = 0.017453292519943295  # [rad/deg], the one conversion factor used everywhere
+#: [rad/deg], pi / 180: ingest's one degree conversion (the adapters' logged degrees, the thresholds
+#: of signals/); model and pipeline convert with numpy's deg2rad/rad2deg.
+DEG: Final = 0.017453292519943295
 
 
 def unit_of(name: str) -> str:

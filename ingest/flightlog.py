@@ -1,10 +1,10 @@
 """The one log type: per-topic numpy columns, each topic on its own time base.
 
-``FlightLog`` is what every adapter returns. It is deliberately format-neutral: a topic is
-a message type (DataFlash ``IMU``, MAVLink ``ATTITUDE``, ULog ``vehicle_attitude``, an MCAP
-topic), its columns are the fields in the units the log stores them, and ``time_s`` is the
-vehicle's own clock in seconds. Resolution to canonical channels (with SI units and
-provenance) is a separate step, ``ingest.resolve``.
+``FlightLog`` is what every adapter's ``read`` returns. It is deliberately format-neutral: a
+topic is a message type (DataFlash ``IMU``, MAVLink ``ATTITUDE``, ULog ``vehicle_attitude``, an
+MCAP topic), its columns are the fields in the units the log stores them, and ``time_s`` is the
+vehicle's own clock in seconds. Resolution to canonical ``Channel``s (SI units, provenance) is a
+separate step, the adapter's ``canonical`` (``indicial.ingest.canonical_channels`` for any log).
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ Float1D = npt.NDArray[np.float64]
 FormatName = Literal["dataflash", "tlog", "ulog", "mcap"]
 
 
-def _frozen(a: npt.ArrayLike, dtype: type = np.float64) -> npt.NDArray:
+def frozen_array(a: npt.ArrayLike, dtype: type = np.float64) -> npt.NDArray:
+    """A read-only copy of ``a`` as ``dtype``, for the arrays of frozen dataclasses."""
     # Always a copy: the caller's array stays theirs. A signalling NaN in a damaged log's
     # float32 column must not raise "invalid value" while being widened.
     with np.errstate(invalid="ignore"):
@@ -46,8 +47,8 @@ class Topic:
     columns: Mapping[str, npt.NDArray]
 
     def __post_init__(self) -> None:
-        t = _frozen(self.time_s)
-        cols = {k: _frozen(v, np.asarray(v).dtype.type if np.asarray(v).dtype.kind in "iub" else np.float64)
+        t = frozen_array(self.time_s)
+        cols = {k: frozen_array(v, np.asarray(v).dtype.type if np.asarray(v).dtype.kind in "iub" else np.float64)
                 for k, v in self.columns.items()}
         for k, v in cols.items():
             if v.shape != t.shape:
@@ -151,7 +152,7 @@ class Channel:
     estimated: bool = False
 
     def __post_init__(self) -> None:
-        t, v = _frozen(self.time_s), _frozen(self.values)
+        t, v = frozen_array(self.time_s), frozen_array(self.values)
         if t.shape != v.shape:
             raise ValueError(f"channel {self.name!r}: time_s {t.shape} and values {v.shape} differ")
         object.__setattr__(self, "time_s", t)

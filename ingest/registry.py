@@ -1,42 +1,37 @@
 """Format sniffing and the one factory that opens any supported log.
 
 The format is found from the content (magic bytes), never from the file name; the suffix
-only breaks a tie in the error message. Each adapter module provides ``sniff(head)``,
-``read(path)``, ``read_reference(path)``, ``write(flight, path)``, ``canonical(log, elevator)``
-and ``sysid_windows(log)``; adapters (and their upstream libraries) are imported lazily.
+only breaks a tie in the error message. Every format is a package of ``ingest/formats/``
+whose ``ADAPTER`` satisfies ``LogAdapter`` (``ingest.adapter``), so nothing here knows one
+format from another. Adapters (and their upstream libraries) are imported lazily.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
-from collections.abc import Mapping
 from pathlib import Path
-from types import ModuleType
 from typing import Final
 
+from .adapter import LogAdapter, ReadOptions, TopicMap
+from .elevator import ElevatorSetup
 from .errors import IngestError, UnknownFormat
 from .flightlog import Channel, FlightLog, FormatName
-from .truth import ElevatorSetup, SimulatedFlight
 
-#: format name -> adapter module; order is the sniffing order (strongest magic first).
-ADAPTERS: Final[dict[str, str]] = {
-    "mcap": "indicial.ingest.mcap_file",
-    "ulog": "indicial.ingest.ulog",
-    "dataflash": "indicial.ingest.dataflash",
-    "tlog": "indicial.ingest.tlog",
-}
+#: the formats (each ``formats/<name>/``), in sniffing order: strongest magic first
+ADAPTERS: Final[tuple[FormatName, ...]] = ("mcap", "ulog", "dataflash", "tlog")
 #: suffix -> format, for `simulate --format` and for messages.
-SUFFIXES: Final[dict[str, str]] = {".mcap": "mcap", ".ulg": "ulog", ".bin": "dataflash", ".tlog": "tlog"}
-FORMAT_SUFFIX: Final[dict[str, str]] = {"mcap": ".mcap", "ulog": ".ulg", "dataflash": ".bin", "tlog": ".tlog"}
+SUFFIXES: Final[dict[str, FormatName]] = {".mcap": "mcap", ".ulg": "ulog", ".bin": "dataflash", ".tlog": "tlog"}
+FORMAT_SUFFIX: Final[dict[FormatName, str]] = {"mcap": ".mcap", "ulog": ".ulg", "dataflash": ".bin", "tlog": ".tlog"}
 HEAD_BYTES: Final = 64
 
 
-def adapter(fmt: str) -> ModuleType:
-    """The adapter module of a format name."""
-    try:
-        return importlib.import_module(ADAPTERS[fmt])
-    except KeyError:
-        raise ValueError(f"format={fmt!r}; formats are {', '.join(ADAPTERS)}") from None
+def adapter(fmt: str) -> LogAdapter:
+    """The adapter of a format name."""
+    if fmt not in ADAPTERS:
+        raise ValueError(f"format={fmt!r}; formats are {', '.join(ADAPTERS)}")
+    found: LogAdapter = importlib.import_module(f".formats.{fmt}", __package__).ADAPTER
+    return found
 
 
 def sniff(path: str | Path) -> FormatName:
@@ -55,46 +50,34 @@ def sniff(path: str | Path) -> FormatName:
         raise UnknownFormat(p, "is empty (0 bytes)")
     for fmt in ADAPTERS:
         if adapter(fmt).sniff(head):
-            return fmt  # type: ignore[return-value]
+            return fmt
     hint = f" although its name ends in {p.suffix}" if p.suffix.lower() in SUFFIXES else ""
     raise UnknownFormat(p, f"is not a DataFlash, tlog, ULog or MCAP log{hint} "
                            f"(first bytes {head[:8].hex(' ')})")
 
 
-TopicMap = Mapping[str, Mapping[str, object]]
+def _options(options: ReadOptions | None, topic_map: TopicMap | None) -> ReadOptions:
+    base = options or ReadOptions()
+    return dataclasses.replace(base, topic_map=topic_map) if topic_map is not None else base
 
 
-def open_log(path: str | Path, *, topic_map: TopicMap | None = None) -> FlightLog:
+def open_log(path: str | Path, *, topic_map: TopicMap | None = None, options: ReadOptions | None = None) -> FlightLog:
     """Read any supported log into a FlightLog (the format found from its content).
 
     ``topic_map`` (canonical name -> {topic, field, scale}) names where an MCAP recording
-    keeps a channel the presets do not know; the other formats have fixed message types and
-    ignore it.
+    keeps a channel the presets do not know (shorthand for ``options.topic_map``); the other
+    formats have fixed message types and ignore it, as each adapter ignores the options it
+    has no use for.
     """
-    fmt = sniff(path)
-    if fmt == "mcap" and topic_map:
-        return adapter(fmt).read(path, mapping=topic_map)
-    return adapter(fmt).read(path)
+    return adapter(sniff(path)).read(path, options=_options(options, topic_map))
 
 
-def canonical_channels(log: FlightLog, elevator: ElevatorSetup, *, topic_map: TopicMap | None = None) -> dict[str, Channel]:
+def canonical_channels(log: FlightLog, elevator: ElevatorSetup, *, topic_map: TopicMap | None = None,
+                       options: ReadOptions | None = None) -> dict[str, Channel]:
     """Canonical channels (SI, with provenance) of a log read by ``open_log``."""
-    if log.format == "mcap" and topic_map:
-        return adapter(log.format).canonical(log, elevator, mapping=topic_map)
-    return adapter(log.format).canonical(log, elevator)
+    return adapter(log.format).canonical(log, elevator, options=_options(options, topic_map))
 
 
 def sysid_windows(log: FlightLog) -> list[tuple[float, float]]:
     """System-identification intervals [s] marked in the log (ArduPilot SIDS/SIDD)."""
     return list(adapter(log.format).sysid_windows(log))
-
-
-def write_log(flight: SimulatedFlight, path: str | Path, fmt: str | None = None, **options: object) -> Path:
-    """Write a simulated flight in ``fmt`` (default: from the suffix of ``path``), with writer options."""
-    p = Path(path)
-    fmt = fmt or SUFFIXES.get(p.suffix.lower())
-    if fmt is None:
-        raise ValueError(f"cannot tell the format of {p}; give fmt (one of {', '.join(ADAPTERS)}) "
-                         f"or a suffix of {', '.join(SUFFIXES)}")
-    adapter(fmt).write(flight, p, **options)
-    return p

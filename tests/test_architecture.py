@@ -12,7 +12,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-ROOMS = ("ingest", "model", "pipeline")
+ROOMS = ("ingest", "model", "pipeline", "synth")
 
 
 def _absolute_imports(path: Path) -> set[str]:
@@ -38,11 +38,25 @@ def _imports(package: str) -> set[str]:
 
 
 def test_ingest_and_model_never_import_each_other():
-    assert not {"model", "pipeline"} & _imports("ingest")
-    assert not {"ingest", "pipeline"} & _imports("model")
+    assert not {"model", "pipeline", "synth"} & _imports("ingest")
+    assert not {"ingest", "pipeline", "synth"} & _imports("model")
 
 
-@pytest.mark.parametrize("folder", ["ingest", "model", "pipeline", "tests", "bench"])
+def test_synth_writes_with_ingest_and_model_only():
+    """synth (the writers, the truth) sits on ingest and model; only pipeline and tests use it."""
+    assert not {"pipeline"} & _imports("synth")
+    assert {"ingest", "model"} <= _imports("synth")
+
+
+def test_ingest_never_writes_logs():
+    """Reading is ingest's job, writing synth's: no writer is left in an adapter."""
+    writers = {f"{path.relative_to(ROOT)}: {node.name}" for path in (ROOT / "ingest").rglob("*.py")
+               for node in ast.walk(ast.parse(path.read_text()))
+               if isinstance(node, ast.FunctionDef) and node.name in ("write", "write_log")}
+    assert not writers
+
+
+@pytest.mark.parametrize("folder", ["ingest", "model", "pipeline", "synth", "tests", "bench"])
 def test_no_bare_room_imports(folder):
     """Every import goes through the one namespace: a bare `import model` would load the
     checkout's folder a second time under another name (or someone else's `model`)."""
@@ -65,26 +79,32 @@ def test_model_needs_numpy_and_scipy_only():
                                 "importlib", "math", "pathlib", "tomllib", "types", "typing"} == set()
 
 
-@pytest.mark.parametrize("package", ["model", "ingest"])
+@pytest.mark.parametrize("package", ["model", "ingest", "synth"])
 def test_import_loads_no_log_library(package):
-    code = (f"import sys, indicial.{package}; bad = [m for m in ('pymavlink', 'mcap', 'pyulog', 'pandas', 'matplotlib') "
+    code = (f"import sys, indicial.{package}; "
+            "bad = [m for m in ('pymavlink', 'mcap', 'pyulog', 'pandas', 'matplotlib') "
             "if m in sys.modules]; print(','.join(bad))")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
 
 
 def test_public_surface_is_pinned():
-    from indicial import ingest, model
+    from indicial import ingest, model, synth
     assert sorted(ingest.__all__) == sorted([
-        "CANONICAL", "REQUIRED", "Channel", "DamagedLog", "ElevatorSetup", "FlightLog", "IngestError", "LogIssue",
-        "MissingChannel", "ServoSetup", "SimulatedFlight", "SysIdRun", "Topic", "TrueManeuver", "UnknownFormat",
-        "open_log", "open_log_bounded", "canonical_channels", "sniff", "write_log"])
+        "CANONICAL", "REQUIRED", "Channel", "DamagedLog", "ElevatorSetup", "FlightLog", "IngestError", "LogAdapter",
+        "LogIssue", "MissingChannel", "ReadOptions", "ServoSetup", "Topic", "UnknownFormat",
+        "open_log", "open_log_bounded", "canonical_channels", "sniff", "sysid_windows"])
+    assert sorted(synth.__all__) == sorted([
+        "LogSpec", "SimulatedFlight", "SysIdRun", "TrueManeuver", "load_campaign", "parse_effects", "run_campaign",
+        "simulate_log", "simulate_one", "to_flight", "write_log"])
     assert {"Aircraft", "OutputErrorEstimator", "Estimate", "ResponseBasis", "evaluate", "diagnose",
             "time_response", "fit_fgh", "solve_l"} <= set(model.__all__)
     for name in ingest.__all__:
         assert hasattr(ingest, name)
     for name in model.__all__:
         assert hasattr(model, name)
+    for name in synth.__all__:
+        assert hasattr(synth, name)
 
 
 def test_every_package_folder_is_installed():

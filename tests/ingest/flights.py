@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from indicial.ingest import ElevatorSetup, ServoSetup, SimulatedFlight, SysIdRun, TrueManeuver
+from indicial.ingest import ElevatorSetup, ServoSetup
+from indicial.synth import SimulatedFlight, SysIdRun, TrueManeuver
 
 
 def doublet(t: np.ndarray, t0: float, width: float, amp: float) -> np.ndarray:

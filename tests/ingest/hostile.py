@@ -1,6 +1,6 @@
 """Hostile input for the ingest readers: seed logs, mutations, and the known attack vectors.
 
-* ``seed(name)``: a small clean log written by each adapter's own writer (4 s of
+* ``seed(name)``: a small clean log written by each format's writer (``indicial.synth.writers``, 4 s of
   ``small_flight``), for the five ``SEEDS`` (DataFlash, tlog, ULog, MCAP with ROS 2 CDR and
   with JSON messages).
 * ``mutate(name, data, ops)``: applies mutation operations ``(kind, where, seed)`` to a log's
@@ -27,8 +27,20 @@ from pathlib import Path
 from typing import Final, Literal
 
 import numpy as np
-from indicial.ingest import dataflash, mcap_file, tlog, ulog
 from indicial.ingest.errors import DamagedLog, IngestError, UnknownFormat
+from indicial.ingest.formats.dataflash import layout as dataflash
+from indicial.ingest.formats.dataflash.walk import index_records
+from indicial.ingest.formats.mcap.topics import MAGIC as MCAP_MAGIC
+from indicial.ingest.formats.tlog.layout import WANTED as TLOG_WANTED
+from indicial.ingest.formats.tlog.layout import message_layout
+from indicial.ingest.formats.tlog.read import x25
+from indicial.ingest.formats.tlog.walk import tile_records
+from indicial.ingest.formats.ulog.definitions import MAGIC as ULOG_MAGIC
+from indicial.ingest.px4 import WANTED as PX4_WANTED
+from indicial.synth.writers import dataflash as dataflash_writer
+from indicial.synth.writers import mcap as mcap_writer
+from indicial.synth.writers import tlog as tlog_writer
+from indicial.synth.writers import ulog as ulog_writer
 
 from tests.ingest.flights import small_flight
 
@@ -50,13 +62,13 @@ _SPECIAL_FLOATS: Final = (float("nan"), float("inf"), float("-inf"), 1e38, -0.0,
 def _write_seed(name: str, path: Path) -> None:
     flight = small_flight(duration_s=SEED_DURATION_S)
     if name == "dataflash":
-        dataflash.write(flight, path)
+        dataflash_writer.write(flight, path)
     elif name == "tlog":
-        tlog.write(flight, path)
+        tlog_writer.write(flight, path)
     elif name == "ulog":
-        ulog.write(flight, path)
+        ulog_writer.write(flight, path)
     else:  # several small chunks, so that damage can hit one of many
-        mcap_file.write(flight, path, encoding=name.split("-")[1], chunk_size=1 << 12)  # type: ignore[arg-type]
+        mcap_writer.write(flight, path, encoding=name.split("-")[1], chunk_size=1 << 12)  # type: ignore[arg-type]
 
 
 @cache
@@ -91,9 +103,9 @@ def record_starts(name: str) -> tuple[int, ...]:
     """Byte offsets where the seed's records (messages, packets, top-level MCAP records) start."""
     data = seed(name)
     if name == "dataflash":
-        return tuple(dataflash._walk(data, "seed").starts.tolist())
+        return tuple(index_records(data, "seed").starts.tolist())
     if name == "tlog":
-        return tuple(tlog._tile(data).tolist())  # type: ignore[union-attr]
+        return tuple(tile_records(data).tolist())  # type: ignore[union-attr]
     return tuple(ulog_messages(data) if name == "ulog" else mcap_records(data))
 
 
@@ -147,7 +159,7 @@ def _df_fmt(rng: random.Random) -> bytes:
     if rng.random() < 0.1:
         length = rng.choice((0, 1, 2, 3, length - 1, length + 1, 255)) & 0xFF
     mtype = rng.choice((rng.randrange(256), 200, 201))
-    return dataflash._FMT_HEAD + struct.pack("<BB4s16s64s", mtype, length & 0xFF, rng.choice(_DF_NAMES).encode(),
+    return dataflash.FMT_HEAD + struct.pack("<BB4s16s64s", mtype, length & 0xFF, rng.choice(_DF_NAMES).encode(),
                                              chars.encode(), columns.encode())
 
 
@@ -178,7 +190,7 @@ def _df_header(d: bytearray, at: int, rng: random.Random) -> None:
     elif field == 2:
         d[at + 5:at + 9] = rng.choice(_DF_NAMES).encode().ljust(4, b"\0")
     else:
-        fmt = dataflash._text(bytes(d[at + 9:at + 25]))
+        fmt = dataflash.fixed_string(bytes(d[at + 9:at + 25]))
         if fmt:
             i = rng.randrange(len(fmt))
             d[at + 9 + i] = ord(rng.choice(_DF_SAME_SIZE.get(fmt[i], fmt[i])))
@@ -189,7 +201,7 @@ def _df_header(d: bytearray, at: int, rng: random.Random) -> None:
 
 def _tlog_packet(rng: random.Random, stamp_us: int) -> bytes:
     """A MAVLink packet of a wanted message id with a random payload and a valid CRC."""
-    layout = tlog._layout(rng.choice(tlog.WANTED))
+    layout = message_layout(rng.choice(TLOG_WANTED))
     size = layout.dtype.itemsize
     plen = rng.choice((0, 1, size // 2, size, size, min(size + 7, 255)))
     payload = bytearray(rng.randbytes(plen))
@@ -203,7 +215,7 @@ def _tlog_packet(rng: random.Random, stamp_us: int) -> bytes:
     else:
         head, magic = bytes([plen, rng.randrange(256), sysid, 1, layout.msgid]), b"\xfe"
     body = head + bytes(payload)
-    crc = int(tlog._x25(np.frombuffer(body, np.uint8)[None, :], layout.crc_extra)[0])
+    crc = int(x25(np.frombuffer(body, np.uint8)[None, :], layout.crc_extra)[0])
     return struct.pack(">Q", stamp_us % 2**64) + magic + body + struct.pack("<H", crc)
 
 
@@ -234,11 +246,11 @@ def _ulog_message(rng: random.Random) -> bytes:
     """A format (nested, huge, self-referencing, oddly counted), subscription, data or string message."""
     kind = rng.choice("FFFAADL")
     if kind == "F":
-        name = rng.choice(("a", "b", *ulog.WANTED[:3]))
+        name = rng.choice(("a", "b", *PX4_WANTED[:3]))
         decls = [f"{rng.choice(_ULOG_TYPES)}{rng.choice(_ULOG_COUNTS)} f{i}" for i in range(rng.randint(0, 4))]
         body = f"{name}:uint64_t timestamp;{';'.join(decls)};".encode()
     elif kind == "A":
-        body = struct.pack("<BH", rng.randrange(3), rng.randrange(8)) + rng.choice(("a", "b", *ulog.WANTED)).encode()
+        body = struct.pack("<BH", rng.randrange(3), rng.randrange(8)) + rng.choice(("a", "b", *PX4_WANTED)).encode()
     elif kind == "D":
         body = struct.pack("<H", rng.randrange(8)) + rng.randbytes(rng.randint(0, 80))
     else:
@@ -420,7 +432,7 @@ def df_log(*formats: tuple[int, str, str, str], records: Sequence[tuple[int, byt
     out = bytearray(seed("dataflash")[:89])  # the writer's FMT-for-FMT comes first
     for mtype, name, fmt, columns in formats:
         lengths[mtype] = 3 + sum(_DF_SIZES[c] for c in fmt)
-        out += dataflash._FMT_HEAD + struct.pack("<BB4s16s64s", mtype, lengths[mtype], name.encode(), fmt.encode(),
+        out += dataflash.FMT_HEAD + struct.pack("<BB4s16s64s", mtype, lengths[mtype], name.encode(), fmt.encode(),
                                                  columns.encode())
     for mtype, payload in records:
         out += dataflash.MAGIC + bytes([mtype]) + payload.ljust(lengths[mtype] - 3, b"\0")[:lengths[mtype] - 3]
@@ -484,7 +496,7 @@ def ulog_crafted(formats: Sequence[bytes], subscribe: bytes, *, repeat: int = 1)
     """A minimal ULog: header, the given format messages and ``repeat`` subscriptions to one."""
     msgs = [struct.pack("<HB", len(f), ord("F")) + f for f in formats]
     msgs += [struct.pack("<HB", 3 + len(subscribe), ord("A")) + struct.pack("<BH", 0, 0) + subscribe] * repeat
-    return ulog.MAGIC + b"\x01" + bytes(8) + b"".join(msgs)
+    return ULOG_MAGIC + b"\x01" + bytes(8) + b"".join(msgs)
 
 
 def _ulog_bad_header_near_end() -> bytes:
@@ -530,14 +542,14 @@ def mcap_zstd_bomb(declared: int = 1 << 30) -> bytes:
     body += struct.pack("<Q", len(comp)) + comp
     header = b"\x01" + struct.pack("<Q", 8) + struct.pack("<II", 0, 0)
     footer = b"\x02" + struct.pack("<Q", 20) + bytes(20)
-    return mcap_file.MAGIC + header + b"\x06" + struct.pack("<Q", len(body)) + body + footer + mcap_file.MAGIC
+    return MCAP_MAGIC + header + b"\x06" + struct.pack("<Q", len(body)) + body + footer + MCAP_MAGIC
 
 
 @cache
 def _uncompressed_mcap() -> bytes:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "plain.mcap"
-        mcap_file.write(small_flight(duration_s=SEED_DURATION_S), path, compression="none", chunk_size=1 << 12)
+        mcap_writer.write(small_flight(duration_s=SEED_DURATION_S), path, compression="none", chunk_size=1 << 12)
         return path.read_bytes()
 
 

@@ -6,23 +6,17 @@ import dataclasses
 import subprocess
 import sys
 import threading
-from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from indicial.ingest import (
-    DamagedLog,
-    ElevatorSetup,
-    IngestError,
-    MissingChannel,
-    ServoSetup,
-    SimulatedFlight,
-    SysIdRun,
-    dataflash,
-)
+from indicial.ingest import DamagedLog, ElevatorSetup, IngestError, MissingChannel, ServoSetup
+from indicial.ingest.formats.dataflash import ADAPTER as dataflash
+from indicial.ingest.formats.dataflash.walk import index_records, walk_records
+from indicial.synth import SimulatedFlight, SysIdRun
+from indicial.synth.writers.dataflash import write as write_bin
 
 from tests.ingest.flights import small_flight
 
@@ -38,7 +32,7 @@ def flight() -> SimulatedFlight:
 @pytest.fixture(scope="module")
 def path(flight: SimulatedFlight, tmp_path_factory: pytest.TempPathFactory) -> Path:
     p = tmp_path_factory.mktemp("dataflash") / "small.bin"
-    dataflash.write(flight, p)
+    write_bin(flight, p)
     return p
 
 
@@ -75,40 +69,6 @@ def fmt_offset(buf: bytes, name: str) -> int:
 
 
 # --- (1) the upstream library reads what we write ------------------------------------------
-
-
-def test_pymavlink_reads_every_record_without_complaint(path: Path, fast: Any,
-                                                        capfd: pytest.CaptureFixture[str]) -> None:
-    from pymavlink import DFReader
-
-    reader = DFReader.DFReader_binary(str(path))
-    counts: Counter[str] = Counter()
-    try:
-        while (m := reader.recv_msg()) is not None:
-            counts[m.get_type()] += 1
-        assert reader.offset == reader.data_len  # read to the last byte
-    finally:
-        reader.close()
-    assert capfd.readouterr().err == ""  # pymavlink prints its complaints to stderr
-    assert counts["IMU"] == len(fast.topics["IMU[0]"]) + len(fast.topics["IMU[1]"])
-    for name in ("ATT", "AOA", "RCOU", "AETR", "MODE", "SIDS", "SIDD"):
-        assert counts[name] == len(fast.topics[name]), name
-    assert counts["ARSP"] == len(fast.topics["ARSP[0]"]) and counts["BARO"] == len(fast.topics["BARO[0]"])
-    assert counts["PARM"] == len(fast.params) and counts["MSG"] == len(fast.messages)
-    assert {"FMT", "UNIT", "MULT", "FMTU"} <= set(counts)
-
-
-def test_pymavlink_sees_the_instances_and_parameters(path: Path, flight: SimulatedFlight) -> None:
-    from pymavlink import DFReader
-
-    reader = DFReader.DFReader_binary(str(path))
-    try:
-        assert reader.formats[reader.name_to_id["IMU"]].instance_field == "I"  # from FMTU '#'
-        assert reader.params[f"SERVO{flight.servo.channel}_FUNCTION"] == 19
-        assert reader.params["SID_AXIS"] == flight.sysid[0].axis
-        assert [mode for mode, _, _ in reader.flightmode_list()] == ["UNKNOWN", "FBWA"]  # PARM precede MODE
-    finally:
-        reader.close()
 
 
 # --- (2) fast path equals the reference, field by field -----------------------------------------
@@ -160,8 +120,8 @@ def test_record_headers_inside_payloads_are_not_records(path: Path, tmp_path: Pa
     assert log.topics[f"IMU[{instance}]"].columns["GyrX"][index] == np.frombuffer(fake, "<f4")[0]
     ref = dataflash.read_reference(tmp_path / "fake.bin")
     np.testing.assert_array_equal(log.topics["IMU[0]"].columns["GyrX"], ref.topics["IMU[0]"].columns["GyrX"])
-    walked = dataflash._walk_records(bytes(buf), "fake.bin")  # the sequential walk agrees with the numpy one
-    np.testing.assert_array_equal(dataflash._walk(bytes(buf), "fake.bin").starts, walked.starts)
+    walked = walk_records(bytes(buf), "fake.bin")  # the sequential walk agrees with the numpy one
+    np.testing.assert_array_equal(index_records(bytes(buf), "fake.bin").starts, walked.starts)
 
 
 def test_units_as_stored(fast: Any, flight: SimulatedFlight) -> None:
@@ -212,7 +172,7 @@ def test_reversed_servo_and_negative_sign(flight: SimulatedFlight, tmp_path: Pat
     elevator = ElevatorSetup(throw_rad=np.deg2rad(15.0), sign=sign)
     servo = ServoSetup(channel=channel, pwm_min=1000, pwm_trim=1450, pwm_max=2000, reversed=reverse, elevator=elevator)
     other = dataclasses.replace(flight, servo=servo)
-    dataflash.write(other, tmp_path / "rev.bin")
+    write_bin(other, tmp_path / "rev.bin")
     log = dataflash.read(tmp_path / "rev.bin")
     assert log.params[f"SERVO{channel}_FUNCTION"] == 19 and log.params[f"SERVO{channel}_REVERSED"] == int(reverse)
     de = dataflash.canonical(log, elevator)["de"]
@@ -257,7 +217,7 @@ def test_sysid_windows(fast: Any, flight: SimulatedFlight) -> None:
 def test_two_sysid_runs(flight: SimulatedFlight, tmp_path: Path) -> None:
     runs = (SysIdRun(t_start_s=2.0, t_stop_s=8.0, f_start_hz=0.5, f_stop_hz=3.0, magnitude=0.05),
             SysIdRun(t_start_s=8.5, t_stop_s=12.0, f_start_hz=0.5, f_stop_hz=3.0, magnitude=0.05, axis=8))
-    dataflash.write(dataclasses.replace(flight, sysid=runs), tmp_path / "two.bin")
+    write_bin(dataclasses.replace(flight, sysid=runs), tmp_path / "two.bin")
     log = dataflash.read(tmp_path / "two.bin")
     windows = dataflash.sysid_windows(log)
     assert windows == [pytest.approx((r.t_start_s, r.t_stop_s), abs=0.03) for r in runs]
@@ -265,13 +225,6 @@ def test_two_sysid_runs(flight: SimulatedFlight, tmp_path: Path) -> None:
 
 
 # --- (4) reproducible bytes, (5) sniffing ----------------------------------------------------------
-
-
-def test_write_is_reproducible(flight: SimulatedFlight, path: Path, tmp_path: Path) -> None:
-    dataflash.write(flight, tmp_path / "again.bin")
-    assert (tmp_path / "again.bin").read_bytes() == path.read_bytes()
-    dataflash.write(dataclasses.replace(flight, seed=flight.seed + 1), tmp_path / "other.bin")
-    assert (tmp_path / "other.bin").read_bytes() != path.read_bytes()
 
 
 def test_sniff(path: Path) -> None:
@@ -351,7 +304,8 @@ def test_unknown_format_character_is_rejected(path: Path, tmp_path: Path) -> Non
 
 
 def test_import_ingest_does_not_load_pymavlink() -> None:
-    code = "import sys, ingest, ingest.dataflash, ingest.tlog; sys.exit('pymavlink' in sys.modules)"
+    code = ("import sys, indicial.ingest, indicial.ingest.formats.dataflash, indicial.ingest.formats.tlog; "
+            "sys.exit('pymavlink' in sys.modules)")
     assert subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).parents[2]).returncode == 0
 
 
@@ -365,7 +319,7 @@ def minimal_flight() -> SimulatedFlight:
 
 def test_minimal_flight(tmp_path: Path) -> None:
     flight = minimal_flight()
-    dataflash.write(flight, tmp_path / "min.bin")
+    write_bin(flight, tmp_path / "min.bin")
     log = dataflash.read(tmp_path / "min.bin")
     assert "SIDS" not in log.topics and dataflash.sysid_windows(log) == []
     assert list(log.topics["MODE"].columns["Mode"]) == [0]

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from indicial.ingest import ElevatorSetup, mcap_file, ulog
+from indicial.ingest import ElevatorSetup
 from indicial.ingest.derived import alpha_from_velocity, interpolate_quaternions, rotate_to_body
+from indicial.ingest.formats.mcap import ADAPTER as mcap_file
+from indicial.ingest.formats.ulog import ADAPTER as ulog
+from indicial.synth.writers.mcap import write as write_mcap
+from indicial.synth.writers.ulog import write as write_ulg
 from scipy.spatial.transform import Rotation
 
 from .flights import small_flight
@@ -44,12 +48,12 @@ def test_log_without_a_vane_gets_a_derived_estimated_alpha(tmp_path, writer):
     flight = small_flight(duration_s=12.0)
     if writer == "ulog":
         path = tmp_path / "novane.ulg"
-        ulog.write(flight, path, topics=NO_VANE)
+        write_ulg(flight, path, topics=NO_VANE)
         log = ulog.read(path)
         channels = ulog.canonical(log, ElevatorSetup(throw_rad=np.deg2rad(20.0)))
     else:
         path = tmp_path / "novane.mcap"
-        mcap_file.write(flight, path, topics=NO_VANE)
+        write_mcap(flight, path, topics=NO_VANE)
         log = mcap_file.read(path)
         channels = mcap_file.canonical(log, ElevatorSetup(throw_rad=np.deg2rad(20.0)))
     a = channels["alpha"]

@@ -1,9 +1,9 @@
-"""Every adapter's ``read`` equals its ``read_reference`` field by field, on the bundled sample
-logs (all five) and on logs whose topics come in several instances or from several sources.
+"""Every adapter's ``read`` equals its ``read_reference`` field by field (``assert_identical``,
+``assert_same_channels``), on logs whose topics come in several instances or from several sources.
 
-The adapter tests compare the two readers on small analytic flights; these add the sample logs
-(real simulated flights, every input type) and the multi-instance layouts the writers do not
-produce by themselves: a DataFlash log without FMTU (instances from the ``I`` column alone), a
+The adapter tests compare the two readers on small analytic flights, and ``test_adapters`` on
+the bundled sample logs (all five) with these helpers; these add the multi-instance layouts the
+writers do not produce by themselves: a DataFlash log without FMTU (instances from the ``I`` column alone), a
 tlog with a ground station and a second vehicle on the link, and an MCAP file with two versions
 of one PX4 topic.
 """
@@ -57,14 +57,6 @@ def test_every_format_is_sampled() -> None:
     assert len(SAMPLES) == 5
 
 
-@pytest.mark.parametrize("path", SAMPLES, ids=[p.name for p in SAMPLES])
-def test_sample_log_read_equals_reference(path: Path) -> None:
-    fast, ref = both(path)
-    assert fast.topics and not fast.issues
-    assert_identical(fast, ref)
-    assert_same_channels(fast, ref)
-
-
 # --- DataFlash: instances without FMTU --------------------------------------------------------
 
 
@@ -107,7 +99,7 @@ def _tlog_records(buf: bytes) -> list[bytes]:
 
 
 def test_tlog_keeps_only_the_vehicle_with_other_systems_on_the_link(tmp_path: Path) -> None:
-    from indicial.ingest.mavlink_common import import_mavutil
+    from indicial.ingest.ardupilot import import_mavutil
 
     import_mavutil()
     from pymavlink.dialects.v20 import ardupilotmega as m
@@ -120,7 +112,8 @@ def test_tlog_keeps_only_the_vehicle_with_other_systems_on_the_link(tmp_path: Pa
         out.append(rec)
         stamp = rec[:8]
         if i % 50 == 0:
-            out.append(stamp + m.MAVLink_heartbeat_message(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3).pack(gcs))
+            beat = m.MAVLink_heartbeat_message(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+            out.append(stamp + beat.pack(gcs))
         if i % 7 == 0 and i > 100:  # after the vehicle's first HEARTBEAT: it stays the vehicle
             t_ms = i * 10
             out.append(stamp + m.MAVLink_attitude_message(t_ms, 0.1, 0.2, 0.3, 0.0, 9.0, 0.0).pack(other))

@@ -1,6 +1,6 @@
 """Mutation fuzzing of every reader: a damaged log is read, flagged or refused, never anything else.
 
-For each seed (``tests.ingest.hostile.SEEDS``, logs written by the adapters themselves) hypothesis
+For each seed (``tests.ingest.hostile.SEEDS``, logs written by the project's own writers) hypothesis
 draws 1 to 4 mutations: format-blind ones (bit flips, cuts, inserted garbage, duplicated and
 swapped chunks, deletions, interesting integers) and crafted ones (a lying header field, a
 forged record that passes the format's own checks). The property, for each of

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from indicial.ingest import DamagedLog, FlightLog, IngestError, mcap_file, open_log
+from indicial.ingest import DamagedLog, FlightLog, IngestError, ReadOptions, open_log
 from indicial.ingest.bounded import open_log_bounded
+from indicial.ingest.formats.mcap import ADAPTER as mcap_file
 
 from tests.ingest.hostile import (
     SEEDS,
@@ -127,7 +128,7 @@ def test_bad_crc_is_what_catches_the_flip(tmp_path: Path) -> None:
     vector = next(v for v in VECTORS if v.name == "mcap-bad-crc")
     path = vector.make(tmp_path)
     log = _read(path)
-    unchecked = mcap_file.read(path, validate_crcs=False)  # the flip is invisible without the CRC
+    unchecked = mcap_file.read(path, options=ReadOptions(validate_crcs=False))  # the flip is invisible without the CRC
     assert log.partial and not unchecked.issues
     n, m = len(log.topics["vehicle_angular_velocity"]), len(unchecked.topics["vehicle_angular_velocity"])
     assert 0.8 < n / m < 1
@@ -282,7 +283,7 @@ def _evaluates(call: ast.Call) -> bool:
         and isinstance(call.func.value, ast.Name) and call.func.value.id == "builtins")
 
 
-@pytest.mark.parametrize("module", sorted(INGEST.glob("*.py")), ids=lambda p: p.name)
+@pytest.mark.parametrize("module", sorted(INGEST.rglob("*.py")), ids=lambda p: str(p.relative_to(INGEST)))
 def test_ingest_never_evaluates_file_contents(module: Path) -> None:
     calls = _calls(ast.parse(module.read_text(), filename=str(module)))
     assert not [c.lineno for c in calls if _evaluates(c)]

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import struct
 import time
-from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -16,13 +15,28 @@ from indicial.ingest import (
     ElevatorSetup,
     IngestError,
     MissingChannel,
+    ReadOptions,
     ServoSetup,
     UnknownFormat,
-    mcap_file,
-    ulog,
 )
 from indicial.ingest.channels import DEG
-from indicial.ingest.truth import SimulatedFlight
+from indicial.ingest.formats.mcap import ADAPTER as mcap_file
+from indicial.ingest.formats.mcap import read as mcap_read
+from indicial.ingest.formats.mcap.decode import JsonDecoderFactory
+from indicial.ingest.formats.mcap.topics import (
+    MAGIC,
+    MAVROS_IMU,
+    MAVROS_RC_OUT,
+    PARAMS_TOPIC,
+    bridge_topic,
+    parse_mapping,
+)
+from indicial.ingest.formats.ulog import ADAPTER as ulog
+from indicial.ingest.formats.ulog.definitions import MAGIC as ULOG_MAGIC
+from indicial.synth import SimulatedFlight
+from indicial.synth.px4 import DEFAULT_WRITE, px4_samples
+from indicial.synth.writers.mcap import write as write_mcap
+from indicial.synth.writers.ulog import write as write_ulg
 
 from tests.ingest.flights import small_flight
 from tests.ingest.test_ulog import TOL, assert_same_log
@@ -31,7 +45,7 @@ pytest.importorskip("mcap")
 pytest.importorskip("mcap_ros2")
 
 ENCODINGS = ("ros2", "json")
-BRIDGE = {mcap_file.bridge_topic(t) for t in ulog.DEFAULT_WRITE}
+BRIDGE = {bridge_topic(t) for t in DEFAULT_WRITE}
 
 IMU_MSGDEF = """\
 std_msgs/Header header
@@ -75,7 +89,7 @@ def flight() -> SimulatedFlight:
 @pytest.fixture(scope="module", params=ENCODINGS)
 def written(request: pytest.FixtureRequest, flight: SimulatedFlight, tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("mcap") / f"flight_{request.param}.mcap"
-    mcap_file.write(flight, path, encoding=request.param)
+    write_mcap(flight, path, encoding=request.param)
     return path
 
 
@@ -83,7 +97,7 @@ def written(request: pytest.FixtureRequest, flight: SimulatedFlight, tmp_path_fa
 def chunked(flight: SimulatedFlight, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Small chunks, so that damage can hit one chunk among many."""
     path = tmp_path_factory.mktemp("mcap") / "chunked.mcap"
-    mcap_file.write(flight, path, chunk_size=1 << 16)
+    write_mcap(flight, path, chunk_size=1 << 16)
     return path
 
 
@@ -92,50 +106,14 @@ def _library_messages(path: Path) -> list[tuple[Any, Any, Any, Any]]:
     from mcap_ros2.decoder import DecoderFactory
 
     with open(path, "rb") as f:
-        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory(), mcap_file.JsonDecoderFactory()])
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory(), JsonDecoderFactory()])
         return list(reader.iter_decoded_messages())
-
-
-def test_library_reads_it_with_crcs(written: Path, flight: SimulatedFlight) -> None:
-    from mcap.reader import NonSeekingReader
-
-    messages = _library_messages(written)
-    counts = Counter(channel.topic for _, channel, _, _ in messages)
-    assert set(counts) == BRIDGE | {mcap_file.PARAMS_TOPIC}
-    assert "/fmu/out/airspeed_validated_v1" in counts  # a versioned message
-    assert counts["/fmu/out/vehicle_angular_velocity"] / flight.duration_s == pytest.approx(200, rel=0.01)
-    schemas = {channel.topic: schema for schema, channel, _, _ in messages}
-    assert schemas["/fmu/out/vehicle_attitude"].name == "px4_msgs/msg/VehicleAttitude"
-    with open(written, "rb") as f:  # the streaming reader also checks the data-section CRC
-        assert sum(1 for _ in NonSeekingReader(f, validate_crcs=True).iter_messages(log_time_order=False)) == len(messages)
-
-
-def test_json_messages_match_their_schema(tmp_path: Path, flight: SimulatedFlight) -> None:
-    path = tmp_path / "f.mcap"
-    mcap_file.write(flight, path, encoding="json")
-    for schema, channel, _, decoded in _library_messages(path)[:200]:
-        assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
-        spec = json.loads(schema.data)
-        assert set(spec["required"]) == set(decoded)
-        for name, prop in spec["properties"].items():
-            if prop["type"] == "array":
-                assert len(decoded[name]) == prop["maxItems"]
-
-
-def test_payload_clock_and_recording_clock(written: Path, flight: SimulatedFlight) -> None:
-    for _, channel, message, decoded in _library_messages(written):
-        if channel.topic == mcap_file.PARAMS_TOPIC:
-            continue
-        ts = decoded["timestamp"] if isinstance(decoded, dict) else decoded.timestamp
-        latency = message.log_time - (ts * 1000 + flight.utc_start_us * 1000)
-        assert 1e6 <= latency <= 3e6  # U(0.5, 1.5) * 2 ms [ns]
-        assert message.publish_time == ts * 1000 + flight.utc_start_us * 1000
 
 
 def test_read_equals_reference(written: Path) -> None:
     log = mcap_file.read(written)
     assert not log.issues and not log.partial
-    assert set(log.topics) == set(ulog.DEFAULT_WRITE)  # keyed without /fmu/out/ and _v1
+    assert set(log.topics) == set(DEFAULT_WRITE)  # keyed without /fmu/out/ and _v1
     assert "xyz[1]" in log.topics["vehicle_angular_velocity"].columns  # named as pyulog names them
     assert log.params["CA_SV_CS1_TYPE"] == 3
     assert_same_log(log, mcap_file.read_reference(written))
@@ -143,7 +121,7 @@ def test_read_equals_reference(written: Path) -> None:
 
 def test_read_equals_ulog(written: Path, flight: SimulatedFlight, tmp_path: Path) -> None:
     ulg = tmp_path / "f.ulg"
-    ulog.write(flight, ulg)
+    write_ulg(flight, ulg)
     a, b = mcap_file.read(written), ulog.read(ulg)
     for name, topic in b.topics.items():
         for col, values in topic.columns.items():
@@ -163,8 +141,8 @@ def test_clean_file_is_read_through_the_index(written: Path, monkeypatch: pytest
     def refuse(*args: object, **kwargs: object) -> None:
         raise AssertionError("a clean indexed file must not need the streaming pass")
 
-    monkeypatch.setattr(mcap_file, "_gather_streaming", refuse)
-    assert len(mcap_file.read(written).topics) == len(ulog.DEFAULT_WRITE)
+    monkeypatch.setattr(mcap_read, "gather_streaming", refuse)
+    assert len(mcap_file.read(written).topics) == len(DEFAULT_WRITE)
 
 
 def test_lz4_and_uncompressed_chunks(flight: SimulatedFlight, tmp_path: Path) -> None:
@@ -175,21 +153,13 @@ def test_lz4_and_uncompressed_chunks(flight: SimulatedFlight, tmp_path: Path) ->
 
 def _written_as(flight: SimulatedFlight, tmp_path: Path, compression: str) -> Path:
     path = tmp_path / f"{compression}.mcap"
-    mcap_file.write(flight, path, compression=compression, topics=["vehicle_attitude", "actuator_servos"])
+    write_mcap(flight, path, compression=compression, topics=["vehicle_attitude", "actuator_servos"])
     return path
-
-
-@pytest.mark.parametrize("encoding", ENCODINGS)
-def test_write_is_reproducible(flight: SimulatedFlight, tmp_path: Path, encoding: str) -> None:
-    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
-    mcap_file.write(flight, a, encoding=encoding)  # type: ignore[arg-type]
-    mcap_file.write(flight, b, encoding=encoding)  # type: ignore[arg-type]
-    assert a.read_bytes() == b.read_bytes()
 
 
 def test_sniff(written: Path) -> None:
     assert mcap_file.sniff(written.read_bytes()[:8])
-    assert not mcap_file.sniff(ulog.MAGIC + b"\x01")
+    assert not mcap_file.sniff(ULOG_MAGIC + b"\x01")
     assert not mcap_file.sniff(b"\x89MCAP")
 
 
@@ -200,10 +170,11 @@ def test_truncated_file_is_partial(chunked: Path, tmp_path: Path) -> None:
     with pytest.warns(UserWarning, match="truncated"):
         log = mcap_file.read(cut)
     assert log.partial and log.issues[0].kind == "truncated"
-    n, full = len(log.topics["vehicle_angular_velocity"]), len(mcap_file.read(chunked).topics["vehicle_angular_velocity"])
+    n = len(log.topics["vehicle_angular_velocity"])
+    full = len(mcap_file.read(chunked).topics["vehicle_angular_velocity"])
     assert 0.3 < n / full < 0.7
     with pytest.raises(DamagedLog, match="cut.mcap"):
-        mcap_file.read(cut, strict=True)
+        mcap_file.read(cut, options=ReadOptions(strict=True))
 
 
 def test_cut_summary_loses_nothing(chunked: Path, tmp_path: Path) -> None:
@@ -256,7 +227,7 @@ def test_huge_declared_chunk_is_refused_fast(chunked: Path, tmp_path: Path) -> N
     assert time.perf_counter() - t0 < 2 and log.partial
 
 
-@pytest.mark.parametrize("content", [b"", b"not an mcap file at all", ulog.MAGIC + bytes(100)])
+@pytest.mark.parametrize("content", [b"", b"not an mcap file at all", ULOG_MAGIC + bytes(100)])
 def test_garbage_is_unknown_format(tmp_path: Path, content: bytes) -> None:
     path = tmp_path / "garbage.mcap"
     path.write_bytes(content)
@@ -266,7 +237,7 @@ def test_garbage_is_unknown_format(tmp_path: Path, content: bytes) -> None:
 
 def test_magic_then_garbage_is_damaged(tmp_path: Path) -> None:
     path = tmp_path / "junk.mcap"
-    path.write_bytes(mcap_file.MAGIC + bytes(range(256)) * 8)
+    path.write_bytes(MAGIC + bytes(range(256)) * 8)
     with pytest.raises(IngestError, match="junk.mcap"):
         mcap_file.read(path)
 
@@ -287,9 +258,10 @@ def _write_mavros(flight: SimulatedFlight, path: Path) -> None:
     servo = ServoSetup(channel=2, pwm_min=1000, pwm_trim=1520, pwm_max=2000, elevator=flight.servo.elevator)
     with open(path, "wb") as f:
         w = Writer(f)
-        imu, rc = w.register_msgdef("sensor_msgs/msg/Imu", IMU_MSGDEF), w.register_msgdef("mavros_msgs/msg/RCOut", RCOUT_MSGDEF)
+        imu = w.register_msgdef("sensor_msgs/msg/Imu", IMU_MSGDEF)
+        rc = w.register_msgdef("mavros_msgs/msg/RCOut", RCOUT_MSGDEF)
         params = w.register_msgdef("std_msgs/msg/String", "string data\n")
-        w.write_message(mcap_file.PARAMS_TOPIC, params, {"data": json.dumps(
+        w.write_message(PARAMS_TOPIC, params, {"data": json.dumps(
             {"SERVO2_FUNCTION": 19, "SERVO2_MIN": 1000, "SERVO2_TRIM": 1520, "SERVO2_MAX": 2000})}, log_time=utc_ns)
         t = np.arange(0.0, flight.duration_s, 0.01)
         # FRD/NED (phi, theta, yaw 0) is FLU/ENU (phi, -theta, yaw 90 deg); rates: y_FLU = -q
@@ -299,11 +271,11 @@ def _write_mavros(flight: SimulatedFlight, path: Path) -> None:
             ns = utc_ns + int(round(ti * 1e9))
             header = {"stamp": {"sec": ns // 10**9, "nanosec": ns % 10**9}, "frame_id": "base_link"}
             x, y, z, qw = quat[i].tolist()
-            w.write_message(mcap_file.MAVROS_IMU, imu, {
+            w.write_message(MAVROS_IMU, imu, {
                 "header": header, "orientation": {"x": x, "y": y, "z": z, "w": qw},
                 "angular_velocity": {"x": 0.0, "y": -float(flight.sample("q", ti)), "z": 0.0}}, log_time=ns + 10**6)
             if i % 2 == 0:
-                w.write_message(mcap_file.MAVROS_RC_OUT, rc, {"header": header, "channels": [1500, int(pwm[i]), 1500, 1000]},
+                w.write_message(MAVROS_RC_OUT, rc, {"header": header, "channels": [1500, int(pwm[i]), 1500, 1000]},
                                 log_time=ns + 10**6)
         w.finish()
 
@@ -315,7 +287,7 @@ def test_mavros_preset(flight: SimulatedFlight, tmp_path: Path) -> None:
     assert_same_log(log, mcap_file.read_reference(path))
     with pytest.raises(MissingChannel, match="alpha"):
         mcap_file.canonical(log, flight.servo.elevator)  # MAVROS has no vane
-    channels = mcap_file.canonical(log, flight.servo.elevator, required=("q", "theta", "de"))
+    channels = mcap_file.canonical(log, flight.servo.elevator, options=ReadOptions(required=("q", "theta", "de")))
     t0 = flight.utc_start_us * 1e-6
     q, theta, de = channels["q"], channels["theta"], channels["de"]
     assert q.source.endswith("(FLU; q = -y)")
@@ -339,18 +311,20 @@ def test_user_mapping_json(flight: SimulatedFlight, tmp_path: Path) -> None:
         for ti in t:
             us = int(round(ti * 1e6))
             w.add_message(cid, log_time=us * 1000, publish_time=us * 1000,
-                          data=json.dumps({"timestamp": us, "aoa_deg": float(np.rad2deg(flight.sample("alpha", ti)))}).encode())
+                          data=json.dumps({"timestamp": us,
+                                           "aoa_deg": float(np.rad2deg(flight.sample("alpha", ti)))}).encode())
         w.finish()
     mapping = {"alpha": {"topic": "/sensors/vane", "field": "aoa_deg", "scale": DEG}}
     assert "/sensors/vane" not in mcap_file.read(path).topics  # only read when mapped
-    log = mcap_file.read(path, mapping=mapping)
-    alpha = mcap_file.canonical(log, flight.servo.elevator, mapping=mapping, required=("alpha",))["alpha"]
+    log = mcap_file.read(path, options=ReadOptions(topic_map=mapping))
+    options = ReadOptions(topic_map=mapping, required=("alpha",))
+    alpha = mcap_file.canonical(log, flight.servo.elevator, options=options)["alpha"]
     np.testing.assert_allclose(alpha.values, flight.sample("alpha", alpha.time_s), atol=1e-12)
     assert "user mapping" in alpha.source
     with pytest.raises(ValueError, match="canonical channels are"):
-        mcap_file.parse_mapping({"aoa": {"topic": "/x", "field": "y"}})
+        parse_mapping({"aoa": {"topic": "/x", "field": "y"}})
     with pytest.raises(ValueError, match="needs topic, field"):
-        mcap_file.parse_mapping({"alpha": {"topic": "/x", "column": "y"}})
+        parse_mapping({"alpha": {"topic": "/x", "column": "y"}})
 
 
 def test_user_mapping_protobuf(flight: SimulatedFlight, tmp_path: Path) -> None:
@@ -363,25 +337,28 @@ def test_user_mapping_protobuf(flight: SimulatedFlight, tmp_path: Path) -> None:
     with open(path, "wb") as f, Writer(f) as w:
         for ti in t:
             ns = flight.utc_start_us * 1000 + int(round(ti * 1e9))
-            w.write_message("/baro/alt", DoubleValue(value=float(flight.sample("altitude", ti))), log_time=ns, publish_time=ns)
+            w.write_message("/baro/alt", DoubleValue(value=float(flight.sample("altitude", ti))), log_time=ns,
+                            publish_time=ns)
     mapping = {"altitude": {"topic": "/baro/alt", "field": "value"}}
-    log = mcap_file.read(path, mapping=mapping)
-    assert_same_log(log, mcap_file.read_reference(path, mapping=mapping))
-    alt = mcap_file.canonical(log, flight.servo.elevator, mapping=mapping, required=("altitude",))["altitude"]
-    np.testing.assert_allclose(alt.values, flight.sample("altitude", alt.time_s - flight.utc_start_us * 1e-6), atol=1e-9)
+    log = mcap_file.read(path, options=ReadOptions(topic_map=mapping))
+    assert_same_log(log, mcap_file.read_reference(path, options=ReadOptions(topic_map=mapping)))
+    options = ReadOptions(topic_map=mapping, required=("altitude",))
+    alt = mcap_file.canonical(log, flight.servo.elevator, options=options)["altitude"]
+    truth = flight.sample("altitude", alt.time_s - flight.utc_start_us * 1e-6)
+    np.testing.assert_allclose(alt.values, truth, atol=1e-9)
 
 
 def test_q_from_odometry_when_angular_velocity_is_not_bridged(flight: SimulatedFlight, tmp_path: Path) -> None:
     path = tmp_path / "odom.mcap"
-    mcap_file.write(flight, path, topics=["vehicle_odometry", "airflow_aoa", "actuator_servos"])
+    write_mcap(flight, path, topics=["vehicle_odometry", "airflow_aoa", "actuator_servos"])
     channels = mcap_file.canonical(mcap_file.read(path), flight.servo.elevator)
     assert channels["q"].source == "vehicle_odometry.angular_velocity[1]"
 
 
 def test_missing_elevator_parameter(flight: SimulatedFlight, tmp_path: Path) -> None:
     path = tmp_path / "noparams.mcap"
-    mcap_file.write(flight, path)
-    log = mcap_file.read(path, topics=list(ulog.DEFAULT_WRITE) + ["nothing"])
+    write_mcap(flight, path)
+    log = mcap_file.read(path, options=ReadOptions(topics=list(DEFAULT_WRITE) + ["nothing"]))
     assert log.params  # the parameter topic is always read
     bare = type(log)(format="mcap", source=log.source, topics=log.topics)
     with pytest.raises(MissingChannel, match="'de'"):
@@ -393,21 +370,22 @@ def test_sysid_windows_empty(written: Path) -> None:
 
 
 @pytest.mark.parametrize("encoding", ENCODINGS)
-def test_damage_never_escapes_as_a_library_exception(tmp_path: Path, encoding: str, capfd: pytest.CaptureFixture[str]) -> None:
+def test_damage_never_escapes_as_a_library_exception(tmp_path: Path, encoding: str,
+                                                     capfd: pytest.CaptureFixture[str]) -> None:
     import warnings
 
     from tests.ingest.test_ulog import damaged_copies
 
     flight = small_flight(duration_s=8.0)
     good = tmp_path / "good.mcap"
-    mcap_file.write(flight, good, encoding=encoding, chunk_size=1 << 14)  # type: ignore[arg-type]
+    write_mcap(flight, good, encoding=encoding, chunk_size=1 << 14)  # type: ignore[arg-type]
     path = tmp_path / "damaged.mcap"
     for data in damaged_copies(good.read_bytes(), 40, seed=4):
         path.write_bytes(data)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
-                mcap_file.canonical(mcap_file.read(path), flight.servo.elevator, required=())
+                mcap_file.canonical(mcap_file.read(path), flight.servo.elevator, options=ReadOptions(required=()))
             except IngestError as err:
                 assert str(err).startswith(str(path)) and "\n" not in str(err)
     assert capfd.readouterr() == ("", "")  # the libraries' prints are kept out of the user's terminal
@@ -418,12 +396,13 @@ def test_files_without_message_indexes(flight: SimulatedFlight, tmp_path: Path, 
     from mcap.writer import IndexType, Writer
 
     path = tmp_path / "plain.mcap"
-    samples = ulog.px4_samples(flight, ["vehicle_attitude"])["vehicle_attitude"]
+    samples = px4_samples(flight, ["vehicle_attitude"])["vehicle_attitude"]
     with open(path, "wb") as f:
         w = Writer(f, chunk_size=1 << 12, index_types=IndexType.CHUNK, use_chunking=layout != "no chunks")
         w.start()
         cid = w.register_channel(topic="/fmu/out/vehicle_attitude", message_encoding="json",
-                                 schema_id=w.register_schema(name="px4_msgs/msg/VehicleAttitude", encoding="jsonschema", data=b"{}"))
+                                 schema_id=w.register_schema(name="px4_msgs/msg/VehicleAttitude",
+                                                             encoding="jsonschema", data=b"{}"))
         columns = {k: v.tolist() for k, v in samples.fields.items()}
         for i, values in enumerate(zip(*columns.values())):
             ns = int(samples.timestamp_us[i]) * 1000

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 import struct
-from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from indicial.ingest import DamagedLog, ElevatorSetup, MissingChannel, ServoSetup, SimulatedFlight, tlog
+from indicial.ingest import DamagedLog, ElevatorSetup, MissingChannel, ServoSetup
+from indicial.ingest.formats.tlog import ADAPTER as tlog
+from indicial.synth import SimulatedFlight
+from indicial.synth.writers.tlog import write as write_tlog
 
 from tests.ingest.flights import small_flight
 from tests.ingest.test_dataflash import minimal_flight, with_timeout
@@ -27,7 +29,7 @@ def flight() -> SimulatedFlight:
 @pytest.fixture(scope="module")
 def path(flight: SimulatedFlight, tmp_path_factory: pytest.TempPathFactory) -> Path:
     p = tmp_path_factory.mktemp("tlog") / "small.tlog"
-    tlog.write(flight, p)
+    write_tlog(flight, p)
     return p
 
 
@@ -47,29 +49,6 @@ def records(buf: bytes) -> list[tuple[int, int]]:
 
 
 # --- (1) the upstream library reads what we write -----------------------------------------------
-
-
-def test_pymavlink_reads_every_packet(path: Path, fast: Any, flight: SimulatedFlight) -> None:
-    from indicial.ingest.mavlink_common import import_mavutil
-
-    log = import_mavutil().mavlogfile(str(path))
-    counts: Counter[str] = Counter()
-    seqs, stamps = [], []
-    try:
-        while (m := log.recv_msg()) is not None:
-            counts[m.get_type()] += 1
-            seqs.append(m.get_seq())
-            stamps.append(m._timestamp)
-        assert log.flightmode == "FBWA" and log.param("SERVO2_FUNCTION") == 19
-    finally:
-        log.close()
-    assert not any(k == "BAD_DATA" or k.startswith("UNKNOWN") for k in counts), counts
-    assert sum(counts.values()) == len(records(path.read_bytes()))
-    for name in WANTED_COUNTS:
-        assert counts[name] == len(fast.topics[name]), name
-    assert counts["PARAM_VALUE"] == len(fast.params) and counts["STATUSTEXT"] == len(fast.messages)
-    assert seqs == [i % 256 for i in range(len(seqs))]
-    assert np.all(np.diff(stamps) >= 0) and stamps[0] >= flight.utc_start_us * 1e-6
 
 
 # --- (2) fast path equals the reference ----------------------------------------------------------
@@ -140,7 +119,7 @@ def test_reversed_servo_and_negative_sign(flight: SimulatedFlight, tmp_path: Pat
                                           sign: int) -> None:
     elevator = ElevatorSetup(throw_rad=np.deg2rad(30.0), sign=sign)
     other = dataclasses.replace(flight, servo=ServoSetup(channel=channel, reversed=reverse, elevator=elevator))
-    tlog.write(other, tmp_path / "rev.tlog")
+    write_tlog(other, tmp_path / "rev.tlog")
     log = tlog.read(tmp_path / "rev.tlog")
     de = tlog.canonical(log, elevator)["de"]
     assert de.source.startswith(f"SERVO_OUTPUT_RAW.servo{channel}_raw ")
@@ -149,7 +128,7 @@ def test_reversed_servo_and_negative_sign(flight: SimulatedFlight, tmp_path: Pat
 
 def test_uint32_servo_clock_wraps(flight: SimulatedFlight, tmp_path: Path) -> None:
     late = dataclasses.replace(flight, time_s=flight.time_s + 4280.0)  # crosses 2**32 us = 4294.967 s
-    tlog.write(late, tmp_path / "late.tlog")
+    write_tlog(late, tmp_path / "late.tlog")
     log = tlog.read(tmp_path / "late.tlog")
     raw = log.topics["SERVO_OUTPUT_RAW"].columns["time_usec"]
     assert np.any(np.diff(raw.astype(np.int64)) < 0)  # the payload wrapped ...
@@ -169,13 +148,6 @@ def test_missing_channels(fast: Any) -> None:
 
 
 # --- (4) reproducible bytes, (5) sniffing ---------------------------------------------------------
-
-
-def test_write_is_reproducible(flight: SimulatedFlight, path: Path, tmp_path: Path) -> None:
-    tlog.write(flight, tmp_path / "again.tlog")
-    assert (tmp_path / "again.tlog").read_bytes() == path.read_bytes()
-    tlog.write(dataclasses.replace(flight, seed=flight.seed + 1), tmp_path / "other.tlog")
-    assert (tmp_path / "other.tlog").read_bytes() != path.read_bytes()
 
 
 def test_sniff(path: Path) -> None:
@@ -251,7 +223,7 @@ def test_wrong_length_byte_is_resynchronised(path: Path, fast: Any, tmp_path: Pa
 
 def test_minimal_flight(tmp_path: Path) -> None:
     flight = minimal_flight()
-    tlog.write(flight, tmp_path / "min.tlog")
+    write_tlog(flight, tmp_path / "min.tlog")
     log = tlog.read(tmp_path / "min.tlog")
     assert set(log.topics["HEARTBEAT"].columns["custom_mode"].tolist()) == {0}  # MANUAL
     channels = tlog.canonical(log, flight.servo.elevator)

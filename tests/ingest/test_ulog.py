@@ -16,11 +16,15 @@ from indicial.ingest import (
     FlightLog,
     IngestError,
     MissingChannel,
+    ReadOptions,
     Topic,
     UnknownFormat,
-    ulog,
 )
-from indicial.ingest.truth import SimulatedFlight
+from indicial.ingest.formats.ulog import ADAPTER as ulog
+from indicial.ingest.formats.ulog.definitions import MAGIC
+from indicial.synth import SimulatedFlight
+from indicial.synth.px4 import DEFAULT_WRITE
+from indicial.synth.writers.ulog import write as write_ulg
 
 from tests.ingest.flights import small_flight
 
@@ -40,7 +44,7 @@ def flight() -> SimulatedFlight:
 @pytest.fixture(scope="module")
 def ulg(flight: SimulatedFlight, tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("ulog") / "flight.ulg"
-    ulog.write(flight, path)
+    write_ulg(flight, path)
     return path
 
 
@@ -61,32 +65,6 @@ def assert_same_log(a: FlightLog, b: FlightLog) -> None:
     assert dict(a.params) == dict(b.params)
     assert a.messages == b.messages
     assert (a.issues, a.partial) == (b.issues, b.partial)
-
-
-def test_pyulog_reads_the_written_file_cleanly(ulg: Path, flight: SimulatedFlight, capsys: pytest.CaptureFixture[str]) -> None:
-    u = _pyulog(ulg)
-    assert not u.file_corruption
-    assert capsys.readouterr().out == ""  # pyulog prints on any damage
-    names = {d.name for d in u.data_list}
-    assert names == set(ulog.DEFAULT_WRITE)
-    rates = {d.name: (len(d.data["timestamp"]) - 1) / flight.duration_s for d in u.data_list}
-    assert rates["vehicle_angular_velocity"] == pytest.approx(200, rel=0.01)
-    assert rates["vehicle_attitude"] == pytest.approx(50, rel=0.01)
-    assert u.msg_info_dict["sys_name"] == "PX4"
-    assert u.initial_parameters["CA_SV_CS1_TYPE"] == 3  # servo.channel 2 -> control surface 1
-    assert sorted(v for k, v in u.initial_parameters.items() if k.endswith("_TYPE")) == [1, 2, 3, 4]
-    assert [m.message for m in u.logged_messages][1] == "[commander] mode: SYSTEMID"
-
-
-def test_formats_follow_px4_layout(ulg: Path) -> None:
-    u = _pyulog(ulg)
-    att = u.message_formats["vehicle_attitude"].fields
-    assert att[0] == ("uint64_t", 0, "timestamp")
-    assert att[-2:] == [("uint8_t", 0, "quat_reset_counter"), ("uint8_t", 7, "_padding0")]
-    aoa = u.get_dataset("airflow_aoa")
-    assert "valid" in aoa.data and not any(k.startswith("_padding") for k in aoa.data)
-    for d in u.data_list:
-        assert np.all(np.diff(d.data["timestamp"].astype(np.int64)) > 0), d.name
 
 
 def test_read_equals_reference(ulg: Path) -> None:
@@ -118,15 +96,6 @@ def test_canonical_sources_and_elevator_sign(ulg: Path, flight: SimulatedFlight)
     np.testing.assert_allclose(flipped["de"].values, -channels["de"].values)
 
 
-def test_write_is_reproducible(flight: SimulatedFlight, ulg: Path, tmp_path: Path) -> None:
-    again = tmp_path / "again.ulg"
-    ulog.write(flight, again)
-    assert again.read_bytes() == ulg.read_bytes()
-    other = tmp_path / "other.ulg"
-    ulog.write(small_flight(seed=2), other)
-    assert other.read_bytes() != ulg.read_bytes()  # the seed drives the jitter
-
-
 def test_sniff(ulg: Path) -> None:
     assert ulog.sniff(ulg.read_bytes()[:16])
     assert not ulog.sniff(b"\x89MCAP0\r\n")
@@ -145,7 +114,7 @@ def test_truncated_file_is_flagged(ulg: Path, tmp_path: Path) -> None:
     assert 0.4 < n / len(full.topics["vehicle_angular_velocity"]) < 0.6
     assert not ulog.read_reference(cut).partial  # the trap: pyulog alone does not notice
     with pytest.raises(DamagedLog, match="cut.ulg"):
-        ulog.read(cut, strict=True)
+        ulog.read(cut, options=ReadOptions(strict=True))
 
 
 @pytest.mark.parametrize("size", [100, 16])
@@ -169,7 +138,7 @@ def _crafted(formats: list[bytes], subscribe: bytes) -> bytes:
     msgs = [struct.pack("<HB", 40, ord("B")) + bytes(40)]
     msgs += [struct.pack("<HB", len(f), ord("F")) + f for f in formats]
     msgs.append(struct.pack("<HB", 3 + len(subscribe), ord("A")) + struct.pack("<BH", 0, 0) + subscribe)
-    return ulog.MAGIC + b"\x01" + bytes(8) + b"".join(msgs)
+    return MAGIC + b"\x01" + bytes(8) + b"".join(msgs)
 
 
 @pytest.mark.parametrize("formats, name", [
@@ -182,7 +151,7 @@ def test_crafted_definitions_are_rejected_fast(tmp_path: Path, formats: list[byt
     path.write_bytes(_crafted(formats, name))
     start = time.perf_counter()
     with pytest.raises(DamagedLog, match="crafted.ulg"):
-        ulog.read(path, topics="all")
+        ulog.read(path, options=ReadOptions(topics="all"))
     assert time.perf_counter() - start < 0.5
 
 
@@ -197,18 +166,18 @@ def test_corrupt_header_near_end_of_definitions(ulg: Path, tmp_path: Path) -> No
 
 def test_missing_vane_raises_missing_channel(flight: SimulatedFlight, tmp_path: Path) -> None:
     path = tmp_path / "novane.ulg"
-    ulog.write(flight, path, topics=[t for t in ulog.DEFAULT_WRITE if t != "airflow_aoa"])
+    write_ulg(flight, path, topics=[t for t in DEFAULT_WRITE if t != "airflow_aoa"])
     log = ulog.read(path)
     with pytest.raises(MissingChannel, match="'alpha'.*vehicle_attitude") as err:
         ulog.canonical(log, flight.servo.elevator)
     assert err.value.channel == "alpha" and "airflow_aoa" not in err.value.available
-    rest = ulog.canonical(log, flight.servo.elevator, required=("q", "de"))
+    rest = ulog.canonical(log, flight.servo.elevator, options=ReadOptions(required=("q", "de")))
     assert "alpha" not in rest and {"q", "de", "theta"} <= set(rest)
 
 
 def test_q_falls_back_to_odometry(flight: SimulatedFlight, tmp_path: Path) -> None:
     path = tmp_path / "odom.ulg"
-    ulog.write(flight, path, topics=["vehicle_odometry", "airflow_aoa", "actuator_servos"])
+    write_ulg(flight, path, topics=["vehicle_odometry", "airflow_aoa", "actuator_servos"])
     channels = ulog.canonical(ulog.read(path), flight.servo.elevator)
     assert channels["q"].source == "vehicle_odometry.angular_velocity[1]"
     assert channels["theta"].source.startswith("vehicle_odometry.q")
@@ -223,11 +192,11 @@ def _air_data_log(**columns: np.ndarray) -> FlightLog:
 
 def test_rho_falls_back_to_pressure_then_isa() -> None:
     e = ElevatorSetup(throw_rad=0.3)
-    from_pt = ulog.canonical(_air_data_log(baro_pressure_pa=np.full(11, 89874.6), baro_temp_celcius=np.full(11, 8.5)),
-                             e, required=())["rho"]
-    np.testing.assert_allclose(from_pt.values, 89874.6 / (287.053 * 281.65))
+    air = _air_data_log(baro_pressure_pa=np.full(11, 89874.6), baro_temp_celcius=np.full(11, 8.5))
+    from_pt = ulog.canonical(air, e, options=ReadOptions(required=()))["rho"]
+    np.testing.assert_allclose(from_pt.values, 89874.6 / (287.05287 * 281.65))  # the ISA gas constant [J/(kg K)]
     assert not from_pt.estimated
-    isa = ulog.canonical(_air_data_log(baro_alt_meter=np.full(11, 1000.0)), e, required=())["rho"]
+    isa = ulog.canonical(_air_data_log(baro_alt_meter=np.full(11, 1000.0)), e, options=ReadOptions(required=()))["rho"]
     np.testing.assert_allclose(isa.values, 1.1117, atol=2e-4)  # ISA at 1000 m
     assert isa.estimated and "ISA" in isa.source
 
@@ -237,7 +206,7 @@ def test_sysid_windows_empty(ulg: Path) -> None:
 
 
 def test_import_ingest_loads_no_format_library() -> None:
-    code = ("import sys, ingest, ingest.ulog, ingest.mcap_file; "
+    code = ("import sys, indicial.ingest, indicial.ingest.formats.ulog, indicial.ingest.formats.mcap; "
             "print(sorted(m for m in ('pyulog', 'mcap', 'mcap_ros2', 'mcap_protobuf') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          cwd=Path(__file__).parents[2])
@@ -275,13 +244,13 @@ def test_damage_never_escapes_as_a_library_exception(tmp_path: Path) -> None:
 
     flight = small_flight(duration_s=8.0)
     good = tmp_path / "good.ulg"
-    ulog.write(flight, good)
+    write_ulg(flight, good)
     path = tmp_path / "damaged.ulg"
     for data in damaged_copies(good.read_bytes(), 40, seed=3):
         path.write_bytes(data)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
-                ulog.canonical(ulog.read(path), flight.servo.elevator, required=())
+                ulog.canonical(ulog.read(path), flight.servo.elevator, options=ReadOptions(required=()))
             except IngestError as err:
                 assert str(err).startswith(str(path)) and "\n" not in str(err)

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from indicial.model import Aircraft
 from indicial.pipeline.diagnose import run_diagnose
-from indicial.pipeline.synth import LogSpec, simulate_log
+from indicial.synth.campaign import LogSpec, simulate_log
 
 #: effect -> (strength hidden in the truth, log format that carries it). Cmadot = -12 is twice
 #: the classical tail estimate -2 a_t (S_t/S)(l_t/c)^2 deps/dalpha = -6 of this aircraft; with

@@ -10,7 +10,7 @@ import pytest
 from indicial.model import Aircraft
 from indicial.pipeline.cli import main
 from indicial.pipeline.identify import identify_log
-from indicial.pipeline.synth import load_campaign, simulate_log
+from indicial.synth.campaign import load_campaign, simulate_log
 
 from ..conftest import SAMPLES
 

@@ -1,9 +1,9 @@
 """What the log writers are given: a simulated flight as physical time series.
 
-The writers in each adapter module sample a ``SimulatedFlight`` at the rates, with the
-jitter and the quantisation, of the real autopilot, and convert the elevator deflection to
-servo outputs through ``ServoSetup``. ``ingest`` knows nothing about how the flight was
-simulated (that is ``model``'s job); it only writes what it is given.
+The writers in ``indicial.synth.writers`` sample a ``SimulatedFlight`` at the rates, with
+the jitter and the quantisation, of the real autopilot, and convert the elevator deflection
+to servo outputs through ``ServoSetup``. How the flight was simulated is ``model``'s job
+(``indicial.synth.flights`` wires the two together); the writers only write what they are given.
 """
 
 from __future__ import annotations
@@ -13,82 +13,8 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 
 import numpy as np
-
-from .flightlog import Float1D, _frozen
-
-
-@dataclass(frozen=True, kw_only=True)
-class ElevatorSetup:
-    """How a normalised elevator command maps to a physical deflection.
-
-    Parameters
-    ----------
-    throw_rad : float
-        Deflection at full travel (normalised command 1) [rad], > 0.
-    sign : {+1, -1}
-        +1 when a positive normalised command (ArduPilot convention: servo towards MAX
-        unless reversed) moves the trailing edge down, the aerodynamic positive.
-    """
-
-    throw_rad: float
-    sign: int = 1
-
-    def __post_init__(self) -> None:
-        if not (self.throw_rad > 0 and np.isfinite(self.throw_rad)):
-            raise ValueError(f"{self.throw_rad=} must be a positive finite angle [rad]")
-        if self.sign not in (1, -1):
-            raise ValueError(f"{self.sign=} must be +1 or -1")
-
-
-@dataclass(frozen=True, kw_only=True)
-class ServoSetup:
-    """The elevator servo as the autopilot parameters describe it.
-
-    Parameters
-    ----------
-    channel : int
-        Servo output number, 1-based (ArduPilot ``SERVOn``; PX4 control surface index + 1).
-    pwm_min, pwm_trim, pwm_max : int
-        PWM limits and trim [us].
-    reversed : bool
-        ArduPilot ``SERVOn_REVERSED``.
-    elevator : ElevatorSetup
-        Throw and sign of the surface.
-    """
-
-    channel: int = 2
-    pwm_min: int = 1100
-    pwm_trim: int = 1500
-    pwm_max: int = 1900
-    reversed: bool = False
-    elevator: ElevatorSetup = field(default_factory=lambda: ElevatorSetup(throw_rad=np.deg2rad(25.0)))
-
-    def __post_init__(self) -> None:
-        if not (self.pwm_min < self.pwm_trim < self.pwm_max):
-            raise ValueError(f"need {self.pwm_min=} < {self.pwm_trim=} < {self.pwm_max=}")
-        if self.channel < 1:
-            raise ValueError(f"{self.channel=} is 1-based")
-
-    def command_from_de(self, de_rad: np.ndarray) -> np.ndarray:
-        """Normalised command in [-1, 1] (before SERVOn_REVERSED) for a deflection [rad]."""
-        return np.clip(self.elevator.sign * np.asarray(de_rad) / self.elevator.throw_rad, -1.0, 1.0)
-
-    def pwm_from_command(self, cmd: np.ndarray) -> np.ndarray:
-        """ArduPilot's piecewise map: TRIM..MAX for cmd > 0, MIN..TRIM for cmd < 0 [us]."""
-        c = -np.asarray(cmd) if self.reversed else np.asarray(cmd)
-        return np.where(c >= 0, self.pwm_trim + c * (self.pwm_max - self.pwm_trim),
-                        self.pwm_trim + c * (self.pwm_trim - self.pwm_min))
-
-    def command_from_pwm(self, pwm: np.ndarray) -> np.ndarray:
-        """Inverse of ``pwm_from_command``, including SERVOn_REVERSED."""
-        p = np.asarray(pwm, dtype=float)
-        c = np.where(p >= self.pwm_trim, (p - self.pwm_trim) / (self.pwm_max - self.pwm_trim),
-                     (p - self.pwm_trim) / (self.pwm_trim - self.pwm_min))
-        return -c if self.reversed else c
-
-    def de_from_command(self, cmd: np.ndarray) -> np.ndarray:
-        """Deflection [rad, trailing edge down positive] from a normalised command."""
-        return self.elevator.sign * np.asarray(cmd, dtype=float) * self.elevator.throw_rad
+from indicial.ingest.elevator import ServoSetup
+from indicial.ingest.flightlog import Float1D, frozen_array
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -149,11 +75,11 @@ class SimulatedFlight:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        t = _frozen(self.time_s)
+        t = frozen_array(self.time_s)
         missing = {"alpha", "q", "de", "theta", "airspeed", "altitude", "rho"} - set(self.channels)
         if missing:
             raise ValueError(f"SimulatedFlight needs channels {sorted(missing)}")
-        chans = {k: _frozen(v) for k, v in self.channels.items()}
+        chans = {k: frozen_array(v) for k, v in self.channels.items()}
         for k, v in chans.items():
             if v.shape != t.shape:
                 raise ValueError(f"channel {k!r} has shape {v.shape}, time_s has {t.shape}")

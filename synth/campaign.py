@@ -1,8 +1,8 @@
 """Synthetic flights written as real log files: `simulate`, campaigns and the sample logs.
 
-The glue between ``model`` (which simulates) and ``ingest`` (which writes): a
-``model.SimulatedSeries`` becomes an ``ingest.SimulatedFlight`` with the aircraft's
-elevator setup, then the format's writer makes the file.
+A campaign (TOML) lists logs, each a sequence of maneuvers with a truth (effects, turbulence,
+seed); ``simulate_log`` simulates one (``synth.flights``), writes it (``synth.writers``) and
+returns its manifest entry.
 """
 
 from __future__ import annotations
@@ -16,75 +16,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from indicial.ingest import ElevatorSetup, ServoSetup, SimulatedFlight, SysIdRun, TrueManeuver
-from indicial.ingest.registry import FORMAT_SUFFIX, SUFFIXES, write_log
-from indicial.model import (
-    Aircraft,
-    FlightCondition,
-    FlightPlan,
-    InputDesign,
-    full_parameters,
-    simulate_flight,
-    truth_overrides,
-)
-from indicial.model.inputs import INPUT_KINDS
+from indicial.ingest.registry import FORMAT_SUFFIX, SUFFIXES
+from indicial.model import Aircraft, FlightCondition, FlightPlan, full_parameters, simulate_flight, truth_overrides
 
-
-def designs_for(aircraft: Aircraft, kind: str, rng: np.random.Generator) -> InputDesign:
-    """An input of ``kind`` sized for the aircraft's short period, with pilot-like spread.
-
-    Pulse widths follow the short-period frequency (a doublet half-width of about 1.6/w_sp
-    puts its spectral peak there); amplitudes 1.5-3 deg.
-    """
-    if kind not in INPUT_KINDS:
-        raise ValueError(f"maneuver={kind!r}; allowed: {', '.join(INPUT_KINDS)}")
-    w_sp = short_period_estimate(aircraft)
-    amp = float(np.deg2rad(rng.uniform(1.5, 3.0)))
-    if kind == "doublet":
-        return InputDesign(kind="doublet", amplitude=amp, pulse_s=1.6 / w_sp * rng.uniform(0.8, 1.2))
-    if kind == "3211":
-        return InputDesign(kind="3211", amplitude=amp, pulse_s=0.9 / w_sp * rng.uniform(0.8, 1.2))
-    if kind == "chirp":
-        return InputDesign(kind="chirp", amplitude=amp, duration_s=float(rng.uniform(14, 18)),
-                           band_hz=(0.1, 2.0), chirp_law="exponential", fade_s=1.5)
-    return InputDesign(kind="multisine", amplitude=amp, duration_s=12.0, band_hz=(0.15, 2.0), fade_s=0.5, periods=2)
-
-
-def short_period_estimate(aircraft: Aircraft) -> float:
-    """Undamped short-period frequency of the quasi-steady model [rad/s]."""
-    from indicial.model.timesim import steady_state_space
-
-    A = steady_state_space(aircraft, full_parameters(aircraft, "steady")).A
-    return float(np.sqrt(abs(np.linalg.det(A))))
-
-
-def _servo(aircraft: Aircraft) -> ServoSetup:
-    return ServoSetup(channel=2, elevator=ElevatorSetup(throw_rad=aircraft.elevator_throw_rad, sign=aircraft.elevator_sign))
-
-
-def pwm_quantised(servo: ServoSetup, de: np.ndarray) -> np.ndarray:
-    """The deflection [rad] a PWM servo executes for commanded de: whole us, truncated towards trim.
-
-    A millionth of a microsecond away from trim keeps the writers' own truncation of these
-    values on the same integer.
-    """
-    pwm = servo.pwm_from_command(servo.command_from_de(de))
-    q = servo.pwm_trim + np.trunc(pwm - servo.pwm_trim)
-    q = q + 1e-6 * np.sign(q - servo.pwm_trim)
-    return servo.de_from_command(servo.command_from_pwm(q))
-
-
-def to_flight(aircraft: Aircraft, series: Any, *, seed: int, sysid_chirps: bool) -> SimulatedFlight:
-    """An ingest.SimulatedFlight from a model.SimulatedSeries, with the aircraft's elevator."""
-    servo = _servo(aircraft)
-    runs = tuple(SysIdRun(t_start_s=t0, t_stop_s=t1, f_start_hz=0.1, f_stop_hz=2.0,
-                          magnitude=float(np.max(np.abs(series.channels["de"])) / servo.elevator.throw_rad))
-                 for t0, t1, kind in series.maneuvers if kind == "chirp" and sysid_chirps)
-    return SimulatedFlight(
-        time_s=series.time_s, channels=series.channels,
-        servo=servo, sysid=runs, modes=((0.0, "FBWA"),),
-        maneuvers=tuple(TrueManeuver(t_start_s=t0, t_end_s=t1, input=k) for t0, t1, k in series.maneuvers),
-        seed=seed)
+from .flights import designs_for, pwm_quantised, servo_for, to_flight
+from .writers import write_log
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -110,7 +46,7 @@ def simulate_log(aircraft: Aircraft, spec: LogSpec, out: Path) -> dict[str, Any]
     fmt = SUFFIXES.get(Path(spec.file).suffix.lower())
     if fmt is None:
         raise ValueError(f"{spec.file}: the suffix must be one of {', '.join(SUFFIXES)}")
-    servo = _servo(aircraft)
+    servo = servo_for(aircraft)
     # A PWM servo executes whole microseconds (ArduPilot truncates towards trim), so the
     # aircraft flies the quantised command; ULog and MCAP carry the float command.
     actuator = (lambda de: pwm_quantised(servo, de)) if fmt in ("dataflash", "tlog") else None
@@ -126,7 +62,8 @@ def simulate_log(aircraft: Aircraft, spec: LogSpec, out: Path) -> dict[str, Any]
         "rho_kgm3": aircraft.flight.rho, "writer_options": dict(spec.options),
         "truth": {k: truth[k] for k in ("CLa_w", "CLa_t", "deps_dalpha", "Cmq", "Cmde", "CLde", "Cmadot",
                                         "k_lift", "k_downwash", "tau_de", "tau_alpha", "tau_q", "x_vane", "T_alpha")},
-        "maneuvers": [{"t_start_s": round(t0, 4), "t_end_s": round(t1, 4), "input": k} for t0, t1, k in series.maneuvers],
+        "maneuvers": [{"t_start_s": round(t0, 4), "t_end_s": round(t1, 4), "input": k}
+                      for t0, t1, k in series.maneuvers],
         "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
         "bytes": path.stat().st_size,
     }
@@ -149,7 +86,8 @@ def load_campaign(path: Path) -> tuple[Aircraft, list[LogSpec]]:
                                  airspeed=float(log["airspeed"]) if "airspeed" in log else None,
                                  options=dict(log.get("options", {}))))
         except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"{path}: log {i}: {exc!s} (needs file, maneuvers; optional effects, sigma_w, seed)") from None
+            raise ValueError(f"{path}: log {i}: {exc!s} "
+                             "(needs file, maneuvers; optional effects, sigma_w, seed)") from None
     if not specs:
         raise ValueError(f"{path}: no [[log]] tables")
     return aircraft, specs
@@ -160,7 +98,8 @@ def run_campaign(path: Path, out: Path, *, command: str) -> Path:
     aircraft, specs = load_campaign(path)
     entries = [simulate_log(aircraft, s, out) for s in specs]
     manifest = {"command": command, "campaign": path.name, "aircraft": aircraft.name,
-                "note": "truth is the quasi-steady model plus the listed effects, with Dryden turbulence and sensor noise",
+                "note": ("truth is the quasi-steady model plus the listed effects, with Dryden turbulence "
+                         "and sensor noise"),
                 "logs": entries}
     mpath = out / "manifest.json"
     mpath.write_text(json.dumps(manifest, indent=2) + "\n")

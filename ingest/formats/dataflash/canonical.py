@@ -1,0 +1,110 @@
+"""Canonical channels and system-ID windows from a DataFlash ``FlightLog``."""
+
+from __future__ import annotations
+
+from collections.abc import Collection
+from typing import Final
+
+import numpy as np
+import numpy.typing as npt
+
+from ... import ardupilot as ap
+from ...atmosphere import KELVIN
+from ...channels import DEG, REQUIRED
+from ...elevator import ElevatorSetup
+from ...flightlog import Channel, FlightLog
+
+_SOURCES: Final = {
+    "q": (ap.Source(name="q", topic="IMU", column="GyrY", unit="rad/s"),),
+    "theta": (ap.Source(name="theta", topic="ATT", column="Pitch", scale=DEG, unit="rad"),),
+    "phi": (ap.Source(name="phi", topic="ATT", column="Roll", scale=DEG, unit="rad"),),
+    "alpha": (ap.Source(name="alpha", topic="AOA", column="AOA", scale=DEG, unit="rad", estimated=True,
+                        note="(autopilot estimate from EKF velocity and wind)"),),
+    "altitude": (ap.Source(name="altitude", topic="BARO", column="Alt", unit="m"),
+                 ap.Source(name="altitude", topic="POS", column="Alt", unit="m", note="(EKF, above mean sea level)")),
+    "nz": (ap.Source(name="nz", topic="IMU", column="AccZ", unit="m/s^2"),),
+}
+
+
+def _pressure(log: FlightLog) -> tuple[npt.NDArray, npt.NDArray, npt.NDArray, str] | None:
+    found = ap.field(log, "BARO", "Press")
+    if found is None or "Temp" not in found[1].columns:
+        return None
+    name, baro = found
+    temp_k = np.asarray(baro.columns["Temp"], dtype=float) + KELVIN
+    return baro.time_s, np.asarray(baro.columns["Press"], dtype=float), temp_k, (
+        f"{name}.Press and {name}.Temp (the sensor's temperature, which may read warm)")
+
+
+def _airspeed(log: FlightLog, rho: Channel | None) -> Channel | None:
+    for base, column in (("ARSP", "Airspeed"), ("CTUN", "As")):
+        found = ap.field(log, base, column)
+        if found is not None:
+            name, topic = found
+            return ap.tas_channel(topic.time_s, np.asarray(topic.columns[column], float), rho, f"{name}.{column}")
+    return None
+
+
+def _elevator(log: FlightLog, elevator: ElevatorSetup) -> Channel | None:
+    servo = ap.elevator_servo(log, elevator)
+    found = ap.field(log, "RCOU", f"C{servo.channel}")
+    if found is None:
+        return None
+    name, rcou = found
+    return ap.de_channel(rcou.time_s, rcou.columns[f"C{servo.channel}"], servo, f"{name}.C{servo.channel}")
+
+
+def canonical(log: FlightLog, elevator: ElevatorSetup, *, required: Collection[str] = REQUIRED) -> dict[str, Channel]:
+    """Canonical channels in SI, with provenance, from a DataFlash ``FlightLog``.
+
+    Parameters
+    ----------
+    log : FlightLog
+        From ``read`` or ``read_reference``.
+    elevator : ElevatorSetup
+        Throw [rad] and sign of the elevator; the log only knows PWM.
+    required : collection of str
+        Channels that must resolve (default ``alpha, q, de``).
+
+    Returns
+    -------
+    dict of str to Channel
+        ``q`` (IMU.GyrY [rad/s]), ``theta``/``phi`` (ATT [deg] -> rad), ``alpha`` (AOA.AOA,
+        estimated), ``de`` (RCOU.C<n> of the SERVOn_FUNCTION=19 output through the log's
+        SERVOn_MIN/TRIM/MAX/REVERSED), ``altitude`` (BARO.Alt, else POS.Alt), ``rho``
+        (BARO Press/Temp, else ISA, estimated), ``airspeed`` (ARSP.Airspeed, an EAS, made
+        true with rho), ``nz`` (IMU.AccZ), each when the log has it.
+
+    Raises
+    ------
+    MissingChannel
+        When a required channel (``alpha``, ``q``, ``de``) cannot be resolved (also when no servo output is
+        the elevator); the message lists what the log holds.
+    """
+    out = ap.resolve(log, _SOURCES)
+    rho = ap.rho_channel(_pressure(log), out.get("altitude"))
+    extra = {"rho": rho, "airspeed": _airspeed(log, rho), "de": _elevator(log, elevator)}
+    out.update({k: v for k, v in extra.items() if v is not None})
+    ap.require(log, out, tuple(required))
+    return out
+
+
+def sysid_windows(log: FlightLog) -> list[tuple[float, float]]:
+    """The system-ID runs in the log, as ``(t_start_s, t_end_s)`` [s] vehicle time.
+
+    Each run is the span of its SIDD records; SIDD restarts its ``Time`` at every run and a
+    SIDS record opens each run. A SIDS without SIDD records gives ``(t, t + TR)``.
+    """
+    sids = ap.first_instance(log, "SIDS")
+    starts = sids[1].time_s if sids is not None else np.zeros(0)
+    sidd = ap.field(log, "SIDD", "Time")
+    if sidd is None:
+        rec = sids[1].columns.get("TR") if sids is not None else None
+        return [(float(t), float(t + r)) for t, r in zip(starts, rec)] if rec is not None else []
+    t, wave = sidd[1].time_s, np.asarray(sidd[1].columns["Time"], float)
+    if t.size == 0:
+        return []
+    run = np.searchsorted(starts, t, side="right")  # how many SIDS precede each SIDD
+    breaks = (np.diff(wave) < 0) | (np.diff(run) > 0)
+    edges = np.concatenate([[0], np.flatnonzero(breaks) + 1, [t.size]])
+    return [(float(t[a]), float(t[b - 1])) for a, b in zip(edges[:-1], edges[1:])]

@@ -1,0 +1,196 @@
+"""PX4 ULog (``.ulg``): the guarded pyulog reader.
+
+Reading goes through pyulog, which is the reference (``reference.py``); ``read`` adds what
+pyulog lacks: a pre-check of the definitions section (``definitions.py``), a limit on the
+fields repeated subscriptions make it expand, truncation detection (pyulog stops silently
+at a cut message), pyulog's ``print`` output turned into ``LogIssue`` records, and every
+library exception turned into an ``IngestError`` naming the file.
+
+pyulog is imported lazily, inside the functions that need it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import mmap
+import warnings
+from collections.abc import Collection, Mapping, Sequence
+from pathlib import Path
+from typing import Any, Final, Literal
+
+import numpy as np
+
+from ...errors import DamagedLog, IngestError, UnknownFormat
+from ...flightlog import FlightLog, LogIssue, Topic
+from ...px4 import WANTED
+from .definitions import check_definitions, sniff
+
+#: most fields expanded over all subscriptions of a file (pyulog re-expands the format at each one,
+#: about 3 us per field); a large PX4 log needs a few ten thousand
+_MAX_SUBSCRIBED_FIELDS: Final = 1 << 18
+
+
+class _Expansion(Exception):
+    """Internal: raised through pyulog (which catches only its own few types) to stop it."""
+
+    def __init__(self, message: str, offset: int) -> None:
+        super().__init__(message)
+        self.offset = offset
+
+
+class _TrackedFile:
+    """A read-only file handed to pyulog that records where its last complete read ended.
+
+    pyulog stops without a word when a message is cut; a file is truncated when the
+    furthest complete read ends before the end of the file. pyulog also expands a format's
+    fields anew at every subscription ('A' message) to it, so the wrapper counts those fields
+    and stops pyulog past ``_MAX_SUBSCRIBED_FIELDS``. (pyulog reads two pieces per message, so
+    this wrapper costs about a fifth of its time; ``__slots__`` keeps it so.)
+    """
+
+    __slots__ = ("_f", "_read", "_pos", "complete_end", "_fields", "_subscribing", "expanded")
+
+    def __init__(self, path: Path, fields: Mapping[str, int]) -> None:
+        self._f = open(path, "rb")  # noqa: SIM115 - closed by pyulog or by read()
+        self._read = self._f.read
+        self._pos = 0
+        self.complete_end = 0
+        self._fields = fields  # format name -> fields pyulog expands at each subscription to it
+        self._subscribing = False  # the last read was the header of a subscription ('A')
+        self.expanded = 0
+
+    def read(self, n: int) -> bytes:
+        data = self._read(n)
+        self._pos += len(data)
+        if len(data) == n and self._pos > self.complete_end:
+            self.complete_end = self._pos
+        if self._subscribing:
+            self._charge(data)
+        self._subscribing = n == 3 and len(data) == 3 and data[2] == 0x41  # pyulog reads each header alone
+        return data
+
+    def _charge(self, payload: bytes) -> None:
+        """Count the fields pyulog is about to expand for a subscription; stop it past the budget."""
+        self.expanded += self._fields.get(payload[3:].decode("utf-8", "ignore"), 1)
+        if self.expanded > _MAX_SUBSCRIBED_FIELDS:
+            raise _Expansion(f"subscriptions expand into more than {_MAX_SUBSCRIBED_FIELDS} fields in all "
+                             "(pyulog expands the format again at each)", self._pos)
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        self._pos = self._f.seek(offset, whence)
+        return self._pos
+
+    def tell(self) -> int:
+        return self._pos
+
+    def close(self) -> None:
+        self._f.close()
+
+
+def _wanted(topics: Collection[str] | Literal["all"] | None) -> list[str] | None:
+    if topics == "all":
+        return None
+    return list(WANTED if topics is None else topics)
+
+
+def parse(source: Any, topics: Collection[str] | Literal["all"] | None) -> tuple[Any, str]:
+    """Run pyulog on ``source`` (path or file object), returning it and what it printed."""
+    from pyulog import ULog
+
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):  # pyulog reports damage with print()
+        ulog = ULog(source, message_name_filter_list=_wanted(topics))
+    return ulog, printed.getvalue()
+
+
+@np.errstate(invalid="ignore")  # copying a float32 signalling NaN from the file to float64 warns
+def flightlog(ulog: Any, path: Path, issues: Sequence[LogIssue], partial: bool) -> FlightLog:
+    """FlightLog from a parsed pyulog object: topics, initial parameters, logged strings."""
+    topics: dict[str, Topic] = {}
+    for d in ulog.data_list:
+        if "timestamp" not in d.data:
+            continue
+        name = d.name if d.multi_id == 0 else f"{d.name}[{d.multi_id}]"
+        topics[name] = Topic(time_s=d.data["timestamp"] * 1e-6, columns=d.data)
+    texts = [(m.timestamp * 1e-6, m.message) for m in ulog.logged_messages]
+    texts += [(m.timestamp * 1e-6, m.message) for ms in ulog.logged_messages_tagged.values() for m in ms]
+    texts.sort(key=lambda tm: tm[0])
+    # a damaged parameter of unknown type comes back as raw bytes: not a number, left out
+    params = {k: v for k, v in ulog.initial_parameters.items() if isinstance(v, (int, float))}
+    return FlightLog(format="ulog", source=str(path), topics=topics, params=params,
+                     messages=tuple(texts), issues=tuple(issues), partial=partial)
+
+
+def _issues(ulog: Any, printed: str, tracked: _TrackedFile, size: int) -> list[LogIssue]:
+    issues = []
+    left = size - tracked.complete_end
+    if left > 3 + 0xFFFF:  # more than one message could hold: pyulog gave up on damage, not the end
+        issues.append(LogIssue(kind="truncated", offset=tracked.complete_end, message=(
+            f"pyulog stopped at a damaged message: the {left} bytes after it ignored")))
+    elif left > 0:
+        issues.append(LogIssue(kind="truncated", offset=tracked.complete_end, message=(
+            f"file ends inside a message: {left} trailing bytes ignored")))
+    if ulog.file_corruption:
+        said = "; ".join(line.strip() for line in printed.splitlines() if line.strip())
+        issues.append(LogIssue(kind="corrupt", message=f"pyulog found corrupt data{': ' + said if said else ''}"))
+    return issues
+
+
+def _open_checked(path: Path) -> dict[str, int]:
+    """Sniff and pre-check ``path``; raise UnknownFormat or DamagedLog. Returns the fields
+    each format expands into."""
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as f:
+            if size < 7 or not sniff(f.read(7)):
+                raise UnknownFormat(path, "not a ULog file (no 'ULog' magic)")
+            with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as buf:
+                return check_definitions(path, buf)
+    except OSError as e:
+        raise IngestError(path, f"cannot read: {e.strerror or e}") from e
+
+
+def read(path: str | Path, *, topics: Collection[str] | Literal["all"] | None = None,
+         strict: bool = False) -> FlightLog:
+    """Read a PX4 ULog file through pyulog, with pre-checks and damage reporting.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.ulg`` file.
+    topics : collection of str or "all", optional
+        uORB topic names to load (default ``WANTED``, the canonical sources).
+    strict : bool
+        Raise DamagedLog on any damage instead of reading what can be read.
+
+    Returns
+    -------
+    FlightLog
+        Topics keyed ``name`` (multi_id 0) or ``name[i]``, columns as pyulog names them,
+        ``time_s = timestamp * 1e-6``; ``partial`` when the file is truncated. Damage is
+        also reported with one ``warnings.warn``.
+
+    Raises
+    ------
+    UnknownFormat, DamagedLog, IngestError
+        One line naming the file; never a raw pyulog exception.
+    """
+    p = Path(path)
+    tracked = _TrackedFile(p, _open_checked(p))
+    try:
+        ulog, printed = parse(tracked, topics)
+        issues = _issues(ulog, printed, tracked, p.stat().st_size)
+        log = flightlog(ulog, p, issues, partial=any(i.kind == "truncated" for i in issues))
+    except _Expansion as e:
+        raise DamagedLog(p, str(e), offset=e.offset) from None
+    except Exception as e:  # pyulog raises many unrelated types on damaged input
+        reason = " ".join(str(e).split()) or type(e).__name__
+        raise DamagedLog(p, f"pyulog cannot read it: {reason}") from e
+    finally:
+        tracked.close()
+    if issues and strict:
+        raise DamagedLog(p, issues[0].message, offset=issues[0].offset)
+    if issues:
+        warnings.warn(f"{p}: " + "; ".join(i.message for i in issues), stacklevel=2)
+    return log

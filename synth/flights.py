@@ -1,0 +1,75 @@
+"""Simulated flights for the writers: a ``model.SimulatedSeries`` becomes a ``SimulatedFlight``
+with the aircraft's elevator setup, flown with inputs sized for its short period.
+
+The glue between ``model`` (which simulates) and the writers (``synth.writers``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from indicial.ingest import ElevatorSetup, ServoSetup
+from indicial.model import Aircraft, InputDesign, full_parameters
+from indicial.model.inputs import INPUT_KINDS
+
+from .truth import SimulatedFlight, SysIdRun, TrueManeuver
+
+
+def designs_for(aircraft: Aircraft, kind: str, rng: np.random.Generator) -> InputDesign:
+    """An input of ``kind`` sized for the aircraft's short period, with pilot-like spread.
+
+    Pulse widths follow the short-period frequency (a doublet half-width of about 1.6/w_sp
+    puts its spectral peak there); amplitudes 1.5-3 deg.
+    """
+    if kind not in INPUT_KINDS:
+        raise ValueError(f"maneuver={kind!r}; allowed: {', '.join(INPUT_KINDS)}")
+    w_sp = short_period_estimate(aircraft)
+    amp = float(np.deg2rad(rng.uniform(1.5, 3.0)))
+    if kind == "doublet":
+        return InputDesign(kind="doublet", amplitude=amp, pulse_s=1.6 / w_sp * rng.uniform(0.8, 1.2))
+    if kind == "3211":
+        return InputDesign(kind="3211", amplitude=amp, pulse_s=0.9 / w_sp * rng.uniform(0.8, 1.2))
+    if kind == "chirp":
+        return InputDesign(kind="chirp", amplitude=amp, duration_s=float(rng.uniform(14, 18)),
+                           band_hz=(0.1, 2.0), chirp_law="exponential", fade_s=1.5)
+    return InputDesign(kind="multisine", amplitude=amp, duration_s=12.0, band_hz=(0.15, 2.0), fade_s=0.5, periods=2)
+
+
+def short_period_estimate(aircraft: Aircraft) -> float:
+    """Undamped short-period frequency of the quasi-steady model [rad/s]."""
+    from indicial.model.timesim import steady_state_space
+
+    A = steady_state_space(aircraft, full_parameters(aircraft, "steady")).A
+    return float(np.sqrt(abs(np.linalg.det(A))))
+
+
+def servo_for(aircraft: Aircraft) -> ServoSetup:
+    """The elevator servo of ``aircraft``: output 2, its throw and sign."""
+    elevator = ElevatorSetup(throw_rad=aircraft.elevator_throw_rad, sign=aircraft.elevator_sign)
+    return ServoSetup(channel=2, elevator=elevator)
+
+
+def pwm_quantised(servo: ServoSetup, de: np.ndarray) -> np.ndarray:
+    """The deflection [rad] a PWM servo executes for commanded de: whole us, truncated towards trim.
+
+    A millionth of a microsecond away from trim keeps the writers' own truncation of these
+    values on the same integer.
+    """
+    pwm = servo.pwm_from_command(servo.command_from_de(de))
+    q = servo.pwm_trim + np.trunc(pwm - servo.pwm_trim)
+    q = q + 1e-6 * np.sign(q - servo.pwm_trim)
+    return servo.de_from_command(servo.command_from_pwm(q))
+
+
+def to_flight(aircraft: Aircraft, series: Any, *, seed: int, sysid_chirps: bool) -> SimulatedFlight:
+    """A SimulatedFlight from a model.SimulatedSeries, with the aircraft's elevator."""
+    servo = servo_for(aircraft)
+    runs = tuple(SysIdRun(t_start_s=t0, t_stop_s=t1, f_start_hz=0.1, f_stop_hz=2.0,
+                          magnitude=float(np.max(np.abs(series.channels["de"])) / servo.elevator.throw_rad))
+                 for t0, t1, kind in series.maneuvers if kind == "chirp" and sysid_chirps)
+    return SimulatedFlight(
+        time_s=series.time_s, channels=series.channels,
+        servo=servo, sysid=runs, modes=((0.0, "FBWA"),),
+        maneuvers=tuple(TrueManeuver(t_start_s=t0, t_end_s=t1, input=k) for t0, t1, k in series.maneuvers),
+        seed=seed)
