@@ -6,7 +6,7 @@ On every bundled sample log (``sample_logs/``, one per format), in this process:
    (``open_log`` + ``canonical_channels``), so that the cost per maneuver after ingest
    (grid, detection, spectra, fits) is separated from reading the file;
 2. for every maneuver ``identify_log`` accepted, the fit exactly as ``identify_log`` does it
-   (``OutputErrorEstimator(ac, model=m, free=settings.free).fit(data)`` at the maneuver's
+   (``OutputErrorEstimator(ac, model=m, free=settings.estimator.free).fit(data)`` at the maneuver's
    flight condition, basis built inside): steady, unsteady, and both in turn. The baseline
    is the steady fit of the same maneuver. Targets: both <= 20 ms, unsteady <= 1.5 x steady.
 
@@ -45,7 +45,8 @@ def fit_times(m: Any, aircraft: Any, settings: Any) -> dict[str, float]:
     ac = aircraft.with_flight(FlightCondition(airspeed=m.flight["airspeed_mps"], rho=m.flight["rho_kgm3"]))
 
     def fit(models: tuple[str, ...]) -> Callable[[], Any]:
-        return lambda: {mod: OutputErrorEstimator(ac, model=mod, free=settings.free).fit(m.data) for mod in models}
+        return lambda: {mod: OutputErrorEstimator(ac, model=mod, free=settings.estimator.free).fit(m.data)
+                        for mod in models}
 
     return {"steady": median_time(fit(("steady",)), REPEAT), "unsteady": median_time(fit(("unsteady",)), REPEAT),
             "both": median_time(fit(("steady", "unsteady")), REPEAT)}
@@ -60,14 +61,16 @@ def main() -> None:
 def _main() -> None:
     from indicial.ingest import ElevatorSetup
     from indicial.ingest.registry import canonical_channels, open_log
-    from indicial.pipeline.identify import IdentifySettings, identify_log
+    from indicial.pipeline.identify import identify_log
+    from indicial.pipeline.settings import Settings
 
     ac = _data.aircraft()
-    settings = IdentifySettings()
+    settings = Settings()
     elevator = ElevatorSetup(throw_rad=ac.elevator_throw_rad, sign=ac.elevator_sign)
     logs = _data.sample_logs()
     identify_log(logs[0], ac, settings)  # imports and caches, not timed
-    print(f"identify: sample_logs/, aircraft {_data.AIRCRAFT}, models {', '.join(settings.models)}; {_data.machine()}")
+    print(f"identify: sample_logs/, aircraft {_data.AIRCRAFT}, models {', '.join(settings.estimator.models)}; "
+          f"{_data.machine()}")
     print("1. one log: ingest (open_log + canonical) against the whole identify_log [ms, median of 5]")
     print(f"   {'log':<20} {'man.':>4} {'ingest':>8} {'identify':>9} {'ingest/identify':>16} {'after ingest / man.':>20}")
     per: list[dict[str, float]] = []

@@ -158,7 +158,8 @@ class Progress:
 def _local(tasks: Sequence[tuple], jobs: int, timeout_s: float, on_done: Callable[[TaskOutcome], None]) -> None:
     """Run tasks in up to ``jobs`` child processes at once, each with a time limit."""
     ctx = mp.get_context("fork")
-    pending, running = list(tasks), []
+    pending = list(tasks)
+    running: list[tuple[Any, Any, tuple, float]] = []  # (process, pipe, task, start [s])
     while pending or running:
         while pending and len(running) < jobs:
             args = pending.pop(0)
@@ -295,7 +296,8 @@ def _parquet_bytes(df: Any) -> bytes:
 
 def _npz_bytes(traces: Sequence[FitTrace]) -> bytes:
     buf = io.BytesIO()
-    np.savez(buf, **{k: v for t in traces for k, v in t.arrays().items()})
+    arrays: dict[str, Any] = {k: v for t in traces for k, v in t.arrays().items()}
+    np.savez(buf, **arrays)
     return buf.getvalue()
 
 

@@ -25,7 +25,7 @@ The verdict "present" uses ``ALPHA`` = 0.01 throughout unless the settings
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, Final
+from typing import Any, Final, cast
 
 import numpy as np
 import pandas as pd
@@ -97,8 +97,9 @@ def parameter_stats(df: pd.DataFrame, param: str, *, ratio_level: float = 0.95,
     by_input = {k: {"n": int(g.size), "mean": float(g.mean()),
                     "std": float(g.std(ddof=1)) if g.size > 1 else float("nan")}
                 for k, g in df.groupby("input")[f"{param}_value"]}
-    by_condition = {f"{b * speed_bin_mps:.0f} m/s": {"n": int(g.size), "mean": float(g.mean()),
-                                                  "std": float(g.std(ddof=1)) if g.size > 1 else float("nan")}
+    by_condition = {f"{cast(int, b) * speed_bin_mps:.0f} m/s": {
+                        "n": int(g.size), "mean": float(g.mean()),
+                        "std": float(g.std(ddof=1)) if g.size > 1 else float("nan")}
                     for b, g in pd.Series(v).groupby(groups)}
     return {
         "n": n, "mean": float(np.mean(v)), "std": sd,

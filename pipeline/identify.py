@@ -10,18 +10,18 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from indicial.model import Aircraft, OutputErrorEstimator
+from indicial.model import Aircraft, Estimate, OutputErrorEstimator
 
 from .extract import extract_log
 from .results import LogResult, ManeuverResult, Rejected
-from .settings import Settings
+from .settings import ModelName, Settings
 from .transform import TransformedRecord, transform_record
 
 
-def estimator(aircraft: Aircraft, model: str, settings: Settings) -> OutputErrorEstimator:
+def estimator(aircraft: Aircraft, model: ModelName, settings: Settings) -> OutputErrorEstimator:
     """The output-error estimator the settings describe, for one model at one flight condition."""
     opts = settings.estimator
-    return OutputErrorEstimator(aircraft, model=model, free=opts.free, bounds=opts.bounds_dict,  # type: ignore[arg-type]
+    return OutputErrorEstimator(aircraft, model=model, free=opts.free, bounds=opts.bounds_dict,
                                 max_iter=opts.max_iter, tol=opts.tol, correction_lags=opts.correction_lags,
                                 noise_passes=opts.noise_passes)
 
@@ -29,7 +29,8 @@ def estimator(aircraft: Aircraft, model: str, settings: Settings) -> OutputError
 def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -> ManeuverResult:
     """Every model of the settings fitted to one transformed record."""
     ac = rec.aircraft_at(aircraft)
-    estimates = {mod: estimator(ac, mod, settings).fit(rec.data) for mod in settings.estimator.models}
+    estimates: dict[str, Estimate] = {mod: estimator(ac, mod, settings).fit(rec.data)
+                                      for mod in settings.estimator.models}
     r = rec.record
     return ManeuverResult(index=r.index, t_start_s=r.t_start_s, t_end_s=r.t_end_s, input=r.input,
                           amplitude_rad=r.amplitude_rad, flight=rec.flight, band_hz=rec.band_hz,

@@ -64,7 +64,8 @@ def ratio_chart(params_stats: Mapping[str, Mapping[str, Any]]) -> bytes:
     params = list(params_stats)
     models = sorted({m for v in params_stats.values() for m in v})
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
-    for ax, (key, title) in zip(axes, (("ratio", "conventional Cramer-Rao std"), ("ratio_corrected", "corrected for coloured residuals"))):
+    panels = (("ratio", "conventional Cramer-Rao std"), ("ratio_corrected", "corrected for coloured residuals"))
+    for ax, (key, title) in zip(axes, panels):
         for j, m in enumerate(models):
             x = np.arange(len(params)) + (j - (len(models) - 1) / 2) * 0.35
             r = np.array([params_stats[p][m][key] for p in params])
@@ -109,7 +110,7 @@ def frf_overlay(omega: np.ndarray, measured: np.ndarray, fitted: Mapping[str, np
 
 
 def residual_spectra(omega: np.ndarray, residuals: Mapping[str, np.ndarray], title: str,
-                     noise: Mapping[str, Sequence[float]] | None = None) -> bytes:
+                     noise: Mapping[str, Sequence[float] | np.ndarray] | None = None) -> bytes:
     """|residual| per output and frequency for each model (and the noise floor, if known)."""
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), sharex=True)

@@ -117,7 +117,8 @@ def test_options_reach_the_code_that_uses_them(aircraft):
     wider = extract_log(log, aircraft, Settings(records=RecordOptions(lead_s=2.0)))
     assert all(w.t_start_s <= b.t_start_s for w, b in zip(wider.records, base.records))
     assert any(w.t_start_s < b.t_start_s for w, b in zip(wider.records, base.records))
-    strict = extract_log(log, aircraft, Settings(detection=dataclasses.replace(Settings().detection, max_bank_rad=1e-4)))
+    no_bank = dataclasses.replace(Settings().detection, max_bank_rad=1e-4)
+    strict = extract_log(log, aircraft, Settings(detection=no_bank))
     assert not any(r.accepted for r in strict.records) and any(r.accepted for r in base.records)
     narrow = Settings(band=BandOptions(fixed_hz=(0.3, 1.5)),
                       estimator=EstimatorOptions(models=("steady",), bounds=(("Cmq", (-19.0, -18.0)),)))
