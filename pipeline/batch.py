@@ -42,11 +42,12 @@ class TaskOutcome:
     sha256: str
     ok: bool
     reason: str = ""
-    rows: tuple[dict[str, Any], ...] = ()
-    maneuvers: tuple[dict[str, Any], ...] = ()  # the JSON records of the CLI contract
-    rejected: tuple[Rejected, ...] = ()
-    warnings: tuple[str, ...] = ()
-    traces: tuple[FitTrace, ...] = ()  # empty when skipped: they stay in the part until a report asks
+    rows: tuple[dict[str, Any], ...] = field(default=(), repr=False)
+    maneuvers: tuple[dict[str, Any], ...] = field(default=(), repr=False)  # the JSON records of the CLI contract
+    rejected: tuple[Rejected, ...] = field(default=(), repr=False)
+    warnings: tuple[str, ...] = field(default=(), repr=False)
+    # Empty when skipped: they stay in the part until a report asks for one.
+    traces: tuple[FitTrace, ...] = field(default=(), repr=False)
     skipped: bool = False  # done in an earlier run
 
 
@@ -57,6 +58,11 @@ class BatchResult:
     parts_dir: Path
     elapsed_s: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        skipped = sum(o.skipped for o in self.outcomes)
+        return (f"BatchResult({len(self.outcomes)} logs, {len(self.failed)} failed, {skipped} done earlier, "
+                f"settings {self.settings_sha}, {self.elapsed_s:.1f} s)")
 
     @property
     def failed(self) -> list[TaskOutcome]:

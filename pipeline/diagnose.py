@@ -48,6 +48,11 @@ class DiagnoseResult:
     logs: tuple[str, ...]
     items: tuple[tuple[Any, Aircraft], ...] = field(repr=False)  # (ManeuverData, Aircraft at its condition)
 
+    def __repr__(self) -> str:
+        dg = self.diagnosis
+        return (f"DiagnoseResult({len(self.maneuvers)} maneuvers from {len(self.logs)} logs, base {dg.base}, "
+                f"named {', '.join(dg.named) or 'nothing'})")
+
     def to_dict(self) -> dict[str, Any]:
         doc = self.diagnosis.to_dict()
         doc["maneuvers"] = [m.to_dict() for m in self.maneuvers]

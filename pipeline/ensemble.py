@@ -58,6 +58,10 @@ class EnsembleResult:
     rejected_maneuvers: tuple[tuple[str, Rejected], ...] = field(repr=False)
     batch: BatchResult = field(repr=False)
 
+    def __repr__(self) -> str:
+        return (f"EnsembleResult({self.n_logs} logs, {self.n_maneuvers} maneuvers, {len(self.failed)} failed, "
+                f"aircraft {self.aircraft}, settings {self.settings_sha})")
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "parameters", MappingProxyType(dict(self.parameters)))
         object.__setattr__(self, "verdicts", MappingProxyType(dict(self.verdicts)))

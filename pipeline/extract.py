@@ -62,6 +62,11 @@ class ManeuverRecord:
     time_s: np.ndarray = field(repr=False)
     values: Mapping[str, np.ndarray] = field(repr=False)
 
+    def __repr__(self) -> str:
+        state = "accepted" if self.accepted else f"rejected: {self.reason}"
+        return (f"ManeuverRecord(#{self.index} {self.input}, {self.t_start_s:.2f}-{self.t_end_s:.2f} s, "
+                f"{self.time_s.size} samples, {state})")
+
     @property
     def input(self) -> str:
         return self.detected.input
@@ -112,6 +117,11 @@ class ExtractedLog:
     grid: Resampled = field(repr=False)
     records: tuple[ManeuverRecord, ...]
     issues: tuple[str, ...] = ()
+
+    def __repr__(self) -> str:
+        accepted = sum(r.accepted for r in self.records)
+        return (f"ExtractedLog({Path(self.path).name!r}, {self.format}, {len(self.channels)} channels, "
+                f"{len(self.records)} maneuvers ({accepted} accepted), {len(self.issues)} issues)")
 
     @property
     def t0_s(self) -> float:

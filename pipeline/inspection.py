@@ -65,6 +65,11 @@ class Inspection:
     maneuvers: tuple[DetectedManeuver, ...]
     warnings: tuple[str, ...]
 
+    def __repr__(self) -> str:
+        accepted = sum(m.accepted for m in self.maneuvers)
+        return (f"Inspection({Path(self.file).name!r}, {self.format}, {len(self.channels)} channels, "
+                f"{len(self.maneuvers)} maneuvers ({accepted} accepted), {len(self.warnings)} warnings)")
+
     def to_dict(self) -> dict[str, Any]:
         return {"file": self.file, "format": self.format, "partial": self.partial,
                 "channels": {k: c.to_dict() for k, c in self.channels.items()},

@@ -68,6 +68,10 @@ class ManeuverResult:
     estimates: Mapping[str, Estimate] = field(repr=False)
     data: ManeuverData = field(repr=False)
 
+    def __repr__(self) -> str:
+        return (f"ManeuverResult(#{self.index} {self.input}, {self.t_start_s:.2f}-{self.t_end_s:.2f} s, band "
+                f"{self.band_hz[0]:.2f}-{self.band_hz[1]:.2f} Hz, models {', '.join(self.estimates)})")
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "flight", MappingProxyType(dict(self.flight)))
         object.__setattr__(self, "estimates", MappingProxyType(dict(self.estimates)))
@@ -119,6 +123,9 @@ class FitTrace:
     Y: np.ndarray = field(repr=False)
     residuals: Mapping[str, np.ndarray] = field(repr=False)
     noise_psd: Mapping[str, tuple[float, ...]] = field(repr=False)
+
+    def __repr__(self) -> str:
+        return f"FitTrace(#{self.index}, {self.omega.size} frequencies, models {', '.join(self.residuals)})"
 
     @property
     def data(self) -> ManeuverData:

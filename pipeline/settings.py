@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -168,7 +168,8 @@ class EstimatorOptions:
     free : tuple of str
         Parameters to estimate.
     bounds : tuple of (name, (low, high))
-        Physical bounds of every parameter, in its unit; default ``model.estimate.BOUNDS``.
+        Physical bounds per parameter, in its unit; those not given keep
+        ``model.estimate.BOUNDS`` (the tuple always holds every parameter, in that order).
     max_iter : int
         Levenberg-Marquardt iterations [-].
     tol : float
@@ -190,12 +191,14 @@ class EstimatorOptions:
     def __post_init__(self) -> None:
         object.__setattr__(self, "models", tuple(self.models))
         object.__setattr__(self, "free", tuple(self.free))
-        object.__setattr__(self, "bounds", tuple((k, (float(lo), float(hi))) for k, (lo, hi) in self.bounds))
         if not self.models or any(m not in ("steady", "unsteady") for m in self.models):
             raise SettingsError(f"models={list(self.models)!r} must name steady and/or unsteady")
-        unknown = [p for p in (*self.free, *self.bounds_dict) if p not in PARAMETERS]
+        unknown = [p for p in (*self.free, *dict(self.bounds)) if p not in PARAMETERS]
         if unknown:
             raise SettingsError(f"unknown parameters {unknown}; parameters are {', '.join(PARAMETERS)}")
+        # Merged into the full table, so that equal behaviour gives an equal hash.
+        given = {k: (float(lo), float(hi)) for k, (lo, hi) in self.bounds}
+        object.__setattr__(self, "bounds", tuple({**BOUNDS, **given}.items()))
         for name, (lo, hi) in self.bounds:
             if not lo < hi:
                 raise SettingsError(f"bounds of {name} ({lo}, {hi}) must have low < high")
@@ -280,6 +283,22 @@ class Settings:
     ensemble: EnsembleOptions = field(default_factory=EnsembleOptions)
     diagnose: DiagnoseOptions = field(default_factory=DiagnoseOptions)
     topic_map: TopicMapItems = ()
+
+    def __repr__(self) -> str:  # what differs from the defaults, not the whole tree
+        changed = []
+        for table in fields(self):
+            if table.name == "topic_map":
+                continue
+            mine, default = getattr(self, table.name), getattr(Settings(), table.name)
+            for f in fields(mine):
+                v, d = getattr(mine, f.name), getattr(default, f.name)
+                if f.name == "bounds":
+                    changed += [f"{table.name}.bounds.{k}={b}" for k, b in v if dict(d)[k] != b]
+                elif v != d:
+                    changed.append(f"{table.name}.{f.name}={v!r}")
+        if self.topic_map:
+            changed.append(f"topic_map={', '.join(name for name, _ in self.topic_map)}")
+        return f"Settings({', '.join(changed) or 'defaults'})"
 
     @property
     def topic_map_dict(self) -> dict[str, dict[str, Any]]:

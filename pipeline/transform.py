@@ -41,6 +41,10 @@ class TransformedRecord:
     flight: Mapping[str, float]
     data: ManeuverData
 
+    def __repr__(self) -> str:
+        return (f"TransformedRecord(#{self.record.index} {self.record.input}, band {self.band_hz[0]:.2f}-"
+                f"{self.band_hz[1]:.2f} Hz, {self.data.omega.size} frequencies)")
+
     def aircraft_at(self, aircraft: Aircraft) -> Aircraft:
         """The aircraft at this record's airspeed and density."""
         return aircraft.with_flight(FlightCondition(airspeed=self.flight["airspeed_mps"], rho=self.flight["rho_kgm3"]))
