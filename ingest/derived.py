@@ -46,5 +46,6 @@ def interpolate_quaternions(t_q: npt.ArrayLike, q_wxyz: npt.ArrayLike, t: npt.Ar
     q = np.array(q_wxyz, dtype=float)
     flip = np.cumsum(np.r_[0, (np.sum(q[1:] * q[:-1], axis=1) < 0).astype(int)]) % 2 == 1
     q[flip] *= -1
+    t, t_q = np.asarray(t, dtype=float), np.asarray(t_q, dtype=float)  # np.interp takes float64 anyway
     out = np.stack([np.interp(t, t_q, q[:, i]) for i in range(4)], axis=-1)
     return out / np.linalg.norm(out, axis=-1, keepdims=True)

@@ -26,7 +26,7 @@ def frozen_array(a: npt.ArrayLike, dtype: type = np.float64) -> npt.NDArray:
     # Always a copy: the caller's array stays theirs. A signalling NaN in a damaged log's
     # float32 column must not raise "invalid value" while being widened.
     with np.errstate(invalid="ignore"):
-        arr = np.array(a, dtype=dtype)
+        arr: npt.NDArray = np.array(a, dtype=dtype)
     arr.setflags(write=False)
     return arr
 

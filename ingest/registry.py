@@ -22,7 +22,7 @@ from .flightlog import Channel, FlightLog, FormatName
 ADAPTERS: Final[tuple[FormatName, ...]] = ("mcap", "ulog", "dataflash", "tlog")
 #: suffix -> format, for `simulate --format` and for messages.
 SUFFIXES: Final[dict[str, FormatName]] = {".mcap": "mcap", ".ulg": "ulog", ".bin": "dataflash", ".tlog": "tlog"}
-FORMAT_SUFFIX: Final[dict[FormatName, str]] = {"mcap": ".mcap", "ulog": ".ulg", "dataflash": ".bin", "tlog": ".tlog"}
+FORMAT_SUFFIX: Final[dict[str, str]] = {"mcap": ".mcap", "ulog": ".ulg", "dataflash": ".bin", "tlog": ".tlog"}
 HEAD_BYTES: Final = 64
 
 

@@ -31,9 +31,9 @@ from __future__ import annotations
 import struct
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import cached_property, partial
+from functools import cached_property
 from pathlib import Path
-from typing import Final
+from typing import Final, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -122,7 +122,7 @@ class _Batch:
 def _clock(flight: SimulatedFlight, rate_hz: float, stream: int, jitter_s: float = 200e-6) -> _Times:
     """Jittered record times: TimeUS [us] and the same instants in seconds."""
     us = np.round(flight.sample_times(rate_hz, jitter_s=jitter_s, stream=stream) * 1e6).astype(np.int64)
-    return us, us * 1e-6
+    return us, cast(npt.NDArray[np.float64], us * 1e-6)  # float64; the stubs widen it
 
 
 def _centi(x: npt.ArrayLike) -> npt.NDArray:
@@ -229,9 +229,13 @@ def _modes(flight: SimulatedFlight) -> _Batch:
     return _Batch(spec=_SPECS["MODE"], time_us=us, values=dict(Mode=number, ModeNum=number, Rsn=reason))
 
 
+def _at_zero(n: int) -> npt.NDArray[np.int64]:
+    """TimeUS of ``n`` records written at boot."""
+    return np.zeros(n, dtype=np.int64)
+
+
 def _preamble(flight: SimulatedFlight) -> list[_Batch]:
     """UNIT, MULT, FMTU, PARM and the firmware banner, all at TimeUS 0."""
-    at_zero = partial(np.zeros, dtype=np.int64)
     specs = [s for s in _SPECS.values() if s.name not in ("UNIT", "MULT")]
     params = ap.autopilot_params(flight)
     default = {k: float(v) for k, v in params.items()}
@@ -239,14 +243,14 @@ def _preamble(flight: SimulatedFlight) -> list[_Batch]:
         default.update({f"SERVO{n}_FUNCTION": f, f"SERVO{n}_MIN": 1100, f"SERVO{n}_MAX": 1900,
                         f"SERVO{n}_TRIM": 1500, f"SERVO{n}_REVERSED": 0})
     return [
-        _Batch(spec=_SPECS["UNIT"], time_us=at_zero(len(_UNITS)), values=dict(
+        _Batch(spec=_SPECS["UNIT"], time_us=_at_zero(len(_UNITS)), values=dict(
             Id=[ord(k) for k in _UNITS], Label=[v.encode() for v in _UNITS.values()])),
-        _Batch(spec=_SPECS["MULT"], time_us=at_zero(len(_MULTS)), values=dict(
+        _Batch(spec=_SPECS["MULT"], time_us=_at_zero(len(_MULTS)), values=dict(
             Id=[ord(k) for k in _MULTS], Mult=list(_MULTS.values()))),
-        _Batch(spec=_SPECS["FMTU"], time_us=at_zero(len(specs)), values=dict(
+        _Batch(spec=_SPECS["FMTU"], time_us=_at_zero(len(specs)), values=dict(
             FmtType=[s.type for s in specs], UnitIds=[s.units.encode() for s in specs],
             MultIds=[s.mults.encode() for s in specs])),
-        _Batch(spec=_SPECS["PARM"], time_us=at_zero(len(params)), values=dict(
+        _Batch(spec=_SPECS["PARM"], time_us=_at_zero(len(params)), values=dict(
             Name=[k.encode() for k in params], Value=list(params.values()), Default=[default[k] for k in params])),
         _text_batch([(0, "ArduPlane V4.5.7 (indicial synthetic log)")]),
     ]

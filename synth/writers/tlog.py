@@ -15,7 +15,7 @@ import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -40,9 +40,9 @@ def _times(flight: SimulatedFlight, rate_hz: float, stream: int,
     t = flight.sample_times(rate_hz, jitter_s=500e-6, stream=100 + stream)
     if ms:
         counts = np.round(t * 1e3).astype(np.int64)
-        return counts * 1000, counts * 1e-3
+        return counts * 1000, cast(npt.NDArray[np.float64], counts * 1e-3)  # float64; the stubs widen it
     counts = np.round(t * 1e6).astype(np.int64)
-    return counts, counts * 1e-6
+    return counts, cast(npt.NDArray[np.float64], counts * 1e-6)
 
 
 def _attitude(flight: SimulatedFlight, m: Any) -> _Stream:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -65,7 +66,8 @@ def _fmtu_instances(data: npt.NDArray[np.uint8], walk: Walk) -> dict[int, str]:
     return found
 
 
-def _usable_layouts(raw: Mapping[str, Columns]) -> tuple[dict[str, Columns], list[LogIssue]]:
+def _usable_layouts(raw: Mapping[str, Mapping[str, npt.NDArray | list[str]]]
+                    ) -> tuple[dict[str, Mapping[str, npt.NDArray | list[str]]], list[LogIssue]]:
     """``raw`` without PARM and MSG when their FMT gives the fields ``assemble`` reads another
     kind (a string where a number belongs, an array): those are reported, not read."""
     usable, issues = dict(raw), []
@@ -95,7 +97,7 @@ def _fast_columns(buf: bytes, walk: Walk) -> tuple[dict[str, Columns], dict[str,
         cols: Columns = dict(_decode(data, fmt, walk.offsets(fmt.type)))
         for col, ch in zip(fmt.columns, fmt.format):
             if ch in "nNZ":
-                cols[col] = [fixed_string(bytes(v)) for v in cols[col]]
+                cols[col] = [fixed_string(bytes(v)) for v in cast(npt.NDArray, cols[col])]
         raw[fmt.name] = cols
         instances[fmt.name] = marked.get(fmt.type, default_instance(fmt))
     return raw, instances

@@ -21,7 +21,7 @@ from .walk import index_records
 def _reference_columns(reader: Any) -> tuple[dict[str, Columns], dict[str, str | None]]:
     """Drain ``reader.recv_match`` over the wanted types into numpy columns."""
     rows: dict[str, list[list[object]]] = {}
-    formats: dict[str, object] = {}
+    formats: dict[str, Any] = {}  # pymavlink DFFormat
     while (m := reader.recv_match(type=list(WANTED))) is not None:
         name = m.get_type()
         formats.setdefault(name, m.fmt)

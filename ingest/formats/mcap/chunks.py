@@ -35,7 +35,7 @@ class Gathered:
         order = np.lexsort((np.concatenate(self.keys), log)) if self.keys else np.zeros(0, int)
         sizes = {p.shape[1] for p in self.payloads if isinstance(p, np.ndarray)}
         if len(sizes) == 1 and all(isinstance(p, np.ndarray) for p in self.payloads):
-            return log[order], np.concatenate(self.payloads)[order]  # type: ignore[arg-type]
+            return log[order], np.concatenate(self.payloads)[order]
         flat = [bytes(r) if isinstance(p, np.ndarray) else r for p in self.payloads for r in p]
         return log[order], [flat[i] for i in order]
 
@@ -76,7 +76,7 @@ def _decompress(chunk: Any, limit: Inflation, validate_crc: bool) -> bytes:
             raise Damage("corrupt", "zstd frame larger than its chunk declares")
         raw = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=n)
     elif chunk.compression == "lz4":
-        import lz4.frame
+        import lz4.frame  # type: ignore[import-untyped]
 
         raw = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=n)
     elif chunk.compression == "":

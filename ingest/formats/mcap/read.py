@@ -76,7 +76,7 @@ def _read_open(f: Any, out: Assembly, size: int, wanted: Callable[[str], bool], 
         log_ns, ordered = g.ordered()
         sizes = {len(p) for p in ordered}
         if len(sizes) == 1:  # equal sizes: rows for the vectorised CDR decoder
-            ordered = np.frombuffer(b"".join(ordered), np.uint8).reshape(len(ordered), -1)  # type: ignore[arg-type]
+            ordered = np.frombuffer(b"".join(ordered), np.uint8).reshape(len(ordered), -1)
         messages[cid] = (log_ns, ordered)
     _assemble(out, stream.channels, stream.schemas, messages)
 

@@ -64,7 +64,8 @@ def message_layout(name: str) -> Layout:
     tokens = re.findall(r"(\d*)([a-zA-Z?])", cls.unpacker.format.lstrip("<"))
     if len(tokens) != len(cls.ordered_fieldnames):
         raise ValueError(f"{name}: cannot map struct format {cls.unpacker.format!r} to {cls.ordered_fieldnames}")
-    fields, text = [], []
+    fields: list[tuple[Any, ...]] = []
+    text: list[str] = []
     for (count, ch), fname in zip(tokens, cls.ordered_fieldnames):
         if ch == "s":
             fields.append((fname, f"S{count or 1}"))

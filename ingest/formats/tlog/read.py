@@ -25,7 +25,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Final
+from typing import Any, Final, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -160,7 +160,7 @@ def unwrap_counter(raw: npt.ArrayLike, bits: int) -> npt.NDArray[np.int64]:
         return r
     span = np.int64(1) << bits
     wraps = np.concatenate([[0], np.cumsum(np.diff(r) < -(span // 2))])
-    return r + wraps * span
+    return cast(npt.NDArray[np.int64], r + wraps * span)  # int64 throughout; the stubs widen it
 
 
 def _vehicle(raw: Mapping[str, Mapping[str, Any]]) -> tuple[int, int] | None:
@@ -198,7 +198,7 @@ def _topic(name: str, cols: Mapping[str, Any], offset: float | None) -> Topic | 
     rx = np.asarray(cols["_rx_s"], dtype=np.float64)
     if name in CLOCKS:
         fname, bits, scale = CLOCKS[name]
-        time_s = unwrap_counter(cols[fname], bits) * scale
+        time_s = np.asarray(unwrap_counter(cols[fname], bits) * scale, dtype=np.float64)
     elif offset is not None:
         time_s = rx - offset
     else:
