@@ -46,6 +46,9 @@ class Topic:
     time_s: Float1D
     columns: Mapping[str, npt.NDArray]
 
+    def __repr__(self) -> str:  # columns of arrays would fill a notebook cell
+        return f"Topic({len(self.time_s)} samples; {', '.join(self.columns)})"
+
     def __post_init__(self) -> None:
         t = frozen_array(self.time_s)
         cols = {k: frozen_array(v, np.asarray(v).dtype.type if np.asarray(v).dtype.kind in "iub" else np.float64)
@@ -109,6 +112,11 @@ class FlightLog:
     issues: tuple[LogIssue, ...] = ()
     partial: bool = False
 
+    def __repr__(self) -> str:
+        state = ", partial" if self.partial else ""
+        return (f"FlightLog({self.format} {self.source!r}{state}; {len(self.topics)} topics, "
+                f"{len(self.params)} params, {len(self.issues)} issues)")
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "topics", MappingProxyType(dict(self.topics)))
         object.__setattr__(self, "params", MappingProxyType({k: float(v) for k, v in self.params.items()}))
@@ -150,6 +158,10 @@ class Channel:
     unit: str
     source: str
     estimated: bool = False
+
+    def __repr__(self) -> str:
+        est = ", estimated" if self.estimated else ""
+        return f"Channel({self.name} [{self.unit}], {len(self.time_s)} samples from {self.source}{est})"
 
     def __post_init__(self) -> None:
         t, v = frozen_array(self.time_s), frozen_array(self.values)

@@ -144,6 +144,10 @@ class Aircraft:
     notes: tuple[str, ...] = ()  # choices made where the source gave nothing
     source: str = "<python>"
 
+    def __repr__(self) -> str:  # the full geometry is in to_dict(); this says which aircraft
+        return (f"Aircraft({self.name!r}: wing A={self.wing.aspect_ratio:g} S={self.wing.area:g} m^2, "
+                f"tail S={self.tail.area:g} m^2, l={self.l:.3g} m, U={self.flight.airspeed:g} m/s)")
+
     def __post_init__(self) -> None:
         for name in ("mass", "Iy", "l", "l_t"):
             v = getattr(self, name)

@@ -41,6 +41,11 @@ class ManeuverData:
     de: npt.NDArray[np.complex128]
     Y: npt.NDArray[np.complex128]
 
+    def __repr__(self) -> str:
+        w = self.omega
+        band = f"{w.min():.3g}-{w.max():.3g} rad/s" if w.size else "no frequencies"
+        return f"ManeuverData({w.size} frequencies, {band})"
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "omega", _frozen(self.omega))
         object.__setattr__(self, "de", _frozen(self.de, complex))

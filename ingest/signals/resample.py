@@ -93,6 +93,11 @@ class Resampled:
     rate_hz: float
     gaps: tuple[Gap, ...] = field(default=())
 
+    def __repr__(self) -> str:  # arrays would fill a notebook cell; say what is held
+        span = f"{self.time_s[0]:.2f}-{self.time_s[-1]:.2f} s" if self.time_s.size else "empty"
+        return (f"Resampled({', '.join(self.values)}; {self.time_s.size} samples at {self.rate_hz:g} Hz, "
+                f"{span}, {len(self.gaps)} gaps)")
+
     def __post_init__(self) -> None:
         t = np.array(self.time_s, dtype=np.float64)
         vals = {k: np.array(v, dtype=np.float64) for k, v in self.values.items()}
