@@ -176,7 +176,7 @@ def _rho(log: FlightLog, elevator: ElevatorSetup) -> Channel | None:
                    source=f"ISA density at {alt.source}", estimated=True)
 
 
-#: canonical name -> finders tried in order (shared with mcap_file for PX4-bridge logs)
+#: canonical name -> finders tried in order (shared with the mcap adapter for PX4-bridge logs)
 PX4_FINDERS: Final[Mapping[str, tuple[Finder, ...]]] = MappingProxyType({
     "alpha": (_alpha, _alpha_derived),
     "q": (_q,),

@@ -1,7 +1,7 @@
 """Finding the elevator maneuvers of a flight, classifying them, and vetting them.
 
 ``detect_maneuvers`` works on canonical channels already on one uniform grid
-(``ingest.resample``). It knows nothing about aerodynamics; it looks at the elevator and
+(``ingest.signals.resample``). It knows nothing about aerodynamics; it looks at the elevator and
 at the pitch rate only as signals:
 
 1. **Trim and noise.** The trim of ``de`` is its running median over
@@ -264,7 +264,7 @@ def _flight(time_s: npt.ArrayLike, de: npt.ArrayLike, q: npt.ArrayLike, airspeed
         raise ValueError(f"time_s must be one-dimensional with at least 8 samples, got shape {t.shape}")
     dt = float(t[-1] - t[0]) / (t.size - 1)
     if not dt > 0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
-        raise ValueError("time_s is not a uniform increasing grid; resample first (ingest.resample.resample)")
+        raise ValueError("time_s is not a uniform increasing grid; resample first (ingest.signals.resample)")
     de_a, q_a = _required("de", de, t.size), _required("q", q, t.size)
     de_trim, de_sigma = _trim_and_noise(de_a, dt, opts.trim_window_s)
     q_trim, q_sigma = _trim_and_noise(q_a, dt, opts.trim_window_s)

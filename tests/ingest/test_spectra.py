@@ -315,7 +315,7 @@ def test_band_is_limited_by_coherence_and_bridges_multisine_lines() -> None:
         auto_band(BAND_F, power, coherence=np.zeros_like(BAND_F))
 
 
-# ---- trim removal and windows (ingest.windows) ------------------------------------------------
+# ---- trim removal and windows (ingest.signals.windows) ------------------------------------------------
 
 
 def test_remove_trim_makes_a_transient_from_zero_to_zero() -> None:
