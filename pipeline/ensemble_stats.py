@@ -1,6 +1,6 @@
 """Ensemble statistics: the paper's three problems, tested per parameter and model.
 
-Given one row per maneuver and model (``pipeline.identify.result_rows``):
+Given one row per maneuver and model (``pipeline.results.LogResult.rows``):
 
 1. *Different values under similar conditions.* Within each flight-condition group
    (airspeed bins of ``SPEED_BIN`` m/s), Cochran's homogeneity statistic

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from indicial.model import Aircraft, Estimate, OutputErrorEstimator
 
@@ -52,11 +51,6 @@ def identify_log(path: str | Path, aircraft: Aircraft, settings: Settings | None
     return LogResult(path=str(path), sha256=ext.sha256, format=ext.format, maneuvers=tuple(results),
                      rejected=tuple(rejected), warnings=ext.warnings,
                      channel_sources={k: c.source for k, c in ext.channels.items()})
-
-
-def result_rows(res: LogResult, settings_digest: str) -> list[dict[str, Any]]:
-    """One row per maneuver and model, flat, for Parquet (``LogResult.rows``)."""
-    return res.rows(settings_digest)
 
 
 def identify_many(paths: Sequence[str | Path], aircraft: Aircraft, settings: Settings | None = None) -> list[LogResult]:

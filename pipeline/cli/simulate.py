@@ -27,7 +27,7 @@ def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    from indicial.synth.campaign import parse_effects, simulate_one
+    from indicial.synth import parse_effects, simulate_one
 
     try:
         effects = parse_effects(args.effect or [])
@@ -48,7 +48,7 @@ def add_campaign_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run_campaign(args: argparse.Namespace) -> int:
-    from indicial.synth.campaign import run_campaign as write_campaign
+    from indicial.synth import run_campaign as write_campaign
 
     manifest = write_campaign(Path(args.campaign), Path(args.out),
                               command=f"indicial campaign {args.campaign} --out {args.out}")
