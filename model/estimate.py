@@ -80,6 +80,12 @@ class Estimate:
     on_bound: tuple[str, ...]
     settings: Mapping[str, Any] = field(default_factory=dict)
 
+    def __repr__(self) -> str:  # the values with their corrected std, not the arrays
+        vals = ", ".join(f"{k}={v:.4g}±{self.std_corrected[k]:.2g}" for k, v in self.params.items())
+        flags = "" if self.converged else ", NOT converged"
+        flags += f", on a bound: {', '.join(self.on_bound)}" if self.on_bound else ""
+        return f"Estimate({self.model}: {vals}; {self.omega.size} frequencies{flags})"
+
     def __post_init__(self) -> None:
         for name in ("params", "std", "std_corrected", "fit_percent", "settings"):
             object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))

@@ -39,7 +39,7 @@ def _uniform_dt(time_s: npt.ArrayLike) -> tuple[Float1D, float]:
     dt = float(t[-1] - t[0]) / (t.size - 1)
     if not dt > 0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
         raise ValueError("time_s is not a uniform increasing grid; resample the channels first "
-                         "(ingest.resample.resample)")
+                         "(ingest.signals.resample)")
     return t, dt
 
 
@@ -71,6 +71,12 @@ class ManeuverSpectra:
     dt_s: float
     n_samples: int
 
+    def __repr__(self) -> str:
+        f = self.freq_hz
+        band = f"{f.min():.3g}-{f.max():.3g} Hz" if f.size else "no frequencies"
+        return (f"ManeuverSpectra({', '.join(self.names)}; {f.size} frequencies {band}, "
+                f"record {self.duration_s:.2f} s at {1 / self.dt_s:g} Hz)")
+
     def __post_init__(self) -> None:
         f = _frozen(self.freq_hz, np.float64)
         x = _frozen(self.X, np.complex128)
@@ -100,13 +106,13 @@ def maneuver_spectra(time_s: npt.ArrayLike, values: Mapping[str, npt.ArrayLike],
     Parameters
     ----------
     time_s : (n,) array
-        Uniform time grid of the record [s] (``ingest.resample``).
+        Uniform time grid of the record [s] (``ingest.signals.resample``).
     values : mapping of str to (n,) arrays
         Channels in SI units.
     freq_hz : (n_freq,) array
         Frequencies [Hz]; equally spaced grids are fastest.
     detrend : {"endpoints", "mean", "linear"} or None
-        Trim removal before the transform (``ingest.windows.remove_trim``); None keeps the
+        Trim removal before the transform (``ingest.signals.windows.remove_trim``); None keeps the
         record as it is.
     window : {"rectangular", "hann", "tukey"} or None
         Taper applied after trim removal; None (the default) applies none, since a record
@@ -172,6 +178,13 @@ class FrequencyResponse:
     inputs: tuple[str, ...] = ("de",)
     n_segments: npt.NDArray[np.int64] | int = 1
     segment_s: Float1D | float = float("nan")
+
+    def __repr__(self) -> str:
+        f = self.freq_hz
+        band = f"{f.min():.3g}-{f.max():.3g} Hz" if f.size else "no frequencies"
+        coh = "no coherence" if self.coherence is None else f"coherence {np.median(self.coherence):.2f} median"
+        return (f"FrequencyResponse({', '.join(self.outputs)} / {', '.join(self.inputs)}; "
+                f"{f.size} frequencies {band}, {coh})")
 
     def __post_init__(self) -> None:
         f = _frozen(self.freq_hz, np.float64)
