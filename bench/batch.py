@@ -125,7 +125,8 @@ def _main() -> None:
     results["jobs=2 preimport"] = batches(paths, ac, jobs=2)
     base = results["jobs=1"]
     print(f"1. throughput [maneuvers/s] through run_batch (median of {REPEAT} runs); baseline = jobs=1")
-    print(f"   {'runner':<16} {'logs':>5} {'maneuvers':>10} {'failed':>7} {'wall s':>8} {'man./s':>8} {'vs jobs=1':>10}")
+    print(f"   {'runner':<16} {'logs':>5} {'maneuvers':>10} {'failed':>7} {'wall s':>8} {'man./s':>8} "
+          f"{'vs jobs=1':>10}")
     for name, (wall, man, failed) in results.items():
         print(f"   {name:<16} {len(paths):5d} {man:10d} {failed:7d} {wall:8.2f} {man / wall:8.1f} "
               f"{(man / wall) / (base[1] / base[0]):9.2f}x")

@@ -72,12 +72,13 @@ def _main() -> None:
     print(f"identify: sample_logs/, aircraft {_data.AIRCRAFT}, models {', '.join(settings.estimator.models)}; "
           f"{_data.machine()}")
     print("1. one log: ingest (open_log + canonical) against the whole identify_log [ms, median of 5]")
-    print(f"   {'log':<20} {'man.':>4} {'ingest':>8} {'identify':>9} {'ingest/identify':>16} {'after ingest / man.':>20}")
+    print(f"   {'log':<20} {'man.':>4} {'ingest':>8} {'identify':>9} {'ingest/identify':>16} "
+          f"{'after ingest / man.':>20}")
     per: list[dict[str, float]] = []
     rows = []
     for path in logs:
-        t_ingest = median_time(lambda: canonical_channels(open_log(path), elevator), 5)
-        t_all = median_time(lambda: identify_log(path, ac, settings), 5)
+        t_ingest = median_time(lambda p=path: canonical_channels(open_log(p), elevator), 5)
+        t_all = median_time(lambda p=path: identify_log(p, ac, settings), 5)
         res = identify_log(path, ac, settings)
         n = len(res.maneuvers)
         print(f"   {path.name:<20} {n:4d} {t_ingest * 1e3:8.1f} {t_all * 1e3:9.1f} {t_ingest / t_all:16.2f} "

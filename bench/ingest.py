@@ -225,8 +225,8 @@ def bench_case(case: _data.Case, mb: float) -> dict[str, Any]:
     mem_ref = run_child("reference", case, path)
     print(f"   ({case.name}: {size / MB:.0f} MB, reference {t_ref:.1f} s, fast {t_fast:.2f} s)", file=sys.stderr,
           flush=True)
-    return {"case": case.name, "bytes": size, "t_disk": t_disk, "t_cold": t_cold, "t_ref": t_ref, "t_fast": t_fast, "sys_fast": sys_fast,
-            "sys_ref": sys_ref, "same": same,
+    return {"case": case.name, "bytes": size, "t_disk": t_disk, "t_cold": t_cold, "t_ref": t_ref, "t_fast": t_fast,
+            "sys_fast": sys_fast, "sys_ref": sys_ref, "same": same,
             "peak_fast": mem_fast["peak_rss_bytes"], "peak_ref": mem_ref["peak_rss_bytes"],
             "extra_fast": mem_fast["peak_rss_bytes"] - mem_fast["base_rss_bytes"],
             "extra_ref": mem_ref["peak_rss_bytes"] - mem_ref["base_rss_bytes"], "out_bytes": mem_fast["output_bytes"],
@@ -249,10 +249,12 @@ def _main() -> None:
           f"(INDICIAL_BENCH_MB), {_data.machine()}; {hugepages()}")
     rows = [bench_case(c, mb) for c in _data.CASES]
     print("1. speed [MB of file per s], in this process: reference = the library's plain message loop; (fresh) = "
-          "fast/ref once more, each timed alone in a fresh process; kernel = system share of the fast path's CPU time; cache = read_bytes with the file in the page "
-          "cache (as for both readers); disk = the same with its pages dropped first")
+          "fast/ref once more, each timed alone in a fresh process; kernel = system share of the fast path's CPU "
+          "time; cache = read_bytes with the file in the page cache (as for both readers); disk = the same with "
+          "its pages dropped first")
     print(f"   {'format':<10} {'MB':>6} {'ref MB/s':>9} {'fast MB/s':>10} {'fast/ref':>9} {'target':>7} {'':>8} "
-          f"{'(fresh)':>8} {'kernel':>7} {'cache MB/s':>11} {'fast/cache':>11} {'disk MB/s':>10} {'fast/disk':>10} {'same':>5}")
+          f"{'(fresh)':>8} {'kernel':>7} {'cache MB/s':>11} {'fast/cache':>11} {'disk MB/s':>10} {'fast/disk':>10} "
+          f"{'same':>5}")
     for r in rows:
         size = r["bytes"] / MB
         speed = r["t_ref"] / r["t_fast"]
@@ -261,7 +263,8 @@ def _main() -> None:
                 else f"{'-':>10} {'-':>10}")
         print(f"   {r['case']:<10} {size:6.1f} {size / r['t_ref']:9.2f} {size / r['t_fast']:10.1f} {speed:8.1f}x "
               f"{(f'>={target:g}x' if target else '-'):>7} {verdict(None if target is None else speed >= target):>8} "
-              f"{r['fresh_ref'] / r['fresh_fast']:7.1f}x {r['sys_fast']:7.0%} {size / r['t_disk']:11.0f} {r['t_disk'] / r['t_fast']:11.3f} {cold} {str(r['same']).lower():>5}")
+              f"{r['fresh_ref'] / r['fresh_fast']:7.1f}x {r['sys_fast']:7.0%} {size / r['t_disk']:11.0f} "
+              f"{r['t_disk'] / r['t_fast']:11.3f} {cold} {str(r['same']).lower():>5}")
     print("2. peak resident memory [MB] of a fresh process doing one read + canonical; extra = peak less the "
           "resident set after the reader's imports; bounded: fast extra <= file + 2 * arrays returned")
     print(f"   {'format':<10} {'ref':>6} {'fast':>6} {'ref/fast':>9} {'ref extra':>10} {'fast extra':>11} {'ratio':>7} "
@@ -270,7 +273,8 @@ def _main() -> None:
         extra, extra_ref = r["extra_fast"], r["extra_ref"]
         bound = r["bytes"] + 2 * r["out_bytes"]
         ratio = f"{extra_ref / extra:6.2f}x" if extra > MB else "-"
-        print(f"   {r['case']:<10} {r['peak_ref'] / MB:6.0f} {r['peak_fast'] / MB:6.0f} {r['peak_ref'] / r['peak_fast']:8.2f}x "
+        print(f"   {r['case']:<10} {r['peak_ref'] / MB:6.0f} {r['peak_fast'] / MB:6.0f} "
+              f"{r['peak_ref'] / r['peak_fast']:8.2f}x "
               f"{extra_ref / MB:10.0f} {extra / MB:11.0f} {ratio:>7} {r['out_bytes'] / MB:7.0f} {bound / MB:14.0f} "
               f"{extra / bound:16.2f} {verdict(extra <= bound):>8}")
 
