@@ -42,6 +42,7 @@ from indicial.model.response import PARAMETERS
 
 from indicial import __version__
 
+from .settings_file import SettingsError, read_settings, settings_toml
 from .topic_map import TopicMapItems
 
 TOOL_VERSION = __version__
@@ -53,10 +54,6 @@ ModelName = Literal["steady", "unsteady"]
 TrimMode = Literal["endpoints", "mean", "linear"]
 Interpolation = Literal["linear", "pchip", "makima", "cubic"]
 GapFill = Literal["linear", "nan"]
-
-
-class SettingsError(ValueError):
-    """A settings file or value that cannot be used; the message is one line naming file and key."""
 
 
 def _positive(obj: Any, *names: str) -> None:
@@ -307,14 +304,10 @@ class Settings:
     @classmethod
     def from_toml(cls, path: str | Path) -> Settings:
         """Read a settings file; unknown keys and wrong types raise SettingsError naming file and key."""
-        from .settings_file import read_settings
-
-        return read_settings(Path(path))
+        return read_settings(cls, Path(path))
 
     def to_toml(self) -> str:
         """This tree as TOML text that ``from_toml`` reads back to an equal object."""
-        from .settings_file import settings_toml
-
         return settings_toml(self)
 
     def to_dict(self) -> dict[str, Any]:

@@ -4,6 +4,9 @@ The file's tables are the settings' tables (``[detection]``, ``[records]``, ``[b
 ``[estimator]``, ``[estimator.bounds]``, ``[ensemble]``, ``[diagnose]``, ``[topic_map.<channel>]``);
 a key left out keeps its default. TOML has no null: an option whose default is None is
 set by giving it a value and reset by leaving it out.
+
+The machinery works on any tree of frozen dataclasses: ``settings.py`` passes its class in,
+so that this module never imports it (the arrows point one way).
 """
 
 from __future__ import annotations
@@ -17,12 +20,17 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .settings import Settings, SettingsError
 from .topic_map import topic_map_items
 
+T = typing.TypeVar("T")
 
-def read_settings(path: Path) -> Settings:
-    """The Settings a TOML file describes (``Settings.from_toml``)."""
+
+class SettingsError(ValueError):
+    """A settings file or value that cannot be used; the message is one line naming file and key."""
+
+
+def read_settings(cls: type[T], path: Path) -> T:
+    """The settings tree of class ``cls`` that a TOML file describes (``Settings.from_toml``)."""
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -32,14 +40,14 @@ def read_settings(path: Path) -> Settings:
     except tomllib.TOMLDecodeError as exc:
         raise SettingsError(f"{path}: settings file is not valid TOML ({exc})") from None
     try:
-        return settings_from_dict(data)
+        return settings_from_dict(cls, data)
     except SettingsError as exc:
         raise SettingsError(f"{path}: {exc}") from None
 
 
-def settings_from_dict(data: Mapping[str, Any]) -> Settings:
-    """Settings from nested plain values (as TOML gives them)."""
-    defaults = Settings()
+def settings_from_dict(cls: type[T], data: Mapping[str, Any]) -> T:
+    """A settings tree of class ``cls`` from nested plain values (as TOML gives them)."""
+    defaults = cls()
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
         if key == "topic_map":
@@ -47,11 +55,11 @@ def settings_from_dict(data: Mapping[str, Any]) -> Settings:
                 kwargs[key] = topic_map_items(_table(value, key))
             except (ValueError, TypeError) as exc:
                 raise SettingsError(f"topic_map: {exc}") from None
-        elif key in _fields(Settings):
+        elif key in _fields(cls):
             kwargs[key] = _options(type(getattr(defaults, key)), _table(value, key), key, getattr(defaults, key))
         else:
-            raise SettingsError(f"unknown key {key!r} (known: {', '.join(_fields(Settings))})")
-    return Settings(**kwargs)
+            raise SettingsError(f"unknown key {key!r} (known: {', '.join(_fields(cls))})")
+    return cls(**kwargs)
 
 
 def _fields(cls: type) -> dict[str, dataclasses.Field]:
@@ -129,7 +137,7 @@ def _value(value: Any, hint: Any, where: str) -> Any:
     raise SettingsError(f"{where} cannot be set from a file")  # pragma: no cover - every option has a simple type
 
 
-def settings_toml(settings: Settings) -> str:
+def settings_toml(settings: Any) -> str:
     """TOML text of every option (None values left out: their absence is the default)."""
     lines: list[str] = []
     for f in dataclasses.fields(settings):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import ast
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -120,3 +121,57 @@ def test_every_package_folder_is_installed():
             rel = init.parent.relative_to(ROOT / folder).parts
             found.add(".".join((name, *rel)))
     assert found == set(conf["packages"])
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """Import graph between the project's own modules (relative imports resolved)."""
+    conf = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"]
+    graph: dict[str, set[str]] = {}
+    for name, folder in conf.items():
+        if name == "indicial":
+            continue
+        for path in (ROOT / folder).rglob("*.py"):
+            rel = path.relative_to(ROOT / folder).with_suffix("").parts
+            mod = ".".join((name, *rel)).removesuffix(".__init__")
+            package = mod if path.name == "__init__.py" else mod.rsplit(".", 1)[0]
+            deps = graph.setdefault(mod, set())
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.ImportFrom):
+                    base = node.module or ""
+                    if node.level:
+                        up = package.split(".")[: len(package.split(".")) - node.level + 1]
+                        base = ".".join(up + ([base] if base else []))
+                    if base.startswith("indicial."):
+                        deps.add(base)
+                        deps |= {f"{base}.{a.name}" for a in node.names}
+                elif isinstance(node, ast.Import):
+                    deps |= {a.name for a in node.names if a.name.startswith("indicial.")}
+    return {m: {d for d in deps if d in graph and d != m} for m, deps in graph.items()}
+
+
+def test_cli_is_a_shell_the_library_never_imports():
+    graph = _module_graph()
+    offenders = {m for m, deps in graph.items() if not m.startswith("indicial.pipeline.cli")
+                 and any(d.startswith("indicial.pipeline.cli") for d in deps)}
+    assert not offenders
+
+
+def test_no_import_cycles_between_modules():
+    """Packages' __init__ re-exports are left out: they point down at their own modules."""
+    graph = {m: {d for d in deps if not m.startswith(d + ".")} for m, deps in _module_graph().items()}
+    state: dict[str, int] = {}
+    cycles = []
+
+    def visit(m: str, path: list[str]) -> None:
+        state[m] = 1
+        for d in sorted(graph[m]):
+            if state.get(d) == 1:
+                cycles.append(path[path.index(d):] + [d] if d in path else [m, d])
+            elif d not in state:
+                visit(d, [*path, d])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    assert not cycles
