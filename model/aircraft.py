@@ -168,6 +168,16 @@ class Aircraft:
         """Horizontal tail volume S_t l_t / (S_w c-bar) [-]; 0.5-0.8 is typical of light aircraft."""
         return self.tail.area * self.l_t / (self.wing.area * self.mean_chord)
 
+    @property
+    def predicted_CLq(self) -> float:
+        """The tail's lift due to pitch rate, 2 (S_t/S_w)(l_t/c-bar) CLa_t [per rad, q c/(2U)].
+
+        Pitch rate q gives the tail an angle of attack q l_t / U; the wing's own share, the
+        tail's dynamic-pressure ratio and any effect of q on the downwash are left out
+        (docs/model_terms.md). An estimate from the geometry: the prior a fitted CLq is shown against.
+        """
+        return 2.0 * self.tail.area / self.wing.area * self.l_t / self.mean_chord * self.tail.CLa
+
     def with_flight(self, flight: FlightCondition) -> Aircraft:
         """The same aircraft at another flight condition."""
         return replace(self, flight=flight)

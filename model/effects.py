@@ -28,6 +28,9 @@ class Effect:
         Unit of the value given with ``--effect NAME=VALUE``.
     start : tuple of float
         Starting values of ``params`` when the effect is first fitted.
+    bounds : (float, float)
+        Physical range of the value [unit], for every one of ``params``: a fit is held inside
+        it, and an effect that fits only at or beyond it is not named (``model.diagnose``).
     """
 
     name: str
@@ -35,6 +38,12 @@ class Effect:
     description: str
     unit: str
     start: tuple[float, ...]
+    bounds: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        lo, hi = self.bounds
+        if not lo < hi or not all(lo <= s <= hi for s in self.start):
+            raise ValueError(f"effect {self.name}: bounds {self.bounds} must hold its start {self.start}")
 
     def truth(self, value: float) -> dict[str, float]:
         """Parameter values that put the effect into a simulation's truth at strength ``value``."""
@@ -43,26 +52,39 @@ class Effect:
         return {self.params[0]: value}
 
 
+# Bounds. An indicial factor of 0-2 (1 is the theory; a negative one would be a lift that
+# leads alpha, which no wing has); delays and lags of 0-0.5 s (a lead cannot be a delay, and
+# half a second is an order of magnitude above any servo or sensor); a vane within 5 m of the
+# c.g.; Cm_alphadot <= 0 (the tail's downwash lag damps, for a tail behind the c.g.); CLq and
+# CL_alphadot >= 0 (the tail's lift opposes its downward velocity q l_t; a light aircraft's sum
+# is 3-8, so 30 is far out).
 EFFECTS: Final = MappingProxyType({e.name: e for e in (
-    Effect(name="unsteady", params=("k_lift", "k_downwash"), unit="-", start=(1.0, 1.0),
+    Effect(name="unsteady", params=("k_lift", "k_downwash"), unit="-", start=(1.0, 1.0), bounds=(0.0, 2.0),
            description="indicial lift of wing and tail and indicial downwash at the tail (Eqs. 20-21)"),
-    Effect(name="unsteady_lift", params=("k_lift",), unit="-", start=(1.0,),
+    Effect(name="unsteady_lift", params=("k_lift",), unit="-", start=(1.0,), bounds=(0.0, 2.0),
            description="indicial lift lag of wing and tail (Eq. 1 through Eqs. 20-21)"),
-    Effect(name="downwash_lag", params=("k_downwash",), unit="-", start=(1.0,),
+    Effect(name="downwash_lag", params=("k_downwash",), unit="-", start=(1.0,), bounds=(0.0, 2.0),
            description="indicial downwash at the tail: the wing's wake reaches the tail late (Eq. 9)"),
-    Effect(name="Cmadot", params=("Cmadot",), unit="per rad", start=(-5.0,),
+    Effect(name="Cmadot", params=("Cmadot",), unit="per rad", start=(-5.0,), bounds=(-100.0, 0.0),
            description="quasi-steady alpha-dot pitching moment Cm_alphadot"),
-    Effect(name="input_delay", params=("tau_de",), unit="s", start=(0.02,),
+    Effect(name="CLq", params=("CLq",), unit="per rad", start=(4.0,), bounds=(0.0, 30.0),
+           description="lift due to pitch rate CL_q (the tail's, 2 (S_t/S)(l_t/c) CLa_t, is the prior)"),
+    Effect(name="CLadot", params=("CLadot",), unit="per rad", start=(2.0,), bounds=(0.0, 30.0),
+           description="alpha-dot lift CL_alphadot, with its 1 / (1 - Z_alphadot) factor"),
+    Effect(name="input_delay", params=("tau_de",), unit="s", start=(0.02,), bounds=(0.0, 0.5),
            description="pure time delay between the logged and the actual elevator"),
-    Effect(name="alpha_sensor_delay", params=("tau_alpha",), unit="s", start=(0.02,),
+    Effect(name="alpha_sensor_delay", params=("tau_alpha",), unit="s", start=(0.02,), bounds=(0.0, 0.5),
            description="pure time delay of the angle-of-attack measurement"),
-    Effect(name="q_sensor_delay", params=("tau_q",), unit="s", start=(0.02,),
+    Effect(name="q_sensor_delay", params=("tau_q",), unit="s", start=(0.02,), bounds=(0.0, 0.5),
            description="pure time delay of the pitch-rate measurement"),
-    Effect(name="vane_offset", params=("x_vane",), unit="m", start=(0.5,),
+    Effect(name="vane_offset", params=("x_vane",), unit="m", start=(0.5,), bounds=(-5.0, 5.0),
            description="alpha vane ahead of the c.g.: it reads alpha + x q / U"),
-    Effect(name="alpha_sensor_lag", params=("T_alpha",), unit="s", start=(0.02,),
+    Effect(name="alpha_sensor_lag", params=("T_alpha",), unit="s", start=(0.02,), bounds=(0.0, 0.5),
            description="first-order lag of the angle-of-attack sensor"),
 )})
+
+#: Physical bounds of every parameter an effect frees [its unit] (``model.estimate.BOUNDS`` uses them).
+PARAM_BOUNDS: Final = MappingProxyType({p: e.bounds for e in EFFECTS.values() for p in e.params})
 
 #: The candidates the discrepancy workflow tries ("unsteady" is their union, for simulation).
 CANDIDATES: Final = tuple(n for n in EFFECTS if n != "unsteady")

@@ -34,22 +34,24 @@ import numpy as np
 import numpy.typing as npt
 
 from .aircraft import Aircraft
+from .effects import PARAM_BOUNDS
 from .measurements import FrequencyResponseLike, ManeuverData, response_pair
 from .response import OUTPUTS, PARAMETERS, ModelName, ResponseBasis, StackedBasis, evaluate, full_parameters
 
 PAPER_FOUR: Final = ("CLa_t", "Cmq", "Cmde", "CLde")
 
 #: Physical bounds that keep an iteration out of nonsense; an estimate on a bound is flagged.
-#: Delays and lags cannot be negative: a "lead" would only stand in for some other effect.
-BOUNDS: Final = MappingProxyType({
+#: The parameters an effect frees take the effect's physical bounds (``model.effects``):
+#: delays and lags cannot be negative (a "lead" would only stand in for some other effect),
+#: indicial factors lie in [0, 2], CLq and CLadot are not negative.
+_BASE_BOUNDS: Final = {
     "CLa_w": (0.05, 12.0), "CLa_t": (0.05, 12.0), "deps_dalpha": (0.0, 0.95),
-    "Cmq": (-200.0, 20.0), "Cmde": (-20.0, 20.0), "CLde": (-10.0, 10.0), "Cmadot": (-100.0, 100.0),
-    "k_lift": (-2.0, 4.0), "k_downwash": (-2.0, 4.0), "tau_de": (0.0, 0.5),
-    "tau_alpha": (0.0, 0.5), "tau_q": (0.0, 0.5), "x_vane": (-10.0, 10.0), "T_alpha": (0.0, 1.0),
-})
+    "Cmq": (-200.0, 20.0), "Cmde": (-20.0, 20.0), "CLde": (-10.0, 10.0),
+}
+BOUNDS: Final = MappingProxyType({p: {**_BASE_BOUNDS, **PARAM_BOUNDS}[p] for p in PARAMETERS})
 
 #: Parameters that enter the equations of motion linearly (equation-error start).
-_LINEAR: Final = ("CLa_w", "CLa_t", "CLde", "Cmq", "Cmde", "Cmadot")
+_LINEAR: Final = ("CLa_w", "CLa_t", "CLde", "Cmq", "Cmde", "Cmadot", "CLq", "CLadot")
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -286,7 +288,8 @@ class OutputErrorEstimator:
         Lw, Lt = 1.0 - p["k_lift"] * basis.P_w, 1.0 - p["k_lift"] * basis.P_t
         CLt = p["CLa_t"] * Lt * (1.0 - p["deps_dalpha"] * (1.0 - p["k_downwash"] * basis.Q))
         d = U * np.exp(-s * p["tau_de"])
-        e1 = s * a - q + c["k1"] * ((p["CLa_w"] * Lw + c["sigma"] * CLt) * a + p["CLde"] * d)
+        e1 = s * a - q + c["k1"] * ((p["CLa_w"] * Lw + c["sigma"] * CLt) * a + p["CLq"] * c["c_2U"] * q
+                                    + p["CLadot"] * c["c_2U"] * s * a + p["CLde"] * d)
         e2 = s * q - c["k2"] * (-c["lt_c"] * c["sigma"] * CLt * a + p["Cmq"] * c["c_2U"] * q
                                 + p["Cmadot"] * c["c_2U"] * s * a + p["Cmde"] * d)
         return np.stack([e1, e2])

@@ -2,13 +2,14 @@
 
 With s = i omega, k1 = rho U S_w / (2 m), k2 = rho U^2 S_w c / (2 I_y), sigma = S_t / S_w::
 
-    s alpha = q - k1 { [CLw(s) + sigma CLt(s)] alpha + CLde de }
+    s alpha = q - k1 { [CLw(s) + sigma CLt(s)] alpha + CLq (c/2U) q + CLadot (c/2U) s alpha + CLde de }
     s q     = k2 [ -(l_t/c) sigma CLt(s) alpha + Cmq (c/2U) q + Cmadot (c/2U) s alpha + Cmde de ]
     CLw(s)  = CLa_w (1 - k_lift P_w(s)),          P_w = s y_w / (s + 2 z_w U / c_rw)
     CLt(s)  = CLa_t (1 - k_lift P_t(s)) (1 - deps_dalpha D(s))
     D(s)    = 1 - k_downwash Q(s),  Q = s F (c_rw/U) e^{-s T0} Ei(s T0) + s G / (s + 2 H U / c_rw)
 
-with T0 = (l - c_rw) / U and de delayed by ``tau_de``. The quasi-steady model is
+with T0 = (l - c_rw) / U and de delayed by ``tau_de``. CLq and CLadot are not in the paper
+(docs/model_terms.md); both default to 0, which is the paper's Eq. (18) exactly. The quasi-steady model is
 ``k_lift = k_downwash = 0``; the paper's unsteady model is ``k_lift = k_downwash = 1``.
 The measured outputs add the sensor effects of the discrepancy workflow::
 
@@ -49,6 +50,8 @@ PARAMETERS: Final = MappingProxyType({
     "Cmde": ("per rad", "elevator pitching-moment effectiveness"),
     "CLde": ("per rad", "elevator lift effectiveness"),
     "Cmadot": ("per rad", "alpha-dot pitching moment, with alpha_dot c/(2U)"),
+    "CLq": ("per rad", "lift due to pitch rate, with q c/(2U) (not in the paper)"),
+    "CLadot": ("per rad", "alpha-dot lift, with alpha_dot c/(2U) (not in the paper)"),
     "k_lift": ("-", "fraction of the indicial lift lag of wing and tail (1 = Eq. 1)"),
     "k_downwash": ("-", "fraction of the indicial downwash lag at the tail (1 = Eq. 9)"),
     "tau_de": ("s", "delay of the elevator input"),
@@ -216,13 +219,16 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
     D = 1.0 - p["k_downwash"] * basis.Q
     Ct1 = Lt * (1.0 - p["deps_dalpha"] * D)  # CLt per unit CLa_t
     CLw, CLt = p["CLa_w"] * Lw, p["CLa_t"] * Ct1
-    A11 = s + k1 * (CLw + sig * CLt)
+    # [[A11, -A12], [A21, A22]] (alpha, q) = (b1, b2) de. A11's s (1 + k1 CLadot c/2U) is the
+    # 1 / (1 - Z_alphadot) factor written implicitly; A12 = 1 - Z_q with Z_q = k1 CLq c/2U.
+    A11 = s * (1.0 + k1 * p["CLadot"] * c2U) + k1 * (CLw + sig * CLt)
+    A12 = 1.0 - k1 * p["CLq"] * c2U
     A21 = k2 * lt_c * sig * CLt - k2 * p["Cmadot"] * c2U * s
     A22 = s - k2 * p["Cmq"] * c2U
     delay: npt.NDArray[np.complex128] = np.exp(-s * p["tau_de"])  # numpy's stubs leave exp's dtype open
     b1, b2 = -k1 * p["CLde"] * delay, k2 * p["Cmde"] * delay
-    det = A11 * A22 + A21
-    Ha, Hq = (A22 * b1 + b2) / det, (A11 * b2 - A21 * b1) / det
+    det = A11 * A22 + A12 * A21
+    Ha, Hq = (A22 * b1 + A12 * b2) / det, (A11 * b2 - A21 * b1) / det
     Ma = np.exp(-s * p["tau_alpha"]) / (1.0 + s * p["T_alpha"])
     Mq = np.exp(-s * p["tau_q"])
     xU = p["x_vane"] / c["U"]
@@ -242,7 +248,7 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
     }
     J = np.empty((2, len(free), s.size), dtype=complex)
     for j, name in enumerate(free):
-        dA11 = dA21 = dA22 = db1 = db2 = zero
+        dA11 = dA12 = dA21 = dA22 = db1 = db2 = zero
         if name in dCt:
             dw, dt = dCt[name]
             dA11, dA21 = k1 * (dw + sig * dt), k2 * lt_c * sig * dt
@@ -250,6 +256,10 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
             dA22 = np.full_like(s, -k2 * c2U)
         elif name == "Cmadot":
             dA21 = -k2 * c2U * s
+        elif name == "CLq":
+            dA12 = np.full_like(s, -k1 * c2U)
+        elif name == "CLadot":
+            dA11 = k1 * c2U * s
         elif name == "Cmde":
             db2 = k2 * delay
         elif name == "CLde":
@@ -270,8 +280,8 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
             continue
         else:
             raise KeyError(f"cannot differentiate with respect to {name!r}; parameters are {', '.join(PARAMETERS)}")
-        ddet = dA11 * A22 + A11 * dA22 + dA21
-        dHa = (dA22 * b1 + A22 * db1 + db2 - Ha * ddet) / det
+        ddet = dA11 * A22 + A11 * dA22 + dA12 * A21 + A12 * dA21
+        dHa = (dA22 * b1 + A22 * db1 + dA12 * b2 + A12 * db2 - Ha * ddet) / det
         dHq = (dA11 * b2 + A11 * db2 - dA21 * b1 - A21 * db1 - Hq * ddet) / det
         J[:, j] = np.stack([Ma * (dHa + xU * dHq), Mq * dHq])
     return Response(H=H, jacobian=J, free=tuple(free), gust=G)
@@ -280,14 +290,14 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
 def static_gain(aircraft: Aircraft, params: Mapping[str, float]) -> npt.NDArray[np.float64]:
     """The omega -> 0 limit solved directly from the static equations (a test reference).
 
-    With s = 0: q = k1 (CLa_w + sigma CLa_t (1 - deps)) alpha + k1 CLde de and
-    0 = -(l_t/c) sigma CLa_t (1 - deps) alpha + Cmq (c/2U) q + Cmde de.
+    With s = 0: (1 - k1 CLq c/2U) q = k1 (CLa_w + sigma CLa_t (1 - deps)) alpha + k1 CLde de and
+    0 = -(l_t/c) sigma CLa_t (1 - deps) alpha + Cmq (c/2U) q + Cmde de (CLadot drops out).
     """
     b = ResponseBasis(omega=np.array([0.0]), aircraft=aircraft)
     c = b.constants
     p = params
     CLt0 = p["CLa_t"] * (1.0 - p["deps_dalpha"])
-    M = np.array([[c["k1"] * (p["CLa_w"] + c["sigma"] * CLt0), -1.0],
+    M = np.array([[c["k1"] * (p["CLa_w"] + c["sigma"] * CLt0), -(1.0 - c["k1"] * p["CLq"] * c["c_2U"])],
                   [c["lt_c"] * c["sigma"] * CLt0, -p["Cmq"] * c["c_2U"]]])
     rhs = np.array([-c["k1"] * p["CLde"], p["Cmde"]])
     alpha, q = np.linalg.solve(M, rhs)

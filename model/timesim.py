@@ -69,14 +69,16 @@ def time_response(aircraft: Aircraft, params: Mapping[str, float], de: npt.Array
 def steady_state_space(aircraft: Aircraft, params: Mapping[str, float]) -> signal.StateSpace:
     """The quasi-steady model as x' = A x + B de, x = (alpha, q), y = x.
 
-    Cmadot enters through alpha-dot, which is eliminated with the alpha equation.
+    Cmadot enters through alpha-dot, which is eliminated with the alpha equation; CLadot
+    divides that equation by 1 - Z_alphadot = 1 + k1 CLadot c/(2U), and CLq scales its q.
     """
     b = ResponseBasis(omega=np.array([0.0]), aircraft=aircraft)
     c, p = b.constants, params
     k1, k2, sig, lt_c, c2U = c["k1"], c["k2"], c["sigma"], c["lt_c"], c["c_2U"]
     CL_a = p["CLa_w"] + sig * p["CLa_t"] * (1.0 - p["deps_dalpha"])
     Cm_a = -lt_c * sig * p["CLa_t"] * (1.0 - p["deps_dalpha"])
-    a11, a12, b1 = -k1 * CL_a, 1.0, -k1 * p["CLde"]
+    f = 1.0 + k1 * p.get("CLadot", 0.0) * c2U  # 1 - Z_alphadot
+    a11, a12, b1 = -k1 * CL_a / f, (1.0 - k1 * p.get("CLq", 0.0) * c2U) / f, -k1 * p["CLde"] / f
     ad = k2 * p["Cmadot"] * c2U  # q' gets ad * alpha'
     A = np.array([[a11, a12], [k2 * Cm_a + ad * a11, k2 * p["Cmq"] * c2U + ad * a12]])
     B = np.array([[b1], [k2 * p["Cmde"] + ad * b1]])
@@ -97,9 +99,9 @@ def convolution_response(aircraft: Aircraft, params: Mapping[str, float], de: np
     alpha_{n-j-1}), with w_j the mean of the indicial function A over lag interval j (exact for
     alpha linear between samples). The alpha and q equations are stepped with the trapezoidal
     rule; the current sample enters through w_0, so each step solves a 2 x 2 linear system.
-    Sensor effects, Cmadot and delays are not part of the paper's equations and must be zero.
+    Sensor effects, Cmadot, CLq, CLadot and delays are not part of the paper's equations and must be zero.
     """
-    for k in ("tau_de", "tau_alpha", "tau_q", "x_vane", "T_alpha", "Cmadot"):
+    for k in ("tau_de", "tau_alpha", "tau_q", "x_vane", "T_alpha", "Cmadot", "CLq", "CLadot"):
         if params.get(k, 0.0) != 0.0:
             raise ValueError(f"convolution_response implements Eqs. (10)-(17) only; {k} must be 0")
     de = np.asarray(de, dtype=float)
