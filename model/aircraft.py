@@ -42,7 +42,7 @@ class AircraftConfigError(ValueError):
 
     def __init__(self, source: str, key: str, reason: str) -> None:
         self.source, self.key, self.reason = source, key, reason
-        super().__init__(f"{source}: key {key!r}: {reason}")
+        super().__init__(f"{source}: {reason}" if key == "-" else f"{source}: key {key!r}: {reason}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -205,7 +205,13 @@ class Aircraft:
         try:
             data = tomllib.loads(p.read_text(encoding="utf-8"))
         except FileNotFoundError:
-            raise AircraftConfigError(str(p), "-", "file not found") from None
+            raise AircraftConfigError(str(p), "-", f"neither a preset nor a file; presets are {', '.join(PRESETS)}, "
+                                      "or give the path of an aircraft TOML file") from None
+        except IsADirectoryError:
+            raise AircraftConfigError(str(p), "-", "is a folder; give a preset "
+                                      f"({', '.join(PRESETS)}) or an aircraft TOML file") from None
+        except OSError as exc:
+            raise AircraftConfigError(str(p), "-", f"cannot be read ({exc.strerror or exc})") from None
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise AircraftConfigError(str(p), "-", f"not valid TOML ({exc})") from None
         return _from_mapping(data, str(p))
@@ -312,9 +318,36 @@ def _surface(r: _Reader, sec: str) -> Surface:
         raise AircraftConfigError(r.source, sec, str(exc)) from None
 
 
+#: Physical ranges of the single numbers whose bad values would otherwise surface as a
+#: dataclass's internal message: (low, high, low inclusive, high inclusive, unit). A throw
+#: above 60 deg is no elevator (simulate would fly inputs of tens of degrees).
+_RANGES: Mapping[str, tuple[float, float, bool, bool, str]] = {
+    "mass.mass": (0.0, np.inf, False, False, "kg"), "mass.weight": (0.0, np.inf, False, False, "N"),
+    "mass.Iy": (0.0, np.inf, False, False, "kg m^2"), "geometry.l": (0.0, np.inf, False, False, "m"),
+    "geometry.l_t": (0.0, np.inf, False, False, "m"), "aero.deps_dalpha": (0.0, 1.0, True, False, "[-]"),
+    "flight.airspeed": (1.0, 400.0, False, False, "m/s (true airspeed)"),
+    "flight.rho": (0.01, 2.0, False, False, "kg/m^3"),
+    "elevator.throw_deg": (0.0, 60.0, False, True, "deg (deflection at full travel)"),
+}
+
+
+def _check_ranges(data: Mapping[str, Any], source: str) -> None:
+    """Range errors that name the key, the value and the allowed interval."""
+    for dotted, (lo, hi, lo_in, hi_in, unit) in _RANGES.items():
+        sec, key = dotted.split(".")
+        table = data.get(sec, {})
+        v = table.get(key) if isinstance(table, Mapping) else None
+        if v is None or isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+            continue  # missing or not a number: _Reader.num says so
+        if (v < lo or (v == lo and not lo_in)) or (v > hi or (v == hi and not hi_in)):
+            interval = f"{'[' if lo_in else '('}{lo:g}, {hi:g}{']' if hi_in else ')'}"
+            raise AircraftConfigError(source, dotted, f"{v!r} is out of range; allowed {interval} {unit}")
+
+
 def _from_mapping(data: Mapping[str, Any], source: str) -> Aircraft:
     r = _Reader(data, source)
     r.check_keys()
+    _check_ranges(data, source)
     wing, tail = _surface(r, "wing"), _surface(r, "tail")
     mass = r.num("mass", "mass", "[kg]", required=False)
     if mass is None:

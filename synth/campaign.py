@@ -19,6 +19,7 @@ import numpy as np
 from indicial.ingest.registry import FORMAT_SUFFIX, SUFFIXES
 from indicial.model import Aircraft, FlightCondition, FlightPlan, full_parameters, simulate_flight, truth_overrides
 
+from .checks import check_effect, check_relative, check_repeats, check_sigma_w, confined
 from .flights import designs_for, pwm_quantised, servo_for, to_flight
 from .writers import write_log
 
@@ -53,7 +54,7 @@ def simulate_log(aircraft: Aircraft, spec: LogSpec, out: Path) -> dict[str, Any]
     series = simulate_flight(aircraft, FlightPlan(designs=designs, sigma_w=spec.sigma_w, quiet_s=10.0), truth,
                              seed=spec.seed, actuator=actuator)
     flight = to_flight(aircraft, series, seed=spec.seed, sysid_chirps=(fmt == "dataflash"))
-    path = out / spec.file
+    path = confined(out, spec.file, "file")
     path.parent.mkdir(parents=True, exist_ok=True)
     write_log(flight, path, fmt, **spec.options)
     return {
@@ -74,28 +75,86 @@ def load_campaign(path: Path) -> tuple[Aircraft, list[LogSpec]]:
     effects = {NAME = VALUE}, sigma_w [m/s], seed, airspeed [m/s], options = {writer options}."""
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read campaign ({exc})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read campaign ({getattr(exc, 'strerror', None) or exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not a TOML campaign file ({exc})") from None
+    unknown = sorted(set(data) - {"aircraft", "log", "description", "notes"})
+    if unknown:
+        raise ValueError(f"{path}: unknown key {unknown[0]!r}; allowed: aircraft, log, description, notes")
+    if not isinstance(data.get("log", []), list):
+        raise ValueError(f"{path}: key 'log' must be [[log]] tables")
     aircraft = Aircraft.load(data.get("aircraft", "paper-table3"))
-    specs = []
-    for i, log in enumerate(data.get("log", [])):
-        try:
-            specs.append(LogSpec(file=str(log["file"]), maneuvers=tuple(log["maneuvers"]),
-                                 effects={str(k): float(v) for k, v in log.get("effects", {}).items()},
-                                 sigma_w=float(log.get("sigma_w", 0.5)), seed=int(log.get("seed", i)),
-                                 airspeed=float(log["airspeed"]) if "airspeed" in log else None,
-                                 options=dict(log.get("options", {}))))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"{path}: log {i}: {exc!s} "
-                             "(needs file, maneuvers; optional effects, sigma_w, seed)") from None
+    specs = [_log_spec(path, i, log) for i, log in enumerate(data.get("log", []))]
     if not specs:
         raise ValueError(f"{path}: no [[log]] tables")
     return aircraft, specs
 
 
+_LOG_KEYS = ("file", "maneuvers", "effects", "sigma_w", "seed", "airspeed", "options")
+
+
+def _log_spec(path: Path, i: int, log: Any) -> LogSpec:
+    """One ``[[log]]`` table, every value checked; errors name the file, the log, the key and the value."""
+    from indicial.model.inputs import INPUT_KINDS
+
+    where = f"{path}: log {i}"
+    if not isinstance(log, dict):
+        raise ValueError(f"{where}: must be a [[log]] table")
+    unknown = sorted(set(log) - set(_LOG_KEYS))
+    if unknown:
+        raise ValueError(f"{where}: unknown key {unknown[0]!r}; allowed: {', '.join(_LOG_KEYS)}")
+    for key in ("file", "maneuvers"):
+        if key not in log:
+            raise ValueError(f"{where}: key {key!r} missing (needs file, maneuvers; optional effects, sigma_w, "
+                             "seed, airspeed, options)")
+    file = log["file"]
+    if not isinstance(file, str):
+        raise ValueError(f"{where}: file = {file!r}: must be a file name")
+    check_relative(file, f"{where}: file")  # checked again against --out before writing
+    maneuvers = log["maneuvers"]
+    if isinstance(maneuvers, str) or not isinstance(maneuvers, list) or not maneuvers:
+        raise ValueError(f"{where}: maneuvers = {maneuvers!r}: must be a list of {', '.join(INPUT_KINDS)}")
+    for m in maneuvers:
+        if m not in INPUT_KINDS:
+            raise ValueError(f"{where}: maneuvers: unknown maneuver {m!r}; allowed: {', '.join(INPUT_KINDS)}")
+    effects = log.get("effects", {})
+    if not isinstance(effects, dict):
+        raise ValueError(f"{where}: effects = {effects!r}: must be a table {{NAME = VALUE}}")
+    checked: dict[str, float] = {}
+    for k, v in effects.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"{where}: effects.{k} = {v!r}: must be a number")
+        checked[str(k)] = check_effect(str(k), float(v), f"{where}: effects.{k}")
+    num = {}
+    for key in ("sigma_w", "airspeed"):
+        if key in log:
+            v = log[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f"{where}: {key} = {v!r}: must be a number")
+            num[key] = float(v)
+    if "sigma_w" in num:
+        check_sigma_w(num["sigma_w"], f"{where}: sigma_w")
+    if "airspeed" in num and not 1.0 < num["airspeed"] < 400.0:
+        raise ValueError(f"{where}: airspeed = {num['airspeed']!r}: must be a true airspeed in (1, 400) m/s")
+    seed = log.get("seed", i)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"{where}: seed = {seed!r}: must be a whole number >= 0")
+    options = log.get("options", {})
+    if not isinstance(options, dict):
+        raise ValueError(f"{where}: options = {options!r}: must be a table of writer options")
+    return LogSpec(file=file, maneuvers=tuple(maneuvers), effects=checked, sigma_w=num.get("sigma_w", 0.5),
+                   seed=seed, airspeed=num.get("airspeed"), options=dict(options))
+
+
 def run_campaign(path: Path, out: Path, *, command: str) -> Path:
-    """Write every log of a campaign and ``manifest.json`` beside them."""
+    """Write every log of a campaign and ``manifest.json`` beside them.
+
+    Every ``file`` is checked to stay inside ``out`` before anything is written.
+    """
     aircraft, specs = load_campaign(path)
+    for i, s in enumerate(specs):
+        confined(out, s.file, f"{path}: log {i}: file")
     entries = [simulate_log(aircraft, s, out) for s in specs]
     manifest = {"command": command, "campaign": path.name, "aircraft": aircraft.name,
                 "note": ("truth is the quasi-steady model plus the listed effects, with Dryden turbulence "
@@ -109,14 +168,16 @@ def run_campaign(path: Path, out: Path, *, command: str) -> Path:
 def simulate_one(aircraft: Aircraft, maneuver: str, fmt: str, out: Path, *, seed: int,
                  effects: Mapping[str, float], repeats: int = 4, sigma_w: float = 0.5) -> dict[str, Any]:
     """`indicial simulate`: a log with ``repeats`` maneuvers of one kind."""
+    if out.is_dir():
+        example = out / f"flight{FORMAT_SUFFIX[fmt]}"
+        raise ValueError(f"--out {out}: is a folder; name the log file to write, e.g. {example}")
     if not out.suffix:
         out = out.with_suffix(FORMAT_SUFFIX[fmt])
     if SUFFIXES.get(out.suffix.lower()) != fmt:
         raise ValueError(f"{out}: this format writes {FORMAT_SUFFIX[fmt]} files; name the output accordingly")
-    if repeats < 1:
-        raise ValueError(f"{repeats=} must be at least 1")
-    if sigma_w < 0:
-        raise ValueError(f"--turbulence {sigma_w}: an RMS gust velocity cannot be negative [m/s]")
+    check_repeats(repeats)
+    check_sigma_w(sigma_w, "--turbulence")
+    effects = {k: check_effect(k, v, f"--effect {k}") for k, v in effects.items()}
     spec = LogSpec(file=out.name, maneuvers=tuple([maneuver] * repeats), effects=dict(effects), seed=seed,
                    sigma_w=sigma_w)
     return simulate_log(aircraft, spec, out.parent)
@@ -131,8 +192,11 @@ def parse_effects(items: Sequence[str]) -> dict[str, float]:
         name, sep, value = item.partition("=")
         if not sep or name not in EFFECTS:
             raise ValueError(f"--effect {item!r}: expected NAME=VALUE with NAME one of {', '.join(EFFECTS)}")
+        if name in out:
+            raise ValueError(f"--effect {item!r}: {name} is given twice; give each effect once")
         try:
-            out[name] = float(value)
+            v = float(value)
         except ValueError:
             raise ValueError(f"--effect {item!r}: {value!r} is not a number ({EFFECTS[name].unit})") from None
+        out[name] = check_effect(name, v, "--effect")
     return out

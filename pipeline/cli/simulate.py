@@ -50,8 +50,11 @@ def add_campaign_arguments(p: argparse.ArgumentParser) -> None:
 def run_campaign(args: argparse.Namespace) -> int:
     from indicial.synth import run_campaign as write_campaign
 
-    manifest = write_campaign(Path(args.campaign), Path(args.out),
-                              command=f"indicial campaign {args.campaign} --out {args.out}")
+    try:
+        manifest = write_campaign(Path(args.campaign), Path(args.out),
+                                  command=f"indicial campaign {args.campaign} --out {args.out}")
+    except ValueError as exc:  # the campaign file's checks: one line naming the file, the key and the value
+        raise UsageError(str(exc)) from None
     print(f"wrote the campaign's logs and {manifest}", file=sys.stderr)
     return EXIT_OK
 
