@@ -61,7 +61,9 @@ class Estimate:
     ``params`` holds the free parameters' estimates; ``std`` the conventional Cramer-Rao
     standard deviations and ``std_corrected`` those corrected for coloured residuals;
     ``residuals`` is (output, frequency); ``fit_percent`` is 100 (1 - |v| / |Y|) per output;
-    ``cifer_cost`` the coherence-weighted magnitude/phase cost of CIFER (J < 100 is a good fit).
+    ``cifer_cost`` the coherence-weighted magnitude/phase cost of CIFER (J < 100 is a good fit);
+    ``predicted`` what the geometry predicts for a free parameter that has such a prior (CLq:
+    ``Aircraft.predicted_CLq``), to show beside the fitted value.
     """
 
     model: str
@@ -81,6 +83,7 @@ class Estimate:
     message: str
     on_bound: tuple[str, ...]
     settings: Mapping[str, Any] = field(default_factory=dict)
+    predicted: Mapping[str, float] = field(default_factory=dict)
 
     def __repr__(self) -> str:  # the values with their corrected std, not the arrays
         vals = ", ".join(f"{k}={v:.4g}±{self.std_corrected[k]:.2g}" for k, v in self.params.items())
@@ -89,7 +92,7 @@ class Estimate:
         return f"Estimate({self.model}: {vals}; {self.omega.size} frequencies{flags})"
 
     def __post_init__(self) -> None:
-        for name in ("params", "std", "std_corrected", "fit_percent", "settings"):
+        for name in ("params", "std", "std_corrected", "fit_percent", "settings", "predicted"):
             object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
         for name in ("covariance", "covariance_corrected", "residuals", "omega"):
             arr = np.array(getattr(self, name))
@@ -100,12 +103,18 @@ class Estimate:
     def free(self) -> tuple[str, ...]:
         return tuple(self.params)
 
+    def param_dict(self, name: str) -> dict[str, float]:
+        """One parameter's value, std, corrected std and, where the geometry gives one, ``predicted``."""
+        out = {"value": self.params[name], "std": self.std[name], "std_corrected": self.std_corrected[name]}
+        if name in self.predicted:
+            out["predicted"] = self.predicted[name]
+        return out
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no arrays)."""
         return {
             "model": self.model,
-            "params": {k: {"value": v, "std": self.std[k], "std_corrected": self.std_corrected[k]}
-                       for k, v in self.params.items()},
+            "params": {k: self.param_dict(k) for k in self.params},
             "cost": self.cost, "converged": self.converged, "iterations": self.iterations,
             "message": self.message, "fit_percent": dict(self.fit_percent), "cifer_cost": self.cifer_cost,
             "on_bound": list(self.on_bound), "settings": dict(self.settings),
@@ -392,7 +401,7 @@ class OutputErrorEstimator:
             std_corrected=dict(zip(self.free, map(float, std_c))), cost=float(np.sum(np.abs(v) ** 2 * Wk)),
             residuals=v, omega=basis.omega, noise_psd=(float(S[0, 0]), float(S[1, 0])), fit_percent=fitp,
             cifer_cost=cifer_cost(Y / U, resp.H, coherence), iterations=iterations, converged=converged,
-            message=message, on_bound=on_bound,
+            message=message, on_bound=on_bound, predicted=predicted_values(self.aircraft, self.free),
             settings={"model": self.model, "free": list(self.free),
                       "fixed": {k: v for k, v in self.base.items() if k not in self.free},
                       "omega_min": float(np.min(basis.omega)), "omega_max": float(np.max(basis.omega)),
@@ -404,6 +413,11 @@ class OutputErrorEstimator:
         if self.strict and not converged:
             raise NotConverged(f"{self.model} fit did not converge: {message}")
         return est
+
+
+def predicted_values(aircraft: Aircraft, free: Sequence[str]) -> dict[str, float]:
+    """The geometric priors of the free parameters that have one (docs/model_terms.md)."""
+    return {"CLq": aircraft.predicted_CLq} if "CLq" in free else {}
 
 
 def _lag1_correlation(v: np.ndarray, W: np.ndarray) -> float:

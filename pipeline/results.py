@@ -82,8 +82,7 @@ class ManeuverResult:
             "log": log, "index": self.index, "t_start_s": self.t_start_s, "t_end_s": self.t_end_s,
             "input": self.input, "amplitude_rad": self.amplitude_rad, "flight": dict(self.flight),
             "band_hz": list(self.band_hz),
-            "models": {m: {"params": {k: {"value": e.params[k], "std": e.std[k], "std_corrected": e.std_corrected[k]}
-                                      for k in e.params},
+            "models": {m: {"params": {k: e.param_dict(k) for k in e.params},
                            "cost": e.cost, "converged": e.converged, "fit_percent": dict(e.fit_percent),
                            "cifer_cost": e.cifer_cost, "message": e.message}
                        for m, e in self.estimates.items()},
@@ -159,6 +158,7 @@ class LogResult:
     rejected: tuple[Rejected, ...] = ()
     warnings: tuple[str, ...] = ()
     channel_sources: Mapping[str, str] = field(default_factory=dict)
+    partial: bool = False  # truncated or damaged: read up to the damage
 
     def __repr__(self) -> str:
         return (f"LogResult({Path(self.path).name!r}, {self.format}, {len(self.maneuvers)} maneuvers, "
@@ -174,12 +174,16 @@ class LogResult:
                     "t_start_s": m.t_start_s, "t_end_s": m.t_end_s, "input": m.input, "amplitude_rad": m.amplitude_rad,
                     "airspeed_mps": m.flight["airspeed_mps"], "rho_kgm3": m.flight["rho_kgm3"],
                     "altitude_m": m.flight["altitude_m"], "band_lo_hz": m.band_hz[0], "band_hi_hz": m.band_hz[1],
-                    "model": model, "converged": e.converged, "cost": e.cost, "cifer_cost": e.cifer_cost,
+                    "partial": self.partial,
+                    "model": model, "converged": e.converged, "on_bound": ",".join(e.on_bound),
+                    "cost": e.cost, "cifer_cost": e.cifer_cost,
                     "fit_alpha_pct": e.fit_percent["alpha"], "fit_q_pct": e.fit_percent["q"],
                     "tool_version": TOOL_VERSION, "settings_sha": settings_digest,
                 }
                 for k in e.params:
                     row[f"{k}_value"], row[f"{k}_std"], row[f"{k}_std_corrected"] = (
                         e.params[k], e.std[k], e.std_corrected[k])
+                    if k in e.predicted:  # the geometry's value beside the fitted one (CLq)
+                        row[f"{k}_predicted"] = e.predicted[k]
                 rows.append(row)
         return rows
