@@ -13,13 +13,14 @@ from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
-from indicial.ingest import Channel, ElevatorSetup
+from indicial.ingest import REQUIRED, Channel, ElevatorSetup, FlightLog, IngestError, MissingChannel, ReadOptions
 from indicial.ingest.registry import canonical_channels, open_log, sysid_windows
 from indicial.ingest.signals import Maneuver, detect_maneuvers, resample
-from indicial.ingest.signals.resample import Resampled
+from indicial.ingest.signals.resample import Resampled, usable_samples
 from indicial.model import Aircraft
 
 from .settings import RecordOptions, Settings
+from .usable import usable_channels, usable_windows
 
 #: Channels brought onto the common grid; the others are listed by inspect but not used.
 GRID_CHANNELS = ("alpha", "q", "de", "airspeed", "rho", "altitude", "phi")
@@ -107,6 +108,16 @@ class ExtractedLog:
         Every detected maneuver in time order, rejected ones included.
     issues : tuple of str
         The adapter's notes about the log (``kind: message``).
+    checks : tuple of str
+        What was left out or cut so that the log could be used (``pipeline.usable``).
+    missing : mapping of str to str
+        Each required channel (alpha, q, de) that did not resolve, and why; only ever
+        non-empty from ``extract_log(..., require=False)``.
+    t0_s : float
+        First usable sample of any channel [s, log clock]: inspect's time origin.
+    streams : mapping of str to (float, int)
+        Each topic of the log: median sample rate [Hz] (0 with fewer than two samples) and
+        sample count.
     """
 
     path: str
@@ -117,6 +128,10 @@ class ExtractedLog:
     grid: Resampled = field(repr=False)
     records: tuple[ManeuverRecord, ...]
     issues: tuple[str, ...] = ()
+    checks: tuple[str, ...] = ()
+    missing: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
+    t0_s: float = 0.0
+    streams: Mapping[str, tuple[float, int]] = field(default_factory=lambda: MappingProxyType({}))
 
     def __repr__(self) -> str:
         accepted = sum(r.accepted for r in self.records)
@@ -124,30 +139,71 @@ class ExtractedLog:
                 f"{len(self.records)} maneuvers ({accepted} accepted), {len(self.issues)} issues)")
 
     @property
-    def t0_s(self) -> float:
-        """First sample of any channel [s, log clock]: inspect's time origin."""
-        return min(float(c.time_s[0]) for c in self.channels.values() if c.time_s.size)
-
-    @property
     def warnings(self) -> tuple[str, ...]:
-        """The log's issues and the grid channels that are estimates rather than measurements."""
-        return self.issues + tuple(f"{k} is {c.source}" for k, c in self.channels.items()
-                                   if c.estimated and k in self.grid.values)
+        """The log's issues, what was left out, and the grid channels that are estimates rather than measurements."""
+        return self.issues + self.checks + tuple(f"{k} is {c.source}" for k, c in self.channels.items()
+                                                 if c.estimated and k in self.grid.values)
 
 
-def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None = None) -> ExtractedLog:
-    """Open a log and cut it into maneuver records (see the module notes)."""
+def _empty_grid(rate_hz: float) -> Resampled:
+    return Resampled(time_s=np.zeros(0), values={}, sources={}, rate_hz=rate_hz)
+
+
+def _why_missing(log: FlightLog, elevator: ElevatorSetup, name: str, settings: Settings) -> str:
+    """The adapter's own reason why required channel ``name`` did not resolve."""
+    try:
+        canonical_channels(log, elevator, topic_map=settings.topic_map_dict, options=ReadOptions(required=(name,)))
+    except MissingChannel as exc:
+        return exc.reason
+    return "no source"  # pragma: no cover - it resolved a moment ago with required=()
+
+
+def stream_rates(log: FlightLog) -> dict[str, tuple[float, int]]:
+    """Each topic of the log: median sample rate [Hz] (0 with fewer than two samples) and sample count."""
+    out = {}
+    for name, topic in sorted(log.topics.items()):
+        steps = np.diff(np.sort(topic.time_s[np.isfinite(topic.time_s)]))
+        steps = steps[steps > 0]
+        out[name] = (round(float(1.0 / np.median(steps)), 2) if steps.size else 0.0, int(topic.time_s.size))
+    return out
+
+
+def _first_sample(chans: Mapping[str, Channel]) -> float:
+    firsts = [float(t[0]) for t in (usable_samples(c)[0] for c in chans.values()) if t.size]
+    return min(firsts) if firsts else 0.0
+
+
+def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None = None, *,
+                require: bool = True) -> ExtractedLog:
+    """Open a log and cut it into maneuver records (see the module notes).
+
+    With ``require`` (identify, ensemble, diagnose) a log without alpha, q or de, or whose
+    channels share no time, raises an IngestError; without it (inspect) such a log gives
+    no records, the reasons in ``missing`` and ``checks``.
+    """
     settings = settings or Settings()
     opts = settings.records
     log = open_log(path, topic_map=settings.topic_map_dict)
     elevator = ElevatorSetup(throw_rad=aircraft.elevator_throw_rad, sign=aircraft.elevator_sign)
-    chans = canonical_channels(log, elevator, topic_map=settings.topic_map_dict)
-    grid = resample({k: chans[k] for k in GRID_CHANNELS if k in chans}, opts.rate_hz, max_gap_s=opts.max_gap_s,
-                    interpolation=opts.interpolation, gap_fill=opts.gap_fill)
+    chans = canonical_channels(log, elevator, topic_map=settings.topic_map_dict,
+                               options=None if require else ReadOptions(required=()))
+    missing = {k: _why_missing(log, elevator, k, settings) for k in REQUIRED if k not in chans}
+    t0 = _first_sample(chans)
+    usable = usable_channels({k: chans[k] for k in GRID_CHANNELS if k in chans}, t0)
+    checks = list(usable.warnings)
+    if usable.span_s is None and require:
+        raise IngestError(path, checks[-1] if checks else "no usable channel")
+    grid = _empty_grid(opts.rate_hz) if usable.span_s is None else resample(
+        dict(usable.channels), opts.rate_hz, max_gap_s=opts.max_gap_s, interpolation=opts.interpolation,
+        gap_fill=opts.gap_fill)
     t = grid.time_s
-    found = detect_maneuvers(t, grid["de"], grid["q"], airspeed=grid.values.get("airspeed"),
-                             phi=grid.values.get("phi"), sysid_windows=tuple(sysid_windows(log)),
-                             options=settings.detection)
+    found: tuple[Maneuver, ...] = ()
+    if "de" in grid.values and "q" in grid.values and t.size >= 2:
+        windows, said = usable_windows(sysid_windows(log), (float(t[0]), float(t[-1])), t0)
+        checks += said
+        found = detect_maneuvers(t, grid["de"], grid["q"], airspeed=grid.values.get("airspeed"),
+                                 phi=grid.values.get("phi"), sysid_windows=tuple(windows),
+                                 options=settings.detection)
     records = []
     for i, (m, (start, end)) in enumerate(zip(found, record_spans(found, float(t[0]), float(t[-1]), opts))):
         sel = (t >= start) & (t <= end)
@@ -155,7 +211,9 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
         records.append(ManeuverRecord(index=i, detected=m, t_start_s=start, t_end_s=end, time_s=t[sel], values=values))
     return ExtractedLog(path=str(path), sha256=file_sha256(path), format=log.format, partial=log.partial,
                         channels=MappingProxyType(dict(chans)), grid=grid, records=tuple(records),
-                        issues=tuple(f"{i.kind}: {i.message}" for i in log.issues))
+                        issues=tuple(f"{i.kind}: {i.message}" for i in log.issues), checks=tuple(checks),
+                        missing=MappingProxyType(missing), t0_s=t0,
+                        streams=MappingProxyType(stream_rates(log)))
 
 
 def record_spans(found: Sequence[Maneuver], t_first: float, t_last: float,

@@ -8,11 +8,12 @@ response settled) on a clock that starts at the log's first sample.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from indicial.ingest import CANONICAL
 from indicial.model import Aircraft
 
 from .extract import ExtractedLog, extract_log
@@ -64,6 +65,11 @@ class Inspection:
     channels: Mapping[str, ChannelSummary]
     maneuvers: tuple[DetectedManeuver, ...]
     warnings: tuple[str, ...]
+    #: each canonical channel the log did not resolve, and why
+    missing: Mapping[str, str] = field(default_factory=dict)
+    #: each topic (message type, ULog/MCAP topic) of the log: its median sample rate [Hz]
+    #: and sample count
+    streams: Mapping[str, tuple[float, int]] = field(default_factory=dict)
 
     def __repr__(self) -> str:
         accepted = sum(m.accepted for m in self.maneuvers)
@@ -73,12 +79,14 @@ class Inspection:
     def to_dict(self) -> dict[str, Any]:
         return {"file": self.file, "format": self.format, "partial": self.partial,
                 "channels": {k: c.to_dict() for k, c in self.channels.items()},
+                "missing": dict(self.missing),
+                "streams": {k: {"rate_hz": r, "samples": n} for k, (r, n) in self.streams.items()},
                 "maneuvers": [m.to_dict() for m in self.maneuvers], "warnings": list(self.warnings)}
 
 
 def inspect_log(path: str | Path, aircraft: Aircraft, settings: Settings | None = None) -> Inspection:
-    """Channels, detected maneuvers and warnings of one log."""
-    return inspection(extract_log(path, aircraft, settings), str(path))
+    """Channels, detected maneuvers and warnings of one log; a log lacking alpha, q or de is still listed."""
+    return inspection(extract_log(path, aircraft, settings, require=False), str(path))
 
 
 def inspection(ext: ExtractedLog, file: str) -> Inspection:
@@ -96,10 +104,14 @@ def inspection(ext: ExtractedLog, file: str) -> Inspection:
             accepted=m.accepted, reason=m.reason,
             flight={"airspeed_mps": mean("airspeed", sel), "rho_kgm3": mean("rho", sel),
                     "altitude_m": mean("altitude", sel)}))
-    warnings = list(ext.issues)
+    warnings = list(ext.issues) + list(ext.checks)
     warnings += [f"{k} is {c.source}" for k, c in ext.channels.items() if c.estimated]
-    warnings += [f"gap in {g.channel} from {g.t0 - t0:.2f} s to {g.t1 - t0:.2f} s" for g in getattr(grid, "gaps", ())]
+    warnings += [f"gap in {g.channel} from {g.t0_s - t0:.2f} s to {g.t1_s - t0:.2f} s" for g in grid.gaps]
+    missing = {k: ext.missing.get(k, "no source in this log") for k in CANONICAL if k not in ext.channels}
+    if ext.missing:
+        warnings.append(f"no {', '.join(ext.missing)}: no maneuver can be identified in this log")
     channels = {k: ChannelSummary(rate_hz=round(c.rate_hz, 2), unit=c.unit, source=c.source, estimated=c.estimated)
                 for k, c in ext.channels.items()}
     return Inspection(file=file, format=ext.format, partial=ext.partial, channels=channels,
-                      maneuvers=tuple(maneuvers), warnings=tuple(warnings))
+                      maneuvers=tuple(maneuvers), warnings=tuple(warnings), missing=missing,
+                      streams=dict(ext.streams))

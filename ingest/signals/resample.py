@@ -119,16 +119,22 @@ class Resampled:
             raise KeyError(f"no channel {name!r}; resampled channels: {', '.join(self.values)}") from None
 
 
-def _clean(ch: Channel) -> tuple[Float1D, Float1D]:
-    """Finite samples in time order, one per time stamp."""
+def usable_samples(ch: Channel) -> tuple[Float1D, Float1D]:
+    """The samples ``resample`` uses: finite, in time order, one per time stamp (maybe fewer than 2)."""
     ok = np.isfinite(ch.time_s) & np.isfinite(ch.values)
     t, v = ch.time_s[ok], ch.values[ok]
     order = np.argsort(t, kind="stable")
     t, v = t[order], v[order]
-    keep = np.concatenate(([True], np.diff(t) > 0))  # a repeated stamp keeps its first sample
-    if keep.sum() < 2:
-        raise ValueError(f"channel {ch.name!r} has {int(keep.sum())} usable samples; need at least 2")
+    keep = np.concatenate(([True], np.diff(t) > 0)) if t.size else np.zeros(0, bool)  # a repeated stamp keeps its first
     return t[keep], v[keep]
+
+
+def _clean(ch: Channel) -> tuple[Float1D, Float1D]:
+    """``usable_samples``, at least two of them."""
+    t, v = usable_samples(ch)
+    if t.size < 2:
+        raise ValueError(f"channel {ch.name!r} has {t.size} usable samples; need at least 2")
+    return t, v
 
 
 def _native_rate(t: Float1D) -> float:

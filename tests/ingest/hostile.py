@@ -101,7 +101,11 @@ def mcap_records(data: bytes) -> list[int]:
 @cache
 def record_starts(name: str) -> tuple[int, ...]:
     """Byte offsets where the seed's records (messages, packets, top-level MCAP records) start."""
-    data = seed(name)
+    return starts_of(name, seed(name))
+
+
+def starts_of(name: str, data: bytes) -> tuple[int, ...]:
+    """Byte offsets where the records of the clean log ``data`` of format ``name`` start."""
     if name == "dataflash":
         return tuple(index_records(data, "seed").starts.tolist())
     if name == "tlog":
@@ -320,15 +324,17 @@ _CRAFT: Final = {
 }
 
 
-def mutate(name: str, data: bytes, ops: Sequence[Op]) -> bytes:
+def mutate(name: str, data: bytes, ops: Sequence[Op], starts: Sequence[int] | None = None) -> bytes:
     """``data`` (the seed ``name`` or a mutation of it) after ``ops`` in order.
 
     Each op is ``(kind, where, seed)``: ``where`` is taken modulo the current size (crafted
     kinds: modulo the seed's record count, a record boundary), ``seed`` draws everything else.
+    ``starts`` are the record offsets crafted kinds aim at: the seed's by default, or those
+    of another clean log of the same format (``starts_of``) when ``data`` is one.
     """
     d = bytearray(data)
     header, record = _CRAFT[name]
-    starts = record_starts(name)
+    starts = record_starts(name) if starts is None else starts
     for kind, where, op_seed in ops:
         rng = random.Random(op_seed)
         if not d:

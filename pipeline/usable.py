@@ -1,0 +1,124 @@
+"""What part of a log can be used: channels and SYSID windows checked before the grid is built.
+
+Logs written by other code (real firmware, other simulators, damaged files) hold things the
+resampler and the detector refuse: a channel with one sample, time going backwards, a clock
+that jumps by hours, a channel that stops mid-flight, a SYSID start with no end. Each is
+turned here into a warning and a smaller usable part, so that a command reports what it
+found instead of failing:
+
+* samples are taken finite and in time order (``resample``'s own rule), and a channel with
+  fewer than two is left out;
+* a pause longer than ``CLOCK_JUMP_S`` in every core channel is a clock jump, not a gap:
+  only the stretch holding most samples is used;
+* the grid spans the time the core channels (alpha, q, de: those present) share; another
+  channel that covers less than ``MIN_COVER`` of it is left out, so that it cannot shorten
+  the record (the aircraft file's flight condition stands in for it);
+* SYSID windows of no length are dropped, and those reaching past the grid are cut to it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from indicial.ingest import Channel
+from indicial.ingest.signals.resample import usable_samples
+
+#: A pause [s] longer than this in every core channel is taken as a clock jump (a reset or a
+#: corrupted stamp), not as a gap in the flight: no aircraft log pauses all its sensors a minute.
+CLOCK_JUMP_S = 60.0
+#: A non-core channel must cover this share of the core channels' common span to be used [-].
+MIN_COVER = 0.9
+#: The channels the grid is built around (those the log has).
+CORE = ("alpha", "q", "de")
+
+
+@dataclass(frozen=True, kw_only=True)
+class UsableChannels:
+    """The channels to put on the grid, the span they share [s] (None: none) and what was done."""
+
+    channels: Mapping[str, Channel]
+    span_s: tuple[float, float] | None
+    warnings: tuple[str, ...]
+
+
+def _clip(ch: Channel, t: np.ndarray, v: np.ndarray, lo: float, hi: float) -> Channel:
+    sel = (t >= lo) & (t <= hi)
+    return dataclasses.replace(ch, time_s=t[sel], values=v[sel])
+
+
+def usable_channels(channels: Mapping[str, Channel], t0_s: float) -> UsableChannels:
+    """The usable part of ``channels`` (module notes); times in warnings are [s] from ``t0_s``."""
+    warnings: list[str] = []
+    kept: dict[str, Channel] = {}
+    for k, ch in channels.items():
+        t, v = usable_samples(ch)
+        raw = ch.time_s[np.isfinite(ch.time_s)]
+        back = int(np.count_nonzero(np.diff(raw) < 0))
+        if back:
+            warnings.append(f"time goes backwards {back} times in {k} ({ch.source}); its samples are taken "
+                            "in time order")
+        if t.size < 2:
+            warnings.append(f"{k} ({ch.source}) has {t.size} usable samples; not used")
+            continue
+        kept[k] = dataclasses.replace(ch, time_s=t, values=v)
+    core = [k for k in CORE if k in kept] or list(kept)
+    if not core:
+        return UsableChannels(channels={}, span_s=None, warnings=tuple(warnings))
+    stamps = np.sort(np.concatenate([kept[k].time_s for k in core]))
+    jumps = np.flatnonzero(np.diff(stamps) > CLOCK_JUMP_S)
+    if jumps.size:
+        edges = np.concatenate(([0], jumps + 1, [stamps.size]))
+        best = int(np.argmax(np.diff(edges)))
+        lo, hi = float(stamps[edges[best]]), float(stamps[edges[best + 1] - 1])
+        share = 100.0 * (edges[best + 1] - edges[best]) / stamps.size
+        warnings.append(f"the clock jumps {jumps.size} times (first from {stamps[jumps[0]] - t0_s:.2f} s to "
+                        f"{stamps[jumps[0] + 1] - t0_s:.2f} s); only {lo - t0_s:.2f}-{hi - t0_s:.2f} s is used "
+                        f"({share:.0f} % of the samples)")
+        for k in list(kept):
+            clipped = _clip(kept[k], kept[k].time_s, kept[k].values, lo, hi)
+            if clipped.time_s.size < 2:
+                warnings.append(f"{k} ({clipped.source}) has no samples in {lo - t0_s:.2f}-{hi - t0_s:.2f} s; "
+                                "not used")
+                del kept[k]
+            else:
+                kept[k] = clipped
+        core = [k for k in core if k in kept]
+    first = max(float(kept[k].time_s[0]) for k in core)
+    last = min(float(kept[k].time_s[-1]) for k in core)
+    if not last > first:
+        spans = ", ".join(f"{k} {kept[k].time_s[0] - t0_s:.2f}-{kept[k].time_s[-1] - t0_s:.2f} s" for k in core)
+        warnings.append(f"{', '.join(core)} share no time span ({spans})")
+        return UsableChannels(channels={k: kept[k] for k in core}, span_s=None, warnings=tuple(warnings))
+    for k in [k for k in kept if k not in core]:
+        t = kept[k].time_s
+        cover = (min(float(t[-1]), last) - max(float(t[0]), first)) / (last - first)
+        if cover < MIN_COVER:
+            warnings.append(f"{k} ({kept[k].source}) covers only {t[0] - t0_s:.2f}-{t[-1] - t0_s:.2f} s of the "
+                            f"{first - t0_s:.2f}-{last - t0_s:.2f} s that {', '.join(core)} share; not used")
+            del kept[k]
+    return UsableChannels(channels=kept, span_s=(first, last), warnings=tuple(warnings))
+
+
+def usable_windows(windows: Sequence[tuple[float, float]], span_s: tuple[float, float],
+                   t0_s: float) -> tuple[list[tuple[float, float]], list[str]]:
+    """SYSID windows [s] with a length, cut to ``span_s``; and a warning for each one changed."""
+    lo, hi = span_s
+    out, warnings = [], []
+    for a, b in windows:
+        if not (np.isfinite(a) and np.isfinite(b) and b > a):
+            warnings.append(f"a SYSID window at {a - t0_s:.2f} s has no length (a start with no end, as when a "
+                            "log is cut); the elevator's activity is used there instead")
+            continue
+        a2, b2 = max(a, lo), min(b, hi)
+        if not b2 > a2:
+            warnings.append(f"the SYSID window {a - t0_s:.2f}-{b - t0_s:.2f} s lies outside the usable record "
+                            f"{lo - t0_s:.2f}-{hi - t0_s:.2f} s; not used")
+            continue
+        if (a2, b2) != (a, b):
+            warnings.append(f"the SYSID window {a - t0_s:.2f}-{b - t0_s:.2f} s is cut to the usable record, "
+                            f"{a2 - t0_s:.2f}-{b2 - t0_s:.2f} s")
+        out.append((float(a2), float(b2)))
+    return out, warnings
