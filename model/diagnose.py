@@ -20,7 +20,11 @@ Given several maneuvers (Fourier coefficients with their flight conditions):
    amount (a tenth of the gap, or ``min_gain`` of the misfit);
    candidates whose cross-validated gain is within ``tie_fraction`` of the best's are
    reported as indistinguishable from it. Repeat with the remaining candidates until no
-   gain is significant.
+   gain is significant. Every fit is held inside the effects' physical bounds
+   (``model.effects``): a candidate that ends on a bound is never named; refitted with the
+   bounds opened, if it would then close a significant part of the gap it is reported as
+   "fits only with an unphysical value" (the nearest surrogate of a term the library lacks,
+   at an impossible value), and the remaining misfit is said to be unexplained by the library.
 4. *Show the gap shrink.* Misfit before and after, per output and band.
 """
 
@@ -76,7 +80,7 @@ class Diagnosis:
     where: tuple[Discrepancy, ...]
     where_after: tuple[Discrepancy, ...]
     steps: tuple[Step, ...]
-    candidates: tuple[Mapping[str, Any], ...]  # first round's ranking: effect, cv misfit, p
+    candidates: tuple[Mapping[str, Any], ...]  # first round's ranking: effect, cv misfit, p (none at a bound)
     misfit_base: float
     misfit_final: float
     band_misfit: Mapping[str, Mapping[str, tuple[float, float]]]  # output -> band label -> (before, after)
@@ -87,6 +91,9 @@ class Diagnosis:
     bands_rad_s: tuple[tuple[float, float], ...]
     noise: tuple[np.ndarray, ...]  # per maneuver, (output, frequency) noise densities
     extra: Mapping[str, Any] = field(default_factory=dict)
+    #: candidates that fit only beyond their physical bounds: effect, params (the value they
+    #: want with the bounds opened), bounds, misfit, p_value; never named
+    unphysical: tuple[Mapping[str, Any], ...] = ()
 
     @property
     def named(self) -> tuple[str, ...]:
@@ -123,12 +130,29 @@ class Diagnosis:
             "candidates": [dict(c) for c in self.candidates],
             "where_after": [{"output": d.output, "band_rad_s": list(d.band_rad_s), "kind": d.kind, "misfit": d.misfit}
                             for d in self.where_after],
+            "unphysical": [{**u, "params": dict(u["params"]), "bounds": list(u["bounds"])} for u in self.unphysical],
             "alpha": self.alpha, "conclusion": self.conclusion(),
         }
 
+    def _unexplained(self) -> str:
+        """What the library could not explain: the unphysical surrogates and where the misfit sits."""
+        if not self.unphysical:
+            return ""
+        fits = "; ".join(
+            f"{u['effect']} fits only with an unphysical value ("
+            + ", ".join(f"{k} = {v:.3g}" for k, v in u["params"].items())
+            + f", physical range [{u['bounds'][0]:g}, {u['bounds'][1]:g}]) and is not named" for u in self.unphysical)
+        bands = ", ".join(f"{d.output} {d.band_rad_s[0]:.2f}-{d.band_rad_s[1]:.2f} rad/s ({d.misfit:.1f} x noise)"
+                          for d in self.where_after)
+        where = f"; it sits in {bands}" if bands else ""
+        return (f"{fits}. The remaining misfit ({self.misfit_final:.2f} x noise) is unexplained by the "
+                f"effects library{where}")
+
     def conclusion(self) -> str:
+        rest = self._unexplained()
         if not self.steps:
-            return f"no significant missing effect at the {self.alpha:g} level (misfit {self.misfit_base:.2f} x noise)"
+            head = f"no significant missing effect at the {self.alpha:g} level (misfit {self.misfit_base:.2f} x noise)"
+            return f"{head}. {rest}" if rest else head
         parts = []
         for s in self.steps:
             ties = f" (indistinguishable from {', '.join(s.indistinguishable_from)} with these data)"
@@ -139,20 +163,22 @@ class Diagnosis:
             shrink = "what remains is noise"
         else:
             shrink = f"{100 * self.gap_shrink:.0f} % of the gap above the noise removed"
-        return (f"missing: {'; then '.join(parts)}; misfit {self.misfit_base:.2f} -> {self.misfit_final:.2f} x noise "
-                f"({shrink})")
+        named = (f"missing: {'; then '.join(parts)}; misfit {self.misfit_base:.2f} -> {self.misfit_final:.2f} x noise "
+                 f"({shrink})")
+        return f"{named}. {rest}" if rest else named
 
 
 class _Fitter:
     """Joint fits over maneuvers with fixed noise weights, for one model configuration."""
 
     def __init__(self, items: Sequence[Item], noise: Sequence[np.ndarray], base: ModelName, free: Sequence[str],
-                 fixed: Mapping[str, float]) -> None:
+                 fixed: Mapping[str, float], bounds: Mapping[str, tuple[float, float]] | None = None) -> None:
         self.items, self.noise, self.base = list(items), list(noise), base
-        self.free, self.fixed = tuple(free), dict(fixed)
+        self.free, self.fixed, self.bounds = tuple(free), dict(fixed), dict(bounds or {})
 
     def fit(self, idx: Sequence[int]) -> Estimate:
-        est = OutputErrorEstimator(self.items[0][1], model=self.base, free=self.free, fixed=self.fixed, noise_passes=1)
+        est = OutputErrorEstimator(self.items[0][1], model=self.base, free=self.free, fixed=self.fixed, noise_passes=1,
+                                   bounds=self.bounds)
         return est.fit_many([self.items[i] for i in idx], weights=[1.0 / self.noise[i] for i in idx])
 
     def cost(self, est: Estimate, idx: Sequence[int]) -> tuple[float, int]:
@@ -182,6 +208,16 @@ class _Trial:
     def ranking(self) -> dict[str, Any]:
         """The scores as the Diagnosis's first-round ranking lists them."""
         return {"effect": self.effect, "cv_misfit": self.cv_misfit, "misfit": self.misfit, "p_value": self.p_value}
+
+
+def _opened(effect: str) -> dict[str, tuple[float, float]]:
+    """The effect's bounds opened ten widths either side: where would it go if physics allowed?"""
+    lo, hi = EFFECTS[effect].bounds
+    return {p: (lo - 10.0 * (hi - lo), hi + 10.0 * (hi - lo)) for p in EFFECTS[effect].params}
+
+
+def _at_bound(effect: str, est: Estimate) -> bool:
+    return any(p in est.on_bound for p in EFFECTS[effect].params)
 
 
 def _folds(n: int, k: int) -> list[list[int]]:
@@ -262,6 +298,13 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
     steps: list[Step] = []
     remaining = list(candidates)
     first_round: list[dict[str, Any]] = []
+    unphysical: dict[str, dict[str, Any]] = {}
+
+    def f_test(c_before: float, c_after: float, k: int, n_free: int) -> float:
+        dof2 = 2 * n_lines - n_free
+        F = max((c_before - c_after) / k, 0.0) / max(c_after / dof2, 1e-300)
+        return float(stats.f.sf(F, k, dof2))
+
     for _ in range(max_steps):
         scored: list[_Trial] = []
         for name in remaining:
@@ -269,10 +312,20 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
             trial = _Fitter(items, noise, base, (*cur.free, *eff.params), cur.fixed)
             est = trial.fit(everything)
             c1, _ = trial.cost(est, everything)
-            k, dof2 = len(eff.params), 2 * n_lines - len(trial.free)
-            F = max((c_cur - c1) / k, 0.0) / max(c1 / dof2, 1e-300)
+            unphysical.pop(name, None)  # judged again on top of the current model
+            if _at_bound(name, est):
+                # Held at its physical bound: not a candidate. Would it fit with the bound opened?
+                wide = _Fitter(items, noise, base, trial.free, cur.fixed, bounds=_opened(name))
+                est_w = wide.fit(everything)
+                c_w, _ = wide.cost(est_w, everything)
+                p_w = f_test(c_cur, c_w, len(eff.params), len(trial.free))
+                if p_w < alpha / len(candidates) and c_cur - c_w >= 0.1 * max(c_cur - n_lines, 0.0):
+                    unphysical[name] = {"effect": name, "params": {q: est_w.params[q] for q in eff.params},
+                                        "bounds": eff.bounds, "misfit": c_w / n_lines, "p_value": p_w}
+                continue
             scored.append(_Trial(effect=name, cv_misfit=_cv(trial, fold_idx), misfit=c1 / n_lines,
-                                 p_value=float(stats.f.sf(F, k, dof2)), fitter=trial, estimate=est, cost=c1))
+                                 p_value=f_test(c_cur, c1, len(eff.params), len(trial.free)), fitter=trial,
+                                 estimate=est, cost=c1))
         if not scored:
             break
         scored.sort(key=lambda s: s.cv_misfit)
@@ -292,11 +345,15 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
         est_b = best.estimate
         eff = EFFECTS[best.effect]
         steps.append(Step(effect=best.effect, description=eff.description,
-                          params={p: {"value": est_b.params[p], "std": est_b.std_corrected[p]} for p in eff.params},
+                          params={p: {"value": est_b.params[p], "std": est_b.std_corrected[p],
+                                      **({"predicted": est_b.predicted[p]} if p in est_b.predicted else {})}
+                                  for p in eff.params},
                           misfit_before=c_cur / n_lines, misfit_after=best.cost / n_lines, cv_before=cv_cur,
                           cv_after=best.cv_misfit, p_value=best.p_value, indistinguishable_from=ties))
         cur, est_cur, c_cur, cv_cur = best.fitter, est_b, best.cost, best.cv_misfit
         remaining = [r for r in remaining if r != best.effect and r not in ties]
+        # What the named effect explains no longer speaks for an unphysical surrogate.
+        unphysical.pop(best.effect, None)
     if steps:
         # The first noise estimate came from base-model residuals, which a gross model error
         # inflates; the named model's residuals give the better one. Report against it.
@@ -311,7 +368,7 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
     return Diagnosis(base=base, where=tuple(where), where_after=tuple(where_after), steps=tuple(steps),
                      candidates=tuple(first_round), misfit_base=c0 / n_lines, misfit_final=c_cur / n_lines,
                      band_misfit=band_misfit, base_estimate=est0, final_estimate=est_cur, final_fixed=dict(cur.fixed),
-                     alpha=alpha, bands_rad_s=bands, noise=tuple(noise))
+                     alpha=alpha, bands_rad_s=bands, noise=tuple(noise), unphysical=tuple(unphysical.values()))
 
 
 def model_response(item: Item, base: ModelName, params: Mapping[str, float]) -> np.ndarray:

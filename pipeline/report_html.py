@@ -104,7 +104,9 @@ def ensemble_page(summary: Mapping[str, Any], *, params: Sequence[str], truth: M
 def diagnose_page(doc: Mapping[str, Any], *, figs: Mapping[str, bytes]) -> str:
     """The diagnose report from a Diagnosis document (as in diagnose.json) and its figures by file name."""
     steps = [row(st["effect"], st["description"],
-                 ", ".join(f"{k} = {v['value']:.4g} ± {v['std']:.2g}" for k, v in st["params"].items()),
+                 ", ".join(f"{k} = {v['value']:.4g} ± {v['std']:.2g}"
+                           + (f" (geometry predicts {v['predicted']:.3g})" if "predicted" in v else "")
+                           for k, v in st["params"].items()),
                  f"{st['misfit_before']:.2f} → {st['misfit_after']:.2f}", f"{st['p_value']:.2g}",
                  ", ".join(st["indistinguishable_from"]) or "-")
              for st in doc["steps"]]

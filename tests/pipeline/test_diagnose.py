@@ -56,3 +56,15 @@ def test_base_model_data_name_nothing(tmp_path, aircraft):
     dg, doc = result.diagnosis, result.to_dict()
     assert dg.named == (), doc["steps"]
     assert "no significant missing effect" in doc["conclusion"]
+
+
+def test_hidden_CLq_is_named_with_its_value_and_the_prior_beside_it(tmp_path, aircraft):
+    # The tail's CLq of this aircraft (2 V_H CLa_t = 3.85), hidden in a tlog by the real writer.
+    value = aircraft.predicted_CLq
+    path = _log(tmp_path, aircraft, "clq", {"CLq": value}, "tlog", seed=131)
+    dg = run_diagnose([path], aircraft).diagnosis
+    assert dg.named[:1] == ("CLq",), dg.to_dict()["candidates"][:3]
+    est = dg.steps[0].params["CLq"]
+    assert abs(est["value"] - value) < max(3 * est["std"], 0.15 * value), est
+    assert est["predicted"] == pytest.approx(aircraft.predicted_CLq)  # the geometry's value, beside the fit
+    assert not dg.unphysical
