@@ -49,6 +49,7 @@ class TaskOutcome:
     # Empty when skipped: they stay in the part until a report asks for one.
     traces: tuple[FitTrace, ...] = field(default=(), repr=False)
     skipped: bool = False  # done in an earlier run
+    partial: bool = False  # the log was truncated or damaged: read up to the damage
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -58,6 +59,8 @@ class BatchResult:
     parts_dir: Path
     elapsed_s: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
+    #: (path, path of the first log with the same content): identified once, under the first path.
+    duplicates: tuple[tuple[str, str], ...] = ()
 
     def __repr__(self) -> str:
         skipped = sum(o.skipped for o in self.outcomes)
@@ -124,7 +127,7 @@ def _run_task(path: str, sha: str, aircraft: Aircraft, settings: Settings, diges
     name = Path(path).name
     return TaskOutcome(path=path, sha256=sha, ok=True, rows=tuple(res.rows(digest)),
                        maneuvers=tuple(m.to_dict(name) for m in res.maneuvers), rejected=res.rejected,
-                       warnings=res.warnings, traces=tuple(m.trace() for m in res.maneuvers))
+                       warnings=res.warnings, traces=tuple(m.trace() for m in res.maneuvers), partial=res.partial)
 
 
 def _child(conn: Any, args: tuple) -> None:
@@ -240,6 +243,8 @@ def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, setti
     outcomes: list[TaskOutcome] = []
     todo: list[tuple] = []
     bar = Progress(len(paths), enabled=progress)
+    first_with: dict[str, str] = {}  # content hash -> first path with it
+    duplicates: list[tuple[str, str]] = []
     for p in paths:
         try:
             sha = file_sha256(p)
@@ -248,6 +253,11 @@ def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, setti
             outcomes.append(o)
             bar.update(o)
             continue
+        if sha in first_with:  # the same log under another name: counted once, under its first path
+            duplicates.append((str(p), first_with[sha]))
+            bar.total -= 1
+            continue
+        first_with[sha] = str(p)
         key = f"{sha[:20]}-{digest}"
         done = parts / f"{key}.json"
         fail = parts / f"{key}.failed.json"
@@ -255,7 +265,8 @@ def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, setti
             rec = json.loads(done.read_text())
             o = TaskOutcome(path=str(p), sha256=sha, ok=True, maneuvers=tuple(rec["maneuvers"]),
                             rejected=tuple(map(Rejected.from_dict, rec.get("rejected", ()))),
-                            warnings=tuple(rec.get("warnings", ())), skipped=True)
+                            warnings=tuple(rec.get("warnings", ())), skipped=True,
+                            partial=bool(rec.get("partial", False)))
             outcomes.append(o)
             bar.update(o)
             continue
@@ -276,7 +287,8 @@ def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, setti
             atomic_write_bytes(parts / f"{key}.traces.npz", _npz_bytes(o.traces))
             atomic_write_text(parts / f"{key}.json", json.dumps(
                 {"log": o.path, "sha256": o.sha256, "maneuvers": list(o.maneuvers),
-                 "rejected": [r.to_dict() for r in o.rejected], "warnings": list(o.warnings)}, default=float))
+                 "rejected": [r.to_dict() for r in o.rejected], "warnings": list(o.warnings),
+                 "partial": o.partial}, default=float))
             (parts / f"{key}.failed.json").unlink(missing_ok=True)
         elif o.sha256:
             fail = parts / f"{key}.failed.json"
@@ -291,7 +303,8 @@ def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, setti
         _local(todo, max(1, jobs), timeout_s, on_done)
     order = {str(p): i for i, p in enumerate(paths)}
     outcomes.sort(key=lambda o: order.get(o.path, 0))
-    return BatchResult(outcomes=tuple(outcomes), settings_sha=digest, parts_dir=parts, elapsed_s=time.monotonic() - t0)
+    return BatchResult(outcomes=tuple(outcomes), settings_sha=digest, parts_dir=parts, elapsed_s=time.monotonic() - t0,
+                       duplicates=tuple(duplicates))
 
 
 def _parquet_bytes(df: Any) -> bytes:

@@ -57,6 +57,10 @@ class EnsembleResult:
     alpha_level: float
     rejected_maneuvers: tuple[tuple[str, Rejected], ...] = field(repr=False)
     batch: BatchResult = field(repr=False)
+    #: (path, first path with the same content): not identified or counted again.
+    duplicates: tuple[tuple[str, str], ...] = ()
+    #: Logs read only up to damage or truncation; their maneuvers are used, never as the typical one.
+    partial_logs: tuple[str, ...] = ()
 
     def __repr__(self) -> str:
         return (f"EnsembleResult({self.n_logs} logs, {self.n_maneuvers} maneuvers, {len(self.failed)} failed, "
@@ -74,6 +78,8 @@ class EnsembleResult:
             "aircraft": self.aircraft, "estimated_constants": list(self.estimated_constants),
             "tool_version": self.tool_version, "settings_sha": self.settings_sha, "alpha_level": self.alpha_level,
             "rejected_maneuvers": [{"log": log, **r.to_dict()} for log, r in self.rejected_maneuvers],
+            "duplicates": [{"log": log, "duplicate_of": first} for log, first in self.duplicates],
+            "partial_logs": list(self.partial_logs),
         }
 
 
@@ -113,13 +119,17 @@ def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path
              if len(df) else {"parameters": {}, "verdicts": {}})
     first_model = settings.estimator.models[0]
     result = EnsembleResult(
-        n_logs=len(paths), n_maneuvers=int(df[df["model"] == first_model].shape[0]) if len(df) else 0,
+        n_logs=len(paths) - len(batch.duplicates),  # distinct contents
+        n_maneuvers=int(df[df["model"] == first_model].shape[0]) if len(df) else 0,
         failed=tuple(Failure(log=o.path, reason=o.reason) for o in batch.failed),
         parameters=stats["parameters"], verdicts=stats["verdicts"],
         aircraft=aircraft.name, estimated_constants=tuple(aircraft.estimated),
         tool_version=TOOL_VERSION, settings_sha=batch.settings_sha, alpha_level=ens.alpha,
-        rejected_maneuvers=tuple((o.path, r) for o in batch.outcomes for r in o.rejected), batch=batch)
+        rejected_maneuvers=tuple((o.path, r) for o in batch.outcomes for r in o.rejected), batch=batch,
+        duplicates=batch.duplicates, partial_logs=tuple(o.path for o in batch.outcomes if o.ok and o.partial))
     summary = result.to_dict()
+    typ = typical_row(df, settings)
+    summary["typical_maneuver"] = None if typ is None else {"log": str(typ["log"]), "index": int(typ["index"])}
     atomic_write_text(out_dir / "summary.json", json.dumps(summary, indent=2, default=_num))
     truth = manifest_truth(paths, params)
     if len(df):
@@ -135,16 +145,27 @@ def _num(x: Any) -> Any:
     raise TypeError(type(x).__name__)
 
 
+def typical_row(df: Any, settings: Settings) -> Any:
+    """The results row of the median-cost maneuver (last model) among whole logs; None if there is none."""
+    if not len(df):
+        return None
+    uns = df[df["model"] == settings.estimator.models[-1]]
+    if "partial" in uns:  # a truncated or damaged log is never the typical one
+        uns = uns[~uns["partial"].astype(bool)]
+    uns = uns.sort_values("cost")
+    return uns.iloc[len(uns) // 2] if len(uns) else None
+
+
 def typical_maneuver_figures(df: Any, batch: BatchResult, aircraft: Aircraft,
                              settings: Settings) -> list[tuple[str, bytes]]:
     """(alt, PNG): measured against fitted responses, and residual spectra, for the median-cost maneuver.
 
-    Drawn from the batch's own fits (their traces and rows), never by identifying the log again.
+    Drawn from the batch's own fits (their traces and rows), never by identifying the log again;
+    a maneuver of a partial (truncated or damaged) log is never the typical one.
     """
-    uns = df[df["model"] == settings.estimator.models[-1]].sort_values("cost")
-    if not len(uns):
+    row = typical_row(df, settings)
+    if row is None:
         return []
-    row = uns.iloc[len(uns) // 2]
     outcome = next(o for o in batch.outcomes if o.ok and Path(o.path).name == row["log"])
     m = load_trace(batch, outcome, int(row["index"]))
     rows = df[(df["log"] == row["log"]) & (df["index"] == row["index"])]

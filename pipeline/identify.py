@@ -50,7 +50,7 @@ def identify_log(path: str | Path, aircraft: Aircraft, settings: Settings | None
             results.append(fit_record(rec, aircraft, settings))
     return LogResult(path=str(path), sha256=ext.sha256, format=ext.format, maneuvers=tuple(results),
                      rejected=tuple(rejected), warnings=ext.warnings,
-                     channel_sources={k: c.source for k, c in ext.channels.items()})
+                     channel_sources={k: c.source for k, c in ext.channels.items()}, partial=ext.partial)
 
 
 def identify_many(paths: Sequence[str | Path], aircraft: Aircraft, settings: Settings | None = None) -> list[LogResult]:

@@ -98,7 +98,16 @@ def ensemble_page(summary: Mapping[str, Any], *, params: Sequence[str], truth: M
         alpha=esc(f"{summary['alpha_level']:g}"), verdicts=bullets(summary["verdicts"].get("reading", [])),
         parameter_rows="".join(rows), group_rows="".join(groups), figures=figures(figs),
         failed=bullets((f"{f['log']}: {f['reason']}" for f in summary["failed"]), "none"),
-        rejected=bullets(rejected, "none"))
+        rejected=bullets(rejected, "none"), log_notes=_log_notes(summary))
+
+
+def _log_notes(summary: Mapping[str, Any]) -> str:
+    """A section listing duplicates (counted once) and partial logs (never the typical maneuver); empty if none."""
+    notes = [f"{d['log']}: duplicate of {d['duplicate_of']} (same content; identified and counted once)"
+             for d in summary.get("duplicates", ())]
+    notes += [f"{log}: partial (truncated or damaged; used up to the damage, never the typical maneuver)"
+              for log in summary.get("partial_logs", ())]
+    return f"<h2>Duplicate and partial logs</h2><ul>{bullets(notes)}</ul>" if notes else ""
 
 
 def diagnose_page(doc: Mapping[str, Any], *, figs: Mapping[str, bytes]) -> str:

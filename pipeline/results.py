@@ -84,7 +84,7 @@ class ManeuverResult:
             "band_hz": list(self.band_hz),
             "models": {m: {"params": {k: e.param_dict(k) for k in e.params},
                            "cost": e.cost, "converged": e.converged, "fit_percent": dict(e.fit_percent),
-                           "cifer_cost": e.cifer_cost, "message": e.message}
+                           "cifer_cost": e.cifer_cost, "message": e.message, "on_bound": list(e.on_bound)}
                        for m, e in self.estimates.items()},
         }
 

@@ -29,6 +29,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"{result.n_logs} logs, {result.n_maneuvers} maneuvers; report: {out / 'report.html'}", file=sys.stderr)
     for line in result.verdicts.get("reading", []):
         print(line)
+    for log, first in result.duplicates:
+        print(f"duplicate: {log} has the same content as {first}; identified and counted once", file=sys.stderr)
+    for log in result.partial_logs:
+        print(f"partial: {log} is truncated or damaged; its maneuvers are used up to the damage", file=sys.stderr)
     for f in result.failed:
         print(f"failed: {f.log}: {f.reason}", file=sys.stderr)
     return EXIT_PARTIAL if result.failed else EXIT_OK

@@ -8,10 +8,11 @@ import sys
 from pathlib import Path
 
 from ..batch import atomic_write_bytes, find_logs
+from ..extract import file_sha256
 from ..identify import identify_log
 from ..results import LogResult
 from .command import Command
-from .errors import EXIT_OK, EXIT_PARTIAL, EXIT_USAGE
+from .errors import EXIT_OK, EXIT_PARTIAL, EXIT_USAGE, UsageError
 from .options import add_aircraft, add_settings, add_topic_map, aircraft, settings
 from .output import print_json
 
@@ -22,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", choices=["steady", "unsteady", "both"], default=None,
                    help="which models to fit (default: the settings', both)")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--out", help="Parquet file for the results table")
+    p.add_argument("--out", metavar="FILE.parquet|FILE.csv", help="the results table, Parquet or CSV by its suffix")
     add_topic_map(p)
     add_settings(p)
 
@@ -31,14 +32,29 @@ def run(args: argparse.Namespace) -> int:
     import pandas as pd
     from indicial.ingest.errors import IngestError
 
+    out = check_out(args.out)
     ac = aircraft(args)
     opts = settings(args)
     if args.model:
         opts = opts.with_models(("steady", "unsteady") if args.model == "both" else (args.model,))
     digest = opts.digest(ac)
-    maneuvers, rows, failed = [], [], []
+    maneuvers, rows, failed, duplicates = [], [], [], []
     paths = [str(p) for p in find_logs(args.log)]
+    if not paths:
+        raise UsageError(f"no log files found in {', '.join(args.log)}")
+    first_with: dict[str, str] = {}  # content hash -> first path with it
     for path in paths:
+        try:
+            sha = file_sha256(path)
+        except OSError:
+            sha = ""  # identify_log says why it cannot be read
+        if sha and sha in first_with:  # the same log under another name: identified once
+            duplicates.append({"log": path, "duplicate_of": first_with[sha]})
+            print(f"indicial identify: {path}: duplicate of {first_with[sha]} (same content); identified once",
+                  file=sys.stderr)
+            continue
+        if sha:
+            first_with[sha] = path
         try:
             res = identify_log(path, ac, opts)
         except IngestError as exc:
@@ -47,30 +63,55 @@ def run(args: argparse.Namespace) -> int:
             continue
         for w in res.warnings:
             print(f"indicial identify: {path}: warning: {w}", file=sys.stderr)
-        maneuvers += [m.to_dict(path) for m in res.maneuvers]
+        if res.partial:
+            print(f"indicial identify: {path}: partial (truncated or damaged); identified up to the damage",
+                  file=sys.stderr)
+        maneuvers += [{**m.to_dict(path), "partial": res.partial} for m in res.maneuvers]
         rows += res.rows(digest)
         if not args.json:
             print_result(path, res)
-    if args.out and rows:
-        buf = io.BytesIO()
-        pd.DataFrame(rows).to_parquet(buf, index=False)
-        atomic_write_bytes(Path(args.out), buf.getvalue())
+    if out and rows:
+        df = pd.DataFrame(rows)
+        if out.suffix.lower() == ".csv":
+            atomic_write_bytes(out, df.to_csv(index=False).encode("utf-8"))
+        else:
+            buf = io.BytesIO()
+            df.to_parquet(buf, index=False)
+            atomic_write_bytes(out, buf.getvalue())
     if args.json:
-        print_json({"maneuvers": maneuvers, "failed": failed, "settings_sha": digest})
+        print_json({"maneuvers": maneuvers, "failed": failed, "duplicates": duplicates, "settings_sha": digest})
     if failed and len(failed) == len(paths):
         return EXIT_USAGE
     return EXIT_PARTIAL if failed else EXIT_OK
 
 
+def check_out(out: str | None) -> Path | None:
+    """``--out``: a .parquet or .csv file, refused before any work if it is a folder or has another suffix."""
+    if not out:
+        return None
+    path = Path(out)
+    if path.is_dir():
+        raise UsageError(f"--out {out}: is a folder; give a file name ending .parquet or .csv")
+    if path.suffix.lower() not in (".parquet", ".csv"):
+        raise UsageError(f"--out {out}: the suffix picks the format; allowed: .parquet, .csv")
+    return path
+
+
 def print_result(path: str, res: LogResult) -> None:
     rejected = f", {len(res.rejected)} rejected" if res.rejected else ""
-    print(f"{path}: {len(res.maneuvers)} maneuvers identified{rejected}")
+    partial = " (PARTIAL: truncated or damaged, identified up to the damage)" if res.partial else ""
+    print(f"{path}: {len(res.maneuvers)} maneuvers identified{rejected}{partial}")
+    if res.maneuvers:
+        print("  each parameter: value ± corrected std (Cramer-Rao, corrected for coloured residuals); "
+              "fit a/q: 100 (1 - |residual| / |measured|) [%]")
     for m in res.maneuvers:
         print(f"  #{m.index} {m.input:<9} {m.t_start_s:7.1f}-{m.t_end_s:7.1f} s  "
               f"band {m.band_hz[0]:.2f}-{m.band_hz[1]:.2f} Hz  U {m.flight['airspeed_mps']:.1f} m/s")
         for model, e in m.estimates.items():
             vals = "  ".join(f"{k} {v:8.3f} ±{e.std_corrected[k]:.3f}" for k, v in e.params.items())
-            flag = "" if e.converged else f"  [{e.message}]"
+            flags = ([] if e.converged else ["NOT CONVERGED"]) + \
+                ([f"ON A BOUND: {', '.join(e.on_bound)}"] if e.on_bound else [])
+            flag = f"  [{'; '.join(flags)}]" if flags else ""
             print(f"     {model:<8} {vals}  fit a {e.fit_percent['alpha']:.0f}% q {e.fit_percent['q']:.0f}%{flag}")
     for r in res.rejected:
         print(f"  rejected {r.t_start_s:.1f}-{r.t_end_s:.1f} s ({r.input}): {r.reason}")

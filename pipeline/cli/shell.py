@@ -12,8 +12,9 @@ import argparse
 import errno
 import os
 import sys
+import warnings
 from collections.abc import Sequence
-from typing import Final
+from typing import Any, Final
 
 from . import diagnose, ensemble, identify, inspect, reproduce, simulate
 from .command import Command
@@ -27,10 +28,36 @@ COMMANDS: Final[tuple[Command, ...]] = (reproduce.COMMAND, simulate.SIMULATE, si
 def build_parser(commands: Sequence[Command] = COMMANDS) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="indicial", description="Aerodynamic parameters with honest error bars from "
                                 "flight logs, with quasi-steady and unsteady (indicial) aerodynamics.")
+    from indicial import __version__
+
+    p.add_argument("--version", action="version", version=f"indicial {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for c in commands:
         c.add_arguments(sub.add_parser(c.name, help=c.help))
     return p
+
+
+#: What an interrupted command leaves, said instead of a traceback: only the batch keeps work.
+INTERRUPTED: Final = {
+    "ensemble": "interrupted; finished logs are kept under --out/parts and a rerun skips them",
+    "campaign": "interrupted; the logs written so far are kept, manifest.json is not written",
+}
+
+
+def one_line_warnings(command: str) -> None:
+    """Python warnings (a reader's UserWarning) as one clean line each on stderr, without source paths.
+
+    They are shown, never raised, whatever filter the caller set: a warning is not a failure.
+    Call inside ``warnings.catch_warnings()``, which puts the caller's hooks back.
+    """
+    warnings.simplefilter("default")
+
+    def show(message: Any, category: type[Warning], filename: str, lineno: int, file: Any = None,
+             line: str | None = None) -> None:
+        text = " ".join(str(message).split())
+        print(f"indicial {command}: warning: {text}", file=file or sys.stderr)
+
+    warnings.showwarning = show
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -41,11 +68,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # argparse already printed its one-line usage error
         return EXIT_OK if exc.code == 0 else EXIT_USAGE
     run = {c.name: c.run for c in COMMANDS}[args.command]
+    with warnings.catch_warnings():
+        one_line_warnings(args.command)
+        return _run(run, args)
+
+
+def _run(run: Any, args: argparse.Namespace) -> int:
+    """One command, its failures turned into exit codes and one line each."""
     from indicial.ingest.errors import IngestError
     from indicial.model.aircraft import AircraftConfigError
 
     try:
         return int(run(args))
+    except BrokenPipeError:  # the reader (e.g. `| head`) stopped: stop quietly, and say nothing more on stdout
+        try:  # the interpreter's last flush would fail again at exit
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):  # stdout is no file (captured in a test)
+            pass
+        return EXIT_OK
     except (UsageError, IngestError, AircraftConfigError, FileNotFoundError, IsADirectoryError) as exc:
         print(f"indicial {args.command}: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -61,7 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print(f"indicial {args.command}: interrupted; finished work is kept", file=sys.stderr)
+        print(f"indicial {args.command}: {INTERRUPTED.get(args.command, 'interrupted')}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:  # noqa: BLE001 - the one place that turns a bug into exit code 1
         if os.environ.get("INDICIAL_DEBUG"):

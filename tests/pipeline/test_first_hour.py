@@ -3,6 +3,10 @@ paths confined, duplicates and partial logs said, small missing pieces present."
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+
 import pytest
 from indicial.pipeline.cli import main
 
@@ -121,3 +125,127 @@ def test_aircraft_folder_is_one_readable_line(tmp_path, capsys):
     err = one_line_exit_2(["inspect", ROOT / "sample_logs" / "cruise_b.tlog", "--aircraft", tmp_path], capsys,
                           str(tmp_path), "is a folder", "paper-table3")
     assert "Errno" not in err
+
+
+# -- 3. duplicates counted once; partial logs marked and never the typical maneuver ---------
+
+
+def truncated_copy(src, dst, fraction=0.7):
+    data = src.read_bytes()
+    dst.write_bytes(data[:int(len(data) * fraction) + 3])  # cut inside a record
+    return dst
+
+
+@pytest.fixture(scope="module")
+def campaign_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("dups")
+    src = ROOT / "sample_logs" / "cruise_b.tlog"
+    (d / "a.tlog").write_bytes(src.read_bytes())
+    (d / "b_copy.tlog").write_bytes(src.read_bytes())
+    truncated_copy(src, d / "c_trunc.tlog")
+    return d
+
+
+def test_ensemble_counts_a_duplicate_once_and_marks_partial(campaign_dir, tmp_path, capsys):
+    import pandas as pd
+
+    assert main(["ensemble", str(campaign_dir), "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    a, b, c = (str(campaign_dir / n) for n in ("a.tlog", "b_copy.tlog", "c_trunc.tlog"))
+    assert summary["duplicates"] == [{"log": b, "duplicate_of": a}]
+    assert summary["partial_logs"] == [c]
+    assert summary["n_logs"] == 2
+    df = pd.read_parquet(tmp_path / "results.parquet")
+    assert set(df["log"]) == {"a.tlog", "c_trunc.tlog"}  # the copy is not identified again
+    n_whole = int(((df["log"] == "a.tlog") & (df["model"] == "steady")).sum())
+    n_part = int(((df["log"] == "c_trunc.tlog") & (df["model"] == "steady")).sum())
+    assert summary["n_maneuvers"] == n_whole + n_part and 0 < n_part < n_whole
+    assert df.groupby("log")["partial"].agg(set).to_dict() == {"a.tlog": {False}, "c_trunc.tlog": {True}}
+    for p, per_model in summary["parameters"].items():
+        assert all(s["n"] == n_whole + n_part for s in per_model.values()), p
+    assert summary["typical_maneuver"]["log"] == "a.tlog"
+    assert f"duplicate: {b} has the same content as {a}" in err and f"partial: {c}" in err
+    html = (tmp_path / "report.html").read_text()
+    assert f"{b}: duplicate of {a}" in html and f"{c}: partial" in html
+
+
+def test_a_partial_log_is_never_the_typical_maneuver(campaign_dir, tmp_path, capsys):
+    assert main(["ensemble", str(campaign_dir / "c_trunc.tlog"), "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["n_maneuvers"] > 0 and summary["typical_maneuver"] is None
+    assert (tmp_path / "report.html").exists()
+
+
+def test_identify_reports_duplicate_and_partial(campaign_dir, tmp_path, capsys):
+    assert main(["identify", str(campaign_dir), "--json"]) == 0
+    cap = capsys.readouterr()
+    doc = json.loads(cap.out)
+    a, b, c = (str(campaign_dir / n) for n in ("a.tlog", "b_copy.tlog", "c_trunc.tlog"))
+    assert doc["duplicates"] == [{"log": b, "duplicate_of": a}]
+    assert {m["log"] for m in doc["maneuvers"]} == {a, c}
+    assert {m["log"]: m["partial"] for m in doc["maneuvers"]} == {a: False, c: True}
+    assert f"{b}: duplicate of {a}" in cap.err and f"{c}: partial" in cap.err
+
+
+# -- 4. small missing pieces ----------------------------------------------------------------
+
+
+def test_version(capsys):
+    from indicial import __version__
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"indicial {__version__}"
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_identify_out_format_by_suffix(suffix, tmp_path, capsys):
+    import pandas as pd
+
+    out = tmp_path / f"res{suffix}"
+    assert main(["identify", str(ROOT / "sample_logs" / "cruise_b.tlog"), "--out", str(out)]) == 0
+    head = out.read_bytes()[:4]
+    assert (head == b"PAR1") == (suffix == ".parquet")
+    df = pd.read_csv(out) if suffix == ".csv" else pd.read_parquet(out)
+    assert {"CLa_t_value", "CLa_t_std_corrected", "partial", "on_bound", "converged"} <= set(df.columns)
+    assert len(df) == 2 * len(set(df["index"]))  # every maneuver, both models
+
+
+def test_identify_out_refused_before_any_work(tmp_path, capsys):
+    log = str(ROOT / "sample_logs" / "cruise_b.tlog")
+    one_line_exit_2(["identify", log, "--out", tmp_path], capsys, "--out", "is a folder")
+    one_line_exit_2(["identify", log, "--out", tmp_path / "res.xlsx"], capsys, "--out", ".parquet, .csv")
+    assert not any(tmp_path.iterdir())
+
+
+def test_identify_empty_folder_is_exit_2(tmp_path, capsys):
+    one_line_exit_2(["identify", tmp_path], capsys, "no log files", str(tmp_path))
+
+
+def test_identify_text_labels_the_std_and_flags_bounds(tmp_path, capsys):
+    settings = tmp_path / "s.toml"
+    # Cmq held to a box that excludes its value (about -20 per rad) ends every fit on that bound.
+    settings.write_text("[estimator.bounds]\nCmq = [-5.0, 5.0]\n")
+    assert main(["identify", str(ROOT / "sample_logs" / "cruise_b.tlog"), "--settings", str(settings),
+                 "--model", "steady"]) == 0
+    out = capsys.readouterr().out
+    assert "± corrected std" in out
+    fit_lines = [ln for ln in out.splitlines() if ln.strip().startswith("steady")]
+    assert fit_lines and all("ON A BOUND: Cmq" in ln for ln in fit_lines)
+
+
+def test_piping_into_head_is_quiet():
+    cmd = f"{sys.executable} -m indicial.pipeline.cli identify sample_logs/cruise_b.tlog sample_logs/cruise_b.tlog " \
+          "sample_logs/cruise_c.ulg | head -1"
+    r = subprocess.run(["bash", "-o", "pipefail", "-c", cmd], cwd=ROOT, capture_output=True, text=True)
+    assert "Traceback" not in r.stderr and "Broken pipe" not in r.stderr and "BrokenPipe" not in r.stderr
+    assert r.returncode == 0 and r.stdout.count("\n") == 1
+
+
+def test_python_warnings_are_one_clean_line(campaign_dir, capsys):
+    assert main(["inspect", str(campaign_dir / "c_trunc.tlog")]) == 0
+    err = capsys.readouterr().err
+    assert err.strip(), "the truncation is said"
+    for line in err.strip().splitlines():
+        assert line.startswith("indicial inspect: warning: "), line
+        assert ".py:" not in line and "UserWarning" not in line
