@@ -309,6 +309,8 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
         scored: list[_Trial] = []
         for name in remaining:
             eff = EFFECTS[name]
+            if all(q in cur.free for q in eff.params):
+                continue  # already in the model (``--with``)
             trial = _Fitter(items, noise, base, (*cur.free, *eff.params), cur.fixed)
             est = trial.fit(everything)
             c1, _ = trial.cost(est, everything)

@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from indicial.ingest.signals import DetectionOptions
-from indicial.model import PAPER_FOUR, Aircraft
+from indicial.model import EFFECTS, PAPER_FOUR, Aircraft
 from indicial.model.estimate import BOUNDS
 from indicial.model.response import PARAMETERS
 
@@ -316,6 +316,20 @@ class Settings:
 
     def with_models(self, models: tuple[ModelName, ...]) -> Settings:
         return replace(self, estimator=replace(self.estimator, models=models))
+
+    def with_effects(self, names: tuple[str, ...]) -> Settings:
+        """The estimator's free parameters plus those of effects ``names`` (``--with EFFECT``).
+
+        They join ``estimator.free``, so the hash, the JSON, the Parquet rows and the
+        ensemble's statistics all carry them; an effect already free adds nothing.
+        """
+        unknown = [n for n in names if n not in EFFECTS]
+        if unknown:
+            raise SettingsError(f"--with {unknown[0]}: unknown effect; effects are {', '.join(EFFECTS)}")
+        free = list(self.estimator.free)
+        for n in names:
+            free += [p for p in EFFECTS[n].params if p not in free]
+        return replace(self, estimator=replace(self.estimator, free=tuple(free)))
 
     def with_topic_map(self, topic_map: TopicMapItems) -> Settings:
         return replace(self, topic_map=topic_map)

@@ -25,6 +25,9 @@ def add_topic_map(p: argparse.ArgumentParser) -> None:
 def add_settings(p: argparse.ArgumentParser) -> None:
     p.add_argument("--settings", metavar="FILE.toml",
                    help="options of detection, records, band, estimator, ensemble and diagnose (see pipeline.settings)")
+    # With the settings: every command that reads them fits the same model (identify, ensemble, diagnose).
+    p.add_argument("--with", dest="with_effects", action="append", metavar="EFFECT", default=None,
+                   help="fit the base model plus this effect's terms (repeatable; e.g. --with CLq --with input_delay)")
 
 
 def aircraft(args: argparse.Namespace) -> Aircraft:
@@ -37,6 +40,11 @@ def settings(args: argparse.Namespace) -> Settings:
         s = Settings.from_toml(args.settings) if getattr(args, "settings", None) else Settings()
     except SettingsError as exc:
         raise UsageError(str(exc)) from None
+    if getattr(args, "with_effects", None):
+        try:
+            s = s.with_effects(tuple(args.with_effects))
+        except SettingsError as exc:
+            raise UsageError(str(exc)) from None
     if getattr(args, "topic_map", None):
         try:
             s = s.with_topic_map(load_topic_map(args.topic_map))
