@@ -249,3 +249,22 @@ def test_python_warnings_are_one_clean_line(campaign_dir, capsys):
     for line in err.strip().splitlines():
         assert line.startswith("indicial inspect: warning: "), line
         assert ".py:" not in line and "UserWarning" not in line
+
+
+def test_log_whose_alpha_is_all_nan_is_exit_2(tmp_path, capsys):
+    import dataclasses
+
+    import numpy as np
+    from indicial.model import Aircraft, FlightPlan, full_parameters, simulate_flight
+    from indicial.synth.flights import designs_for, to_flight
+    from indicial.synth.writers import write_log
+
+    ac = Aircraft.load("paper-table3")
+    plan = FlightPlan(designs=(designs_for(ac, "doublet", np.random.default_rng(1)),), sigma_w=0.5, quiet_s=5.0)
+    flight = to_flight(ac, simulate_flight(ac, plan, full_parameters(ac, "steady"), seed=1), seed=1,
+                       sysid_chirps=False)
+    flight = dataclasses.replace(flight, channels={**flight.channels,
+                                                   "alpha": np.full_like(flight.channels["alpha"], np.nan)})
+    log = tmp_path / "nan_alpha.ulg"
+    write_log(flight, log, "ulog")
+    one_line_exit_2(["identify", log], capsys, "nan_alpha.ulg", "alpha", "usable")
