@@ -24,6 +24,8 @@ from .usable import usable_channels, usable_windows
 
 #: Channels brought onto the common grid; the others are listed by inspect but not used.
 GRID_CHANNELS = ("alpha", "q", "de", "airspeed", "rho", "altitude", "phi")
+#: Fewest grid samples ``detect_maneuvers`` takes.
+MIN_DETECT_SAMPLES = 8
 
 
 def file_sha256(path: str | Path) -> str:
@@ -198,14 +200,17 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
         gap_fill=opts.gap_fill)
     t = grid.time_s
     found: tuple[Maneuver, ...] = ()
-    if "de" in grid.values and "q" in grid.values and t.size >= 2:
+    if "de" in grid.values and "q" in grid.values and t.size < MIN_DETECT_SAMPLES:
+        checks.append(f"only {t.size} samples of de and q on the grid; too short to look for maneuvers")
+    elif "de" in grid.values and "q" in grid.values:
         windows, said = usable_windows(sysid_windows(log), (float(t[0]), float(t[-1])), t0)
         checks += said
         found = detect_maneuvers(t, grid["de"], grid["q"], airspeed=grid.values.get("airspeed"),
                                  phi=grid.values.get("phi"), sysid_windows=tuple(windows),
                                  options=settings.detection)
     records = []
-    for i, (m, (start, end)) in enumerate(zip(found, record_spans(found, float(t[0]), float(t[-1]), opts))):
+    spans = record_spans(found, float(t[0]), float(t[-1]), opts) if found else []
+    for i, (m, (start, end)) in enumerate(zip(found, spans)):
         sel = (t >= start) & (t <= end)
         values = MappingProxyType({k: v[sel] for k, v in grid.values.items()})
         records.append(ManeuverRecord(index=i, detected=m, t_start_s=start, t_end_s=end, time_s=t[sel], values=values))

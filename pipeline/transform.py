@@ -50,6 +50,11 @@ class TransformedRecord:
         return aircraft.with_flight(FlightCondition(airspeed=self.flight["airspeed_mps"], rho=self.flight["rho_kgm3"]))
 
 
+#: The flight conditions ``model.FlightCondition`` accepts (open intervals) [m/s], [kg/m^3].
+AIRSPEED_MPS = (1.0, 400.0)
+RHO_KGM3 = (0.01, 2.0)
+
+
 def maneuver_grid(duration_s: float, band_hz: tuple[float, float]) -> np.ndarray:
     """Multiples of 1/T inside the band [Hz]: the grid on which the transforms are independent."""
     df = 1.0 / duration_s
@@ -90,4 +95,11 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
     flight = {"airspeed_mps": aircraft.flight.airspeed if airspeed is None else airspeed,
               "rho_kgm3": aircraft.flight.rho if rho is None else rho,
               "altitude_m": float("nan") if altitude is None else altitude}
+    # A damaged log can hold any number here; the model takes only a flight condition.
+    if not AIRSPEED_MPS[0] < flight["airspeed_mps"] < AIRSPEED_MPS[1]:
+        return rejected(record, f"mean airspeed {flight['airspeed_mps']:.4g} m/s is not a flight condition "
+                        f"({AIRSPEED_MPS[0]:g}-{AIRSPEED_MPS[1]:g} m/s)")
+    if not RHO_KGM3[0] < flight["rho_kgm3"] < RHO_KGM3[1]:
+        return rejected(record, f"mean air density {flight['rho_kgm3']:.4g} kg/m^3 is not a flight condition "
+                        f"({RHO_KGM3[0]:g}-{RHO_KGM3[1]:g} kg/m^3)")
     return TransformedRecord(record=record, band_hz=(float(f[0]), float(f[-1])), flight=flight, data=data)

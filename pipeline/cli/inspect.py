@@ -36,6 +36,13 @@ def print_listing(found: Inspection) -> None:
     print("channels:")
     for k, c in found.channels.items():
         print(f"  {k:<9} {c.rate_hz:7.1f} Hz  [{c.unit}]  {c.source}")
+    if found.missing:
+        print("not resolved:")
+        for k, why in found.missing.items():
+            print(f"  {k:<9} {why}")
+    print(f"streams ({len(found.streams)}):")
+    for name, (rate, n) in found.streams.items():
+        print(f"  {name:<32} {rate:8.1f} Hz  {n:>8} samples")
     print(f"maneuvers ({sum(m.accepted for m in found.maneuvers)} accepted of {len(found.maneuvers)}):")
     for i, m in enumerate(found.maneuvers):
         fl = m.flight

@@ -1,0 +1,65 @@
+"""Logs the project did not write: the PX4 firmware ULogs in ../shared/real_logs/px4/ (see its README).
+
+None has an elevator maneuver and most are multicopters, so the property is the CLI
+contract: inspect exits 0 and states the channels each holds (resolved, with provenance, and
+those not, with why); identify exits 2 with a one-line reason. Skipped when the folder is absent.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from indicial.ingest import CANONICAL
+
+from tests.pipeline.test_command_fuzz import run_cli
+
+REAL = Path(__file__).resolve().parents[2].parent / "shared" / "real_logs" / "px4"
+LOGS = sorted(REAL.glob("*.ulg")) if REAL.is_dir() else []
+
+
+def _need_logs() -> None:
+    if not LOGS:
+        pytest.skip(f"no real logs at {REAL} (the shared folder is not checked out here)")
+
+
+@pytest.mark.parametrize("log", LOGS or [None], ids=lambda p: p.name if p else "absent")
+def test_inspect_states_what_a_real_log_holds(log: Path | None) -> None:
+    _need_logs()
+    assert log is not None
+    rc, out, err = run_cli(["inspect", "--json", str(log)])
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert doc["format"] == "ulog" and doc["streams"], doc.keys()
+    # every canonical channel is either resolved (with a source) or stated missing (with a reason)
+    assert set(doc["channels"]) | set(doc["missing"]) == set(CANONICAL)
+    assert not set(doc["channels"]) & set(doc["missing"])
+    assert all(c["source"] and c["rate_hz"] > 0 for c in doc["channels"].values()), doc["channels"]
+    assert all(why for why in doc["missing"].values())
+    assert {"q", "phi", "theta"} <= set(doc["channels"]), doc["channels"]  # every PX4 log has attitude and rates
+    assert "vehicle_attitude" in doc["streams"] and doc["streams"]["vehicle_attitude"]["rate_hz"] > 1
+
+
+@pytest.mark.parametrize("log", LOGS or [None], ids=lambda p: p.name if p else "absent")
+def test_identify_refuses_a_real_log_with_a_reason(log: Path | None) -> None:
+    _need_logs()
+    assert log is not None
+    rc, out, err = run_cli(["identify", "--json", str(log)])
+    assert rc in (0, 2), err
+    if rc == 2:
+        doc = json.loads(out)
+        assert doc["failed"] and doc["failed"][0]["reason"], doc
+        assert any(line.startswith(f"indicial identify: {log}: ") for line in err.splitlines()), err
+    else:  # read and detected nothing usable: no maneuver identified
+        assert json.loads(out)["maneuvers"] == []
+
+
+def test_inspect_a_real_log_as_a_process() -> None:
+    _need_logs()
+    proc = subprocess.run([sys.executable, "-m", "indicial.pipeline.cli", "inspect", str(LOGS[0])],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "channels:" in proc.stdout and "Traceback" not in proc.stderr
