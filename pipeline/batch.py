@@ -112,6 +112,38 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def atomic_write_set(folder: Path, files: dict[str, bytes | None]) -> None:
+    """Swap a set of outputs into ``folder`` together: the previous set or the new one, never a mix.
+
+    Each file is written and synced under a staging folder first; the renames that swap them
+    in (and the removal of a member the new set lacks, ``None``) then run with SIGINT and
+    SIGTERM blocked, so Ctrl-C at any moment leaves one set whole. Only a power cut between
+    two renames could mix them.
+    """
+    import signal
+
+    stage = folder / f".staging-{os.getpid()}"
+    stage.mkdir(parents=True, exist_ok=True)
+    try:
+        for name, data in files.items():
+            if data is not None:
+                atomic_write_bytes(stage / name, data)
+        blocked = {signal.SIGINT, signal.SIGTERM}
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
+        try:
+            for name, data in files.items():
+                if data is None:
+                    (folder / name).unlink(missing_ok=True)
+                else:
+                    os.replace(stage / name, folder / name)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a Ctrl-C held back is raised here
+    finally:
+        for leftover in stage.glob("*"):
+            leftover.unlink()
+        stage.rmdir()
+
+
 def _run_task(path: str, sha: str, aircraft: Aircraft, settings: Settings, digest: str) -> TaskOutcome:
     """Identify one log; every failure becomes a one-line reason."""
     from indicial.ingest.errors import IngestError

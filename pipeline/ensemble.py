@@ -1,8 +1,9 @@
 """`indicial ensemble`: batch identification, ensemble statistics, report.
 
-Writes, each atomically: ``DIR/results.parquet`` (one row per maneuver and model, with the
-log's content hash, the tool version and the settings hash), ``DIR/summary.json`` and
-``DIR/report.html`` (self-contained, figures embedded).
+Writes, as one set swapped in together (``batch.atomic_write_set``):
+``DIR/results.parquet`` (one row per maneuver and model, with the log's content hash, the
+tool version and the settings hash), ``DIR/summary.json`` and ``DIR/report.html``
+(self-contained, figures embedded).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 from indicial.model import Aircraft, FlightCondition, ResponseBasis, evaluate, full_parameters
 
 from . import plots, report_html
-from .batch import BatchResult, atomic_write_bytes, atomic_write_text, collect_rows, find_logs, load_trace, run_batch
+from .batch import BatchResult, atomic_write_set, collect_rows, find_logs, load_trace, run_batch
 from .ensemble_stats import summarise
 from .results import Rejected
 from .settings import TOOL_VERSION, Settings
@@ -109,10 +110,11 @@ def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path
     out_dir.mkdir(parents=True, exist_ok=True)
     batch = run_batch(paths, aircraft, out_dir, settings=settings, jobs=jobs, scheduler=scheduler, progress=progress)
     df = collect_rows(batch)
+    results: bytes | None = None
     if len(df):
         buf = io.BytesIO()
         df.to_parquet(buf, index=False)
-        atomic_write_bytes(out_dir / "results.parquet", buf.getvalue())
+        results = buf.getvalue()
     params = list(settings.estimator.free)
     ens = settings.ensemble
     stats = (summarise(df, params, alpha=ens.alpha, ratio_level=ens.ratio_level, speed_bin_mps=ens.speed_bin_mps)
@@ -130,10 +132,12 @@ def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path
     summary = result.to_dict()
     typ = typical_row(df, settings)
     summary["typical_maneuver"] = None if typ is None else {"log": str(typ["log"]), "index": int(typ["index"])}
-    atomic_write_text(out_dir / "summary.json", json.dumps(summary, indent=2, default=_num))
     truth = manifest_truth(paths, params)
-    if len(df):
-        atomic_write_text(out_dir / "report.html", render_report(df, summary, batch, aircraft, settings, truth))
+    report = render_report(df, summary, batch, aircraft, settings, truth).encode("utf-8") if len(df) else None
+    # One set: a run without rows removes the previous run's table and report rather than leave them beside
+    # its own summary.
+    atomic_write_set(out_dir, {"results.parquet": results, "report.html": report,
+                               "summary.json": json.dumps(summary, indent=2, default=_num).encode("utf-8")})
     return result
 
 

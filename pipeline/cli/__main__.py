@@ -2,6 +2,6 @@
 
 import sys
 
-from .shell import main
+from . import main  # the wrapper that turns Ctrl-C during the imports into one line
 
 sys.exit(main())

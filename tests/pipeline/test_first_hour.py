@@ -268,3 +268,55 @@ def test_log_whose_alpha_is_all_nan_is_exit_2(tmp_path, capsys):
     log = tmp_path / "nan_alpha.ulg"
     write_log(flight, log, "ulog")
     one_line_exit_2(["identify", log], capsys, "nan_alpha.ulg", "alpha", "usable")
+
+
+# -- interrupted runs: one line, exit 130, and the previous output set or the new one -------
+
+
+def test_interrupt_during_the_report_keeps_the_previous_set(campaign_dir, tmp_path, capsys, monkeypatch):
+    from indicial.pipeline import ensemble
+
+    assert main(["ensemble", str(campaign_dir / "a.tlog"), "--out", str(tmp_path)]) == 0
+    names = ("results.parquet", "summary.json", "report.html")
+    before = {n: (tmp_path / n).read_bytes() for n in names}
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ensemble, "render_report", interrupted)
+    capsys.readouterr()
+    assert main(["ensemble", str(campaign_dir), "--out", str(tmp_path)]) == 130  # more logs: a different set
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("indicial ensemble: interrupted;") and "parts" in err
+    assert {n: (tmp_path / n).read_bytes() for n in names} == before
+    assert not list(tmp_path.glob(".staging-*"))
+    monkeypatch.undo()
+    assert main(["ensemble", str(campaign_dir), "--out", str(tmp_path)]) == 0
+    after = {n: (tmp_path / n).read_bytes() for n in names}
+    assert all(after[n] != before[n] for n in names)
+    assert json.loads(after["summary.json"])["partial_logs"]
+
+
+def test_interrupt_says_finished_work_is_kept_only_where_it_is(capsys, monkeypatch):
+    from indicial.pipeline.cli import identify
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(identify, "identify_log", interrupted)
+    assert main(["identify", str(ROOT / "sample_logs" / "cruise_b.tlog")]) == 130
+    assert capsys.readouterr().err.strip() == "indicial identify: interrupted"
+
+
+def test_ctrl_c_at_start_up_is_one_line():
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "indicial.pipeline.cli", "identify", "sample_logs/cruise_b.tlog"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(0.4)  # inside the imports of numpy, scipy and pandas (about 1.3 s), or just after
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("indicial")
+    assert "interrupted" in err and "finished work is kept" not in err
