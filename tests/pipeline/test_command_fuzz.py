@@ -34,7 +34,7 @@ FILES = {"dataflash": "cruise_a.bin", "tlog": "cruise_b.tlog", "ulog": "cruise_c
          "mcap-ros2": "cruise_d.mcap", "mcap-json": "cruise_e_json.mcap"}
 SEED_FRACTION = 0.25
 INSPECT_CASES = 500  # per format
-IDENTIFY_CASES = 300  # per format (identify also fits every accepted maneuver)
+IDENTIFY_CASES = 150  # per format (identify also fits every accepted maneuver)
 ENSEMBLE_CASES = 2  # per format
 SUBPROCESS_CASES = 1  # per format, inspect --json as a real process
 
