@@ -62,6 +62,8 @@ class EnsembleResult:
     duplicates: tuple[tuple[str, str], ...] = ()
     #: Logs read only up to damage or truncation; their maneuvers are used, never as the typical one.
     partial_logs: tuple[str, ...] = ()
+    #: {"log": name, "index": i} of the report's typical maneuver (median cost, whole logs only); None if none.
+    typical_maneuver: Mapping[str, Any] | None = None
 
     def __repr__(self) -> str:
         return (f"EnsembleResult({self.n_logs} logs, {self.n_maneuvers} maneuvers, {len(self.failed)} failed, "
@@ -81,6 +83,7 @@ class EnsembleResult:
             "rejected_maneuvers": [{"log": log, **r.to_dict()} for log, r in self.rejected_maneuvers],
             "duplicates": [{"log": log, "duplicate_of": first} for log, first in self.duplicates],
             "partial_logs": list(self.partial_logs),
+            "typical_maneuver": None if self.typical_maneuver is None else dict(self.typical_maneuver),
         }
 
 
@@ -120,6 +123,7 @@ def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path
     stats = (summarise(df, params, alpha=ens.alpha, ratio_level=ens.ratio_level, speed_bin_mps=ens.speed_bin_mps)
              if len(df) else {"parameters": {}, "verdicts": {}})
     first_model = settings.estimator.models[0]
+    typ = typical_row(df, settings)
     result = EnsembleResult(
         n_logs=len(paths) - len(batch.duplicates),  # distinct contents
         n_maneuvers=int(df[df["model"] == first_model].shape[0]) if len(df) else 0,
@@ -128,10 +132,9 @@ def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path
         aircraft=aircraft.name, estimated_constants=tuple(aircraft.estimated),
         tool_version=TOOL_VERSION, settings_sha=batch.settings_sha, alpha_level=ens.alpha,
         rejected_maneuvers=tuple((o.path, r) for o in batch.outcomes for r in o.rejected), batch=batch,
-        duplicates=batch.duplicates, partial_logs=tuple(o.path for o in batch.outcomes if o.ok and o.partial))
+        duplicates=batch.duplicates, partial_logs=tuple(o.path for o in batch.outcomes if o.ok and o.partial),
+        typical_maneuver=None if typ is None else {"log": str(typ["log"]), "index": int(typ["index"])})
     summary = result.to_dict()
-    typ = typical_row(df, settings)
-    summary["typical_maneuver"] = None if typ is None else {"log": str(typ["log"]), "index": int(typ["index"])}
     truth = manifest_truth(paths, params)
     report = render_report(df, summary, batch, aircraft, settings, truth).encode("utf-8") if len(df) else None
     # One set: a run without rows removes the previous run's table and report rather than leave them beside

@@ -8,8 +8,11 @@ from pathlib import Path
 
 from ..ensemble import run_ensemble
 from .command import Command
-from .errors import EXIT_OK, EXIT_PARTIAL
+from .errors import EXIT_OK, EXIT_PARTIAL, UsageError
 from .options import add_aircraft, add_settings, add_topic_map, aircraft, settings
+from .output import print_json
+
+MAX_JOBS = 256  # local worker processes; more is a typo, not a machine
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -17,18 +20,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_aircraft(p)
     p.add_argument("--out", required=True, help="folder for results.parquet, summary.json, report.html")
     p.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
+    p.add_argument("--json", action="store_true", help="print summary.json on stdout (and nothing else there)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
     add_topic_map(p)
     add_settings(p)
 
 
 def run(args: argparse.Namespace) -> int:
+    if not 1 <= args.jobs <= MAX_JOBS:
+        raise UsageError(f"--jobs {args.jobs}: allowed 1-{MAX_JOBS} local worker processes")
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: is a file; give a folder for results.parquet, summary.json, report.html")
     result = run_ensemble(args.path, aircraft(args), out, jobs=args.jobs, scheduler=args.scheduler,
                           settings=settings(args))
     print(f"{result.n_logs} logs, {result.n_maneuvers} maneuvers; report: {out / 'report.html'}", file=sys.stderr)
-    for line in result.verdicts.get("reading", []):
-        print(line)
+    if args.json:
+        print_json(result.to_dict())
+    else:
+        for line in result.verdicts.get("reading", []):
+            print(line)
     for log, first in result.duplicates:
         print(f"duplicate: {log} has the same content as {first}; identified and counted once", file=sys.stderr)
     for log in result.partial_logs:

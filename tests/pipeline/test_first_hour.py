@@ -320,3 +320,12 @@ def test_ctrl_c_at_start_up_is_one_line():
     assert proc.returncode == 130, err
     assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("indicial")
     assert "interrupted" in err and "finished work is kept" not in err
+
+
+def test_ensemble_json_and_jobs_range(campaign_dir, tmp_path, capsys):
+    one_line_exit_2(["ensemble", campaign_dir, "--out", tmp_path / "o", "--jobs", "0"], capsys, "--jobs 0", "1-256")
+    (tmp_path / "file").write_text("x")
+    one_line_exit_2(["ensemble", campaign_dir, "--out", tmp_path / "file"], capsys, "--out", "is a file")
+    assert main(["ensemble", str(campaign_dir / "a.tlog"), "--out", str(tmp_path / "o"), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)  # one document and nothing else
+    assert doc == json.loads((tmp_path / "o" / "summary.json").read_text())
