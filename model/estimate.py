@@ -34,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .aircraft import Aircraft
+from .derived import Derived, derive
 from .effects import PARAM_BOUNDS
 from .measurements import FrequencyResponseLike, ManeuverData, response_pair
 from .response import OUTPUTS, PARAMETERS, ModelName, ResponseBasis, StackedBasis, evaluate, full_parameters
@@ -63,7 +64,9 @@ class Estimate:
     ``residuals`` is (output, frequency); ``fit_percent`` is 100 (1 - |v| / |Y|) per output;
     ``cifer_cost`` the coherence-weighted magnitude/phase cost of CIFER (J < 100 is a good fit);
     ``predicted`` what the geometry predicts for a free parameter that has such a prior (CLq:
-    ``Aircraft.predicted_CLq``), to show beside the fitted value.
+    ``Aircraft.predicted_CLq``), to show beside the fitted value; ``derived`` the dimensional
+    derivatives and short period at the fit's flight condition (``model.derived``), filled by the
+    estimator (None for an Estimate built by hand).
     """
 
     model: str
@@ -84,6 +87,7 @@ class Estimate:
     on_bound: tuple[str, ...]
     settings: Mapping[str, Any] = field(default_factory=dict)
     predicted: Mapping[str, float] = field(default_factory=dict)
+    derived: Derived | None = None
 
     def __repr__(self) -> str:  # the values with their corrected std, not the arrays
         vals = ", ".join(f"{k}={v:.4g}±{self.std_corrected[k]:.2g}" for k, v in self.params.items())
@@ -118,6 +122,7 @@ class Estimate:
             "cost": self.cost, "converged": self.converged, "iterations": self.iterations,
             "message": self.message, "fit_percent": dict(self.fit_percent), "cifer_cost": self.cifer_cost,
             "on_bound": list(self.on_bound), "settings": dict(self.settings),
+            "derived": self.derived.to_dict() if self.derived is not None else None,
         }
 
 
@@ -409,7 +414,11 @@ class OutputErrorEstimator:
                       "residual_lag1_correlation": rho1,
                       "weighting": "coherence" if coherence is not None else "residual noise density",
                       "n_maneuvers": int(seg.max()) + 1,
-                      "estimated_constants": list(self.aircraft.estimated)})
+                      "estimated_constants": list(self.aircraft.estimated)},
+            # Here, not in the pipeline: the estimator alone holds the aircraft at the flight
+            # condition, the base values of what is not free and both covariances.
+            derived=derive(self.aircraft, self.model, self._params(theta), self.free, cov, cov_c,
+                           pooled=int(seg.max()) + 1))
         if self.strict and not converged:
             raise NotConverged(f"{self.model} fit did not converge: {message}")
         return est

@@ -123,7 +123,9 @@ def _log_section(heads: Sequence[str], cells: Sequence[Sequence[str]], last_mode
     if not heads:
         return ""
     return ("<h2>Per log</h2><p>Fit [%] is 100 (1 - |v| / |Y|) per output over the band fitted (v: the residual, "
-            f"Y: the measured transform), the median over the log's maneuvers, for the {esc(last_model)} model.</p>"
+            f"Y: the measured transform), the median over the log's maneuvers, for the {esc(last_model)} model. "
+            "Most filled across gaps [%]: the largest share of a maneuver's record that the resampler filled "
+            "across gaps in alpha, q or de (- where the stored results do not say).</p>"
             "<table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in heads) + "</tr>"
             + "".join(row(*c) for c in cells) + "</table>")
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from . import plots
 from .batch import BatchResult, load_trace
+from .results import filled_text, percent
 from .settings import Settings
 
 #: Per-maneuver figures drawn at most; beyond it the report names how many it left out.
@@ -34,11 +35,16 @@ class LogRow:
     fit_alpha_pct: float
     fit_q_pct: float
     notes: str
+    #: The largest share of a maneuver's record filled across gaps in alpha, q or de [0..1];
+    #: NaN where the rows do not say (no maneuvers, or parts stored by an older run).
+    filled_fraction: float = float("nan")
 
     def cells(self) -> tuple[str, ...]:
         speed = "-" if not np.isfinite(self.airspeed_mps) else f"{self.airspeed_mps:.1f}"
         fits = "-" if not np.isfinite(self.fit_alpha_pct) else f"{self.fit_alpha_pct:.0f} / {self.fit_q_pct:.0f}"
-        return (self.log, self.format, str(self.identified), str(self.rejected), speed, fits, self.notes or "-")
+        filled = "-" if not np.isfinite(self.filled_fraction) else percent(self.filled_fraction)
+        return (self.log, self.format, str(self.identified), str(self.rejected), speed, fits, filled,
+                self.notes or "-")
 
 
 def log_rows(df: Any, batch: BatchResult, settings: Settings) -> list[LogRow]:
@@ -66,6 +72,8 @@ def log_rows(df: Any, batch: BatchResult, settings: Settings) -> list[LogRow]:
             airspeed_mps=float(mine["airspeed_mps"].mean()) if len(mine) else float("nan"),
             fit_alpha_pct=float(mine["fit_alpha_pct"].median()) if len(mine) else float("nan"),
             fit_q_pct=float(mine["fit_q_pct"].median()) if len(mine) else float("nan"),
+            filled_fraction=float(mine["filled_fraction"].max()) if len(mine) and "filled_fraction" in mine
+            else float("nan"),
             notes="; ".join(notes)))
     out += [LogRow(log=d, format="-", identified=0, rejected=0, airspeed_mps=float("nan"),
                    fit_alpha_pct=float("nan"), fit_q_pct=float("nan"),
@@ -109,6 +117,9 @@ def maneuver_figures(df: Any, batch: BatchResult, settings: Settings,
         marks = [f"FLAGGED ({', '.join(ms)}): {f}" for f, ms in by_flags.items()]
         if "warnings" in r and str(r["warnings"] or ""):
             marks.append(f"warnings: {r['warnings']}")
+        filled = float(r["filled_fraction"]) if "filled_fraction" in r else 0.0
+        if filled > 0:  # NaN (an older run's parts) says nothing
+            marks.append(filled_text(filled))
         figs.append((f"maneuver {r['log']} #{int(r['index'])}",
                      plots.maneuver_figure(trace.history, trace.omega, trace.Y / trace.de, fitted, title,
                                            (float(r["band_lo_hz"]), float(r["band_hi_hz"])),
@@ -132,4 +143,4 @@ def _pct(df: Any, r: Any, model: str, out: str) -> str:
 def columns() -> Sequence[str]:
     """The per-log table's column heads, with units."""
     return ("log", "format", "maneuvers identified", "rejected", "mean airspeed [m/s]",
-            "median fit alpha / q [%]", "notes")
+            "median fit alpha / q [%]", "most filled across gaps [%]", "notes")

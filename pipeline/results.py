@@ -51,6 +51,17 @@ class Rejected:
                    input=str(doc["input"]), reason=str(doc["reason"]))
 
 
+def percent(fraction: float) -> str:
+    """A share [0..1] in percent: whole numbers, one significant figure below 1 %."""
+    pct = 100.0 * fraction
+    return f"{pct:.0f}" if pct >= 1.0 or pct == 0.0 else f"{pct:.1g}"
+
+
+def filled_text(fraction: float) -> str:
+    """A record's filled share as the outputs say it ("12 % of the record filled across gaps")."""
+    return f"{percent(fraction)} % of the record filled across gaps"
+
+
 def fit_flags(e: Estimate, min_fit_percent: float) -> tuple[str, ...]:
     """Why a fit is not to be trusted as it stands: on a bound, not converged, or a percent fit
     of alpha or q below ``min_fit_percent`` [%]; empty for a sound fit."""
@@ -71,7 +82,8 @@ class ManeuverResult:
     ``band_hz`` the first and last frequency of the fit [Hz]; ``data`` the transforms fitted;
     ``flags`` each model's ``fit_flags`` (empty: a sound fit); ``warnings`` what the maneuver
     carries from its record (vetting reasons overruled by ``force``); ``by_hand`` whether it
-    is a hand window.
+    is a hand window; ``filled_fraction`` the share of the record's samples (0..1) that the
+    resampler filled across gaps in alpha, q or de.
     """
 
     index: int
@@ -86,6 +98,7 @@ class ManeuverResult:
     flags: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     by_hand: bool = False
+    filled_fraction: float = 0.0
     #: The record in the time domain beside each model's response, for the report's figures.
     history: TimeHistory | None = field(default=None, repr=False)
 
@@ -103,8 +116,10 @@ class ManeuverResult:
         return {
             "log": log, "index": self.index, "t_start_s": self.t_start_s, "t_end_s": self.t_end_s,
             "input": self.input, "amplitude_rad": self.amplitude_rad, "flight": dict(self.flight),
-            "band_hz": list(self.band_hz), "by_hand": self.by_hand, "warnings": list(self.warnings),
+            "band_hz": list(self.band_hz), "by_hand": self.by_hand, "filled_fraction": self.filled_fraction,
+            "warnings": list(self.warnings),
             "models": {m: {"params": {k: e.param_dict(k) for k in e.params},
+                           "derived": e.derived.to_dict() if e.derived is not None else None,
                            "cost": e.cost, "converged": e.converged, "fit_percent": dict(e.fit_percent),
                            "cifer_cost": e.cifer_cost, "message": e.message, "on_bound": list(e.on_bound),
                            "flagged": bool(self.flags[m]), "flags": list(self.flags[m])}
@@ -202,7 +217,8 @@ class LogResult:
                     "t_start_s": m.t_start_s, "t_end_s": m.t_end_s, "input": m.input, "amplitude_rad": m.amplitude_rad,
                     "airspeed_mps": m.flight["airspeed_mps"], "rho_kgm3": m.flight["rho_kgm3"],
                     "altitude_m": m.flight["altitude_m"], "band_lo_hz": m.band_hz[0], "band_hi_hz": m.band_hz[1],
-                    "partial": self.partial, "by_hand": m.by_hand, "warnings": "; ".join(m.warnings),
+                    "partial": self.partial, "by_hand": m.by_hand, "filled_fraction": m.filled_fraction,
+                    "warnings": "; ".join(m.warnings),
                     "model": model, "converged": e.converged, "on_bound": ",".join(e.on_bound),
                     "flagged": bool(m.flags[model]), "flags": "; ".join(m.flags[model]),
                     "cost": e.cost, "cifer_cost": e.cifer_cost,
@@ -214,5 +230,7 @@ class LogResult:
                         e.params[k], e.std[k], e.std_corrected[k])
                     if k in e.predicted:  # the geometry's value beside the fitted one (CLq)
                         row[f"{k}_predicted"] = e.predicted[k]
+                if e.derived is not None:  # Z_alpha_value ... zeta_sp_std_corrected, derived_notes
+                    row.update(e.derived.columns())
                 rows.append(row)
         return rows

@@ -51,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
     if args.model:
         opts = opts.with_models(("steady", "unsteady") if args.model == "both" else (args.model,))
     digest = opts.digest(ac)
+    if not args.json:
+        print(aircraft_line(ac, args.aircraft))
     maneuvers, rows, failed, duplicates = [], [], [], []
     first_with: dict[str, str] = {}  # content hash -> first path with it
     bar = Progress(len(paths), quiet_s=progress.AFTER_S)  # one line per log, once the run has taken a while
@@ -94,7 +96,8 @@ def run(args: argparse.Namespace) -> int:
             df.to_parquet(buf, index=False)
             atomic_write_bytes(out, buf.getvalue())
     if args.json:
-        print_json({"maneuvers": maneuvers, "failed": failed, "duplicates": duplicates, "settings_sha": digest})
+        print_json({"maneuvers": maneuvers, "failed": failed, "duplicates": duplicates, "settings_sha": digest,
+                    "aircraft": aircraft_doc(ac, args.aircraft)})
     if failed and len(failed) == len(paths):
         return EXIT_USAGE
     return EXIT_PARTIAL if failed else EXIT_OK
@@ -105,6 +108,26 @@ def identify_log(path: str | Path, ac: Aircraft, opts: Settings | None = None) -
     from ..identify import identify_log as identify
 
     return identify(path, ac, opts)
+
+
+def aircraft_doc(ac: Aircraft, given: str | None) -> dict[str, object]:
+    """Which aircraft the fits used: its name, preset or file, and whether it was asked for."""
+    from indicial.model import PRESETS
+
+    preset = given is None or str(given) in PRESETS
+    return {"name": ac.name, "kind": "preset" if preset else "file", "source": ac.source,
+            "default": given is None}
+
+
+def aircraft_line(ac: Aircraft, given: str | None) -> str:
+    """One line naming the aircraft used; without ``--aircraft`` it says the preset stands in."""
+    doc = aircraft_doc(ac, given)
+    if doc["default"]:
+        return (f"aircraft: {ac.name} (a built-in preset standing in for your aircraft; "
+                "give --aircraft FILE.toml)")
+    if doc["kind"] == "preset":
+        return f"aircraft: {ac.name} (built-in preset)"
+    return f"aircraft: {ac.name} (file {ac.source})"
 
 
 def check_out(out: str | None) -> Path | None:
@@ -120,13 +143,22 @@ def check_out(out: str | None) -> Path | None:
 
 
 def print_result(path: str, res: LogResult) -> None:
+    from indicial.model.derived import QUASI_STEADY_NOTE, summary_lines
+
+    from ..results import filled_text
+
     rejected = f", {len(res.rejected)} rejected" if res.rejected else ""
     partial = " (PARTIAL: truncated or damaged, identified up to the damage)" if res.partial else ""
     hand = " (windows by hand)" if any(m.by_hand for m in res.maneuvers) else ""
     print(f"{path}: {len(res.maneuvers)} maneuvers identified{rejected}{partial}{hand}")
     if res.maneuvers:
         print("  each parameter: value ± corrected std (Cramer-Rao, corrected for coloured residuals); "
-              "fit a/q: 100 (1 - |residual| / |measured|) [%]")
+              "fit a/q: 100 (1 - |residual| / |measured|) [%]; below each model its dimensional derivatives "
+              "(x' = A x + B de, x = (alpha, q)), Cma, CLa and short period, ± from the corrected covariance "
+              "(delta method)")
+        if any(e.derived is not None and QUASI_STEADY_NOTE in e.derived.notes
+               for m in res.maneuvers for e in m.estimates.values()):
+            print(f"  {QUASI_STEADY_NOTE}")
     for m in res.maneuvers:
         print(f"  #{m.index} {m.input:<9} {m.t_start_s:7.1f}-{m.t_end_s:7.1f} s  "
               f"band {m.band_hz[0]:.2f}-{m.band_hz[1]:.2f} Hz  U {m.flight['airspeed_mps']:.1f} m/s")
@@ -135,6 +167,11 @@ def print_result(path: str, res: LogResult) -> None:
             flags = [_shout(f) for f in m.flags.get(model, ())]
             flag = f"  [FLAGGED: {'; '.join(flags)}]" if flags else ""
             print(f"     {model:<8} {vals}  fit a {e.fit_percent['alpha']:.0f}% q {e.fit_percent['q']:.0f}%{flag}")
+            if e.derived is not None:
+                for line in summary_lines(e.derived):
+                    print(f"              {line}")
+        if m.filled_fraction > 0:
+            print(f"     {filled_text(m.filled_fraction)}")
         for w in m.warnings:
             print(f"     warning: {w}")
     for r in res.rejected:
