@@ -219,8 +219,10 @@ def derive(aircraft: Aircraft, model: str, params: Mapping[str, float], free: Se
     elif vals["zeta_sp"] < 0:
         alerts.append(f"short period UNSTABLE: zeta_sp = {vals['zeta_sp']:.3g} < 0, roots "
                       f"{r1.real:.4g} ± {abs(r1.imag):.4g}i 1/s (a divergent oscillation)")
-    return Derived(model=model, values=vals, std={k: _std(g, cov) for k, g in grads.items()},
-                   std_corrected={k: _std(g, cov_c) for k, g in grads.items()}, A=A, B=B, roots=(r1, r2),
+    def spread(c: npt.NDArray[np.float64]) -> dict[str, float]:  # an undefined value has no spread
+        return {k: _std(g, c) if math.isfinite(vals[k]) else math.nan for k, g in grads.items()}
+
+    return Derived(model=model, values=vals, std=spread(cov), std_corrected=spread(cov_c), A=A, B=B, roots=(r1, r2),
                    airspeed_mps=aircraft.flight.airspeed, rho_kgm3=aircraft.flight.rho,
                    notes=tuple(notes), alerts=tuple(alerts))
 
