@@ -1,6 +1,7 @@
 """model: the physics and the statistics. numpy and scipy only; knows nothing about file formats."""
 
 from .aircraft import PRESETS, Aircraft, AircraftConfigError, FlightCondition, Surface
+from .derived import Derived, derive
 from .diagnose import Diagnosis, Discrepancy, Step, diagnose
 from .effects import CANDIDATES, EFFECTS, Effect, truth_overrides
 from .estimate import PAPER_FOUR, Estimate, NotConverged, OutputErrorEstimator, cifer_cost
@@ -31,5 +32,5 @@ __all__ = [
     "TimeResponse", "VortexGeometry", "cifer_cost", "convolution_response", "downwash_ei_term", "eq9",
     "evaluate", "fit_fgh", "full_parameters", "indicial_lift", "render", "simulate_flight", "solve_l",
     "static_gain", "steady_state_space", "time_response", "truth_overrides", "Diagnosis", "Discrepancy", "Step",
-    "diagnose", "StackedBasis", "noise_spectrum", "response_pair",
+    "diagnose", "StackedBasis", "noise_spectrum", "response_pair", "Derived", "derive",
 ]
