@@ -36,7 +36,6 @@ C the conventional covariance (``std``) or the corrected one (``std_corrected``,
 
 from __future__ import annotations
 
-import cmath
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -84,7 +83,7 @@ def _quantities(p: Mapping[str, Any], c: Mapping[str, float]) -> dict[str, Any]:
     tr, det = Za + Mq, Za * Mq - one_Zq * Ma
     disc = (tr / 2.0) ** 2 - det
     if disc.real < 0:  # a complex pair: the short-period oscillation
-        w = cmath.sqrt(det)
+        w = complex(np.sqrt(det + 0j))
         z = -tr / (2.0 * w)
     else:
         w = z = math.nan
