@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-SUITES = ("estimator", "ingest", "identify", "batch", "campaign", "fuzz", "command_fuzz", "kill")
+SUITES = ("estimator", "ingest", "identify", "batch", "campaign", "fuzz", "command_fuzz", "kill", "fleet")
 
 
 def main(argv: list[str]) -> int:

@@ -1,0 +1,780 @@
+"""A fleet of JSBSim's own aircraft, 0.4 t to 250 t, flown through elevator maneuvers and logged as
+ArduPlane tlogs (pymavlink's encoder) and DataFlash .bin files (a minimal writer of this module).
+
+Issue 22 item 7. Nothing here was designed by this project: the aircraft are the ones shipped in
+JSBSim's wheel, each trimmed straight and level at a cruise condition of its own; the truth is
+JSBSim's linearisation at that trim (``jsbsim.FGLinearization``), the alpha/q block reduced to the
+dimensional derivatives of the 2-state model (alpha-dot effects folded in, as
+tests/independent/jsbsim_flights.py does for the c172p) and to the model's quasi-steady parameters.
+Each maneuver (3211, doublet, chirp) is sized to that aircraft's own short period. The elevator is
+logged the way an autopilot logs it: the servo output, held at the autopilot's loop rate, in
+integer PWM through SERVOn_MIN/TRIM/MAX/REVERSED/FUNCTION; the surface follows the output with a
+transport lag of 10-40 ms (per aircraft). Noisy variants add sensor noise and a light vertical
+gust (through JSBSim's wind). Nothing of ``indicial.synth`` is used.
+
+    python -m tests.independent.jsbsim_fleet --out DIR [AIRCRAFT ...]   # logs, TOMLs, truth.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+import os
+import struct
+import sys
+import tempfile
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager, redirect_stdout
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+import numpy.typing as npt
+
+from tests.independent.jsbsim_flights import FT, RHO_SL, SLUG, SLUG_FT3, Maneuver, _Writer
+
+#: JSBSim's integration rate for the fleet. Cmq and Cmde move by under 1 % between 1600 and 3200 Hz
+#: on the c172p (docs/JSBSIM_VALIDATION.md, item 3); the fleet checks M_alpha, M_q, M_de, Z_alpha.
+SIM_HZ: Final = 1600
+G0: Final = 9.80665
+SLOW_HZ: Final = 10  # air data, position (VFR_HUD, SCALED_PRESSURE, ... ; ARSP, BARO)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Servo:
+    """The elevator's servo output: ArduPlane's SERVOn_* parameters for it."""
+
+    channel: int = 2
+    pwm_min: int = 1100
+    pwm_trim: int = 1500
+    pwm_max: int = 1900
+    reversed: bool = False
+
+
+@dataclass(frozen=True, kw_only=True)
+class Plane:
+    """One aircraft of the fleet: JSBSim model, trim condition, and how its autopilot logs."""
+
+    model: str  # JSBSim's aircraft name
+    kts: float  # true airspeed at trim [kt]
+    ft: float  # altitude [ft]
+    log_hz: int  # ATTITUDE/AOA/SERVO_OUTPUT_RAW (tlog), IMU/ATT/AOA/RCOU (.bin)
+    loop_hz: int  # the autopilot's servo update rate (the output is held between updates)
+    lag_s: float  # the surface's transport lag behind the servo output [s]
+    servo: Servo = field(default_factory=Servo)
+    seed: int = 0
+
+
+#: The fleet, light to heavy. Trimmed with JSBSim's do_simple_trim at these conditions (pa28, c310,
+#: L410, C130 did not trim at the conditions tried; fokker50/fokker100 need FlightGear properties).
+FLEET: Final = (
+    Plane(model="J3Cub", kts=60, ft=2000, log_hz=25, loop_hz=50, lag_s=0.020, seed=1),
+    Plane(model="c172p", kts=85, ft=4000, log_hz=50, loop_hz=50, lag_s=0.015, seed=2),
+    Plane(model="T37", kts=250, ft=12000, log_hz=100, loop_hz=400, lag_s=0.010,
+          servo=Servo(channel=3, pwm_min=1000, pwm_trim=1520, pwm_max=2000), seed=3),
+    Plane(model="DHC6", kts=140, ft=8000, log_hz=40, loop_hz=200, lag_s=0.030,
+          servo=Servo(reversed=True), seed=4),
+    Plane(model="global5000", kts=300, ft=15000, log_hz=50, loop_hz=100, lag_s=0.025, seed=5),
+    Plane(model="737", kts=300, ft=15000, log_hz=25, loop_hz=100, lag_s=0.040,
+          servo=Servo(channel=5, pwm_min=982, pwm_trim=1495, pwm_max=2006, reversed=True), seed=6),
+    Plane(model="A320", kts=300, ft=15000, log_hz=50, loop_hz=400, lag_s=0.035, seed=7),
+    Plane(model="MD11", kts=330, ft=20000, log_hz=25, loop_hz=50, lag_s=0.030, seed=8),
+    Plane(model="B747", kts=330, ft=20000, log_hz=40, loop_hz=200, lag_s=0.020,
+          servo=Servo(channel=6, pwm_min=1050, pwm_trim=1500, pwm_max=1950), seed=9),
+)
+BY_NAME: Final = {p.model: p for p in FLEET}
+KINDS: Final = ("3211", "doublet", "chirp")
+
+
+# --- JSBSim ------------------------------------------------------------------------------------
+
+
+_SCRATCH: list[str] = []
+
+
+@contextmanager
+def _scratch() -> Iterator[None]:
+    """Work in a scratch folder (JSBSim's outputs, which some aircraft declare, go there)."""
+    if not _SCRATCH:
+        _SCRATCH.append(tempfile.mkdtemp(prefix="jsbsim_fleet_"))
+    here = os.getcwd()
+    os.chdir(_SCRATCH[0])
+    try:
+        yield
+    finally:
+        os.chdir(here)
+
+
+def trimmed(plane: Plane) -> Any:
+    """A fresh FDM of ``plane`` trimmed straight and level (raises RuntimeError when it does not trim)."""
+    import jsbsim
+
+    fdm = jsbsim.FGFDMExec(None)
+    fdm.set_debug_level(0)
+    with _scratch(), redirect_stdout(io.StringIO()):
+        fdm.load_model(plane.model)
+        n = 0
+        while fdm.get_output_filename(n):  # outputs the aircraft declares (global5000's CSV): to the scratch folder
+            fdm.set_output_filename(n, os.path.join(_SCRATCH[0], f"out{n}.csv"))
+            n += 1
+        fdm.disable_output()
+    fdm.set_dt(1.0 / SIM_HZ)
+    for k, v in {"ic/h-sl-ft": plane.ft, "ic/vt-kts": plane.kts, "ic/gamma-deg": 0.0, "ic/psi-true-deg": 0.0,
+                 "ic/lat-geod-deg": 47.0, "ic/long-gc-deg": 8.0}.items():
+        fdm[k] = v
+    fdm["propulsion/set-running"] = -1  # every engine running (jets included)
+    try:
+        with _scratch(), redirect_stdout(io.StringIO()):
+            fdm.run_ic()
+            fdm["fcs/mixture-cmd-norm"] = 1.0
+            fdm["fcs/throttle-cmd-norm"] = 0.7
+            fdm["gear/gear-cmd-norm"] = 0.0
+            fdm["simulation/do_simple_trim"] = 1
+    except Exception as exc:  # JSBSim raises its TrimFailureException as a plain RuntimeError
+        raise RuntimeError(f"{plane.model} does not trim at {plane.kts} kt, {plane.ft} ft: {exc}") from None
+    return fdm
+
+
+@dataclass(frozen=True, kw_only=True)
+class ElevatorMap:
+    """JSBSim's elevator channel at trim: surface [rad] against ``fcs/elevator-cmd-norm``.
+
+    Measured by running the FCS alone (integration suspended) over a grid of commands; every
+    shipped aircraft of the fleet maps it through a summer and an aerosurface_scale (piecewise
+    linear, a kink where the summed command is 0, no dynamics), which ``fly`` checks.
+    """
+
+    cmd: npt.NDArray[np.float64]
+    pos: npt.NDArray[np.float64]
+    slope: float  # d(surface)/d(cmd) at the trim command [rad per unit]
+    throw_deg: float  # the larger of the surface's travels either side of 0
+
+    def command(self, de_rad: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        keep = np.concatenate([[True], np.diff(self.pos) > 1e-12])
+        return np.interp(de_rad, self.pos[keep], self.cmd[keep])
+
+
+def elevator_map(fdm: Any) -> ElevatorMap:
+    c0 = fdm["fcs/elevator-cmd-norm"]
+
+    def pos_at(c: float) -> float:
+        fdm["fcs/elevator-cmd-norm"] = c
+        fdm.run()
+        return float(fdm["fcs/elevator-pos-rad"])
+
+    fdm.suspend_integration()
+    try:
+        grid = np.linspace(-2.0, 2.0, 401)
+        pos = np.array([pos_at(c) for c in grid])
+        # the kinks (the summed command's 0, the travel's ends) fall inside grid cells: put a point on
+        # each, where the lines of the cells either side meet, so that interpolation is exact
+        sl = np.diff(pos) / np.diff(grid)
+        extra = []
+        for i in range(1, sl.size - 1):
+            if abs(sl[i] - sl[i - 1]) > 1e-9 and abs(sl[i] - sl[i + 1]) > 1e-9 and abs(sl[i - 1] - sl[i + 1]) > 1e-9:
+                c = (pos[i + 1] - pos[i] - sl[i + 1] * grid[i + 1] + sl[i - 1] * grid[i]) / (sl[i - 1] - sl[i + 1])
+                if grid[i] < c < grid[i + 1]:
+                    extra.append(c)
+        if extra:
+            grid = np.concatenate([grid, extra])
+            pos = np.concatenate([pos, [pos_at(c) for c in extra]])
+            order = np.argsort(grid)
+            grid, pos = grid[order], pos[order]
+        h = 1e-4
+        p0, up, down = pos_at(c0), pos_at(c0 + h), pos_at(c0 - h)
+        pos_at(c0)
+    finally:
+        fdm.resume_integration()
+    s_up, s_down = (up - p0) / h, (p0 - down) / h
+    if not math.isclose(s_up, s_down, rel_tol=1e-4) or s_up <= 0:
+        raise RuntimeError(f"elevator channel not linear at trim (slopes {s_up:.5g}, {s_down:.5g} rad per unit)")
+    return ElevatorMap(cmd=grid, pos=pos, slope=0.5 * (s_up + s_down),
+                       throw_deg=math.degrees(max(abs(pos.min()), abs(pos.max()))))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Trim:
+    """The trimmed flight condition and the geometry (SI)."""
+
+    model: str
+    airspeed: float  # true [m/s]
+    rho: float  # [kg/m^3]
+    alpha: float  # [rad]
+    de: float  # trim surface [rad]
+    mass: float  # [kg]
+    Iy: float  # [kg m^2]
+    S: float  # wing area [m^2]
+    b: float  # span [m]
+    cbar: float  # mean chord [m]
+    S_t: float  # horizontal tail area [m^2]
+    l_t: float  # tail arm [m]
+    altitude: float  # [m]
+    throttle: float
+
+
+def trim_of(fdm: Any, model: str) -> Trim:
+    return Trim(model=model, airspeed=fdm["velocities/vt-fps"] * FT, rho=fdm["atmosphere/rho-slugs_ft3"] * SLUG_FT3,
+                alpha=fdm["aero/alpha-rad"], de=fdm["fcs/elevator-pos-rad"], mass=fdm["inertia/mass-slugs"] * SLUG,
+                Iy=fdm["inertia/iyy-slugs_ft2"] * SLUG * FT**2, S=fdm["metrics/Sw-sqft"] * FT**2,
+                b=fdm["metrics/bw-ft"] * FT, cbar=fdm["metrics/cbarw-ft"] * FT, S_t=fdm["metrics/Sh-sqft"] * FT**2,
+                l_t=fdm["metrics/lh-ft"] * FT, altitude=fdm["position/h-sl-ft"] * FT,
+                throttle=fdm["fcs/throttle-pos-norm"])
+
+
+def constants(airspeed: float, rho: float, mass: float, Iy: float, S: float, cbar: float) -> tuple[float, float, float]:
+    """k1 [1/s], k2 [1/s^2], c/2U [s] as model.response defines them."""
+    return rho * airspeed * S / (2 * mass), rho * airspeed**2 * S * cbar / (2 * Iy), cbar / (2 * airspeed)
+
+
+#: The dimensional derivatives of the 2-state model the fleet is checked on (and the rest).
+DIMENSIONAL: Final = ("Z_alpha", "Z_q", "Z_de", "M_alpha", "M_q", "M_de")
+CHECKED: Final = ("M_alpha", "M_q", "M_de", "Z_alpha")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Truth:
+    """JSBSim's linearisation at trim: the 2-state model's dimensional derivatives, its short period,
+    and the quasi-steady equivalents of indicial's parameters (jsbsim_flights.Truth's reduction)."""
+
+    Z_alpha: float  # a11 [1/s]
+    Z_q: float  # a12 - 1 [-]
+    Z_de: float  # b1 [1/s]
+    M_alpha: float  # a21 [1/s^2]
+    M_q: float  # a22 [1/s]
+    M_de: float  # b2 [1/s^2]
+    omega_sp: float  # [rad/s]
+    zeta_sp: float
+    alpha_per_de: float  # steady alpha per surface deflection of the 2-state model [-]
+    CLa_w: float
+    CLa_t: float
+    deps_dalpha: float
+    Cmq: float
+    Cmde: float
+    CLde: float
+    CLq: float
+    CLa_tot: float
+    Cma: float
+    de_slope: float  # surface [rad] per unit of JSBSim's DeCmd at trim
+    throw_deg: float
+
+    def dimensional(self) -> dict[str, float]:
+        return {k: getattr(self, k) for k in DIMENSIONAL}
+
+
+def truth_at_trim(fdm: Any, tr: Trim) -> Truth:
+    """From ``FGLinearization`` (which suspends the FDM's integration: never fly ``fdm`` afterwards)."""
+    import jsbsim
+    from indicial.model import planform
+
+    emap = elevator_map(fdm)
+    with _scratch():
+        lin = jsbsim.FGLinearization(fdm)
+    A, B = np.asarray(lin.system_matrix), np.asarray(lin.input_matrix)
+    x, u = list(lin.x_names), list(lin.u_names)
+    ia, iq, ide = x.index("Alpha"), x.index("Q"), u.index("DeCmd")
+    a11, a12, a21, a22 = A[ia, ia], A[ia, iq], A[iq, ia], A[iq, iq]
+    b1, b2 = B[ia, ide] / emap.slope, B[iq, ide] / emap.slope  # per radian of surface
+    k1, k2, c2U = constants(tr.airspeed, tr.rho, tr.mass, tr.Iy, tr.S, tr.cbar)
+    CLa_tot, CLq, CLde = -a11 / k1, (1 - a12) / (k1 * c2U), -b1 / k1
+    Cma, Cmq, Cmde = a21 / k2, a22 / (k2 * c2U), b2 / k2
+    lt_c, sigma = tr.l_t / tr.cbar, tr.S_t / tr.S
+    CLa_w = CLa_tot + Cma / lt_c
+    deps = planform.downwash_gradient(CLa_w, tr.b**2 / tr.S)
+    CLa_t = -Cma / (lt_c * sigma * (1 - deps))
+    det, trace = a11 * a22 - a12 * a21, a11 + a22
+    if det <= 0:
+        raise RuntimeError(f"{tr.model}: the short-period block is statically unstable (det {det:.4g})")
+    omega = math.sqrt(det)
+    steady = np.linalg.solve(np.array([[a11, a12], [a21, a22]]), -np.array([b1, b2]))
+    return Truth(Z_alpha=a11, Z_q=a12 - 1.0, Z_de=b1, M_alpha=a21, M_q=a22, M_de=b2, omega_sp=omega,
+                 zeta_sp=-trace / (2 * omega), alpha_per_de=float(steady[0]), CLa_w=CLa_w, CLa_t=CLa_t,
+                 deps_dalpha=deps, Cmq=Cmq, Cmde=Cmde, CLde=CLde, CLq=CLq, CLa_tot=CLa_tot, Cma=Cma,
+                 de_slope=emap.slope, throw_deg=emap.throw_deg)
+
+
+def maneuvers(truth: Truth) -> dict[str, Maneuver]:
+    """3211, doublet and chirp sized to the aircraft's short period (the c172p's validated inputs
+    scaled by omega_sp: 3211 unit 2.0/omega, doublet unit 3.4/omega, chirp 0.22-2.2 f_sp over 14.6
+    periods, at most 100 s), amplitudes for about 1 deg of steady alpha (chirp 0.7 deg at resonance), kept
+    inside 0.5 deg and a quarter of the elevator's throw."""
+    w, f = truth.omega_sp, truth.omega_sp / (2 * math.pi)
+    gain = abs(truth.alpha_per_de)
+    lo, hi = math.radians(0.5), math.radians(0.25 * truth.throw_deg)
+
+    def amp(alpha_deg: float) -> float:
+        return float(np.clip(math.radians(alpha_deg) / gain, lo, hi))
+
+    resonance = max(1.0, 0.5 / max(truth.zeta_sp, 0.05))
+    return {"3211": Maneuver(kind="3211", amplitude_rad=amp(1.0), unit_s=2.0 / w),
+            "doublet": Maneuver(kind="doublet", amplitude_rad=amp(1.0), unit_s=3.4 / w),
+            "chirp": Maneuver(kind="chirp", amplitude_rad=amp(0.7 / resonance), f0_hz=0.22 * f, f1_hz=2.2 * f,
+                              duration_s=min(14.6 / f, 100.0))}
+
+
+def quiet_s(truth: Truth) -> tuple[float, float]:
+    """Trim before and after a maneuver [s]: the c172p's 6 s and 9 s, longer where the short period
+    takes longer to settle (4 and 6 time constants 1/(zeta omega))."""
+    tc = 1.0 / max(truth.zeta_sp * truth.omega_sp, 1e-3)
+    return max(6.0, 4.0 * tc), max(9.0, 6.0 * tc)
+
+
+# --- the flight ----------------------------------------------------------------------------------
+
+
+_LOGGED: Final = {
+    "alpha": "aero/alpha-rad", "q": "velocities/q-rad_sec", "p": "velocities/p-rad_sec",
+    "r": "velocities/r-rad_sec", "theta": "attitude/theta-rad", "phi": "attitude/phi-rad",
+    "psi": "attitude/psi-rad", "beta": "aero/beta-rad", "vt": "velocities/vt-fps",
+    "vn": "velocities/v-north-fps", "ve": "velocities/v-east-fps", "vd": "velocities/v-down-fps",
+    "h": "position/h-sl-ft", "lat": "position/lat-geod-deg", "lon": "position/long-gc-deg",
+    "p_amb": "atmosphere/P-psf", "T": "atmosphere/T-R", "rho": "atmosphere/rho-slugs_ft3",
+    "thr": "fcs/throttle-pos-norm", "nz": "accelerations/Nz",
+}
+_SCALE: Final = {"vt": FT, "vn": FT, "ve": FT, "vd": FT, "h": FT, "p_amb": 47.880259, "T": 5.0 / 9.0,
+                 "rho": SLUG_FT3}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Record:
+    """The flight at the log rate (SI, radians); ``de_cmd`` is the servo output the autopilot logs."""
+
+    t: npt.NDArray[np.float64]  # boot time [s]
+    columns: dict[str, npt.NDArray[np.float64]]
+    lead_s: float
+    surface_error_rad: float  # largest |JSBSim's surface - the lagged servo output| over the flight
+
+
+def gust(n: int, airspeed: float, seed: int, rms_deg: float) -> npt.NDArray[np.float64]:
+    """A light vertical gust [m/s] at SIM_HZ: white noise through a first-order filter of time
+    constant L/U (L = 300 m), scaled to an rms angle of attack of ``rms_deg``."""
+    if rms_deg <= 0:
+        return np.zeros(n)
+    rng = np.random.default_rng(seed)
+    a = math.exp(-airspeed / 300.0 / SIM_HZ)
+    e = rng.normal(0.0, 1.0, n)
+    w = np.empty(n)
+    acc = 0.0
+    for i in range(n):
+        acc = a * acc + e[i]
+        w[i] = acc
+    w *= math.tan(math.radians(rms_deg)) * airspeed / max(float(np.std(w)), 1e-12)
+    return w
+
+
+def fly(plane: Plane, truth: Truth, man: Maneuver, *, gust_deg: float = 0.0, seed: int = 0) -> Record:
+    """Trim, quiet trim, the maneuver, quiet trim; the log rate's samples of the states and the servo output."""
+    fdm = trimmed(plane)
+    emap = elevator_map(fdm)
+    tr = trim_of(fdm, plane.model)
+    lead, tail = quiet_s(truth)
+    total = lead + man.length_s + tail
+    every = SIM_HZ // plane.log_hz
+    n = int(round(total * plane.log_hz)) * every
+    if SIM_HZ % plane.log_hz or plane.loop_hz % plane.log_hz:
+        raise ValueError("the log rate must divide the simulation and loop rates")
+    # the servo output: updated at each loop tick, held between them
+    n_ticks = n * plane.loop_hz // SIM_HZ + 2
+    tick_t = np.arange(n_ticks) / plane.loop_hz
+    out = tr.de + man.de(tick_t - lead)
+    lag_steps = round(plane.lag_s * SIM_HZ)
+    t_mid = (np.arange(n) + 0.5 - lag_steps) / SIM_HZ  # the surface follows the output lag_s later
+    surface = np.where(t_mid < 0, tr.de, out[np.clip(np.floor(t_mid * plane.loop_hz).astype(int), 0, None)])
+    cmd = emap.command(surface)
+    w = gust(n, tr.airspeed, seed, gust_deg) / FT
+    rows: list[list[float]] = []
+    worst = 0.0
+    for i in range(n):
+        fdm["fcs/elevator-cmd-norm"] = cmd[i]
+        if gust_deg > 0:
+            fdm["atmosphere/wind-down-fps"] = w[i]
+        fdm.run()
+        if (i + 1) % every == 0:
+            worst = max(worst, abs(fdm["fcs/elevator-pos-rad"] - surface[i]))
+            rows.append([fdm[p] * _SCALE.get(k, 1.0) for k, p in _LOGGED.items()])
+    arr = np.asarray(rows)
+    columns = {k: arr[:, j] for j, k in enumerate(_LOGGED)}
+    k = np.arange(1, n // every + 1)  # sample k is at k / log_hz: the output of the tick issued then
+    columns["de_cmd"] = out[k * plane.loop_hz // plane.log_hz]
+    if worst > 1e-6:
+        raise RuntimeError(f"{plane.model}: JSBSim's surface departs from the commanded one by {worst:.3g} rad "
+                           "(the elevator channel has dynamics or feedback)")
+    return Record(t=k / plane.log_hz + 1.0, columns=columns, lead_s=lead, surface_error_rad=worst)
+
+
+# --- logging -------------------------------------------------------------------------------------
+
+
+def servo_params(plane: Plane) -> dict[str, float]:
+    """ArduPlane's SERVOn_* parameters: the elevator (function 19) on ``plane.servo.channel``."""
+    s = plane.servo
+    functions = {1: 4, 2: 70, 3: 21, 4: 0, 5: 0, 6: 0}
+    functions[s.channel] = 19
+    out: dict[str, float] = {}
+    for ch, fn in functions.items():
+        el = ch == s.channel
+        out |= {f"SERVO{ch}_FUNCTION": fn, f"SERVO{ch}_MIN": s.pwm_min if el else 1100,
+                f"SERVO{ch}_MAX": s.pwm_max if el else 1900, f"SERVO{ch}_TRIM": s.pwm_trim if el else 1500,
+                f"SERVO{ch}_REVERSED": int(s.reversed) if el else 0}
+    return out | {"SYSID_THISMAV": 1, "AHRS_EKF_TYPE": 3, "ARSPD_USE": 1}
+
+
+def pwm_of(plane: Plane, throw_deg: float, de_rad: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
+    """Integer PWM of the elevator output: a deflection of ``throw_deg`` is a full stroke."""
+    s = plane.servo
+    c = np.clip(np.degrees(de_rad) / throw_deg, -1.0, 1.0) * (-1.0 if s.reversed else 1.0)
+    return np.rint(np.where(c >= 0, s.pwm_trim + c * (s.pwm_max - s.pwm_trim),
+                            s.pwm_trim + c * (s.pwm_trim - s.pwm_min))).astype(np.int64)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Sensed:
+    """What the sensors report (noise added), at the log's samples."""
+
+    alpha_deg: npt.NDArray[np.float64]
+    q: npt.NDArray[np.float64]
+    pitch: npt.NDArray[np.float64]
+    pwm: npt.NDArray[np.int64]
+    eas: npt.NDArray[np.float64]
+
+
+def sense(plane: Plane, truth: Truth, rec: Record, seed: int, noise: float) -> Sensed:
+    """Sensor noise scaled by ``noise`` (1: alpha 0.05 deg, pitch 0.03 deg, body rate 0.1 deg/s,
+    airspeed 0.2 m/s), seeded."""
+    rng = np.random.default_rng(seed)
+    c, n = rec.columns, rec.t.size
+    return Sensed(alpha_deg=np.degrees(c["alpha"]) + noise * rng.normal(0, 0.05, n),
+                  q=c["q"] + noise * rng.normal(0, math.radians(0.1), n),
+                  pitch=c["theta"] + noise * rng.normal(0, math.radians(0.03), n),
+                  pwm=pwm_of(plane, truth.throw_deg, c["de_cmd"]),
+                  eas=c["vt"] * np.sqrt(c["rho"] / RHO_SL) + noise * rng.normal(0, 0.2, n))
+
+
+def write_tlog(path: Path, plane: Plane, rec: Record, s: Sensed) -> None:
+    """ArduPlane telemetry by pymavlink's MAVLink 2 encoder: ATTITUDE, AOA_SSA, SERVO_OUTPUT_RAW at the
+    log rate, VFR_HUD, SCALED_PRESSURE, GLOBAL_POSITION_INT, LOCAL_POSITION_NED at 10 Hz, WIND at 2 Hz."""
+    c, n = rec.columns, rec.t.size
+    lat0, lon0 = c["lat"][0], c["lon"][0]
+    north = np.radians(c["lat"] - lat0) * 6_371_000.0
+    east = np.radians(c["lon"] - lon0) * 6_371_000.0 * math.cos(math.radians(lat0))
+    slow = plane.log_hz // SLOW_HZ if plane.log_hz >= SLOW_HZ else 1
+    with path.open("wb") as f:
+        w = _Writer(f)
+        m = w.mav
+        hb = m.MAVLink_heartbeat_message(m.MAV_TYPE_FIXED_WING, m.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                         m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_SAFETY_ARMED
+                                         | m.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED, 0, m.MAV_STATE_ACTIVE, 3)
+        t0 = rec.t[0]
+        w.put(t0 - 0.5, hb)
+        params = servo_params(plane)
+        for i, (name, value) in enumerate(params.items()):
+            w.put(t0 - 0.4 + 0.001 * i, m.MAVLink_param_value_message(
+                name.encode(), float(value), m.MAV_PARAM_TYPE_REAL32, len(params), i))
+        for i in range(n):
+            ts, ms, us = rec.t[i], int(round(rec.t[i] * 1000)), int(round(rec.t[i] * 1e6))
+            w.put(ts, m.MAVLink_attitude_message(ms, c["phi"][i], s.pitch[i], c["psi"][i], c["p"][i], s.q[i],
+                                                 c["r"][i]))
+            w.put(ts + 0.0002, m.MAVLink_aoa_ssa_message(us, s.alpha_deg[i], math.degrees(c["beta"][i])))
+            servos = [1500] * 8
+            servos[1] = int(1100 + 800 * c["thr"][i])  # SERVO2 is the throttle (function 70)
+            servos[plane.servo.channel - 1] = int(s.pwm[i])
+            w.put(ts + 0.0004, m.MAVLink_servo_output_raw_message(us & 0xFFFFFFFF, 0, *servos))
+            if i % slow == 0:
+                w.put(ts + 0.001, m.MAVLink_vfr_hud_message(
+                    float(s.eas[i]), float(np.hypot(c["vn"][i], c["ve"][i])), int(np.degrees(c["psi"][i])) % 360,
+                    int(round(100 * c["thr"][i])), float(c["h"][i]), float(-c["vd"][i])))
+                w.put(ts + 0.0012, m.MAVLink_scaled_pressure_message(
+                    ms, float(c["p_amb"][i] / 100.0), 0.0, int(round((c["T"][i] - 273.15) * 100))))
+                w.put(ts + 0.0014, m.MAVLink_global_position_int_message(
+                    ms, int(round(c["lat"][i] * 1e7)), int(round(c["lon"][i] * 1e7)), int(round(c["h"][i] * 1000)),
+                    int(round((c["h"][i] - c["h"][0]) * 1000)), int(round(c["vn"][i] * 100)),
+                    int(round(c["ve"][i] * 100)), int(round(c["vd"][i] * 100)),
+                    int(round(np.degrees(c["psi"][i]) * 100)) % 36000))
+                w.put(ts + 0.0016, m.MAVLink_local_position_ned_message(
+                    ms, float(north[i]), float(east[i]), float(-(c["h"][i] - c["h"][0])),
+                    float(c["vn"][i]), float(c["ve"][i]), float(c["vd"][i])))
+            if i % max(plane.log_hz // 2, 1) == 0:
+                w.put(ts + 0.0018, m.MAVLink_wind_message(0.0, 0.0, 0.0))  # the gust is zero-mean, vertical
+            if i % plane.log_hz == 0:
+                w.put(ts + 0.002, hb)
+
+
+# --- DataFlash -----------------------------------------------------------------------------------
+
+#: The messages this writer declares: type id, name, format characters, columns. ATT in centidegrees
+#: ('c', as ArduPilot logged it for years), temperatures in centidegrees C.
+DF_MESSAGES: Final = {
+    "PARM": (64, "QNf", "TimeUS,Name,Value"),
+    "MSG": (91, "QZ", "TimeUS,Message"),
+    "IMU": (200, "QBffffff", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ"),
+    "ATT": (201, "QccccCCCC", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw,ErrRP,ErrYaw"),
+    "AOA": (202, "Qff", "TimeUS,AOA,SSA"),
+    "RCOU": (203, "Q" + "H" * 14, "TimeUS," + ",".join(f"C{i}" for i in range(1, 15))),
+    "ARSP": (204, "QBffcff", "TimeUS,I,Airspeed,DiffPress,Temp,RawPress,Offset"),
+    "BARO": (205, "QBffcf", "TimeUS,I,Alt,Press,Temp,CRt"),
+    "MODE": (206, "QMBB", "TimeUS,Mode,ModeNum,Rsn"),
+}
+_STRUCT: Final = {"Q": "Q", "B": "B", "M": "B", "f": "f", "c": "h", "C": "H", "H": "H", "N": "16s", "Z": "64s",
+                  "n": "4s"}
+
+
+class DataFlashWriter:
+    """Records ``A3 95 <type> <payload>``: the FMT-of-FMT, one FMT per message, then data records."""
+
+    def __init__(self, f: io.BufferedWriter) -> None:
+        self.f = f
+        self.structs = {name: struct.Struct("<" + "".join(_STRUCT[ch] for ch in fmt))
+                        for name, (_, fmt, _) in DF_MESSAGES.items()}
+        fmt_fmt = struct.Struct("<BB4s16s64s")
+        self._raw(128, fmt_fmt.pack(128, 89, b"FMT", b"BBnNZ", b"Type,Length,Name,Format,Columns"))
+        for name, (mtype, fmt, cols) in DF_MESSAGES.items():
+            size = 3 + self.structs[name].size
+            self._raw(128, fmt_fmt.pack(mtype, size, name.encode(), fmt.encode(), cols.encode()))
+
+    def _raw(self, mtype: int, payload: bytes) -> None:
+        self.f.write(b"\xa3\x95" + bytes([mtype]) + payload)
+
+    def put(self, name: str, *values: Any) -> None:
+        self._raw(DF_MESSAGES[name][0], self.structs[name].pack(*values))
+
+
+def write_bin(path: Path, plane: Plane, rec: Record, s: Sensed) -> None:
+    """An ArduPlane DataFlash log: PARM, MSG, MODE, then IMU, ATT, AOA, RCOU at the log rate and
+    ARSP, BARO at 10 Hz (TimeUS boot time)."""
+    c, n = rec.columns, rec.t.size
+    slow = plane.log_hz // SLOW_HZ if plane.log_hz >= SLOW_HZ else 1
+    h0 = c["h"][0]
+
+    def cdeg(rad: float) -> int:
+        return int(round(math.degrees(rad) * 100))
+
+    with path.open("wb") as f:
+        w = DataFlashWriter(f)
+        t0 = int(round((rec.t[0] - 0.5) * 1e6))
+        w.put("MSG", t0, b"ArduPlane V4.5.7 (jsbsim_fleet)")
+        w.put("MSG", t0, f"JSBSim {plane.model}".encode())
+        for i, (name, value) in enumerate(servo_params(plane).items()):
+            w.put("PARM", t0 + i, name.encode(), float(value))
+        w.put("MODE", t0 + 100, 0, 0, 0)  # MANUAL
+        for i in range(n):
+            us = int(round(rec.t[i] * 1e6))
+            w.put("IMU", us, 0, c["p"][i], s.q[i], c["r"][i], 0.0, 0.0, -G0 * c["nz"][i])
+            yaw = math.degrees(c["psi"][i]) % 360.0
+            w.put("ATT", us + 100, cdeg(c["phi"][i]), cdeg(c["phi"][i]), cdeg(s.pitch[i]), cdeg(s.pitch[i]),
+                  int(round(yaw * 100)) % 36000, int(round(yaw * 100)) % 36000, 0, 0)
+            w.put("AOA", us + 200, float(s.alpha_deg[i]), float(math.degrees(c["beta"][i])))
+            rcou = [0] * 14
+            for ch in range(1, 7):
+                rcou[ch - 1] = 1500
+            rcou[1] = int(1100 + 800 * c["thr"][i])
+            rcou[plane.servo.channel - 1] = int(s.pwm[i])
+            w.put("RCOU", us + 300, *rcou)
+            if i % slow == 0:
+                t_c = int(round((c["T"][i] - 273.15) * 100))
+                w.put("ARSP", us + 400, 0, float(s.eas[i]), 0.5 * RHO_SL * float(s.eas[i]) ** 2, t_c, 0.0, 0.0)
+                w.put("BARO", us + 500, 0, float(c["h"][i] - h0), float(c["p_amb"][i]), t_c, float(-c["vd"][i]))
+
+
+# --- the aircraft file ---------------------------------------------------------------------------
+
+
+def aircraft_toml(path: Path, tr: Trim, truth: Truth) -> None:
+    """indicial's aircraft file: JSBSim's geometry and mass at trim, the truth's lift slopes and
+    quasi-steady coefficients (reference values; the fit frees CLa_t, Cmq, Cmde, CLde)."""
+    A = tr.b**2 / tr.S
+    tail_A = 4.0  # not in JSBSim's files; only the unsteady model's indicial constants use it
+    tail_b = math.sqrt(tail_A * tr.S_t)
+    path.write_text(f"""name = "jsbsim-{tr.model}"
+description = "JSBSim {tr.model} trimmed at {tr.airspeed:.2f} m/s, {tr.altitude:.0f} m (jsbsim_fleet.py)"
+notes = ["wing taken rectangular with root chord = JSBSim's mean chord; tail A 4 assumed; l = l_t = JSBSim's lh",
+         "CLa_w, CLa_t, Cmq, Cmde, CLde: quasi-steady equivalents of JSBSim's linearisation at trim"]
+
+[mass]
+mass = {float(tr.mass)!r}
+Iy = {float(tr.Iy)!r}
+
+[wing]
+aspect_ratio = {float(A)!r}
+taper = 1.0
+root_chord = {float(tr.cbar)!r}
+area = {float(tr.S)!r}
+mean_chord = {float(tr.cbar)!r}
+CLa = {float(truth.CLa_w)!r}
+
+[tail]
+aspect_ratio = {float(tail_A)!r}
+taper = 1.0
+root_chord = {float(tr.S_t / tail_b)!r}
+area = {float(tr.S_t)!r}
+CLa = {float(truth.CLa_t)!r}
+
+[geometry]
+l = {float(tr.l_t)!r}
+l_t = {float(tr.l_t)!r}
+
+[aero]
+deps_dalpha = {float(truth.deps_dalpha)!r}
+Cmq = {float(truth.Cmq)!r}
+Cmde = {float(truth.Cmde)!r}
+CLde = {float(truth.CLde)!r}
+Cmadot = 0.0
+
+[flight]
+airspeed = {float(tr.airspeed)!r}
+rho = {float(tr.rho)!r}
+
+[elevator]
+throw_deg = {float(truth.throw_deg)!r}
+sign = 1
+""", encoding="utf-8")
+
+
+# --- one aircraft's logs -------------------------------------------------------------------------
+
+#: Noisy variant: sensor noise x1 (``sense``) and a vertical gust of 0.1 deg rms in alpha.
+NOISY: Final = {"noise": 1.0, "gust_deg": 0.1}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Flights:
+    """One aircraft's logs: (maneuver, variant, format) -> path; its TOML, truth and trim."""
+
+    plane: Plane
+    logs: dict[tuple[str, str, str], Path]
+    aircraft: Path
+    truth: Truth
+    trim: Trim
+    maneuvers: dict[str, Maneuver]
+    lead_s: float
+
+
+def make_flights(folder: Path, plane: Plane, kinds: Sequence[str] = KINDS,
+                 variants: Sequence[str] = ("clean", "noisy"), formats: Sequence[str] = ("tlog", "bin")) -> Flights:
+    """Trim, take the truth, fly each maneuver per variant, write its logs, the TOML and truth.json."""
+    folder.mkdir(parents=True, exist_ok=True)
+    fdm = trimmed(plane)
+    tr = trim_of(fdm, plane.model)
+    truth = truth_at_trim(fdm, tr)
+    mans = maneuvers(truth)
+    logs: dict[tuple[str, str, str], Path] = {}
+    for k, kind in enumerate(kinds):
+        for variant in variants:
+            noisy = variant == "noisy"
+            seed = 1000 * plane.seed + 10 * k + noisy
+            rec = fly(plane, truth, mans[kind], gust_deg=NOISY["gust_deg"] if noisy else 0.0, seed=seed)
+            s = sense(plane, truth, rec, seed + 5, NOISY["noise"] if noisy else 0.0)
+            for fmt in formats:
+                p = folder / f"{plane.model}_{kind}_{variant}.{fmt}"
+                (write_tlog if fmt == "tlog" else write_bin)(p, plane, rec, s)
+                logs[(kind, variant, fmt)] = p
+    aircraft = folder / f"jsbsim_{plane.model}.toml"
+    aircraft_toml(aircraft, tr, truth)
+    lead = quiet_s(truth)[0]
+    (folder / f"truth_{plane.model}.json").write_text(json.dumps(
+        {"plane": asdict(plane), "truth": asdict(truth), "trim": asdict(tr), "lead_s": lead,
+         "maneuvers": {k: asdict(m) for k, m in mans.items()}}, indent=1))
+    return Flights(plane=plane, logs=logs, aircraft=aircraft, truth=truth, trim=tr, maneuvers=mans, lead_s=lead)
+
+
+# --- indicial's answer, as dimensional derivatives -----------------------------------------------
+
+
+def dimensional(params: dict[str, float], aircraft: Any, airspeed: float, rho: float) -> dict[str, float]:
+    """The 2-state model's dimensional derivatives from fitted parameters (model/response.py, s = 0
+    terms): Z_alpha = -k1 (CLa_w + sigma CLa_t (1 - deps)), Z_q = -k1 CLq c/2U, Z_de = -k1 CLde,
+    M_alpha = -k2 (l_t/c) sigma CLa_t (1 - deps), M_q = k2 Cmq c/2U, M_de = k2 Cmde. ``aircraft``
+    is indicial's Aircraft; parameters absent from ``params`` take its nominal values (CLq 0)."""
+    p = {**aircraft.nominal(), "CLq": 0.0, **params}
+    k1, k2, c2U = constants(airspeed, rho, aircraft.mass, aircraft.Iy, aircraft.wing.area, aircraft.mean_chord)
+    sigma, lt_c = aircraft.tail.area / aircraft.wing.area, aircraft.l_t / aircraft.mean_chord
+    tail = sigma * p["CLa_t"] * (1.0 - p["deps_dalpha"])
+    return {"Z_alpha": -k1 * (p["CLa_w"] + tail), "Z_q": -k1 * p["CLq"] * c2U, "Z_de": -k1 * p["CLde"],
+            "M_alpha": -k2 * lt_c * tail, "M_q": k2 * p["Cmq"] * c2U, "M_de": k2 * p["Cmde"]}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Outcome:
+    """indicial identify on one log: accepted maneuvers' dimensional derivatives, or why not."""
+
+    identified: bool
+    reason: str  # why nothing was identified (or "")
+    derivatives: dict[str, float]  # of the first identified maneuver
+    source: str  # "json" (identify's derived block) or "params" (this module's ``dimensional``)
+    n_maneuvers: int
+    doc: Any
+
+
+def identify_log(log: Path, aircraft_path: Path, options: Sequence[str] = ("--model", "steady")) -> Outcome:
+    """``indicial identify LOG --aircraft FILE --json`` with no windows and no settings."""
+    from indicial.model.aircraft import Aircraft
+
+    from tests.independent.jsbsim_flights import cli_json
+
+    argv = ["identify", str(log), "--aircraft", str(aircraft_path), "--json", *options]
+    try:
+        rc, doc = cli_json(argv)
+    except SystemExit as exc:
+        return Outcome(identified=False, reason=f"exit {exc.code}", derivatives={}, source="", n_maneuvers=0, doc=None)
+    mans = (doc or {}).get("maneuvers") or []
+    ident = [m for m in mans if m.get("models")]
+    if rc != 0 or not ident:
+        return Outcome(identified=False, reason=rejection_reason(rc, doc, log, argv), derivatives={}, source="",
+                       n_maneuvers=len(mans), doc=doc)
+    m = ident[0]
+    (res,) = m["models"].values()
+    derived = res.get("derived") or {}
+    if all(k in derived for k in CHECKED):
+        return Outcome(identified=True, reason="", derivatives={k: float(v["value"]) for k, v in derived.items()
+                                                                if k in DIMENSIONAL},
+                       source="json", n_maneuvers=len(mans), doc=doc)
+    ac = Aircraft.from_toml(aircraft_path)
+    flight = m.get("flight") or {}
+    U = float(flight.get("airspeed_mps", ac.flight.airspeed))
+    rho = float(flight.get("rho_kgm3", ac.flight.rho))
+    params = {k: float(v["value"]) for k, v in res["params"].items()}
+    return Outcome(identified=True, reason="", derivatives=dimensional(params, ac, U, rho), source="params",
+                   n_maneuvers=len(mans), doc=doc)
+
+
+def rejection_reason(rc: int, doc: Any, log: Path | None = None, argv: Sequence[str] = ()) -> str:
+    """Why indicial identifies nothing: ``identify``'s failures; else the "rejected" lines of its
+    text report (its JSON leaves rejected maneuvers out); else ``inspect``'s rejections."""
+    from indicial.pipeline.cli import main as cli
+
+    from tests.independent.jsbsim_flights import cli_json
+
+    bits = [str(f.get("reason") or f.get("error") or f) if isinstance(f, dict) else str(f)
+            for f in (doc or {}).get("failed") or []]
+    if not bits and argv:
+        out = io.StringIO()
+        with redirect_stdout(out):
+            cli([a for a in argv if a != "--json"])
+        bits = [line.strip() for line in out.getvalue().splitlines() if line.strip().startswith("rejected")]
+    if not bits and log is not None:
+        _, ins = cli_json(["inspect", "--json", str(log)])
+        found = (ins or {}).get("maneuvers") or []
+        bits = [f"inspect: {m.get('input')} {m.get('input_start_s', float('nan')):.1f}-"
+                f"{m.get('input_end_s', float('nan')):.1f} s rejected: {m.get('reason')}"
+                for m in found if not m.get("accepted")]
+        if not found:
+            bits = ["inspect finds no maneuver"]
+    return "; ".join(dict.fromkeys(bits)) or f"exit {rc}"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("aircraft", nargs="*", help=f"JSBSim models (default: the fleet, {', '.join(BY_NAME)})")
+    ap.add_argument("--out", type=Path, required=True, help="folder for the logs, TOMLs and truth files")
+    args = ap.parse_args(argv)
+    for name in args.aircraft or list(BY_NAME):
+        fl = make_flights(args.out / name, BY_NAME[name])
+        t = fl.truth
+        print(f"{name}: {fl.trim.mass / 1000:.2f} t, {fl.trim.airspeed:.1f} m/s, {fl.trim.altitude:.0f} m, "
+              f"omega_sp {t.omega_sp:.2f} rad/s, zeta {t.zeta_sp:.2f}; {len(fl.logs)} logs in {args.out / name}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,142 @@
+"""indicial on aircraft nobody here designed: a fast subset of JSBSim's fleet (issue 22 item 7).
+
+tests/independent/jsbsim_fleet.py trims JSBSim's own aircraft, takes the truth from its
+linearisation, flies maneuvers sized to each short period and logs them as an autopilot would
+(held servo output in integer PWM, the surface 10-40 ms behind it), as tlogs (pymavlink's encoder)
+and DataFlash .bin files (the module's own writer). Here: one light and one heavy aircraft, the
+3211 (and the light one's chirp), both formats, clean and noisy; ``bench.fleet`` runs the whole
+fleet (docs/FLEET.md).
+
+Tolerances are the issue's: with only ``--aircraft FILE`` (no windows, no settings) and
+``--model steady`` every maneuver is identified, and M_alpha, M_q, M_de, Z_alpha are within 5 % of
+the truth on clean logs and 10 % on noisy ones. Cases that fail on today's code are marked
+``xfail(strict=True)`` with the reason measured (docs/FLEET.md); a fix that makes one pass turns
+the mark into a failure, to be removed.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.independent import jsbsim_fleet as fleet
+
+LIGHT, MIDDLE, HEAVY = "J3Cub", "737", "B747"
+CASES = {LIGHT: ("3211", "chirp"), MIDDLE: ("3211",), HEAVY: ("3211",)}
+TOLERANCE = {"clean": 0.05, "noisy": 0.10}
+
+#: Today's failures (``python -m bench.fleet``, docs/FLEET.md), by (aircraft, maneuver, variant, format).
+_LAG = ("J3Cub: identified, but M_alpha, M_q, M_de 19-38 % low (Z_alpha within 2 %) with the steady model, "
+        "which has no term for the 20 ms servo-to-surface lag and the 50 Hz output hold; with --with input_delay "
+        "M_q and M_de come within 4 % but M_alpha stays 8-17 % low (docs/FLEET.md); not the automatic path")
+_SHORT = ("B747: nothing identified: the 3211 is cut into a record too short for its 1.2 rad/s short period "
+          "(inspect: 'only 1.3 s after the input to settle (need 1.5 s)'; identify: 'band ... holds only N "
+          "frequencies'): the automatic path (records sized by the response), being fixed in pipeline/extract.py")
+XFAIL: dict[tuple[str, str, str, str], str] = {
+    **{(LIGHT, k, v, f): _LAG for k in ("3211", "chirp") for v in ("clean", "noisy") for f in ("tlog", "bin")},
+    **{(HEAVY, "3211", v, f): _SHORT for v in ("clean", "noisy") for f in ("tlog", "bin")},
+}
+
+
+@pytest.fixture(scope="module")
+def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, fleet.Flights]:
+    root = tmp_path_factory.mktemp("fleet")
+    return {name: fleet.make_flights(root / name, fleet.BY_NAME[name], kinds=kinds) for name, kinds in CASES.items()}
+
+
+def _cases() -> list:
+    out = []
+    for name, kinds in CASES.items():
+        for kind in kinds:
+            for variant in ("clean", "noisy"):
+                for fmt in ("tlog", "bin"):
+                    key = (name, kind, variant, fmt)
+                    marks = [pytest.mark.xfail(strict=True, reason=XFAIL[key])] if key in XFAIL else []
+                    out.append(pytest.param(key, id="-".join(key), marks=marks))
+    return out
+
+
+@pytest.mark.parametrize("case", _cases())
+def test_identified_within_the_issue_tolerance(flights: dict[str, fleet.Flights], case: tuple[str, ...]) -> None:
+    name, kind, variant, fmt = case
+    fl = flights[name]
+    out = fleet.identify_log(fl.logs[(kind, variant, fmt)], fl.aircraft)
+    assert out.identified, f"{name} {kind} {variant} {fmt}: nothing identified: {out.reason}"
+    truth = fl.truth.dimensional()
+    errors = {k: out.derivatives[k] / truth[k] - 1.0 for k in fleet.CHECKED}
+    shown = ", ".join(f"{k} {100 * e:+.1f} %" for k, e in errors.items())
+    assert all(abs(e) < TOLERANCE[variant] for e in errors.values()), f"{name} {kind} {variant} {fmt}: {shown}"
+
+
+def test_truth_is_the_aircrafts_own(flights: dict[str, fleet.Flights]) -> None:
+    """The two aircraft are a light and a heavy one, each with a stable, distinct short period."""
+    light, heavy = flights[LIGHT], flights[HEAVY]
+    assert light.trim.mass < 1000 < 100_000 < heavy.trim.mass
+    for fl in (light, heavy):
+        t = fl.truth
+        assert t.M_alpha < 0 and t.M_q < 0 and t.M_de < 0 and t.Z_alpha < 0
+        assert t.omega_sp > 0 and t.zeta_sp > 0
+        assert t.de_slope > 0 and t.throw_deg > 0
+    assert light.truth.omega_sp > 3 * heavy.truth.omega_sp
+    # the pulse unit follows the short period
+    assert heavy.maneuvers["3211"].unit_s > 3 * light.maneuvers["3211"].unit_s
+
+
+def test_bin_reads_with_pymavlink(flights: dict[str, fleet.Flights]) -> None:
+    """The DataFlash writer's output is what pymavlink's DFReader reads, record for record."""
+    from indicial.ingest.ardupilot import import_mavutil
+
+    mavutil = import_mavutil()
+    fl = flights[HEAVY]
+    path = fl.logs[("3211", "noisy", "bin")]
+    tlog = fl.logs[("3211", "noisy", "tlog")]
+    df = mavutil.mavlink_connection(str(path))
+    counts: dict[str, int] = {}
+    params: dict[str, float] = {}
+    pitch, rcou, gyr = [], [], []
+    ch = fl.plane.servo.channel
+    while (msg := df.recv_msg()) is not None:
+        t = msg.get_type()
+        counts[t] = counts.get(t, 0) + 1
+        if t == "PARM":
+            params[msg.Name] = msg.Value
+        elif t == "ATT":
+            pitch.append(msg.Pitch)
+        elif t == "RCOU":
+            rcou.append(getattr(msg, f"C{ch}"))
+        elif t == "IMU":
+            gyr.append((msg.TimeUS, msg.GyrY))
+    assert {"FMT", "PARM", "MSG", "MODE", "IMU", "ATT", "AOA", "RCOU", "ARSP", "BARO"} <= set(counts)
+    assert counts["IMU"] == counts["ATT"] == counts["AOA"] == counts["RCOU"]
+    assert params[f"SERVO{ch}_FUNCTION"] == 19
+    assert params[f"SERVO{ch}_TRIM"] == fl.plane.servo.pwm_trim
+    # the same samples as the tlog's SERVO_OUTPUT_RAW and ATTITUDE (which pymavlink also reads)
+    tl = mavutil.mavlink_connection(str(tlog))
+    servo, att = [], []
+    while (msg := tl.recv_msg()) is not None:
+        if msg.get_type() == "SERVO_OUTPUT_RAW":
+            servo.append(getattr(msg, f"servo{ch}_raw"))
+        elif msg.get_type() == "ATTITUDE":
+            att.append(math.degrees(msg.pitch))
+    df.close()
+    tl.close()
+    assert rcou == servo
+    np.testing.assert_allclose(pitch, att, atol=0.006)  # ATT.Pitch is in centidegrees
+    t_us = np.array([g[0] for g in gyr])
+    assert np.all(np.diff(t_us) == round(1e6 / fl.plane.log_hz))
+
+
+def test_logs_hold_the_servo_output(flights: dict[str, fleet.Flights], tmp_path: Path) -> None:
+    """The elevator PWM changes only on the autopilot's loop ticks and is an integer; the maneuver
+    is where the generator put it (inspect, on the light aircraft's clean 3211)."""
+    from tests.independent.jsbsim_flights import cli_json
+
+    fl = flights[LIGHT]
+    rc, doc = cli_json(["inspect", "--json", str(fl.logs[("3211", "clean", "tlog")])])
+    assert rc == 0
+    assert {"alpha", "q", "de", "airspeed"} <= set(doc["channels"])
+    starts = [m["input_start_s"] for m in doc["maneuvers"]]
+    assert any(abs(s - fl.lead_s) < 0.15 for s in starts), (starts, fl.lead_s)
