@@ -91,6 +91,25 @@ def test_jsbsim_c172p_file_passes(tmp_path):
     Aircraft.from_toml(tmp_path / "c172p.toml")
 
 
+def _fleet():
+    try:
+        from tests.independent.jsbsim_fleet import FLEET
+    except ImportError:  # jsbsim or the fleet module absent
+        return []
+    return list(FLEET)
+
+
+@pytest.mark.parametrize("plane", _fleet(), ids=lambda p: p.model)
+def test_jsbsim_fleet_files_pass(tmp_path, plane):
+    """The aircraft files of the JSBSim fleet (tests/independent/jsbsim_fleet.py), 0.44 to 250 t."""
+    from tests.independent import jsbsim_fleet as jf
+
+    fdm = jf.trimmed(plane)
+    tr = jf.trim_of(fdm, plane.model)
+    jf.aircraft_toml(tmp_path / "plane.toml", tr, jf.truth_at_trim(fdm, tr))
+    Aircraft.from_toml(tmp_path / "plane.toml")
+
+
 def _edit(text: str, key: str, factor: float) -> str:
     """TEXT with [section] key multiplied by FACTOR (the first line of that key in that section)."""
     sec, name = key.split(".")
