@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Literal
+from typing import Final, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -64,12 +64,35 @@ class Topic:
 
     @property
     def rate_hz(self) -> float:
-        """Median sample rate [Hz]; 0 for fewer than two samples."""
-        if len(self) < 2:
-            return 0.0
-        dt = np.diff(self.time_s)
-        dt = dt[dt > 0]
-        return float(1.0 / np.median(dt)) if dt.size else 0.0
+        """Sample rate [Hz]; 0 for fewer than two samples (``sample_rate_hz``)."""
+        return sample_rate_hz(self.time_s)
+
+
+#: ``sample_rate_hz``: intervals this many times the mean interval are gaps, not samples' spacing.
+_GAP_INTERVALS: Final = 5.0
+#: ``sample_rate_hz``: a median interval this far below the mean one means samples arrive in bursts.
+_BURST_RATIO: Final = 1.5
+
+
+def sample_rate_hz(time_s: npt.ArrayLike) -> float:
+    """The rate a stream was sent at [Hz]; 0 for fewer than two distinct samples.
+
+    The median interval, which a dropped sample or a gap does not move, unless the samples
+    arrive in bursts: times stamped on receipt (a tlog's, for messages without a clock of
+    their own) bunch a telemetry radio's packets together, and the median interval is then
+    that of a burst (4 Hz messages read as 111 Hz). A median interval well below the mean
+    gives that away; the rate is then the samples per span, over the span without its gaps
+    (intervals over ``_GAP_INTERVALS`` mean intervals).
+    """
+    t = np.sort(np.asarray(time_s, dtype=np.float64))
+    dt = np.diff(t[np.isfinite(t)])
+    dt = dt[dt > 0]
+    if not dt.size:
+        return 0.0
+    median = float(np.median(dt))
+    spacing = dt[dt <= _GAP_INTERVALS * float(np.mean(dt))]
+    mean = float(np.mean(spacing)) if spacing.size else median
+    return float(1.0 / mean) if mean > _BURST_RATIO * median else float(1.0 / median)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -11,16 +11,20 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
-from typing import cast
+from typing import NamedTuple, cast
 
 import numpy as np
 from indicial.ingest import REQUIRED, Channel, ElevatorSetup, FlightLog, IngestError, MissingChannel, ReadOptions
 from indicial.ingest.registry import canonical_channels, open_log, sysid_windows
 from indicial.ingest.signals import Maneuver, classify_input, detect_maneuvers, resample
 from indicial.ingest.signals.classify import InputKind
-from indicial.ingest.signals.resample import Resampled, usable_samples
+from indicial.ingest.signals.resample import Gap, Resampled, usable_samples
+from indicial.ingest.signals.runs import true_runs
 from indicial.model import Aircraft
+from indicial.model.derived import derive
+from indicial.model.response import full_parameters
 
+from .band import lines_needed, maneuver_grid, record_band
 from .settings import RecordOptions, Settings, SettingsLogError
 from .usable import RATE_PER_BAND_TOP, RATE_SLACK, slow_streams, usable_channels, usable_windows
 from .windows import HandWindow, check_inside, windows_for
@@ -29,6 +33,8 @@ from .windows import HandWindow, check_inside, windows_for
 GRID_CHANNELS = ("alpha", "q", "de", "airspeed", "rho", "altitude", "phi")
 #: Fewest grid samples ``detect_maneuvers`` takes.
 MIN_DETECT_SAMPLES = 8
+#: A grid point this close to a gap's last or next sample is that sample, not a bridged one [s].
+_ON_SAMPLE_S = 1e-6
 
 
 def file_sha256(path: str | Path) -> str:
@@ -55,8 +61,8 @@ class ManeuverRecord:
         log's own clock).
     t_start_s, t_end_s : float
         The analysis record [s from the log's first sample, the clock ``inspect`` prints]:
-        ``RecordOptions.lead_s`` of quiet trim before the input, at least ``min_record_s``
-        long where the neighbours leave room.
+        ``RecordOptions.lead_s`` of quiet trim before the input, then the log's data until the
+        next maneuver, a gap in alpha, q or de, or ``max_record_s`` (``record_spans``).
     time_s : (n,) array
         The record's samples on the common grid [s, the log's clock; ``time_s[0]`` is
         ``t_start_s`` on the clock from the log's first sample].
@@ -67,6 +73,8 @@ class ManeuverRecord:
         ``force`` overruled (``kept by force: ...``).
     by_hand : bool
         Whether the maneuver is a hand window (``pipeline.windows``) rather than detected.
+    filled : mapping of str to (n,) bool arrays
+        Per channel, the samples the resampler bridged across a gap (a straight line, not data).
     """
 
     index: int
@@ -77,6 +85,7 @@ class ManeuverRecord:
     values: Mapping[str, np.ndarray] = field(repr=False)
     warnings: tuple[str, ...] = ()
     by_hand: bool = False
+    filled: Mapping[str, np.ndarray] = field(default_factory=lambda: MappingProxyType({}), repr=False)
 
     def __repr__(self) -> str:
         state = "accepted" if self.accepted else f"rejected: {self.reason}"
@@ -99,10 +108,23 @@ class ManeuverRecord:
     def amplitude_rad(self) -> float:
         return float(self.detected.amplitude_rad)
 
+    @property
+    def filled_fraction(self) -> float:
+        """Share of the record's samples bridged across a gap in alpha, q or de [-]."""
+        masks = [self.filled[k] for k in REQUIRED if k in self.filled]
+        return float(np.mean(np.logical_or.reduce(masks))) if masks and self.time_s.size else 0.0
+
     def mean(self, channel: str) -> float | None:
-        """Mean of a channel over the record (None when the log lacks it) [its SI unit]."""
+        """Mean of a channel over the record's measured samples, the bridged ones left out (None when
+        the log lacks it or has no sample here) [its SI unit]: a straight line drawn across a gap is
+        not an airspeed."""
         v = self.values.get(channel)
-        return float(np.mean(v)) if v is not None and v.size else None
+        if v is None:
+            return None
+        mask = self.filled.get(channel)
+        v = v[~mask] if mask is not None else v
+        v = v[np.isfinite(v)]
+        return float(np.mean(v)) if v.size else None
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -131,7 +153,7 @@ class ExtractedLog:
     t0_s : float
         First usable sample of any channel [s, log clock]: inspect's time origin.
     streams : mapping of str to (float, int)
-        Each topic of the log: median sample rate [Hz] (0 with fewer than two samples) and
+        Each topic of the log: the rate it was sent at [Hz] (0 with fewer than two samples) and
         sample count.
     """
 
@@ -174,13 +196,9 @@ def _why_missing(log: FlightLog, elevator: ElevatorSetup, name: str, settings: S
 
 
 def stream_rates(log: FlightLog) -> dict[str, tuple[float, int]]:
-    """Each topic of the log: median sample rate [Hz] (0 with fewer than two samples) and sample count."""
-    out = {}
-    for name, topic in sorted(log.topics.items()):
-        steps = np.diff(np.sort(topic.time_s[np.isfinite(topic.time_s)]))
-        steps = steps[steps > 0]
-        out[name] = (round(float(1.0 / np.median(steps)), 2) if steps.size else 0.0, int(topic.time_s.size))
-    return out
+    """Each topic of the log: the rate it was sent at [Hz] (``Topic.rate_hz``; 0 with fewer than two
+    samples) and its sample count."""
+    return {name: (round(topic.rate_hz, 2), int(topic.time_s.size)) for name, topic in sorted(log.topics.items())}
 
 
 def _first_sample(chans: Mapping[str, Channel]) -> float:
@@ -189,7 +207,7 @@ def _first_sample(chans: Mapping[str, Channel]) -> float:
 
 
 def _hand_maneuvers(t: np.ndarray, grid: Resampled, windows: Sequence[HandWindow], t0: float,
-                    settings: Settings) -> tuple[Maneuver, ...]:
+                    settings: Settings) -> tuple[tuple[Maneuver, ...], tuple[Maneuver, ...]]:
     """The hand windows as detection vets them: each given to ``detect_maneuvers`` as a marked input
     window (the way a log's SYSID markers are), the activity it finds elsewhere dropped.
 
@@ -197,21 +215,24 @@ def _hand_maneuvers(t: np.ndarray, grid: Resampled, windows: Sequence[HandWindow
     without one, ``classify_input`` of the elevator about its trim: the median over the
     window widened by half detection's trim window on each side (mostly trim, as detection's
     running median is; the median of an input alone is not its trim, e.g. for a 3-2-1-1).
+        Returns the windows' maneuvers and the activity found elsewhere, which no record may reach into.
     """
     marks = [(t0 + w.t_start_s, t0 + w.t_end_s) for w in windows]
     found = detect_maneuvers(t, grid["de"], grid["q"], airspeed=grid.values.get("airspeed"),
                              phi=grid.values.get("phi"), sysid_windows=tuple(marks), options=settings.detection)
     dt = float(t[1] - t[0])
     out = []
+    mine = []
     for w, (a, b) in zip(windows, marks):
         m = min(found, key=lambda m: abs(m.input_start_s - a) + abs(m.input_end_s - b))  # type: ignore[operator]
+        mine.append(m)
         sel = (t >= a) & (t <= b)
         half = settings.detection.trim_window_s / 2
         trim = float(np.median(grid["de"][(t >= a - half) & (t <= b + half)]))
         de = grid["de"][sel]
         kind = w.label or (classify_input(de - trim, dt) if de.size > 2 else "other")
         out.append(replace(m, input=cast(InputKind, kind)))  # a label is one of windows.LABELS
-    return tuple(out)
+    return tuple(out), tuple(m for m in found if not any(m is k for k in mine))
 
 
 def _forced(m: Maneuver, force: bool) -> tuple[Maneuver, tuple[str, ...]]:
@@ -283,17 +304,17 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
         raise IngestError(path, f"cannot be identified: {slow}")
     checks += [slow] if slow else []
     grid = _empty_grid(opts.rate_hz) if usable.span_s is None else resample(
-        dict(usable.channels), opts.rate_hz, max_gap_s=opts.max_gap_s, interpolation=opts.interpolation,
-        gap_fill=opts.gap_fill)
+        dict(usable.channels), opts.rate_hz, max_gap_s=opts.max_gap_s, interpolation=opts.interpolation)
     t = grid.time_s
     found: tuple[Maneuver, ...] = ()
+    others: tuple[Maneuver, ...] = ()  # activity that is no record (outside hand windows): records stop short of it
     hand = windows_for(path, settings.hand.windows)
     if hand and t.size:
         check_inside(hand, (float(t[0]) - t0, float(t[-1]) - t0), path)
     if "de" in grid.values and "q" in grid.values and t.size < MIN_DETECT_SAMPLES:
         checks.append(f"only {t.size} samples of de and q on the grid; too short to look for maneuvers")
     elif hand and "de" in grid.values and "q" in grid.values:
-        found = _hand_maneuvers(t, grid, hand, t0, settings)
+        found, others = _hand_maneuvers(t, grid, hand, t0, settings)
     elif "de" in grid.values and "q" in grid.values:
         windows, said = usable_windows(sysid_windows(log), (float(t[0]), float(t[-1])), t0)
         checks += said
@@ -301,18 +322,28 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
                                  phi=grid.values.get("phi"), sysid_windows=tuple(windows),
                                  options=settings.detection)
     records = []
-    spans = record_spans(found, float(t[0]), float(t[-1]), opts) if found else []
-    for i, (m, (start, end)) in enumerate(zip(found, spans)):
-        sel = (t >= start) & (t <= end)
+    filled = filled_masks(grid)
+    cuts = record_cuts(grid, usable.channels, opts)
+    spans = record_spans(found, float(t[0]), float(t[-1]), opts, cuts=cuts, t0=t0, others=others,
+                         min_lead_s=settings.detection.min_quiet_before_s,
+                         target_s=record_target_s(aircraft, opts)) if found else []
+    for i, (m, span) in enumerate(zip(found, spans)):
+        if m.accepted and not span.reason:
+            span = _grown(span, t, grid["de"], settings)
+        sel = (t >= span.start) & (t <= span.end)
         values = MappingProxyType({k: v[sel] for k, v in grid.values.items()})
+        if span.reason:  # a gap where the record needs data: rejected, as vetting rejects
+            m = replace(m, accepted=False, reason="; ".join(r for r in (m.reason, span.reason) if r))
         kept, warned = _forced(m, settings.hand.force)
+        record_filled = MappingProxyType({k: v[sel] for k, v in filled.items()})
         # One clock for every output: seconds from the log's first sample, as inspect prints them and
         # --window takes them (a log whose clock starts at 600 s must not print 606 s in identify and 6 s
         # in inspect). The samples stay on the grid itself: subtracting a far-off first sample (a
         # corrupted stamp) would round the grid out of uniformity.
-        records.append(ManeuverRecord(index=i, detected=kept, t_start_s=start - t0, t_end_s=end - t0,
-                                      time_s=t[sel],
-                                      values=values, warnings=kept.warnings + warned, by_hand=bool(hand)))
+        records.append(ManeuverRecord(index=i, detected=kept, t_start_s=span.start - t0, t_end_s=span.end - t0,
+                                      time_s=t[sel], values=values,
+                                      warnings=kept.warnings + warned + _filled_warning(record_filled, grid.rate_hz),
+                                      by_hand=bool(hand), filled=record_filled))
     return ExtractedLog(path=str(path), sha256=file_sha256(path), format=log.format, partial=log.partial,
                         channels=MappingProxyType(dict(chans)), grid=grid, records=tuple(records),
                         issues=tuple(f"{i.kind}: {i.message}" for i in log.issues), checks=tuple(checks),
@@ -320,15 +351,118 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
                         streams=MappingProxyType(stream_rates(log)))
 
 
-def record_spans(found: Sequence[Maneuver], t_first: float, t_last: float,
-                 opts: RecordOptions) -> list[tuple[float, float]]:
-    """Each maneuver's record [s]: quiet trim before the input and, for short inputs, after it (to the neighbours)."""
+class RecordSpan(NamedTuple):
+    """A maneuver's record [s, log clock], how far it could reach (the next maneuver, a gap,
+    ``max_record_s``) and, where a gap leaves it without the data it needs, why."""
+
+    start: float
+    end: float
+    reason: str = ""
+    limit: float = float("inf")
+
+
+def short_period_hz(aircraft: Aircraft) -> float:
+    """The aircraft's short-period natural frequency [Hz] from its file's nominal (quasi-steady)
+    derivatives: sqrt(|det A|) of the two-state system, defined for real roots too."""
+    d = derive(aircraft, "steady", full_parameters(aircraft, "steady"), (), np.zeros((0, 0)), np.zeros((0, 0)))
+    return float(np.sqrt(abs(np.linalg.det(d.A)))) / (2.0 * np.pi)
+
+
+def record_target_s(aircraft: Aircraft, opts: RecordOptions) -> float:
+    """The length a record is given where the log has the data [s]: ``record_cycles`` short-period
+    cycles of the aircraft, at most ``max_record_s``."""
+    return min(opts.record_cycles / short_period_hz(aircraft), opts.max_record_s)
+
+
+def _grown(span: RecordSpan, t: np.ndarray, de: np.ndarray, settings: Settings) -> RecordSpan:
+    """A record lengthened, as far as the log lets it, until its band holds the lines its fit needs
+    (lines come every 1/T: a slow aircraft, or an aircraft file that stands in for a slower one)."""
+    need, end = lines_needed(settings), span.end
+    while True:
+        sel = (t >= span.start) & (t <= end)
+        if sel.sum() < 8 or maneuver_grid(end - span.start, record_band(t[sel], de[sel], settings)).size >= need:
+            return span._replace(end=end)
+        if end >= span.limit:
+            return span._replace(end=end)
+        end = min(span.limit, span.start + 1.25 * (end - span.start))
+
+
+def filled_masks(grid: Resampled) -> dict[str, np.ndarray]:
+    """Per channel, the grid samples inside one of its gaps: bridged by the resampler, not measured."""
+    t = grid.time_s
+    masks = {k: np.zeros(t.size, dtype=bool) for k in grid.values}
+    for g in grid.gaps:
+        if g.channel in masks:
+            masks[g.channel] |= (t > g.t0_s + _ON_SAMPLE_S) & (t < g.t1_s - _ON_SAMPLE_S)
+    return masks
+
+
+def record_cuts(grid: Resampled, channels: Mapping[str, Channel], opts: RecordOptions) -> tuple[Gap, ...]:
+    """The gaps of alpha, q and de that no record may span: longer than ``max_gap_s``, by default three
+    sample intervals of the slowest of the three (what interpolation still bridges honestly)."""
+    if opts.max_gap_s is not None:
+        limit = opts.max_gap_s
+    else:
+        rates = [channels[k].rate_hz for k in REQUIRED if k in channels and channels[k].rate_hz > 0]
+        limit = 3.0 / min(rates) if rates else float("inf")
+    return tuple(g for g in grid.gaps if g.channel in REQUIRED and g.t1_s - g.t0_s > limit)
+
+
+def _filled_warning(filled: Mapping[str, np.ndarray], rate: float) -> tuple[str, ...]:
+    """The record's bridged samples, said where the numbers appear (identify, ensemble, report)."""
+    core = {k: v for k, v in filled.items() if k in REQUIRED and v.any()}
+    if not core:
+        return ()
+    share = float(np.mean(np.logical_or.reduce(list(core.values()))))
+    longest = max(max((b - a + 1 for a, b in true_runs(v)), default=0) for v in core.values()) / rate
+    return (f"{100 * share:.1f} % of the record bridged across gaps in {', '.join(core)} "
+            f"(longest {longest:.2f} s; straight lines, not data)",)
+
+
+def _gap_text(g: Gap, t0: float) -> str:
+    return f"gap in {g.channel} from {g.t0_s - t0:.2f} s to {g.t1_s - t0:.2f} s ({g.t1_s - g.t0_s:.2f} s)"
+
+
+def record_spans(found: Sequence[Maneuver], t_first: float, t_last: float, opts: RecordOptions, *,
+                 cuts: Sequence[Gap] = (), t0: float = 0.0, min_lead_s: float = 0.0,
+                 others: Sequence[Maneuver] = (), target_s: float = 10.0) -> list[RecordSpan]:
+    """Each maneuver's record [s, log clock], sized by the aircraft and the log rather than a constant.
+
+    ``lead_s`` of quiet trim before the input (less where the previous maneuver or a gap leaves
+    less); after it, the log's data up to ``target_s`` (``record_target_s``: cycles of the
+    aircraft's short period), never shorter than the detected response, and never past the
+    next maneuver's window, a gap in ``cuts`` or ``max_record_s`` (the span's ``limit``). A
+    record never spans a gap of ``cuts``: one inside the input, one that leaves less than
+    ``min_lead_s`` of trim before it or one that comes before the response settled rejects the
+    maneuver, the gap in the reason (``t0``: the clock the reason prints, the log's first sample).
+    ``others``: activity that is not a record (outside hand windows), a neighbour all the same.
+    """
     out = []
-    for i, m in enumerate(found):
-        prev_end = found[i - 1].t_end_s if i > 0 else t_first
-        nxt = found[i + 1].t_start_s - opts.neighbour_margin_s if i + 1 < len(found) else t_last
-        assert m.input_start_s is not None  # Maneuver fills it in
-        start = max(min(m.t_start_s, m.input_start_s - opts.lead_s), prev_end, t_first)
-        end = min(max(m.t_end_s, start + opts.min_record_s), nxt)
-        out.append((float(start), float(max(end, m.t_end_s))))
+    everyone = sorted([*found, *others], key=lambda k: k.t_start_s)
+    for m in found:
+        a, b = m.input_start_s, m.input_end_s
+        assert a is not None and b is not None  # Maneuver fills them in
+        prev_end = max([t_first] + [k.t_end_s for k in everyone if k is not m and k.t_start_s < m.t_start_s])
+        nxt = min([t_last] + [k.t_start_s - opts.neighbour_margin_s for k in everyone
+                              if k is not m and k.t_start_s > m.t_start_s])
+        during = [g for g in cuts if g.t1_s > a and g.t0_s < b]
+        before = [g for g in cuts if g.t1_s <= a]
+        after = [g for g in cuts if g.t0_s >= b]
+        floor = max([prev_end, t_first] + [g.t1_s for g in before])
+        gap_at = min((g.t0_s for g in after), default=float("inf"))
+        start = max(min(m.t_start_s, a - opts.lead_s), floor)
+        # never shorter than the detected response (the input and its settling), whatever max_record_s
+        limit = min(nxt, gap_at, start + max(opts.max_record_s, m.t_end_s - start))
+        end = min(limit, start + max(target_s, m.t_end_s - start))
+        reasons = []
+        if during:
+            reasons.append(f"{_gap_text(during[0], t0)} during the input")
+        if before and a - before[-1].t1_s < min_lead_s:
+            reasons.append(f"only {a - before[-1].t1_s:.1f} s of data before the input after a "
+                           f"{_gap_text(before[-1], t0)} (need {min_lead_s:g} s of quiet trim)")
+        if gap_at < m.t_end_s:
+            reasons.append(f"{_gap_text(after[0], t0)} before the response settled")
+        else:
+            end = max(end, m.t_end_s)  # the neighbours' rule as before: detection already stopped short of them
+        out.append(RecordSpan(float(start), float(max(end, start)), "; ".join(reasons), float(max(limit, end))))
     return out

@@ -49,7 +49,8 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
                           amplitude_rad=r.amplitude_rad, flight=rec.flight, band_hz=rec.band_hz,
                           estimates=estimates, data=rec.data,
                           flags={m: fit_flags(e, settings.estimator.min_fit_percent) for m, e in estimates.items()},
-                          warnings=r.warnings, by_hand=r.by_hand, history=history)
+                          warnings=r.warnings, by_hand=r.by_hand, history=history,
+                          filled_fraction=r.filled_fraction)
 
 
 def identify_log(path: str | Path, aircraft: Aircraft, settings: Settings | None = None) -> LogResult:

@@ -7,13 +7,14 @@ response settled) on a clock that starts at the log's first sample.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from indicial.ingest import CANONICAL
+from indicial.ingest.signals.resample import Gap
 from indicial.model import Aircraft
 
 from .extract import ExtractedLog, extract_log
@@ -73,7 +74,7 @@ class Inspection:
     warnings: tuple[str, ...]
     #: each canonical channel the log did not resolve, and why
     missing: Mapping[str, str] = field(default_factory=dict)
-    #: each topic (message type, ULog/MCAP topic) of the log: its median sample rate [Hz]
+    #: each topic (message type, ULog/MCAP topic) of the log: the rate it was sent at [Hz] (``Topic.rate_hz``)
     #: and sample count
     streams: Mapping[str, tuple[float, int]] = field(default_factory=dict)
 
@@ -114,7 +115,7 @@ def inspection(ext: ExtractedLog, file: str) -> Inspection:
                     "altitude_m": mean("altitude", sel)}))
     warnings = list(ext.issues) + list(ext.checks)
     warnings += [f"{k} is {c.source}" for k, c in ext.channels.items() if c.estimated]
-    warnings += [f"gap in {g.channel} from {g.t0_s - t0:.2f} s to {g.t1_s - t0:.2f} s" for g in grid.gaps]
+    warnings += gap_summary(grid.gaps, t0)
     missing = {k: ext.missing.get(k, "no source in this log") for k in CANONICAL if k not in ext.channels}
     if ext.missing:
         warnings.append(f"no {', '.join(ext.missing)}: no maneuver can be identified in this log")
@@ -123,3 +124,19 @@ def inspection(ext: ExtractedLog, file: str) -> Inspection:
     return Inspection(file=file, format=ext.format, partial=ext.partial, channels=channels,
                       maneuvers=tuple(maneuvers), warnings=tuple(warnings), missing=missing,
                       streams=dict(ext.streams))
+
+
+def gap_summary(gaps: Sequence[Gap], t0: float) -> list[str]:
+    """One line per channel: its gap, or how many there were, the longest and the time missing in all
+    (a stream that drops a sample every second must not print a warning for each) [s from t0]."""
+    lines = []
+    for channel in dict.fromkeys(g.channel for g in gaps):
+        mine = [g for g in gaps if g.channel == channel]
+        longest = max(mine, key=lambda g: g.t1_s - g.t0_s)
+        if len(mine) == 1:
+            lines.append(f"gap in {channel} from {longest.t0_s - t0:.2f} s to {longest.t1_s - t0:.2f} s")
+            continue
+        total = sum(g.t1_s - g.t0_s for g in mine)
+        lines.append(f"{len(mine)} gaps in {channel}, the longest {longest.t1_s - longest.t0_s:.2f} s "
+                     f"(from {longest.t0_s - t0:.2f} s), {total:.2f} s in all")
+    return lines

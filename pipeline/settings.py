@@ -56,7 +56,6 @@ BoundsItems = tuple[tuple[str, tuple[float, float]], ...]
 ModelName = Literal["steady", "unsteady"]
 TrimMode = Literal["endpoints", "mean", "linear"]
 Interpolation = Literal["linear", "pchip", "makima", "cubic"]
-GapFill = Literal["linear", "nan"]
 
 
 def _positive(obj: Any, *names: str) -> None:
@@ -73,15 +72,27 @@ class RecordOptions:
     ----------
     rate_hz : float
         Common grid the channels are resampled to [Hz].
-    interpolation, gap_fill, max_gap_s
-        ``ingest.signals.resample``'s interpolant, gap filling and gap threshold [s] (None:
-        its own rule).
+    interpolation : {"makima", "pchip", "linear", "cubic"}
+        ``ingest.signals.resample``'s interpolant.
+    max_gap_s : float or None
+        A record never spans a gap longer than this in alpha, q or de [s]: it is cut to the
+        stretch that holds the input, or rejected with the gap in its reason. None: three
+        sample intervals of the slowest of the three. Shorter gaps are bridged by a straight
+        line and reported as the record's ``filled_fraction``.
     lead_s : float
         Quiet trim kept before the input [s]: the trim removal averages the first and last
         ``trim_end_s`` of the record, which must not reach into the input.
-    min_record_s : float
-        Shortest record [s]: a short pulse is analysed with the quiet trim after it (up to
-        the next maneuver), so that the Fourier grid 1/T resolves the short period.
+    record_cycles : float
+        A record lasts this many cycles of the aircraft's short period (its natural frequency
+        from the aircraft file's derivatives) where the log has the data [-]: 9.4 s for the
+        paper-table3 preset (0.64 Hz), 15 s for a 0.4 Hz jet, 30 s for a 0.2 Hz transport. Six
+        cycles put 3 x 6 - 2 = 16 lines between the 2/T floor and three times the short
+        period, twice what four free parameters need. More quiet data than the response
+        needs adds lines of noise, not information (the transient's energy is fixed), and
+        dilutes every band's misfit against the noise. A record whose band still holds too
+        few lines is lengthened until it does, as far as the log and ``max_record_s`` allow.
+    max_record_s : float
+        Longest record [s]: never past the next maneuver, a gap or this length.
     neighbour_margin_s : float
         A record ends this long before the next maneuver's window starts [s].
     min_samples : int
@@ -94,17 +105,19 @@ class RecordOptions:
 
     rate_hz: float = 50.0
     interpolation: Interpolation = "makima"
-    gap_fill: GapFill = "linear"
     max_gap_s: float | None = None
     lead_s: float = 1.5
-    min_record_s: float = 10.0
+    record_cycles: float = 6.0
+    max_record_s: float = 60.0
     neighbour_margin_s: float = 0.25
     min_samples: int = 20
     trim_mode: TrimMode = "endpoints"
     trim_end_s: float = 0.5
 
     def __post_init__(self) -> None:
-        _positive(self, "rate_hz", "min_record_s", "min_samples", "trim_end_s")
+        _positive(self, "rate_hz", "record_cycles", "max_record_s", "min_samples", "trim_end_s")
+        if self.max_gap_s is not None and not self.max_gap_s > 0:
+            raise SettingsError(f"max_gap_s={self.max_gap_s!r} must be positive [s] (or left out for the default)")
         if self.lead_s < 0 or self.neighbour_margin_s < 0:
             raise SettingsError(f"lead_s={self.lead_s!r} and neighbour_margin_s={self.neighbour_margin_s!r} "
                                 "must not be negative")

@@ -11,9 +11,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
-from indicial.ingest.signals import auto_band, maneuver_spectra
+from indicial.ingest.signals import maneuver_spectra
 from indicial.model import Aircraft, FlightCondition, ManeuverData
 
+from .band import lines_needed, maneuver_grid, record_band
 from .extract import ManeuverRecord
 from .results import Rejected
 from .settings import Settings
@@ -55,11 +56,14 @@ AIRSPEED_MPS = (1.0, 400.0)
 RHO_KGM3 = (0.01, 2.0)
 
 
-def maneuver_grid(duration_s: float, band_hz: tuple[float, float]) -> np.ndarray:
-    """Multiples of 1/T inside the band [Hz]: the grid on which the transforms are independent."""
-    df = 1.0 / duration_s
-    k = np.arange(np.ceil(band_hz[0] / df), np.floor(band_hz[1] / df) + 1)
-    return k * df
+def _too_few_lines(band: tuple[float, float], found: int, need: int, duration: float, n_free: int) -> str:
+    """Why a band cannot be fitted, and what would help: lines come every 1/T, so a record of about
+    need / (band width) seconds would hold enough, or a wider band."""
+    width = max(band[1] - band[0], 1e-9)
+    return (f"band {band[0]:.2f}-{band[1]:.2f} Hz holds only {found} frequencies (a {duration:.1f} s record has "
+            f"a line every {1 / duration:.3g} Hz; {need} needed for {n_free} free parameters): a record of about "
+            f"{need / width:.0f} s (more quiet data after the input in the log, up to [records] max_record_s), "
+            "a wider --band or fewer free parameters (--free) would help")
 
 
 def rejected(record: ManeuverRecord, reason: str) -> Rejected:
@@ -73,21 +77,13 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
         return rejected(record, record.reason)
     if record.time_s.size < settings.records.min_samples:
         return rejected(record, "too short to identify")
-    ts, values, band_opts, trim = record.time_s, record.values, settings.band, settings.records
+    ts, values, trim = record.time_s, record.values, settings.records
     duration = float(ts[-1] - ts[0])
-    if band_opts.fixed_hz is not None:
-        band = band_opts.fixed_hz
-    else:
-        search = np.linspace(band_opts.search_min_hz, band_opts.max_hz, band_opts.search_points)
-        spec_full = maneuver_spectra(ts, {"de": values["de"]}, search, detrend=trim.trim_mode,
-                                     trim_end_s=trim.trim_end_s)
-        lo, hi = auto_band(spec_full.freq_hz, spec_full["de"], duration_s=duration,
-                           min_power_fraction=band_opts.min_power_fraction, min_cycles=band_opts.min_cycles,
-                           bridge_cells=band_opts.bridge_cells)
-        band = (max(lo, band_opts.min_cycles / duration), min(hi, band_opts.max_hz))
+    band = record_band(ts, values["de"], settings)
     f = maneuver_grid(duration, band)
-    if f.size < band_opts.min_freqs_per_param * len(settings.estimator.free):
-        return rejected(record, f"band {band[0]:.2f}-{band[1]:.2f} Hz holds only {f.size} frequencies")
+    need = lines_needed(settings)
+    if f.size < need:
+        return rejected(record, _too_few_lines(band, f.size, need, duration, len(settings.estimator.free)))
     spec = maneuver_spectra(ts, {k: values[k] for k in ("de", "alpha", "q")}, f, detrend=trim.trim_mode,
                             trim_end_s=trim.trim_end_s)
     data = ManeuverData(omega=2 * np.pi * f, de=spec["de"], Y=np.stack([spec["alpha"], spec["q"]]))

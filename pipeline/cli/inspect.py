@@ -78,10 +78,15 @@ def print_listing(found: Inspection) -> None:
     print(f"maneuvers ({sum(m.accepted for m in found.maneuvers)} accepted of {len(found.maneuvers)}):")
     for i, m in enumerate(found.maneuvers):
         fl = m.flight
-        cond = f"U {fl['airspeed_mps']:.1f} m/s, rho {fl['rho_kgm3']:.3f}" if fl["airspeed_mps"] else ""
+        # Either may be missing (a log without an airspeed sensor or a barometer): say what there is.
+        cond = []
+        if fl.get("airspeed_mps") is not None:
+            cond.append(f"U {fl['airspeed_mps']:.1f} m/s")
+        if fl.get("rho_kgm3") is not None:
+            cond.append(f"rho {fl['rho_kgm3']:.3f}")
         status = "" if m.accepted else f"  REJECTED: {m.reason}"
         print(f"  {i:2d} {m.t_start_s:8.2f}-{m.t_end_s:8.2f} s  {m.input:<9} "
-              f"{m.amplitude_rad * DEG:5.2f} deg  {cond}{status}")
+              f"{m.amplitude_rad * DEG:5.2f} deg  {', '.join(cond)}{status}")
     for w in found.warnings:
         print(f"warning: {w}")
 

@@ -92,8 +92,13 @@ def _sample(t_fine: np.ndarray, x: np.ndarray, rate_hz: float, span_s: float,
     return ts, np.interp(ts, t_fine, x)
 
 
-def write_tlog(path: Path, span_s: float, de_dev: np.ndarray, *, seed: int) -> Path:
-    """A tlog of ``span_s`` seconds flying the elevator programme ``de_dev`` (on ``fine_grid``)."""
+def write_tlog(path: Path, span_s: float, de_dev: np.ndarray, *, seed: int,
+               gaps: Sequence[tuple[float, float, frozenset[str] | None]] = ()) -> Path:
+    """A tlog of ``span_s`` seconds flying the elevator programme ``de_dev`` (on ``fine_grid``).
+
+    ``gaps``: (from, to, kinds) [s from the first sample] in which the vehicle sent nothing of
+    ``kinds`` ("AOA", "ATT", "SRV", "HUD", "BARO"; None: nothing at all, a link or logging outage).
+    """
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
     rng = np.random.default_rng(seed)
@@ -146,6 +151,11 @@ def write_tlog(path: Path, span_s: float, de_dev: np.ndarray, *, seed: int) -> P
         return mavlink.MAVLink_scaled_pressure_message(boot_ms, RHO * 287.05 * T_K / 100.0, 0.0,
                                                        int(round((T_K - 273.15) * 100)))
 
+    def lost(tk: float, rec: object) -> bool:
+        kind = rec[0] if isinstance(rec, tuple) else None
+        return any(a <= tk < b and (kinds is None or kind in kinds) for a, b, kinds in gaps)
+
+    records = [r for r in records if not lost(*r)]
     records.sort(key=lambda r: r[0])
     with path.open("wb") as fh:
         mav = mavlink.MAVLink(fh, srcSystem=1, srcComponent=1)
