@@ -31,14 +31,19 @@ log may be one long chirp, or maneuvers flown back to back.
    ``settle_min_s`` and no later than ``settle_max_s`` after the input, nor after the
    next maneuver begins. Sysid windows given from log markers are used directly as chirp
    inputs and replace the activity found inside them.
-4. **Classification** of the input (``classify_input``).
+4. **Classification** of the input (``classify_input``: pulse widths, spectral lines, sweep),
+   given up to ``_CLASSIFY_MARGIN_S`` of the trim either side of it (not past halfway to the
+   neighbouring inputs). A sysid window is typed a chirp (ArduPilot's system-ID mode flies chirps;
+   a hand window's caller types it itself), or "other" when it holds no input.
 5. **Vetting.** A maneuver is rejected, with every reason stated, when there was less than
    ``min_quiet_before_s`` of quiet trim before it, too little time to settle after it, a bank
    beyond ``max_bank_rad``, an airspeed change beyond ``max_airspeed_change``, the elevator on
    a limit for more than ``max_saturated_fraction`` of the input, or a flight-mode change
-   during the input. Quiet trim between ``min_quiet_before_s`` and the normal
-   ``quiet_before_s`` (a log that starts just before the input) is used as it is, with a
-   warning on the maneuver saying how much there was.
+   during the input. A sysid (or hand) window whose ``|de - trim|`` never exceeds the activity
+   threshold holds no input and is rejected saying so (the reason gives no times: the caller's
+   clock may not be the grid's, and it prints the window's own). Quiet trim between
+   ``min_quiet_before_s`` and the normal ``quiet_before_s`` (a log that starts just before the
+   input) is used as it is, with a warning on the maneuver saying how much there was.
 """
 
 from __future__ import annotations
@@ -63,6 +68,9 @@ _MAD_TO_SIGMA: Final = 1.4826
 #: Running median taken of de - trim before looking for rests at trim [s]: one noise spike
 #: must not cut a rest short.
 _REST_SMOOTH_S: Final = 0.1
+#: classify_input is given this much of the trim either side of an input [s] (within
+#: ``classify.WINDOW_OUTSIDE_S`` of its pulses a multisine's period may begin or end).
+_CLASSIFY_MARGIN_S: Final = 1.5
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -434,20 +442,36 @@ def _onset(fl: _Flight, a: int) -> int:
     return int(quiet[-1]) + 1 if quiet.size else a
 
 
-def _maneuver(fl: _Flight, a: int, b: int, sysid: bool, next_start: int | None,
-              opts: DetectionOptions) -> Maneuver:
-    """Classify and vet the input from index ``a`` to ``b``."""
+def _classified(fl: _Flight, a: int, b: int, bounds: tuple[int, int]) -> InputKind:
+    """``classify_input`` of the input from ``a`` to ``b`` with the trim around it, up to
+    ``_CLASSIFY_MARGIN_S`` on each side within ``bounds`` (a multisine's period may begin or end
+    below the pulse level)."""
+    pad = round(_CLASSIFY_MARGIN_S / fl.dt)
+    lo, hi = min(a, max(bounds[0], a - pad)), max(b, min(bounds[1], b + pad))
+    return classify_input(fl.x[lo:hi + 1], fl.dt, span=(a - lo, b - lo))
+
+
+def _maneuver(fl: _Flight, a: int, b: int, sysid: bool, bounds: tuple[int, int],
+              next_start: int | None, opts: DetectionOptions) -> Maneuver:
+    """Classify and vet the input from index ``a`` to ``b``; ``bounds`` are the samples between the
+    neighbouring maneuvers' inputs (halfway to each)."""
     a = a if sysid else _onset(fl, a)  # a system-ID marker gives the start itself
     first, last = _window(fl, a, b, next_start, opts)
     settle = (last - b) * fl.dt
-    reasons, warnings = _quiet_before(fl, a, opts)
+    segment = fl.x[a:b + 1]
+    amplitude = float(np.max(np.abs(segment)))
+    quiet = sysid and not amplitude > fl.threshold
+    # a marked window over quiet trim holds no input to type or fit; the caller prints its times
+    reasons = [f"no elevator input above the noise in the marked window (largest |de - trim| "
+               f"{amplitude / DEG:.2f} deg, threshold {fl.threshold / DEG:.2f} deg)"] if quiet else []
+    quiet_reasons, warnings = _quiet_before(fl, a, opts)
+    reasons += quiet_reasons
     if settle < opts.settle_min_s - fl.dt / 2:
         reasons.append(f"only {settle:.1f} s after the input to settle (need {opts.settle_min_s:g} s)")
     reasons += _conditions(fl, first, last, opts) + _input_faults(fl, a, b, opts)
-    segment = fl.x[a:b + 1]
-    kind: InputKind = "chirp" if sysid else classify_input(segment, fl.dt)
+    kind: InputKind = ("other" if quiet else "chirp") if sysid else _classified(fl, a, b, bounds)
     return Maneuver(t_start_s=float(fl.t[first]), t_end_s=float(fl.t[last]), input=kind,
-                    amplitude_rad=float(np.max(np.abs(segment))), accepted=not reasons, reason="; ".join(reasons),
+                    amplitude_rad=amplitude, accepted=not reasons, reason="; ".join(reasons),
                     input_start_s=float(fl.t[a]), input_end_s=float(fl.t[b]), warnings=tuple(warnings))
 
 
@@ -486,5 +510,7 @@ def detect_maneuvers(time_s: npt.ArrayLike, de: npt.ArrayLike, q: npt.ArrayLike,
     fl = _flight(time_s, de, q, airspeed, phi, mode_changes, opts)
     candidates = _with_sysid(list(fl.spans), fl.t, sysid_windows, opts.merge_gap_s)
     nexts = [c[0] for c in candidates[1:]]
-    return tuple(_maneuver(fl, a, b, sysid, nexts[k] if k < len(nexts) else None, opts)
+    ends = [(p[1] + 1 + c[0]) // 2 for p, c in zip(candidates, candidates[1:])]  # halfway between inputs
+    lows, highs = [0, *ends], [e - 1 for e in ends] + [fl.t.size - 1]
+    return tuple(_maneuver(fl, a, b, sysid, (lows[k], highs[k]), nexts[k] if k < len(nexts) else None, opts)
                  for k, (a, b, sysid) in enumerate(candidates))
