@@ -14,6 +14,7 @@ from ...channels import DEG, REQUIRED
 from ...derived import quaternion_from_euler
 from ...elevator import ElevatorSetup
 from ...flightlog import Channel, FlightLog
+from .clock import PLACED
 
 _SOURCES: Final = {
     "q": (ap.Source(name="q", topic="HIGHRES_IMU", column="ygyro", unit="rad/s"),
@@ -24,7 +25,7 @@ _SOURCES: Final = {
     "alpha": (ap.Source(name="alpha", topic="AOA_SSA", column="AOA", scale=DEG, unit="rad", estimated=True,
                         note="(autopilot estimate from EKF velocity and wind)"),),
     "altitude": (ap.Source(name="altitude", topic="VFR_HUD", column="alt", unit="m",
-                           note="(above mean sea level; time from receive time)"),),
+                           note=f"(above mean sea level; {PLACED})"),),
     "nz": (ap.Source(name="nz", topic="HIGHRES_IMU", column="zacc", unit="m/s^2"),),
 }
 
@@ -57,7 +58,7 @@ def _alpha_derived(log: FlightLog) -> Channel | None:
     if w is not None and {"direction", "speed"} <= set(w.columns):
         wind = ap.Stamped(time_s=w.time_s, values=ap.wind_from_direction(
             w.columns["direction"], w.columns["speed"], w.columns.get("speed_z")),
-            source="WIND.direction/speed/speed_z (from-direction; time from receive time)")
+            source=f"WIND.direction/speed/speed_z (from-direction; {PLACED})")
     return ap.derived_alpha(velocity, attitude, wind)
 
 
@@ -112,7 +113,7 @@ def canonical(log: FlightLog, elevator: ElevatorSetup, *, required: Collection[s
     rho = ap.rho_channel(_pressure(log), out.get("altitude"))
     hud = log.topics.get("VFR_HUD")
     extra = {"rho": rho, "de": _elevator(log, elevator), "airspeed": None if hud is None else ap.tas_channel(
-        hud.time_s, np.asarray(hud.columns["airspeed"], float), rho, "VFR_HUD.airspeed"),
+        hud.time_s, np.asarray(hud.columns["airspeed"], float), rho, f"VFR_HUD.airspeed ({PLACED})"),
         "alpha": out.get("alpha") or _alpha_derived(log)}
     out.update({k: v for k, v in extra.items() if v is not None})
     ap.require(log, out, tuple(required), _LOOKED_FOR)

@@ -27,13 +27,22 @@ MIN_HEAD: Final = 11  # receive time, magic, length and (MAVLink 2) flags: what 
 
 TOPIC_TYPES: Final = ("ATTITUDE", "AOA_SSA", "SERVO_OUTPUT_RAW", "VFR_HUD", "HIGHRES_IMU", "SCALED_PRESSURE",
                       "HEARTBEAT", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "WIND")
-WANTED: Final = (*TOPIC_TYPES, "PARAM_VALUE", "STATUSTEXT")
-#: the payload clock of each type: (field, counter bits, seconds per count)
+#: types read only for their clock: anchors that put the types without one on the vehicle clock
+#: (``clock``). Each field is the autopilot's time since boot when it sent the packet (ArduPilot:
+#: ``AP_HAL::millis``/``micros64``). Not GPS_RAW_INT/GPS2_RAW: their ``time_usec`` is the fix's
+#: Unix time; not SYSTEM_TIME.time_unix_usec (the GPS clock), only its time_boot_ms.
+CLOCK_ONLY: Final = ("SYSTEM_TIME", "RAW_IMU", "SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3", "SCALED_PRESSURE2",
+                     "SCALED_PRESSURE3", "ATTITUDE_QUATERNION", "RC_CHANNELS", "RC_CHANNELS_RAW", "VIBRATION")
+WANTED: Final = (*TOPIC_TYPES, *CLOCK_ONLY, "PARAM_VALUE", "STATUSTEXT")
+_MS, _US, _US32 = ("time_boot_ms", 32, 1e-3), ("time_usec", 64, 1e-6), ("time_usec", 32, 1e-6)
+#: the payload clock of each type: (field, counter bits, seconds per count); the topics' types
+#: without one (VFR_HUD, WIND, HEARTBEAT) are placed on it by ``clock``
+#: ArduPlane fills AOA_SSA's uint64 time_usec from the 32-bit ``micros()``: it wraps after 71.6 min
+#: like SERVO_OUTPUT_RAW's (a 64-bit clock past 2**32 us never drops, so the unwrap leaves it alone)
 CLOCKS: Final = {
-    "ATTITUDE": ("time_boot_ms", 32, 1e-3), "SCALED_PRESSURE": ("time_boot_ms", 32, 1e-3),
-    "AOA_SSA": ("time_usec", 64, 1e-6), "HIGHRES_IMU": ("time_usec", 64, 1e-6),
-    "SERVO_OUTPUT_RAW": ("time_usec", 32, 1e-6),
-    "LOCAL_POSITION_NED": ("time_boot_ms", 32, 1e-3), "GLOBAL_POSITION_INT": ("time_boot_ms", 32, 1e-3),
+    "ATTITUDE": _MS, "SCALED_PRESSURE": _MS, "AOA_SSA": _US32, "HIGHRES_IMU": _US, "SERVO_OUTPUT_RAW": _US32,
+    "LOCAL_POSITION_NED": _MS, "GLOBAL_POSITION_INT": _MS,
+    **{name: _US if name in ("RAW_IMU", "VIBRATION") else _MS for name in CLOCK_ONLY},
 }
 _STRUCT_DTYPE: Final = {"B": "u1", "b": "i1", "H": "<u2", "h": "<i2", "I": "<u4", "i": "<i4", "Q": "<u8",
                         "q": "<i8", "f": "<f4", "d": "<f8", "c": "S1"}

@@ -14,9 +14,11 @@ Topics
     autopilot HEARTBEAT), named as MAVLink names them, columns in MAVLink's units plus
     ``rx_unix_time_s`` (the record's receive time [s since the epoch]). ``time_s`` is the
     payload clock (uint32 counters unwrapped: ``SERVO_OUTPUT_RAW.time_usec`` wraps after
-    71.6 min); types without one (VFR_HUD, HEARTBEAT) get the receive time less the
-    smallest receive delay seen on the timestamped types. PARAM_VALUE gives ``params``
-    (first value of each name), STATUSTEXT ``messages``.
+    71.6 min); types without one (VFR_HUD, WIND, HEARTBEAT, and STATUSTEXT's ``messages``)
+    are placed on that clock from their receive time and the timestamped packets around them
+    in the file (``clock``: robust to the bursts a telemetry radio delivers). The types of
+    ``layout.CLOCK_ONLY`` (SYSTEM_TIME, RAW_IMU, ...) are read only as such time anchors.
+    PARAM_VALUE gives ``params`` (first value of each name), STATUSTEXT ``messages``.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from ...errors import DamagedLog
 from ...flightlog import FlightLog, LogIssue, Topic
 from ..records import issues_summary, read_bytes
+from .clock import Anchors
 from .layout import (
     CLOCKS,
     MAV_AUTOPILOT_INVALID,
@@ -142,6 +145,7 @@ def _decode(data: npt.NDArray[np.uint8], pk: _Packets, layout: Layout) -> tuple[
         for name in layout.dtype.names or ()}
     stamps = _gather(data, rec, 8).view(">u8").reshape(-1)
     cols["_rx_s"] = stamps.astype(np.float64) * 1.0e-6
+    cols["_order"] = rec  # file order, across types (``clock`` brackets packets by it)
     cols["_sysid"] = np.where(v2, data[rec + 13], data[rec + 11]).astype(np.int64)
     cols["_compid"] = np.where(v2, data[rec + 14], data[rec + 12]).astype(np.int64)
     return cols, int((~good).sum())
@@ -199,25 +203,20 @@ def _select(cols: Mapping[str, Any], who: tuple[int, int] | None) -> dict[str, A
             for k, v in cols.items()}
 
 
-def _clock_offset(raw: Mapping[str, Mapping[str, Any]]) -> float | None:
-    """Receive time minus vehicle time [s], the smallest over the timestamped types."""
-    best = None
-    for name, (fname, bits, scale) in CLOCKS.items():
-        cols = raw.get(name, {})
-        if len(cols.get(fname, [])):
-            d = float(np.min(cols["_rx_s"] - unwrap_counter(cols[fname], bits) * scale))
-            best = d if best is None else min(best, d)
-    return best
+def _vehicle_time(name: str, cols: Mapping[str, Any]) -> npt.NDArray[np.float64]:
+    """The payload clock of a ``CLOCKS`` type [s]."""
+    fname, bits, scale = CLOCKS[name]
+    return np.asarray(unwrap_counter(cols[fname], bits) * scale, dtype=np.float64)
 
 
 @np.errstate(invalid="ignore")  # copying a float32 signalling NaN from the file to float64 warns
-def _topic(name: str, cols: Mapping[str, Any], offset: float | None) -> Topic | None:
+def _topic(name: str, cols: Mapping[str, Any], clock: Mapping[str, npt.NDArray[np.float64]],
+           anchors: Anchors | None) -> Topic | None:
     rx = np.asarray(cols["_rx_s"], dtype=np.float64)
-    if name in CLOCKS:
-        fname, bits, scale = CLOCKS[name]
-        time_s = np.asarray(unwrap_counter(cols[fname], bits) * scale, dtype=np.float64)
-    elif offset is not None:
-        time_s = rx - offset
+    if name in clock:
+        time_s = clock[name]
+    elif anchors is not None:
+        time_s = anchors.place(cols["_order"], rx)
     else:
         return None  # no vehicle clock to put it on
     columns = {k: v for k, v in cols.items() if not k.startswith("_") and isinstance(v, np.ndarray) and v.ndim == 1}
@@ -228,16 +227,19 @@ def assemble(path: str, raw: Mapping[str, Mapping[str, Any]], issues: Sequence[L
     """The FlightLog from decoded columns; shared by the fast and the reference reader."""
     who = _vehicle(raw)
     mine = {name: _select(cols, who) for name, cols in raw.items()}
-    offset = _clock_offset(mine)
+    clock = {name: _vehicle_time(name, mine[name]) for name in CLOCKS if len(mine.get(name, {}).get("_rx_s", []))}
+    anchors = Anchors.of([(mine[name]["_order"], mine[name]["_rx_s"], t) for name, t in clock.items()])
     params: dict[str, float] = {}
     pv = mine.get("PARAM_VALUE", {})
     for pid, value in zip(pv.get("param_id", []), pv.get("param_value", [])):
         params.setdefault(str(pid), float(value))
     st = mine.get("STATUSTEXT", {})
-    when = np.asarray(st.get("_rx_s", []), dtype=float) - (offset or 0.0)
+    when = np.asarray(st.get("_rx_s", []), dtype=float)  # the receive time when there is no vehicle clock
+    if anchors is not None and when.size:
+        when = anchors.place(st["_order"], when)
     messages = tuple((float(t), str(s)) for t, s in zip(when, st.get("text", [])))
     topics = {name: topic for name in TOPIC_TYPES if len(mine.get(name, {}).get("_rx_s", []))
-              and (topic := _topic(name, mine[name], offset)) is not None}
+              and (topic := _topic(name, mine[name], clock, anchors)) is not None}
     if issues and not (topics or params or messages):
         raise DamagedLog(path, f"nothing readable: {issues[0].message}", offset=issues[0].offset)
     if issues:

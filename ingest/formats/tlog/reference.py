@@ -21,8 +21,12 @@ from .walk import index_records
 def _reference_columns(log: Any) -> dict[str, dict[str, Any]]:
     """Drain ``mavlogfile.recv_match`` over the wanted types into numpy columns."""
     rows: dict[str, list[Any]] = {name: [] for name in WANTED}
+    order: dict[str, list[int]] = {name: [] for name in WANTED}  # file order across types, as ``_order``
+    count = 0
     while (m := log.recv_match(type=list(WANTED))) is not None:
         rows[m.get_type()].append(m)
+        order[m.get_type()].append(count)
+        count += 1
     raw: dict[str, dict[str, Any]] = {}
     for name, msgs in rows.items():
         layout = message_layout(name)
@@ -32,6 +36,7 @@ def _reference_columns(log: Any) -> dict[str, dict[str, Any]]:
             cols[fname] = [str(v) for v in values] if fname in layout.text_fields else np.array(
                 values, dtype=layout.dtype[fname]).reshape(len(msgs), *layout.dtype[fname].shape)
         cols["_rx_s"] = np.array([m._timestamp for m in msgs], dtype=np.float64)
+        cols["_order"] = np.array(order[name], dtype=np.int64)
         cols["_sysid"] = np.array([m.get_srcSystem() for m in msgs], dtype=np.int64)
         cols["_compid"] = np.array([m.get_srcComponent() for m in msgs], dtype=np.int64)
         raw[name] = cols
