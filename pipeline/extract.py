@@ -16,7 +16,7 @@ from typing import NamedTuple, cast
 import numpy as np
 from indicial.ingest import REQUIRED, Channel, ElevatorSetup, FlightLog, IngestError, MissingChannel, ReadOptions
 from indicial.ingest.registry import canonical_channels, open_log, sysid_windows
-from indicial.ingest.signals import Maneuver, classify_input, detect_maneuvers, resample
+from indicial.ingest.signals import DetectionOptions, Maneuver, classify_input, detect_maneuvers, resample
 from indicial.ingest.signals.classify import InputKind
 from indicial.ingest.signals.resample import Gap, Resampled, usable_samples
 from indicial.ingest.signals.runs import true_runs
@@ -24,7 +24,6 @@ from indicial.model import Aircraft
 from indicial.model.derived import derive
 from indicial.model.response import full_parameters
 
-from .band import lines_needed, maneuver_grid, record_band
 from .settings import RecordOptions, Settings, SettingsLogError
 from .usable import RATE_PER_BAND_TOP, RATE_SLACK, slow_streams, usable_channels, usable_windows
 from .windows import HandWindow, check_inside, windows_for
@@ -201,6 +200,31 @@ def stream_rates(log: FlightLog) -> dict[str, tuple[float, int]]:
     return {name: (round(topic.rate_hz, 2), int(topic.time_s.size)) for name, topic in sorted(log.topics.items())}
 
 
+#: Detection's durations in seconds (``DetectionOptions``) hold as given up to this short period [s]:
+#: they were set on aircraft whose periods run to 1.56 s (paper-table3). A slower aircraft stretches
+#: them by its period over this one; a faster one keeps them (the sampling, not the dynamics, bounds
+#: them there).
+DETECTION_PERIOD_S = 1.6
+
+
+def short_period_hz(aircraft: Aircraft) -> float:
+    """The aircraft's short-period natural frequency [Hz] from its file's nominal (quasi-steady)
+    derivatives: sqrt(|det A|) of the two-state system, defined for real roots too."""
+    d = derive(aircraft, "steady", full_parameters(aircraft, "steady"), (), np.zeros((0, 0)), np.zeros((0, 0)))
+    return float(np.sqrt(abs(np.linalg.det(d.A)))) / (2.0 * np.pi)
+
+
+def detection_for(aircraft: Aircraft, settings: Settings) -> tuple[DetectionOptions, str]:
+    """Detection's options for this aircraft, and what was changed (empty when nothing)."""
+    opts = settings.detection
+    period = 1.0 / short_period_hz(aircraft)
+    if not opts.scale_to_aircraft or period <= DETECTION_PERIOD_S:
+        return opts, ""
+    factor = period / DETECTION_PERIOD_S
+    return opts.slowed(factor), (f"detection's durations stretched {factor:.2g}x for {aircraft.name}'s "
+                                 f"{period:.2g} s short period ([detection] scale_to_aircraft)")
+
+
 def _first_sample(chans: Mapping[str, Channel]) -> float:
     firsts = [float(t[0]) for t in (usable_samples(c)[0] for c in chans.values()) if t.size]
     return min(firsts) if firsts else 0.0
@@ -306,6 +330,9 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
     grid = _empty_grid(opts.rate_hz) if usable.span_s is None else resample(
         dict(usable.channels), opts.rate_hz, max_gap_s=opts.max_gap_s, interpolation=opts.interpolation)
     t = grid.time_s
+    detection, said = detection_for(aircraft, settings)
+    settings = replace(settings, detection=detection)
+    checks += [said] if said else []
     found: tuple[Maneuver, ...] = ()
     others: tuple[Maneuver, ...] = ()  # activity that is no record (outside hand windows): records stop short of it
     hand = windows_for(path, settings.hand.windows)
@@ -325,11 +352,8 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
     filled = filled_masks(grid)
     cuts = record_cuts(grid, usable.channels, opts)
     spans = record_spans(found, float(t[0]), float(t[-1]), opts, cuts=cuts, t0=t0, others=others,
-                         min_lead_s=settings.detection.min_quiet_before_s,
-                         target_s=record_target_s(aircraft, opts)) if found else []
+                         min_lead_s=settings.detection.min_quiet_before_s) if found else []
     for i, (m, span) in enumerate(zip(found, spans)):
-        if m.accepted and not span.reason:
-            span = _grown(span, t, grid["de"], settings)
         sel = (t >= span.start) & (t <= span.end)
         values = MappingProxyType({k: v[sel] for k, v in grid.values.items()})
         if span.reason:  # a gap where the record needs data: rejected, as vetting rejects
@@ -352,39 +376,11 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
 
 
 class RecordSpan(NamedTuple):
-    """A maneuver's record [s, log clock], how far it could reach (the next maneuver, a gap,
-    ``max_record_s``) and, where a gap leaves it without the data it needs, why."""
+    """A maneuver's record [s, log clock] and, where a gap leaves it without the data it needs, why."""
 
     start: float
     end: float
     reason: str = ""
-    limit: float = float("inf")
-
-
-def short_period_hz(aircraft: Aircraft) -> float:
-    """The aircraft's short-period natural frequency [Hz] from its file's nominal (quasi-steady)
-    derivatives: sqrt(|det A|) of the two-state system, defined for real roots too."""
-    d = derive(aircraft, "steady", full_parameters(aircraft, "steady"), (), np.zeros((0, 0)), np.zeros((0, 0)))
-    return float(np.sqrt(abs(np.linalg.det(d.A)))) / (2.0 * np.pi)
-
-
-def record_target_s(aircraft: Aircraft, opts: RecordOptions) -> float:
-    """The length a record is given where the log has the data [s]: ``record_cycles`` short-period
-    cycles of the aircraft, at most ``max_record_s``."""
-    return min(opts.record_cycles / short_period_hz(aircraft), opts.max_record_s)
-
-
-def _grown(span: RecordSpan, t: np.ndarray, de: np.ndarray, settings: Settings) -> RecordSpan:
-    """A record lengthened, as far as the log lets it, until its band holds the lines its fit needs
-    (lines come every 1/T: a slow aircraft, or an aircraft file that stands in for a slower one)."""
-    need, end = lines_needed(settings), span.end
-    while True:
-        sel = (t >= span.start) & (t <= end)
-        if sel.sum() < 8 or maneuver_grid(end - span.start, record_band(t[sel], de[sel], settings)).size >= need:
-            return span._replace(end=end)
-        if end >= span.limit:
-            return span._replace(end=end)
-        end = min(span.limit, span.start + 1.25 * (end - span.start))
 
 
 def filled_masks(grid: Resampled) -> dict[str, np.ndarray]:
@@ -425,13 +421,12 @@ def _gap_text(g: Gap, t0: float) -> str:
 
 def record_spans(found: Sequence[Maneuver], t_first: float, t_last: float, opts: RecordOptions, *,
                  cuts: Sequence[Gap] = (), t0: float = 0.0, min_lead_s: float = 0.0,
-                 others: Sequence[Maneuver] = (), target_s: float = 10.0) -> list[RecordSpan]:
-    """Each maneuver's record [s, log clock], sized by the aircraft and the log rather than a constant.
+                 others: Sequence[Maneuver] = ()) -> list[RecordSpan]:
+    """Each maneuver's record [s, log clock], sized by the log rather than by a constant.
 
     ``lead_s`` of quiet trim before the input (less where the previous maneuver or a gap leaves
-    less); after it, the log's data up to ``target_s`` (``record_target_s``: cycles of the
-    aircraft's short period), never shorter than the detected response, and never past the
-    next maneuver's window, a gap in ``cuts`` or ``max_record_s`` (the span's ``limit``). A
+    less); after it, the log's data until the next maneuver's window, a gap in ``cuts`` or
+    ``max_record_s``, whichever comes first, and never shorter than the detected response. A
     record never spans a gap of ``cuts``: one inside the input, one that leaves less than
     ``min_lead_s`` of trim before it or one that comes before the response settled rejects the
     maneuver, the gap in the reason (``t0``: the clock the reason prints, the log's first sample).
@@ -452,8 +447,7 @@ def record_spans(found: Sequence[Maneuver], t_first: float, t_last: float, opts:
         gap_at = min((g.t0_s for g in after), default=float("inf"))
         start = max(min(m.t_start_s, a - opts.lead_s), floor)
         # never shorter than the detected response (the input and its settling), whatever max_record_s
-        limit = min(nxt, gap_at, start + max(opts.max_record_s, m.t_end_s - start))
-        end = min(limit, start + max(target_s, m.t_end_s - start))
+        end = min(nxt, gap_at, start + max(opts.max_record_s, m.t_end_s - start))
         reasons = []
         if during:
             reasons.append(f"{_gap_text(during[0], t0)} during the input")
@@ -464,5 +458,5 @@ def record_spans(found: Sequence[Maneuver], t_first: float, t_last: float, opts:
             reasons.append(f"{_gap_text(after[0], t0)} before the response settled")
         else:
             end = max(end, m.t_end_s)  # the neighbours' rule as before: detection already stopped short of them
-        out.append(RecordSpan(float(start), float(max(end, start)), "; ".join(reasons), float(max(limit, end))))
+        out.append(RecordSpan(float(start), float(max(end, start)), "; ".join(reasons)))
     return out

@@ -49,7 +49,7 @@ log may be one long chirp, or maneuvers flown back to back.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Final, NamedTuple
 
 import numpy as np
@@ -118,6 +118,9 @@ class DetectionOptions:
         ``de`` this close to a limit is on it [rad]; default 0.2 deg.
     max_saturated_fraction : float
         Largest fraction of the input spent on a limit [-]; default 0.05.
+    scale_to_aircraft : bool
+        Whether the pipeline stretches the durations above for an aircraft whose short period
+        is slower than the one they were set on (``slowed``); default True.
     """
 
     activity_k: float = 5.0
@@ -139,6 +142,7 @@ class DetectionOptions:
     de_limits: tuple[float, float] | None = None
     saturation_tol_rad: float = 0.2 * DEG
     max_saturated_fraction: float = 0.05
+    scale_to_aircraft: bool = True
 
     def __post_init__(self) -> None:
         for name in ("activity_k", "trim_window_s", "merge_gap_s", "settle_max_s", "settle_hold_s",
@@ -157,6 +161,20 @@ class DetectionOptions:
             raise ValueError(f"{self.rest_fraction=} must be below 1 (a rest lies inside the threshold)")
         if self.de_limits is not None and not self.de_limits[0] < self.de_limits[1]:
             raise ValueError(f"{self.de_limits=} must be (low, high) with low < high [rad]")
+
+    def slowed(self, factor: float) -> DetectionOptions:
+        """These options for an aircraft whose dynamics are ``factor`` times slower: every duration
+        (``DURATIONS``) stretched by it, thresholds on amplitude, bank and speed unchanged. A 3-2-1-1
+        flown with 2 s units, a chirp down to 0.04 Hz or a response that settles in 20 s must not be
+        split by a 10 s running median trim, a 0.4 s rest at a slow zero crossing or a 4 s settle."""
+        if not factor > 0:
+            raise ValueError(f"{factor=} must be positive")
+        return replace(self, **{name: getattr(self, name) * factor for name in DURATIONS})
+
+
+#: DetectionOptions' durations [s]: what ``DetectionOptions.slowed`` stretches.
+DURATIONS: Final = ("trim_window_s", "merge_gap_s", "min_input_s", "lead_s", "settle_min_s", "settle_max_s",
+                    "settle_hold_s", "quiet_before_s", "min_quiet_before_s", "rest_s")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -32,12 +32,8 @@ TOLERANCE = {"clean": 0.05, "noisy": 0.10}
 _LAG = ("J3Cub: identified, but M_alpha, M_q, M_de 19-38 % low (Z_alpha within 2 %) with the steady model, "
         "which has no term for the 20 ms servo-to-surface lag and the 50 Hz output hold; with --with input_delay "
         "M_q and M_de come within 4 % but M_alpha stays 8-17 % low (docs/FLEET.md); not the automatic path")
-_SHORT = ("B747: nothing identified: the 3211 is cut into a record too short for its 1.2 rad/s short period "
-          "(inspect: 'only 1.3 s after the input to settle (need 1.5 s)'; identify: 'band ... holds only N "
-          "frequencies'): the automatic path (records sized by the response), being fixed in pipeline/extract.py")
 XFAIL: dict[tuple[str, str, str, str], str] = {
     **{(LIGHT, k, v, f): _LAG for k in ("3211", "chirp") for v in ("clean", "noisy") for f in ("tlog", "bin")},
-    **{(HEAVY, "3211", v, f): _SHORT for v in ("clean", "noisy") for f in ("tlog", "bin")},
 }
 
 
