@@ -82,17 +82,13 @@ class RecordOptions:
     lead_s : float
         Quiet trim kept before the input [s]: the trim removal averages the first and last
         ``trim_end_s`` of the record, which must not reach into the input.
-    record_cycles : float
-        A record lasts this many cycles of the aircraft's short period (its natural frequency
-        from the aircraft file's derivatives) where the log has the data [-]: 9.4 s for the
-        paper-table3 preset (0.64 Hz), 15 s for a 0.4 Hz jet, 30 s for a 0.2 Hz transport. Six
-        cycles put 3 x 6 - 2 = 16 lines between the 2/T floor and three times the short
-        period, twice what four free parameters need. More quiet data than the response
-        needs adds lines of noise, not information (the transient's energy is fixed), and
-        dilutes every band's misfit against the noise. A record whose band still holds too
-        few lines is lengthened until it does, as far as the log and ``max_record_s`` allow.
     max_record_s : float
-        Longest record [s]: never past the next maneuver, a gap or this length.
+        Longest record [s]. After the input a record keeps the log's data until the next
+        maneuver, a gap or this length, whichever comes first: the quiet response after the
+        input gives the low-frequency lines (1/T) a slow aircraft's short period needs, and
+        on the JSBSim fleet longer records fit better (J3Cub 3211, M_q: 4.8 s +32 %, 7.8 s
+        +8 %, 12.3 s -2 %). What it costs: quiet data adds lines of noise, so a weak model
+        error spreads over more lines and is harder to locate in one band (diagnose).
     neighbour_margin_s : float
         A record ends this long before the next maneuver's window starts [s].
     min_samples : int
@@ -107,7 +103,6 @@ class RecordOptions:
     interpolation: Interpolation = "makima"
     max_gap_s: float | None = None
     lead_s: float = 1.5
-    record_cycles: float = 6.0
     max_record_s: float = 60.0
     neighbour_margin_s: float = 0.25
     min_samples: int = 20
@@ -115,7 +110,7 @@ class RecordOptions:
     trim_end_s: float = 0.5
 
     def __post_init__(self) -> None:
-        _positive(self, "rate_hz", "record_cycles", "max_record_s", "min_samples", "trim_end_s")
+        _positive(self, "rate_hz", "max_record_s", "min_samples", "trim_end_s")
         if self.max_gap_s is not None and not self.max_gap_s > 0:
             raise SettingsError(f"max_gap_s={self.max_gap_s!r} must be positive [s] (or left out for the default)")
         if self.lead_s < 0 or self.neighbour_margin_s < 0:
