@@ -112,9 +112,8 @@ no noise. Noisy: alpha 0.05 deg, pitch 0.03 deg, q 0.1 deg/s, airspeed 0.2 m/s o
 a vertical gust of 0.1 deg rms in alpha (first-order, L = 300 m, through JSBSim's wind).
 
 The fits: `indicial identify LOG --aircraft FILE --json --model steady`, no windows, no settings
-(the derivatives from the fitted parameters and the aircraft constants at the maneuver's logged
-airspeed and density, `jsbsim_fleet.dimensional`, until identify's JSON carries
-`models.<model>.derived`); and the same with `--with input_delay`. Tolerances of the issue: 5 %
+(the derivatives are identify's own, `models.steady.derived`, at the maneuver's logged airspeed
+and density); and the same with `--with input_delay`. Tolerances of the issue: 5 %
 clean, 10 % noisy (tests/independent/test_fleet.py checks a fast subset).
 
 Made by `{command}` ({took:.0f} s on a shared 2-core machine).

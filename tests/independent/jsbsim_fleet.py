@@ -681,19 +681,6 @@ def make_flights(folder: Path, plane: Plane, kinds: Sequence[str] = KINDS,
 # --- indicial's answer, as dimensional derivatives -----------------------------------------------
 
 
-def dimensional(params: dict[str, float], aircraft: Any, airspeed: float, rho: float) -> dict[str, float]:
-    """The 2-state model's dimensional derivatives from fitted parameters (model/response.py, s = 0
-    terms): Z_alpha = -k1 (CLa_w + sigma CLa_t (1 - deps)), Z_q = -k1 CLq c/2U, Z_de = -k1 CLde,
-    M_alpha = -k2 (l_t/c) sigma CLa_t (1 - deps), M_q = k2 Cmq c/2U, M_de = k2 Cmde. ``aircraft``
-    is indicial's Aircraft; parameters absent from ``params`` take its nominal values (CLq 0)."""
-    p = {**aircraft.nominal(), "CLq": 0.0, **params}
-    k1, k2, c2U = constants(airspeed, rho, aircraft.mass, aircraft.Iy, aircraft.wing.area, aircraft.mean_chord)
-    sigma, lt_c = aircraft.tail.area / aircraft.wing.area, aircraft.l_t / aircraft.mean_chord
-    tail = sigma * p["CLa_t"] * (1.0 - p["deps_dalpha"])
-    return {"Z_alpha": -k1 * (p["CLa_w"] + tail), "Z_q": -k1 * p["CLq"] * c2U, "Z_de": -k1 * p["CLde"],
-            "M_alpha": -k2 * lt_c * tail, "M_q": k2 * p["Cmq"] * c2U, "M_de": k2 * p["Cmde"]}
-
-
 @dataclass(frozen=True, kw_only=True)
 class Outcome:
     """indicial identify on one log: accepted maneuvers' dimensional derivatives, or why not."""
@@ -701,14 +688,13 @@ class Outcome:
     identified: bool
     reason: str  # why nothing was identified (or "")
     derivatives: dict[str, float]  # of the first identified maneuver
-    source: str  # "json" (identify's derived block) or "params" (this module's ``dimensional``)
+    source: str  # "json": identify's derived block (models.<model>.derived)
     n_maneuvers: int
     doc: Any
 
 
 def identify_log(log: Path, aircraft_path: Path, options: Sequence[str] = ("--model", "steady")) -> Outcome:
     """``indicial identify LOG --aircraft FILE --json`` with no windows and no settings."""
-    from indicial.model.aircraft import Aircraft
 
     from tests.independent.jsbsim_flights import cli_json
 
@@ -725,17 +711,13 @@ def identify_log(log: Path, aircraft_path: Path, options: Sequence[str] = ("--mo
     m = ident[0]
     (res,) = m["models"].values()
     derived = res.get("derived") or {}
-    if all(k in derived for k in CHECKED):
-        return Outcome(identified=True, reason="", derivatives={k: float(v["value"]) for k, v in derived.items()
-                                                                if k in DIMENSIONAL},
-                       source="json", n_maneuvers=len(mans), doc=doc)
-    ac = Aircraft.from_toml(aircraft_path)
-    flight = m.get("flight") or {}
-    U = float(flight.get("airspeed_mps", ac.flight.airspeed))
-    rho = float(flight.get("rho_kgm3", ac.flight.rho))
-    params = {k: float(v["value"]) for k, v in res["params"].items()}
-    return Outcome(identified=True, reason="", derivatives=dimensional(params, ac, U, rho), source="params",
-                   n_maneuvers=len(mans), doc=doc)
+    missing = [k for k in CHECKED if (derived.get(k) or {}).get("value") is None]
+    if missing:  # identify computes them (model.derived); a fit without them is a failure to report
+        return Outcome(identified=False, reason=f"no derived {', '.join(missing)} in identify's JSON", derivatives={},
+                       source="", n_maneuvers=len(mans), doc=doc)
+    return Outcome(identified=True, reason="", derivatives={k: float(v["value"]) for k, v in derived.items()
+                                                            if k in DIMENSIONAL},
+                   source="json", n_maneuvers=len(mans), doc=doc)
 
 
 def rejection_reason(rc: int, doc: Any, log: Path | None = None, argv: Sequence[str] = ()) -> str:
