@@ -330,9 +330,9 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
     grid = _empty_grid(opts.rate_hz) if usable.span_s is None else resample(
         dict(usable.channels), opts.rate_hz, max_gap_s=opts.max_gap_s, interpolation=opts.interpolation)
     t = grid.time_s
-    detection, said = detection_for(aircraft, settings)
+    detection, stretched = detection_for(aircraft, settings)
     settings = replace(settings, detection=detection)
-    checks += [said] if said else []
+    checks += [stretched] if stretched else []
     found: tuple[Maneuver, ...] = ()
     others: tuple[Maneuver, ...] = ()  # activity that is no record (outside hand windows): records stop short of it
     hand = windows_for(path, settings.hand.windows)

@@ -87,9 +87,8 @@ def test_an_outage_during_the_input_rejects_it(tmp_path: Path, capsys: pytest.Ca
 def test_mean_airspeed_leaves_out_the_bridged_samples(tmp_path: Path) -> None:
     """The flight condition is the mean of what was measured, not of a line drawn across a gap."""
     from indicial.ingest.flightlog import Channel
-    from indicial.ingest.signals import resample
+    from indicial.ingest.signals import Maneuver, resample
     from indicial.pipeline.extract import ManeuverRecord, filled_masks
-    from indicial.ingest.signals import Maneuver
 
     t = np.arange(0, 20, 0.1)
     keep = (t < 3) | (t > 15)
