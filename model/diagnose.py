@@ -397,7 +397,7 @@ def _opened(effect: str) -> dict[str, tuple[float, float]]:
 
 
 def _at_bound(effect: str, est: Estimate) -> bool:
-    return any(p in est.on_bound for p in EFFECTS[effect].params)
+    return any(p in est.on_bound or p in est.at_limit for p in EFFECTS[effect].params)
 
 
 def _folds(n: int, k: int) -> list[list[int]]:

@@ -36,6 +36,7 @@ import numpy.typing as npt
 from .aircraft import Aircraft
 from .derived import Derived, derive
 from .effects import PARAM_BOUNDS
+from .fit_quality import cifer_cost, maneuver_cifer_cost, sign_problems, whiteness
 from .measurements import FrequencyResponseLike, ManeuverData, response_pair
 from .response import OUTPUTS, PARAMETERS, ModelName, ResponseBasis, StackedBasis, evaluate, full_parameters
 
@@ -50,6 +51,16 @@ _BASE_BOUNDS: Final = {
     "Cmq": (-200.0, 20.0), "Cmde": (-20.0, 20.0), "CLde": (-10.0, 10.0),
 }
 BOUNDS: Final = MappingProxyType({p: {**_BASE_BOUNDS, **PARAM_BOUNDS}[p] for p in PARAMETERS})
+#: Bounds that are physical limits rather than the optimiser's guard rails, (low, high) with None
+#: where the side is a guard rail: a delay or a lag, the pitch-rate and alpha-dot lift, the
+#: indicial fractions and the downwash gradient cannot be negative; the alpha-dot moment cannot
+#: be positive. An estimate there is an answer (``Estimate.at_limit``: "no delay in these data"),
+#: reported and kept; one on any other bound, or on a bound the user moved, is flagged.
+PHYSICAL_LIMITS: Final = MappingProxyType({
+    "deps_dalpha": (0.0, None), "Cmadot": (None, 0.0), "CLq": (0.0, None), "CLadot": (0.0, None),
+    "k_lift": (0.0, None), "k_downwash": (0.0, None), "tau_de": (0.0, None), "tau_alpha": (0.0, None),
+    "tau_q": (0.0, None), "T_alpha": (0.0, None),
+})
 
 #: Parameters that enter the equations of motion linearly (equation-error start).
 _LINEAR: Final = ("CLa_w", "CLa_t", "CLde", "Cmq", "Cmde", "Cmadot", "CLq", "CLadot")
@@ -62,7 +73,12 @@ class Estimate:
     ``params`` holds the free parameters' estimates; ``std`` the conventional Cramer-Rao
     standard deviations and ``std_corrected`` those corrected for coloured residuals;
     ``residuals`` is (output, frequency); ``fit_percent`` is 100 (1 - |v| / |Y|) per output;
-    ``cifer_cost`` the coherence-weighted magnitude/phase cost of CIFER (J < 100 is a good fit);
+    ``cifer_cost`` CIFER's coherence-weighted magnitude/phase cost averaged over the outputs and
+    ``cifer_cost_outputs`` that of each output (alpha/de, q/de; J <= 100 is a good fit,
+    ``model.fit_quality``); ``whiteness`` each output's whiteness test of the residuals
+    (``{"Q", "dof", "p", "lines"}``; empty for a fit to a measured frequency response, whose
+    smoothed spectra correlate neighbouring lines by construction); ``wrong_sign`` the free
+    parameters whose sign a conventional aircraft cannot have, one line each;
     ``predicted`` what the geometry predicts for a free parameter that has such a prior (CLq:
     ``Aircraft.predicted_CLq``), to show beside the fitted value; ``derived`` the dimensional
     derivatives and short period at the fit's flight condition (``model.derived``), filled by the
@@ -87,17 +103,25 @@ class Estimate:
     on_bound: tuple[str, ...]
     settings: Mapping[str, Any] = field(default_factory=dict)
     predicted: Mapping[str, float] = field(default_factory=dict)
+    at_limit: tuple[str, ...] = ()
     derived: Derived | None = None
+    cifer_cost_outputs: Mapping[str, float] = field(default_factory=dict)
+    whiteness: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    wrong_sign: tuple[str, ...] = ()
 
     def __repr__(self) -> str:  # the values with their corrected std, not the arrays
         vals = ", ".join(f"{k}={v:.4g}±{self.std_corrected[k]:.2g}" for k, v in self.params.items())
         flags = "" if self.converged else ", NOT converged"
         flags += f", on a bound: {', '.join(self.on_bound)}" if self.on_bound else ""
+        flags += f", at a physical limit: {', '.join(self.at_limit)}" if self.at_limit else ""
         return f"Estimate({self.model}: {vals}; {self.omega.size} frequencies{flags})"
 
     def __post_init__(self) -> None:
-        for name in ("params", "std", "std_corrected", "fit_percent", "settings", "predicted"):
+        for name in ("params", "std", "std_corrected", "fit_percent", "settings", "predicted", "cifer_cost_outputs"):
             object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
+        object.__setattr__(self, "whiteness", MappingProxyType({k: MappingProxyType(dict(v))
+                                                                for k, v in self.whiteness.items()}))
+        object.__setattr__(self, "wrong_sign", tuple(self.wrong_sign))
         for name in ("covariance", "covariance_corrected", "residuals", "omega"):
             arr = np.array(getattr(self, name))
             arr.setflags(write=False)
@@ -121,8 +145,10 @@ class Estimate:
             "params": {k: self.param_dict(k) for k in self.params},
             "cost": self.cost, "converged": self.converged, "iterations": self.iterations,
             "message": self.message, "fit_percent": dict(self.fit_percent), "cifer_cost": self.cifer_cost,
-            "on_bound": list(self.on_bound), "settings": dict(self.settings),
+            "on_bound": list(self.on_bound), "at_limit": list(self.at_limit), "settings": dict(self.settings),
             "derived": self.derived.to_dict() if self.derived is not None else None,
+            "cifer_cost_outputs": dict(self.cifer_cost_outputs),
+            "whiteness": {k: dict(v) for k, v in self.whiteness.items()}, "wrong_sign": list(self.wrong_sign),
         }
 
 
@@ -330,11 +356,18 @@ class OutputErrorEstimator:
             JtJ, g = J.T @ J, J.T @ r
             d = np.diag(JtJ).copy()
             d[d <= 0] = 1.0
+            # A parameter on a bound that the descent pushes outward is held there and the step
+            # solved for the others (an active set): clipping a joint step instead moves the others
+            # as if it had gone through the bound, and the fit creeps instead of converging (a
+            # delay at its physical limit 0 did this).
+            held = ((theta <= lo) & (g > 0)) | ((theta >= hi) & (g < 0))
+            move = ~held
             while True:
+                step = np.zeros_like(theta)
                 try:
-                    step = -np.linalg.solve(JtJ + lam * np.diag(d), g)
+                    step[move] = -np.linalg.solve((JtJ + lam * np.diag(d))[np.ix_(move, move)], g[move])
                 except np.linalg.LinAlgError:
-                    step = np.zeros_like(theta)
+                    pass
                 trial = np.clip(theta + step, lo, hi)
                 r_t, J_t = self._residual_and_jacobian(basis, Y, U, sw, trial)
                 cost_t = float(r_t @ r_t)
@@ -373,6 +406,14 @@ class OutputErrorEstimator:
         Jm = resp.jacobian * U[None, None, :]  # d(model output)/d theta, (out, par, freq)
         S = self._noise_psd(v, seg)
         Wk = scale if fixed_weights else 1.0 / np.maximum(S, 1e-300)
+        lo = np.array([self.bounds[f][0] for f in self.free])
+        hi = np.array([self.bounds[f][1] for f in self.free])
+        on_bound, at_limit = _on_bounds(self.free, theta, lo, hi)
+        # A parameter at its physical limit is held there, as the fit held it: the others' covariance
+        # is the one given it (the constrained estimate's), not one that lets it cross the limit.
+        held = np.array([f in at_limit for f in self.free])
+        M_all = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real
+        Jm = Jm * (~held)[None, :, None]
         M = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real
         g = 2.0 * np.einsum("opk,ok,ok->kp", Jm.conj(), Wk, v).real  # score per frequency
         cov = _pinv_sym(M)
@@ -393,20 +434,33 @@ class OutputErrorEstimator:
         cov_c = cov @ B @ cov
         std = np.sqrt(np.clip(np.diag(cov), 0, None))
         std_c = np.sqrt(np.clip(np.diag(cov_c), 0, None))
-        lo = np.array([self.bounds[f][0] for f in self.free])
-        hi = np.array([self.bounds[f][1] for f in self.free])
-        on_bound = tuple(f for f, t, a, b in zip(self.free, theta, lo, hi) if np.isclose(t, a) or np.isclose(t, b))
+        if held.any():  # the held one's own std: how well these data would measure it, were it free
+            free_std = np.sqrt(np.clip(np.diag(_pinv_sym(M_all)), 0, None))
+            std, std_c = np.where(held, free_std, std), np.where(held, free_std, std_c)
         if on_bound:
             message += f"; on a bound: {', '.join(on_bound)}"
+        if at_limit:
+            message += f"; at a physical limit: {', '.join(at_limit)}"
         fitp = {o: float(100.0 * (1.0 - np.linalg.norm(v[j]) / max(float(np.linalg.norm(Y[j])), 1e-300)))
                 for j, o in enumerate(OUTPUTS)}
+        # Fit quality (model.fit_quality): CIFER's J per output, against the record's own smoothed
+        # response and coherence for Fourier coefficients, against the measured response and its
+        # coherence otherwise; the whiteness test through the fit's own projection.
+        # A measured frequency response comes as U = 1 (``fit``): its lines are not a record's.
+        if coherence is None and not np.all(U == 1.0):
+            J_out = maneuver_cifer_cost(Y, U, resp.H, seg)
+            white = whiteness(v, U, seg, jacobian=Jm, weights=Wk)
+        else:
+            J_out, white = dict(zip(OUTPUTS, map(float, cifer_cost(Y / U, resp.H, coherence)))), {}
         est = Estimate(
             model=self.model, params=dict(zip(self.free, map(float, theta))), covariance=cov,
             covariance_corrected=cov_c, std=dict(zip(self.free, map(float, std))),
             std_corrected=dict(zip(self.free, map(float, std_c))), cost=float(np.sum(np.abs(v) ** 2 * Wk)),
             residuals=v, omega=basis.omega, noise_psd=(float(S[0, 0]), float(S[1, 0])), fit_percent=fitp,
-            cifer_cost=cifer_cost(Y / U, resp.H, coherence), iterations=iterations, converged=converged,
-            message=message, on_bound=on_bound, predicted=predicted_values(self.aircraft, self.free),
+            cifer_cost=float(np.mean(list(J_out.values()))), cifer_cost_outputs=J_out, whiteness=white,
+            wrong_sign=sign_problems(dict(zip(self.free, map(float, theta))), self.aircraft.nominal()),
+            iterations=iterations, converged=converged,
+            message=message, on_bound=on_bound, at_limit=at_limit, predicted=predicted_values(self.aircraft, self.free),
             settings={"model": self.model, "free": list(self.free),
                       "fixed": {k: v for k, v in self.base.items() if k not in self.free},
                       "omega_min": float(np.min(basis.omega)), "omega_max": float(np.max(basis.omega)),
@@ -422,6 +476,18 @@ class OutputErrorEstimator:
         if self.strict and not converged:
             raise NotConverged(f"{self.model} fit did not converge: {message}")
         return est
+
+
+def _on_bounds(free: Sequence[str], theta: np.ndarray, lo: np.ndarray,
+               hi: np.ndarray) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(on a guard-rail bound, at a physical limit) among the free parameters (``PHYSICAL_LIMITS``)."""
+    on, at = [], []
+    for f, t, a, b in zip(free, theta, lo, hi):
+        limit = PHYSICAL_LIMITS.get(f, (None, None))
+        for side, bound in ((0, a), (1, b)):
+            if np.isclose(t, bound):
+                (at if limit[side] is not None and bound == limit[side] else on).append(f)
+    return tuple(dict.fromkeys(on)), tuple(dict.fromkeys(at))
 
 
 def predicted_values(aircraft: Aircraft, free: Sequence[str]) -> dict[str, float]:
@@ -447,16 +513,3 @@ def _pinv_sym(M: np.ndarray) -> np.ndarray:
         inv = np.linalg.pinv(Ms)
     return inv / np.outer(d, d)
 
-
-def cifer_cost(H_meas: np.ndarray, H_model: np.ndarray, coherence: np.ndarray | None) -> float:
-    """CIFER's cost: (20/n) sum W_g [ (dB error)^2 + 0.01745 (deg error)^2 ] averaged over outputs.
-
-    W_g = (1.58 (1 - exp(-g^2)))^2 (coherence 1 where none is given). J < 100 is a good fit.
-    """
-    g2 = np.ones(H_meas.shape) if coherence is None else np.asarray(coherence)
-    wg = (1.58 * (1.0 - np.exp(-g2))) ** 2
-    ratio = np.where(np.abs(H_model) > 0, H_meas / np.where(H_model == 0, 1, H_model), 1.0)
-    mag_db = 20.0 * np.log10(np.maximum(np.abs(ratio), 1e-12))
-    ph_deg = np.rad2deg(np.angle(ratio))
-    per_out = 20.0 / H_meas.shape[1] * np.sum(wg * (mag_db**2 + 0.01745 * ph_deg**2), axis=1)
-    return float(np.mean(per_out))

@@ -33,4 +33,4 @@ def record_band(time_s: np.ndarray, de: np.ndarray, settings: Settings) -> tuple
 
 def lines_needed(settings: Settings) -> int:
     """Fewest frequencies a band must hold: ``min_freqs_per_param`` per free parameter."""
-    return settings.band.min_freqs_per_param * len(settings.estimator.free)
+    return settings.band.min_freqs_per_param * len(settings.estimator.fitted)

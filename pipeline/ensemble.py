@@ -129,7 +129,9 @@ def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path
     stats = (summarise(df, params, alpha=ens.alpha, ratio_level=ens.ratio_level, speed_bin_mps=ens.speed_bin_mps,
                        keep_flagged=ens.keep_flagged)
              if len(df) else {"parameters": {}, "verdicts": {}})
-    flagged = flagged_fits(df, keep=ens.keep_flagged, min_fit_percent=settings.estimator.min_fit_percent)
+    est = settings.estimator
+    flagged = flagged_fits(df, keep=ens.keep_flagged, min_fit_percent=est.min_fit_percent,
+                           max_cifer_cost=est.max_cifer_cost, whiteness_alpha=est.whiteness_alpha)
     first_model = settings.estimator.models[0]
     typ = typical_row(df, settings)
     result = EnsembleResult(
@@ -190,7 +192,7 @@ def typical_maneuver_figures(df: Any, batch: BatchResult, aircraft: Aircraft,
     ac = aircraft.with_flight(FlightCondition(airspeed=float(row["airspeed_mps"]), rho=float(row["rho_kgm3"])))
     basis = ResponseBasis(omega=m.omega, aircraft=ac)
     fixed = dict(settings.estimator.fixed)  # the values --fix held, as the fit used them
-    params = {r["model"]: {**fixed, **{k: float(r[f"{k}_value"]) for k in settings.estimator.free}}
+    params = {r["model"]: {**fixed, **{k: float(r[f"{k}_value"]) for k in settings.estimator.fitted}}
               for _, r in rows.iterrows()}
     fitted = {k: evaluate(basis, full_parameters(ac, k, params[k])).H for k in m.residuals}  # type: ignore[arg-type]
     title = f"{row['log']} maneuver {m.index} ({row['input']}, {row['t_start_s']:.1f}-{row['t_end_s']:.1f} s)"

@@ -14,7 +14,7 @@ from indicial.model import Aircraft, Estimate, OutputErrorEstimator
 
 from .extract import extract_log
 from .history import fitted_history
-from .results import LogResult, ManeuverResult, Rejected, fit_flags
+from .results import LogResult, ManeuverResult, Rejected, flags_for
 from .settings import ModelName, Settings
 from .transform import TransformedRecord, transform_record
 
@@ -25,7 +25,7 @@ FIT_CHANNELS = ("alpha", "q", "de")
 def estimator(aircraft: Aircraft, model: ModelName, settings: Settings) -> OutputErrorEstimator:
     """The output-error estimator the settings describe, for one model at one flight condition."""
     opts = settings.estimator
-    return OutputErrorEstimator(aircraft, model=model, free=opts.free, fixed=dict(opts.fixed),
+    return OutputErrorEstimator(aircraft, model=model, free=opts.fitted, fixed=dict(opts.fixed),
                                 bounds=opts.bounds_dict,
                                 max_iter=opts.max_iter, tol=opts.tol, correction_lags=opts.correction_lags,
                                 noise_passes=opts.noise_passes)
@@ -48,7 +48,7 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
     return ManeuverResult(index=r.index, t_start_s=r.t_start_s, t_end_s=r.t_end_s, input=r.input,
                           amplitude_rad=r.amplitude_rad, flight=rec.flight, band_hz=rec.band_hz,
                           estimates=estimates, data=rec.data,
-                          flags={m: fit_flags(e, settings.estimator.min_fit_percent) for m, e in estimates.items()},
+                          flags={m: flags_for(e, settings) for m, e in estimates.items()},
                           warnings=r.warnings, by_hand=r.by_hand, history=history,
                           filled_fraction=r.filled_fraction)
 

@@ -16,7 +16,7 @@ import numpy as np
 from indicial.model import Estimate, ManeuverData
 
 from .history import TimeHistory
-from .settings import TOOL_VERSION
+from .settings import TOOL_VERSION, Settings
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -62,16 +62,58 @@ def filled_text(fraction: float) -> str:
     return f"{percent(fraction)} % of the record filled across gaps"
 
 
-def fit_flags(e: Estimate, min_fit_percent: float) -> tuple[str, ...]:
-    """Why a fit is not to be trusted as it stands: on a bound, not converged, or a percent fit
-    of alpha or q below ``min_fit_percent`` [%]; empty for a sound fit."""
+#: The flags' kinds, as ``summary.json``'s ``flagged_fits.by_reason`` counts them (the text
+#: before a flag's colon; "fit below 50%" carries its threshold).
+FLAG_KINDS = ("on a bound", "not converged", "fit below", "CIFER cost", "residuals not white", "implausible sign")
+
+
+def fit_flags(e: Estimate, min_fit_percent: float, *, max_cifer_cost: float = 100.0,
+              whiteness_alpha: float = 0.001) -> tuple[str, ...]:
+    """Why a fit is not to be trusted as it stands, one line per rule with its threshold; empty
+    for a sound fit:
+
+    - on a bound; not converged; a percent fit of alpha or q below ``min_fit_percent`` [%];
+    - CIFER's cost J of alpha/de or q/de above ``max_cifer_cost`` ("CIFER cost: J alpha 240 >
+      100 (CIFER's guideline)");
+    - the residuals of alpha or q not white at level ``whiteness_alpha`` ("residuals not
+      white: q p 2e-05 < 0.001 (structure the model misses)"; 0 turns the rule off);
+    - a free parameter whose sign a conventional aircraft cannot have ("implausible sign: Cmq
+      +3.6 has the wrong sign (pitch damping is negative)").
+    """
     flags = [f"on a bound: {', '.join(e.on_bound)}"] if e.on_bound else []
     if not e.converged:
         flags.append("not converged")
     low = [f"{k} {v:.0f}%" for k, v in e.fit_percent.items() if not v >= min_fit_percent]  # NaN is low
     if low:
         flags.append(f"fit below {min_fit_percent:g}%: {', '.join(low)}")
+    high = [f"J {k} {v:.0f} > {max_cifer_cost:g}" for k, v in e.cifer_cost_outputs.items() if v > max_cifer_cost]
+    if high:
+        guideline = " (CIFER's guideline)" if max_cifer_cost == 100.0 else ""
+        flags.append(f"CIFER cost: {', '.join(high)}{guideline}")
+    coloured = [f"{k} p {w['p']:.2g} < {whiteness_alpha:g}" for k, w in e.whiteness.items()
+                if w["p"] < whiteness_alpha]  # NaN (too few lines to test) is not a flag
+    if coloured:
+        flags.append(f"residuals not white: {', '.join(coloured)} (structure the model misses)")
+    if e.wrong_sign:
+        flags.append(f"implausible sign: {'; '.join(e.wrong_sign)}")
     return tuple(flags)
+
+
+def flags_for(e: Estimate, settings: Settings) -> tuple[str, ...]:
+    """``fit_flags`` with the settings' thresholds (``[estimator]`` min_fit_percent, max_cifer_cost,
+    whiteness_alpha)."""
+    o = settings.estimator
+    return fit_flags(e, o.min_fit_percent, max_cifer_cost=o.max_cifer_cost, whiteness_alpha=o.whiteness_alpha)
+
+
+def quality_columns(e: Estimate) -> dict[str, float]:
+    """The fit-quality numbers of one fit as flat columns: ``cifer_cost_alpha``/``_q`` and
+    ``whiteness_p_alpha``/``_q`` (NaN where not computed)."""
+    out: dict[str, float] = {}
+    for k in ("alpha", "q"):
+        out[f"cifer_cost_{k}"] = float(e.cifer_cost_outputs.get(k, float("nan")))
+        out[f"whiteness_p_{k}"] = float(e.whiteness.get(k, {}).get("p", float("nan")))
+    return out
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -121,7 +163,10 @@ class ManeuverResult:
             "models": {m: {"params": {k: e.param_dict(k) for k in e.params},
                            "derived": e.derived.to_dict() if e.derived is not None else None,
                            "cost": e.cost, "converged": e.converged, "fit_percent": dict(e.fit_percent),
-                           "cifer_cost": e.cifer_cost, "message": e.message, "on_bound": list(e.on_bound),
+                           "cifer_cost": e.cifer_cost, "cifer_cost_outputs": dict(e.cifer_cost_outputs),
+                           "whiteness": {k: dict(w) for k, w in e.whiteness.items()},
+                           "wrong_sign": list(e.wrong_sign), "message": e.message, "on_bound": list(e.on_bound),
+                           "at_limit": list(e.at_limit),
                            "flagged": bool(self.flags[m]), "flags": list(self.flags[m])}
                        for m, e in self.estimates.items()},
         }
@@ -220,8 +265,9 @@ class LogResult:
                     "partial": self.partial, "by_hand": m.by_hand, "filled_fraction": m.filled_fraction,
                     "warnings": "; ".join(m.warnings),
                     "model": model, "converged": e.converged, "on_bound": ",".join(e.on_bound),
+                    "at_limit": ",".join(e.at_limit),
                     "flagged": bool(m.flags[model]), "flags": "; ".join(m.flags[model]),
-                    "cost": e.cost, "cifer_cost": e.cifer_cost,
+                    "cost": e.cost, "cifer_cost": e.cifer_cost, **quality_columns(e),
                     "fit_alpha_pct": e.fit_percent["alpha"], "fit_q_pct": e.fit_percent["q"],
                     "tool_version": TOOL_VERSION, "settings_sha": settings_digest,
                 }

@@ -54,6 +54,8 @@ TOOL_VERSION = __version__
 BoundsItems = tuple[tuple[str, tuple[float, float]], ...]
 
 ModelName = Literal["steady", "unsteady"]
+#: The timing parameters ``EstimatorOptions.timing`` may name (delays of the input and the sensors).
+TIMING = ("tau_de", "tau_alpha", "tau_q")
 TrimMode = Literal["endpoints", "mean", "linear"]
 Interpolation = Literal["linear", "pchip", "makima", "cubic"]
 
@@ -192,6 +194,21 @@ class EstimatorOptions:
     min_fit_percent : float
         A fit whose percent fit of alpha or q (``Estimate.fit_percent``) is below this is
         flagged, like one on a bound or not converged [%].
+    timing : tuple of str
+        Timing parameters estimated in every identify and ensemble fit beside ``free``: by
+        default the delay of the logged elevator behind the surface, ``tau_de`` (a servo
+        output held between loop ticks and followed by the surface 10-40 ms later is how
+        autopilots log it; unmodelled, 10 ms costs some 9 % of a doublet's Cmq). A fixed
+        parameter (``--fix tau_de=0``) is not estimated; ``timing = []`` turns it off.
+        Diagnose's base model leaves it out: there a delay is a candidate effect to name.
+    max_cifer_cost : float
+        A fit whose CIFER cost J of alpha/de or q/de (``Estimate.cifer_cost_outputs``,
+        ``model.fit_quality``) is above this is flagged; 100 is CIFER's guideline for a good
+        fit [-].
+    whiteness_alpha : float
+        A fit whose residuals of alpha or q fail the whiteness test (``Estimate.whiteness``)
+        at this level (p below it) is flagged: structure the model misses. Each output is
+        tested, so a sound fit is flagged at about twice this rate [-]; 0 turns it off.
     """
 
     models: tuple[ModelName, ...] = ("steady", "unsteady")
@@ -203,10 +220,16 @@ class EstimatorOptions:
     noise_passes: int = 3
     fixed: tuple[tuple[str, float], ...] = ()
     min_fit_percent: float = 50.0
+    timing: tuple[str, ...] = ("tau_de",)
+    max_cifer_cost: float = 100.0
+    whiteness_alpha: float = 0.001
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "models", tuple(self.models))
         object.__setattr__(self, "free", tuple(self.free))
+        object.__setattr__(self, "timing", tuple(self.timing))
+        if any(p not in TIMING for p in self.timing):
+            raise SettingsError(f"timing={list(self.timing)!r}: timing parameters are {', '.join(TIMING)}")
         if not self.models or any(m not in ("steady", "unsteady") for m in self.models):
             raise SettingsError(f"models={list(self.models)!r} must name steady and/or unsteady")
         unknown = [p for p in (*self.free, *dict(self.bounds)) if p not in PARAMETERS]
@@ -235,6 +258,17 @@ class EstimatorOptions:
                 raise SettingsError(f"{name} is both free and fixed; give it one role")
         if not 0 <= self.min_fit_percent < 100:
             raise SettingsError(f"min_fit_percent={self.min_fit_percent!r} must lie in [0, 100) [%]")
+        if not self.max_cifer_cost > 0:  # NaN too
+            raise SettingsError(f"max_cifer_cost={self.max_cifer_cost!r} must be positive (100: CIFER's guideline)")
+        if not 0 <= self.whiteness_alpha < 1:
+            raise SettingsError(f"whiteness_alpha={self.whiteness_alpha!r} must lie in [0, 1) (0: no whiteness flag)")
+
+    @property
+    def fitted(self) -> tuple[str, ...]:
+        """What identify and ensemble estimate: ``free``, then the ``timing`` parameters that are
+        neither free already nor fixed."""
+        fixed = dict(self.fixed)
+        return self.free + tuple(p for p in self.timing if p not in self.free and p not in fixed)
 
     @property
     def bounds_dict(self) -> dict[str, tuple[float, float]]:

@@ -83,7 +83,7 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
     f = maneuver_grid(duration, band)
     need = lines_needed(settings)
     if f.size < need:
-        return rejected(record, _too_few_lines(band, f.size, need, duration, len(settings.estimator.free)))
+        return rejected(record, _too_few_lines(band, f.size, need, duration, len(settings.estimator.fitted)))
     spec = maneuver_spectra(ts, {k: values[k] for k in ("de", "alpha", "q")}, f, detrend=trim.trim_mode,
                             trim_end_s=trim.trim_end_s)
     data = ManeuverData(omega=2 * np.pi * f, de=spec["de"], Y=np.stack([spec["alpha"], spec["q"]]))

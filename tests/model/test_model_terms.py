@@ -160,4 +160,4 @@ def test_the_fit_holds_CLq_at_its_physical_bound(ac):
     assert BOUNDS["CLq"][0] == 0.0 and BOUNDS["CLadot"][0] == 0.0
     truth = full_parameters(ac, "steady", {"CLq": -6.0})  # unphysical: lift that follows a nose-up rate down
     est = OutputErrorEstimator(ac, free=(*PAPER_FOUR, "CLq")).fit(_frf(ac, truth, np.linspace(0.3, 15, 60)))
-    assert est.params["CLq"] == 0.0 and "CLq" in est.on_bound
+    assert est.params["CLq"] == 0.0 and "CLq" in est.at_limit and "CLq" not in est.on_bound  # an answer, not a flag

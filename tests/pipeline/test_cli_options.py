@@ -39,7 +39,8 @@ def test_free_fix_and_band_reach_the_fit(capsys, tmp_path):
     base = identify_json([LOG], capsys)
     doc = identify_json([LOG, "--free", "CLa_t,Cmq", "--free", "Cmde", "--band", "0.3:1.5"], capsys)
     for m in doc["maneuvers"]:
-        assert set(m["models"]["steady"]["params"]) == {"CLa_t", "Cmq", "Cmde"}
+        # --free names the aerodynamic parameters; the timing (tau_de) is estimated beside them unless fixed
+        assert set(m["models"]["steady"]["params"]) == {"CLa_t", "Cmq", "Cmde", "tau_de"}
         lo, hi = m["band_hz"]
         assert 0.3 <= lo < hi <= 1.5
     assert doc["settings_sha"] != base["settings_sha"]

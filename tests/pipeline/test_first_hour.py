@@ -312,8 +312,11 @@ def test_ctrl_c_at_start_up_is_one_line():
     import signal
     import time
 
+    # A terminal's Ctrl-C reaches a process whose SIGINT is at its default; a shell that ran the suite as a
+    # background job would have left it ignored, and the child would never see the signal.
     proc = subprocess.Popen([sys.executable, "-m", "indicial.pipeline.cli", "identify", "sample_logs/cruise_b.tlog"],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(0.4)  # inside the imports of numpy, scipy and pandas (about 1.3 s), or just after
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)

@@ -42,6 +42,8 @@ def _other(value: typing.Any, hint: typing.Any, name: str) -> typing.Any:
         return value[:3]
     if name == "models":
         return ("unsteady",)
+    if name == "timing":  # no timing estimated
+        return ()
     if name == "fixed":  # --fix: a parameter that is not free, held at a value inside its bounds
         return (("CLa_w", 4.0),)
     if name == "windows":  # --window: a hand window of one log
