@@ -125,9 +125,11 @@ def flagged_mask(df: pd.DataFrame) -> pd.Series:
     return ~df["converged"].astype(bool) | bound
 
 
-def flagged_fits(df: pd.DataFrame, *, keep: bool, min_fit_percent: float) -> dict[str, Any]:
-    """How many fits are flagged, per model and per reason, and which; ``excluded`` says whether the
-    statistics left them out."""
+def flagged_fits(df: pd.DataFrame, *, keep: bool, min_fit_percent: float, max_cifer_cost: float = 100.0,
+                 whiteness_alpha: float = 0.001) -> dict[str, Any]:
+    """How many fits are flagged, per model and per reason (the text before a flag's colon: "on a
+    bound", "CIFER cost", "residuals not white", "implausible sign", ...), and which; ``excluded``
+    says whether the statistics left them out; the thresholds the rules used beside them."""
     mask = flagged_mask(df) if len(df) else pd.Series(dtype=bool)
     bad = df[mask] if len(df) else df
     reasons: dict[str, int] = {}
@@ -139,7 +141,8 @@ def flagged_fits(df: pd.DataFrame, *, keep: bool, min_fit_percent: float) -> dic
             reasons[kind] = reasons.get(kind, 0) + 1
         fits.append({"log": str(r["log"]), "index": int(r["index"]), "model": str(r["model"]), "flags": flags})
     by_model = {str(m): int(n) for m, n in bad.groupby("model").size().items()} if len(bad) else {}
-    return {"excluded": not keep, "min_fit_percent": min_fit_percent, "n": len(fits), "by_model": by_model,
+    return {"excluded": not keep, "min_fit_percent": min_fit_percent, "max_cifer_cost": max_cifer_cost,
+            "whiteness_alpha": whiteness_alpha, "n": len(fits), "by_model": by_model,
             "by_reason": reasons, "fits": fits}
 
 

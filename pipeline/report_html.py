@@ -142,7 +142,17 @@ def _flagged_intro(flagged: Mapping[str, Any]) -> str:
     if "min_fit_percent" not in flagged:
         return "Not recorded by the run that made this summary."
     rule = (f"A fit is flagged when it ends on a parameter bound, did not converge, or fits alpha or q below "
-            f"{flagged.get('min_fit_percent', float('nan')):g} % ([estimator] min_fit_percent).")
+            f"{flagged.get('min_fit_percent', float('nan')):g} % ([estimator] min_fit_percent)")
+    if "max_cifer_cost" in flagged:  # runs from before the fit-quality rules do not say them
+        white = float(flagged.get("whiteness_alpha", 0.0))
+        rule += (f"; when CIFER's cost J of alpha/de or q/de, the coherence-weighted dB and phase error "
+                 f"of the fitted response, is above {float(flagged['max_cifer_cost']):g} ([estimator] "
+                 "max_cifer_cost; 100 is CIFER's guideline)"
+                 + (f"; when the residuals of alpha or q fail the whiteness test at p < {white:g} "
+                    "([estimator] whiteness_alpha): structure across frequency the model misses" if white > 0 else "")
+                 + "; or when a fitted Cmq is positive, a lift slope not positive or Cmde of the other sign "
+                   "than the aircraft file's")
+    rule += "."
     n = int(flagged.get("n", 0))
     if not n:
         return rule + " No fit was flagged."

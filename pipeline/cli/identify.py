@@ -16,7 +16,7 @@ from .output import print_json
 
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
 if TYPE_CHECKING:
-    from indicial.model import Aircraft
+    from indicial.model import Aircraft, Estimate
 
     from ..results import LogResult
     from ..settings import Settings
@@ -153,7 +153,9 @@ def print_result(path: str, res: LogResult) -> None:
     print(f"{path}: {len(res.maneuvers)} maneuvers identified{rejected}{partial}{hand}")
     if res.maneuvers:
         print("  each parameter: value ± corrected std (Cramer-Rao, corrected for coloured residuals); "
-              "fit a/q: 100 (1 - |residual| / |measured|) [%]; below each model its dimensional derivatives "
+              "fit a/q: 100 (1 - |residual| / |measured|) [%]; J a/q: CIFER's cost of alpha/de and q/de "
+              "(<= 100 a good fit); white p a/q: the residuals' whiteness test; below each model its dimensional "
+              "derivatives "
               "(x' = A x + B de, x = (alpha, q)), Cma, CLa and short period, ± from the corrected covariance "
               "(delta method)")
         if any(e.derived is not None and QUASI_STEADY_NOTE in e.derived.notes
@@ -166,7 +168,8 @@ def print_result(path: str, res: LogResult) -> None:
             vals = "  ".join(f"{k} {v:8.3f} ±{e.std_corrected[k]:.3f}" for k, v in e.params.items())
             flags = [_shout(f) for f in m.flags.get(model, ())]
             flag = f"  [FLAGGED: {'; '.join(flags)}]" if flags else ""
-            print(f"     {model:<8} {vals}  fit a {e.fit_percent['alpha']:.0f}% q {e.fit_percent['q']:.0f}%{flag}")
+            print(f"     {model:<8} {vals}  fit a {e.fit_percent['alpha']:.0f}% q {e.fit_percent['q']:.0f}%"
+                  f"{_quality(e)}{flag}")
             if e.derived is not None:
                 for line in summary_lines(e.derived):
                     print(f"              {line}")
@@ -176,6 +179,17 @@ def print_result(path: str, res: LogResult) -> None:
             print(f"     warning: {w}")
     for r in res.rejected:
         print(f"  rejected {r.t_start_s:.1f}-{r.t_end_s:.1f} s ({r.input}): {r.reason}")
+
+
+def _quality(e: Estimate) -> str:
+    """CIFER's J and the whiteness p-value per output ("  J a 12 q 3  white p a 0.41 q 0.07"), where computed."""
+    out = ""
+    J = e.cifer_cost_outputs
+    if J:
+        out += "  J " + " ".join(f"{'a' if k == 'alpha' else k} {v:.0f}" for k, v in J.items())
+    if e.whiteness:
+        out += "  white p " + " ".join(f"{'a' if k == 'alpha' else k} {w['p']:.2g}" for k, w in e.whiteness.items())
+    return out
 
 
 def _shout(flag: str) -> str:
