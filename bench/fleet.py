@@ -14,6 +14,8 @@ follows it 10-40 ms later (per aircraft), which the steady model has no term for
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import sys
 import tempfile
 import time
@@ -75,8 +77,70 @@ def run(names: list[str]) -> str:
                       *table, "", "### Why nothing was identified (steady)", "", *(reasons or ["- (none)"])])
 
 
+#: Task-4 study: why the J3Cub's M_alpha stays low and the T37 doublet high with input_delay. Each
+#: hypothesis changes one thing of the flight, its log or the fit (clean tlogs).
+STUDY_CASES = (("J3Cub", "3211"), ("J3Cub", "chirp"), ("T37", "doublet"), ("T37", "3211"))
+STUDY = (
+    ("as the fleet", {}),
+    ("no lag, no hold (surface = output, 1600 Hz)", {"plane": {"lag_s": 0.0, "loop_hz": fleet.SIM_HZ}}),
+    ("log 200 Hz, loop 400 Hz", {"plane": {"log_hz": 200, "loop_hz": 400}}),
+    ("no lag, no hold, log 200 Hz", {"plane": {"lag_s": 0.0, "loop_hz": fleet.SIM_HZ, "log_hz": 200}}),
+    ("band up to 4 Hz ([band] max_hz = 4)", {"settings": "[band]\nmax_hz = 4.0\n"}),
+    ("records resampled at 200 Hz ([records] rate_hz = 200)", {"settings": "[records]\nrate_hz = 200.0\n"}),
+    ("log 200 Hz, loop 400 Hz, records at 200 Hz",
+     {"plane": {"log_hz": 200, "loop_hz": 400}, "settings": "[records]\nrate_hz = 200.0\n"}),
+    ("half amplitude", {"amplitude": 0.5}),
+    ("half amplitude, log 200 Hz, loop 400 Hz", {"amplitude": 0.5, "plane": {"log_hz": 200, "loop_hz": 400}}),
+    ("linear twin (the truth's 2-state model flown instead of JSBSim)", {"linear": True}),
+    ("linear twin, no lag, no hold, log 200 Hz",
+     {"linear": True, "plane": {"lag_s": 0.0, "loop_hz": fleet.SIM_HZ, "log_hz": 200}}),
+)
+
+
+def study(folder: Path) -> list[str]:
+    """The hypotheses' table (markdown): percent off the truth, steady and steady + input_delay."""
+    rows = []
+    for name in dict.fromkeys(n for n, _ in STUDY_CASES):
+        base = fleet.BY_NAME[name]
+        fdm = fleet.trimmed(base)
+        tr = fleet.trim_of(fdm, name)
+        truth = fleet.truth_at_trim(fdm, tr)
+        aircraft = folder / f"{name}.toml"
+        fleet.aircraft_toml(aircraft, tr, truth)
+        mans = fleet.maneuvers(truth)
+        for label, h in STUDY:
+            plane = dataclasses.replace(base, **h.get("plane", {}))
+            extra: tuple[str, ...] = ()
+            if "settings" in h:
+                cfg = folder / "settings.toml"
+                cfg.write_text(h["settings"], encoding="utf-8")
+                extra = ("--settings", str(cfg))
+            for nm, kind in STUDY_CASES:
+                if nm != name:
+                    continue
+                man = mans[kind]
+                if "amplitude" in h:
+                    man = dataclasses.replace(man, amplitude_rad=man.amplitude_rad * h["amplitude"])
+                rec = fleet.fly(plane, truth, man)
+                if h.get("linear"):
+                    rec = fleet.linear_twin(plane, truth, man, rec)
+                log = folder / f"{name}_{kind}.tlog"
+                fleet.write_tlog(log, plane, rec, fleet.sense(plane, truth, rec, 0, 0.0))
+                cells = [_cells(fleet.identify_log(log, aircraft, (*opts, *extra)), truth.dimensional())
+                         for opts in FITS.values()]
+                rows.append(f"| {name} | {kind} | {label} | {math.degrees(man.amplitude_rad):.2f} | "
+                            + " | ".join(cells) + " |")
+    cols = " | ".join(fleet.CHECKED)
+    return [f"| aircraft | maneuver | hypothesis | amplitude [deg] | {cols} | {cols} (+ input_delay) |",
+            "|---" * (4 + 2 * len(fleet.CHECKED)) + "|", *rows]
+
+
 def main(argv: list[str] | None = None) -> int:
     names = list(argv if argv is not None else sys.argv[1:]) or list(fleet.BY_NAME)
+    if names == ["--study"]:
+        with tempfile.TemporaryDirectory() as tmp:
+            print("\n".join(study(Path(tmp))))
+        return 0
     unknown = [n for n in names if n not in fleet.BY_NAME]
     if unknown:
         print(f"bench.fleet: unknown aircraft {unknown}; the fleet is {', '.join(fleet.BY_NAME)}", file=sys.stderr)
@@ -86,8 +150,14 @@ def main(argv: list[str] | None = None) -> int:
     took = time.perf_counter() - t0
     print(text)
     if names == list(fleet.BY_NAME):
+        t1 = time.perf_counter()
+        with tempfile.TemporaryDirectory() as tmp:
+            rows = study(Path(tmp))
+        print("\n".join(rows))
+        took_study = time.perf_counter() - t1
         command = "python -m bench.fleet"
-        DOC.write_text(DOC_HEAD.format(command=command, took=took) + text + "\n", encoding="utf-8")
+        DOC.write_text(DOC_HEAD.format(command=command, took=took) + text + "\n\n"
+                       + STUDY_HEAD.format(took=took_study) + "\n".join(rows) + "\n", encoding="utf-8")
         print(f"\n(written to {DOC}, {took:.0f} s)")
     return 0
 
@@ -100,8 +170,17 @@ linearisation at trim (`jsbsim.FGLinearization`): its alpha and q rows in the al
 elevator columns (per radian of surface: DeCmd's column over the elevator channel's slope at trim,
 measured by running the FCS alone) are the 2-state model's alpha' = Z_alpha alpha + (1 + Z_q) q +
 Z_de de, q' = M_alpha alpha + M_q q + M_de de, alpha-dot effects folded in. Each aircraft flies a
-3211, a doublet and a chirp sized to its own short period, with quiet trim before (>= 6 s) and after
-(>= 9 s), longer for slow short periods (4 and 6 times 1/(zeta omega)).
+3211, a doublet and a chirp sized to its own short period (the chirp at least 1.5 deg of surface,
+three times detection's smallest input, so that its slow first cycles are not cut into pieces),
+with quiet trim before (>= 6 s, 4 times 1/(zeta omega)) and after: at least 9 s or 6 times
+1/(zeta omega), and long enough that indicial's record (1.5 s of lead, the input, the quiet after it)
+holds 12 lines 1/T across the input's band (where its energy is >= 5 % of the peak: a doublet of unit
+u 0.05-0.78/u Hz, so T >= 18 u; a 3211 0-0.49/u Hz, T >= 28 u; above the band floor 2/T), up to a
+55 s record (`jsbsim_fleet.quiet_s`). An autopilot's wings-level hold flies every flight (aileron on
+bank, its integral and roll rate at the loop rate, placed from the linearisation's L_p and L_da at
+1 rad/s, damping 0.8; the flight is refused if the bank strays 5 deg from trim): it acts on the
+lateral states only, zero at the trim where the truth is taken (the DHC6 rolls off its trim at
+about 1 deg/s without it, and its chirp was rejected at 26 deg of bank).
 
 The logs: the elevator is the autopilot's servo output, held between its loop ticks, in integer
 PWM through SERVOn_MIN/TRIM/MAX/REVERSED/FUNCTION (the channel, range and reversal vary per
@@ -113,10 +192,33 @@ a vertical gust of 0.1 deg rms in alpha (first-order, L = 300 m, through JSBSim'
 
 The fits: `indicial identify LOG --aircraft FILE --json --model steady`, no windows, no settings
 (the derivatives are identify's own, `models.steady.derived`, at the maneuver's logged airspeed
-and density); and the same with `--with input_delay`. Tolerances of the issue: 5 %
+and density; identify's default fits may include the input delay `tau_de` as well, in which case
+the two column sets agree); and the same with `--with input_delay`. Tolerances of the issue: 5 %
 clean, 10 % noisy (tests/independent/test_fleet.py checks a fast subset).
 
-Made by `{command}` ({took:.0f} s on a shared 2-core machine).
+Made by `{command}` ({took:.0f} s on a shared 2-core machine, and the study below).
+
+"""
+
+STUDY_HEAD = """### Study: the J3Cub's M_alpha and the T37 doublet (clean tlogs)
+
+`python -m bench.fleet --study` ({took:.0f} s): one thing changed at a time against the fleet's own
+flight: the surface lag and the loop's hold removed (the surface is the logged output), faster
+logging, the band's top raised to 4 Hz, the records resampled faster than indicial's 50 Hz, half
+the input amplitude, and the linear twin: the same surface history through the truth's own
+2-state model (JSBSim's linearisation at trim), logged identically, which leaves only what the
+logging, resampling and fit do (no nonlinearity, speed change or unmodelled state; it also bounds
+what the J3Cub's overdamped short period, zeta 1.01, costs the fit).
+
+What it shows (as measured at this commit): the J3Cub's M_alpha deficit is mostly JSBSim's J3Cub
+not being linear over the input (half the amplitude: chirp -9.5 -> -1.6 %, 3211 -13.7 -> -8.0 %)
+and the 25 Hz log (200 Hz: 3211 -10.0 %; both: -4.5 %); the linear twin leaves -7.2 / -3.2 % at the
+fleet's logging and -2.3 / -3.8 % at 200 Hz without lag, the most the overdamped short period can
+be costing; the lag, the band's top and the records' resampling rate move it by under 1 point. The
+T37 doublet's +10-14 % is no JSBSim effect: the linear twin has it too (+8.6 / +15.5 / +13.6 %); it
+halves with 200 Hz logging (+3.9 / +6.3 / +6.6 %) and grows with half the amplitude (M_q +33 %),
+so it comes from how the doublet's edges and its integer PWM are sampled, not from the band, the lag
+or the records' 50 Hz grid (200 Hz records: unchanged).
 
 """
 

@@ -259,6 +259,8 @@ class Truth:
     Cma: float
     de_slope: float  # surface [rad] per unit of JSBSim's DeCmd at trim
     throw_deg: float
+    L_p: float  # roll damping p' / p of the linearisation [1/s] (the wings-level hold's design)
+    L_da: float  # roll power p' / DaCmd [1/s^2 per unit of fcs/aileron-cmd-norm]
 
     def dimensional(self) -> dict[str, float]:
         return {k: getattr(self, k) for k in DIMENSIONAL}
@@ -275,6 +277,7 @@ def truth_at_trim(fdm: Any, tr: Trim) -> Truth:
     A, B = np.asarray(lin.system_matrix), np.asarray(lin.input_matrix)
     x, u = list(lin.x_names), list(lin.u_names)
     ia, iq, ide = x.index("Alpha"), x.index("Q"), u.index("DeCmd")
+    ip, ida = x.index("P"), u.index("DaCmd")
     a11, a12, a21, a22 = A[ia, ia], A[ia, iq], A[iq, ia], A[iq, iq]
     b1, b2 = B[ia, ide] / emap.slope, B[iq, ide] / emap.slope  # per radian of surface
     k1, k2, c2U = constants(tr.airspeed, tr.rho, tr.mass, tr.Iy, tr.S, tr.cbar)
@@ -292,36 +295,115 @@ def truth_at_trim(fdm: Any, tr: Trim) -> Truth:
     return Truth(Z_alpha=a11, Z_q=a12 - 1.0, Z_de=b1, M_alpha=a21, M_q=a22, M_de=b2, omega_sp=omega,
                  zeta_sp=-trace / (2 * omega), alpha_per_de=float(steady[0]), CLa_w=CLa_w, CLa_t=CLa_t,
                  deps_dalpha=deps, Cmq=Cmq, Cmde=Cmde, CLde=CLde, CLq=CLq, CLa_tot=CLa_tot, Cma=Cma,
-                 de_slope=emap.slope, throw_deg=emap.throw_deg)
+                 de_slope=emap.slope, throw_deg=emap.throw_deg, L_p=float(A[ip, ip]), L_da=float(B[ip, ida]))
+
+
+#: Smallest chirp amplitude [deg of surface]: three times the smallest deflection detection counts
+#: as an input (0.5 deg). A sweep that peaks just above it (the global5000's 0.53 deg for 0.7 deg of
+#: alpha at resonance) crosses that threshold only near its peaks: in its slow first cycles it sits
+#: below it for longer than detection's merge gap and rests at trim through each zero crossing, and
+#: the one input is cut into pieces. A flight-test sweep stands clear of that (at 1.5 deg, the time
+#: below the threshold and at rest in the slowest cycle is within the gap and rest rules, which
+#: stretch with the aircraft's short period as its f0 does).
+CHIRP_MIN_DEG: Final = 1.5
 
 
 def maneuvers(truth: Truth) -> dict[str, Maneuver]:
     """3211, doublet and chirp sized to the aircraft's short period (the c172p's validated inputs
     scaled by omega_sp: 3211 unit 2.0/omega, doublet unit 3.4/omega, chirp 0.22-2.2 f_sp over 14.6
-    periods, at most 100 s), amplitudes for about 1 deg of steady alpha (chirp 0.7 deg at resonance), kept
-    inside 0.5 deg and a quarter of the elevator's throw."""
+    periods, at most 100 s), amplitudes for about 1 deg of steady alpha (chirp 0.7 deg at resonance,
+    but at least ``CHIRP_MIN_DEG`` of surface), kept inside 0.5 deg and a quarter of the elevator's throw."""
     w, f = truth.omega_sp, truth.omega_sp / (2 * math.pi)
     gain = abs(truth.alpha_per_de)
     lo, hi = math.radians(0.5), math.radians(0.25 * truth.throw_deg)
 
-    def amp(alpha_deg: float) -> float:
-        return float(np.clip(math.radians(alpha_deg) / gain, lo, hi))
+    def amp(alpha_deg: float, floor_rad: float = lo) -> float:
+        return float(np.clip(max(math.radians(alpha_deg) / gain, floor_rad), lo, hi))
 
     resonance = max(1.0, 0.5 / max(truth.zeta_sp, 0.05))
     return {"3211": Maneuver(kind="3211", amplitude_rad=amp(1.0), unit_s=2.0 / w),
             "doublet": Maneuver(kind="doublet", amplitude_rad=amp(1.0), unit_s=3.4 / w),
-            "chirp": Maneuver(kind="chirp", amplitude_rad=amp(0.7 / resonance), f0_hz=0.22 * f, f1_hz=2.2 * f,
-                              duration_s=min(14.6 / f, 100.0))}
+            "chirp": Maneuver(kind="chirp", amplitude_rad=amp(0.7 / resonance, math.radians(CHIRP_MIN_DEG)),
+                              f0_hz=0.22 * f, f1_hz=2.2 * f, duration_s=min(14.6 / f, 100.0))}
 
 
-def quiet_s(truth: Truth) -> tuple[float, float]:
-    """Trim before and after a maneuver [s]: the c172p's 6 s and 9 s, longer where the short period
-    takes longer to settle (4 and 6 time constants 1/(zeta omega))."""
+#: Lines 1/T a record should hold across its maneuver's input band (indicial asks for two per fitted
+#: parameter: 10 for the four of the paper and the input delay; a margin over it).
+RECORD_LINES: Final = 12
+#: Longest record the quiet time after an input is sized for [s] (indicial keeps up to 60 s).
+RECORD_CAP_S: Final = 55.0
+#: What indicial keeps before the input (its [records] lead_s) when it cuts the record [s].
+RECORD_LEAD_S: Final = 1.5
+#: The floor of a band in cycles per record (indicial's [band] min_cycles): f >= 2 / T.
+MIN_CYCLES: Final = 2.0
+
+
+def input_band(man: Maneuver, floor: float = 0.05) -> tuple[float, float]:
+    """Where the input's energy spectrum is at least ``floor`` of its peak [Hz]: the contiguous stretch
+    around the peak (a doublet of unit u: 0.05-0.78 / u; a 3211: 0-0.49 / u; a chirp: about its sweep)."""
+    dt = min(0.01, man.length_s / 2000)
+    t = np.arange(0.0, man.length_s, dt)
+    de = man.de(t)
+    top = 4.0 * (man.f1_hz if man.kind == "chirp" else 1.0 / man.unit_s)
+    f = np.linspace(top / 2000, top, 2000)
+    power = np.abs(np.exp(-2j * np.pi * np.outer(f, t)) @ de) ** 2
+    k = int(np.argmax(power))
+    ok = power >= floor * power[k]
+    lo = hi = k
+    while lo > 0 and ok[lo - 1]:
+        lo -= 1
+    while hi < f.size - 1 and ok[hi + 1]:
+        hi += 1
+    return (0.0 if lo == 0 else float(f[lo])), float(f[hi])
+
+
+def record_needed_s(man: Maneuver, lines: int | None = None) -> float:
+    """The record length [s] whose lines 1/T across the input band (above the 2/T floor) number
+    ``lines``: T (hi - max(lo, 2/T)) >= lines, i.e. T >= max(lines / (hi - lo), (lines + 2) / hi)."""
+    lo, hi = input_band(man)
+    lines = RECORD_LINES if lines is None else lines
+    return max(lines / (hi - lo), (lines + MIN_CYCLES) / hi)
+
+
+def quiet_s(truth: Truth, man: Maneuver | None = None) -> tuple[float, float]:
+    """Trim before and after a maneuver [s]. Before: the c172p's 6 s, longer where the short period
+    takes longer to settle (4 time constants 1/(zeta omega)). After: the c172p's 9 s or 6 time
+    constants, and long enough that a record of the input and the quiet after it holds
+    ``RECORD_LINES`` lines across the input's band (``record_needed_s``), up to a record of
+    ``RECORD_CAP_S``: the quiet time a flight-test engineer leaves after an input on a slow aircraft."""
     tc = 1.0 / max(truth.zeta_sp * truth.omega_sp, 1e-3)
-    return max(6.0, 4.0 * tc), max(9.0, 6.0 * tc)
+    lead, settle = max(6.0, 4.0 * tc), max(9.0, 6.0 * tc)
+    if man is None:
+        return lead, settle
+    want = min(record_needed_s(man), RECORD_CAP_S) - RECORD_LEAD_S - man.length_s
+    return lead, max(settle, want)
 
 
 # --- the flight ----------------------------------------------------------------------------------
+
+#: The wings-level hold: an autopilot's roll loop, aileron on bank, its integral and roll rate,
+#: placing the roll-attitude mode p' = L_p p + L_da da, phi' = p at a natural frequency [rad/s] and
+#: damping, and the integrator's pole at a fraction of that frequency (it trims out a steady rolling
+#: moment, e.g. the DHC6's: about 1 deg/s of roll off do_simple_trim's trim).
+ROLL_OMEGA: Final = 1.0
+ROLL_ZETA: Final = 0.8
+ROLL_INTEGRAL: Final = 0.3
+#: Bank the hold must keep within, about its trim, or the flight is refused [deg].
+MAX_BANK_DEG: Final = 5.0
+
+
+def roll_gains(truth: Truth) -> tuple[float, float, float]:
+    """Aileron command per radian of bank, per radian-second of its integral and per rad/s of roll rate:
+    da = -k_phi dphi - k_i int(dphi) - k_p p makes the characteristic polynomial
+    s^3 + (k_p L_da - L_p) s^2 + k_phi L_da s + k_i L_da = (s^2 + 2 zeta w s + w^2)(s + a w), a =
+    ``ROLL_INTEGRAL`` (k_p >= 0: an aircraft whose own roll damping exceeds the design keeps it)."""
+    if not truth.L_da > 0:
+        raise RuntimeError(f"aileron roll power {truth.L_da:.3g} 1/s^2 per unit: no roll hold")
+    w, z, a = ROLL_OMEGA, ROLL_ZETA, ROLL_INTEGRAL * ROLL_OMEGA
+    k_phi = (w**2 + 2 * z * w * a) / truth.L_da
+    k_i = a * w**2 / truth.L_da
+    k_p = max(0.0, (2 * z * w + a + truth.L_p) / truth.L_da)
+    return k_phi, k_i, k_p
 
 
 _LOGGED: Final = {
@@ -345,6 +427,7 @@ class Record:
     columns: dict[str, npt.NDArray[np.float64]]
     lead_s: float
     surface_error_rad: float  # largest |JSBSim's surface - the lagged servo output| over the flight
+    bank_deg: float  # largest |bank - trim bank| over the flight [deg]
 
 
 def gust(n: int, airspeed: float, seed: int, rms_deg: float) -> npt.NDArray[np.float64]:
@@ -364,29 +447,81 @@ def gust(n: int, airspeed: float, seed: int, rms_deg: float) -> npt.NDArray[np.f
     return w
 
 
-def fly(plane: Plane, truth: Truth, man: Maneuver, *, gust_deg: float = 0.0, seed: int = 0) -> Record:
-    """Trim, quiet trim, the maneuver, quiet trim; the log rate's samples of the states and the servo output."""
+def servo_and_surface(plane: Plane, de_trim: float, man: Maneuver, lead: float,
+                      n: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """The servo output at the autopilot's loop ticks (held between them) and the surface at each of
+    the ``n`` simulation steps, which follows the output ``plane.lag_s`` later [rad]."""
+    n_ticks = n * plane.loop_hz // SIM_HZ + 2
+    tick_t = np.arange(n_ticks) / plane.loop_hz
+    out = de_trim + man.de(tick_t - lead)
+    lag_steps = round(plane.lag_s * SIM_HZ)
+    t_mid = (np.arange(n) + 0.5 - lag_steps) / SIM_HZ
+    surface = np.where(t_mid < 0, de_trim, out[np.clip(np.floor(t_mid * plane.loop_hz).astype(int), 0, None)])
+    return out, surface
+
+
+def linear_twin(plane: Plane, truth: Truth, man: Maneuver, rec: Record) -> Record:
+    """``rec`` with alpha, q and pitch replaced by the 2-state truth model's response to the same
+    surface history (JSBSim's linearisation at trim, exactly discretised at SIM_HZ): a flight with
+    no nonlinearity, no speed change and nothing the model lacks, logged the same way."""
+    from scipy.linalg import expm
+
+    every = SIM_HZ // plane.log_hz
+    n = rec.t.size * every
+    de0 = float(rec.columns["de_cmd"][0])
+    _, surface = servo_and_surface(plane, de0, man, rec.lead_s, n)
+    A = np.array([[truth.Z_alpha, 1.0 + truth.Z_q], [truth.M_alpha, truth.M_q]])
+    B = np.array([truth.Z_de, truth.M_de])
+    M = np.zeros((3, 3))
+    M[:2, :2], M[:2, 2] = A / SIM_HZ, B / SIM_HZ
+    E = expm(M)
+    Ad, Bd = E[:2, :2], E[:2, 2]
+    x = np.zeros(2)
+    states = np.empty((rec.t.size, 2))
+    for i in range(n):
+        x = Ad @ x + Bd * (surface[i] - de0)
+        if (i + 1) % every == 0:
+            states[(i + 1) // every - 1] = x
+    c = dict(rec.columns)
+    c["alpha"] = c["alpha"][0] + states[:, 0]
+    c["q"] = states[:, 1]
+    c["theta"] = c["theta"][0] + np.cumsum(states[:, 1]) / plane.log_hz
+    return Record(t=rec.t, columns=c, lead_s=rec.lead_s, surface_error_rad=rec.surface_error_rad,
+                  bank_deg=rec.bank_deg)
+
+
+def fly(plane: Plane, truth: Truth, man: Maneuver, *, gust_deg: float = 0.0, seed: int = 0,
+        roll_hold: bool = True) -> Record:
+    """Trim, quiet trim, the maneuver, quiet trim; the log rate's samples of the states and the servo output.
+
+    ``roll_hold``: the autopilot holds the wings at their trim bank through the aileron at its loop
+    rate (``roll_gains``; it acts on bank and roll rate only, both zero at the trim the truth is
+    linearised at); a flight whose bank leaves the trim's by ``MAX_BANK_DEG`` is refused."""
     fdm = trimmed(plane)
     emap = elevator_map(fdm)
     tr = trim_of(fdm, plane.model)
-    lead, tail = quiet_s(truth)
+    lead, tail = quiet_s(truth, man)
     total = lead + man.length_s + tail
     every = SIM_HZ // plane.log_hz
     n = int(round(total * plane.log_hz)) * every
     if SIM_HZ % plane.log_hz or plane.loop_hz % plane.log_hz:
         raise ValueError("the log rate must divide the simulation and loop rates")
-    # the servo output: updated at each loop tick, held between them
-    n_ticks = n * plane.loop_hz // SIM_HZ + 2
-    tick_t = np.arange(n_ticks) / plane.loop_hz
-    out = tr.de + man.de(tick_t - lead)
-    lag_steps = round(plane.lag_s * SIM_HZ)
-    t_mid = (np.arange(n) + 0.5 - lag_steps) / SIM_HZ  # the surface follows the output lag_s later
-    surface = np.where(t_mid < 0, tr.de, out[np.clip(np.floor(t_mid * plane.loop_hz).astype(int), 0, None)])
+    out, surface = servo_and_surface(plane, tr.de, man, lead, n)
     cmd = emap.command(surface)
     w = gust(n, tr.airspeed, seed, gust_deg) / FT
+    k_phi, k_i, k_p = roll_gains(truth) if roll_hold else (0.0, 0.0, 0.0)
+    phi0, da0 = fdm["attitude/phi-rad"], fdm["fcs/aileron-cmd-norm"]
+    per_tick = SIM_HZ // plane.loop_hz
+    da, integral = da0, 0.0
+    da_log: list[float] = []
     rows: list[list[float]] = []
     worst = 0.0
     for i in range(n):
+        if roll_hold and i % per_tick == 0:  # the roll loop's tick: aileron from the bank and roll rate now
+            dphi = fdm["attitude/phi-rad"] - phi0
+            integral += dphi / plane.loop_hz
+            da = min(1.0, max(-1.0, da0 - k_phi * dphi - k_i * integral - k_p * fdm["velocities/p-rad_sec"]))
+            fdm["fcs/aileron-cmd-norm"] = da
         fdm["fcs/elevator-cmd-norm"] = cmd[i]
         if gust_deg > 0:
             fdm["atmosphere/wind-down-fps"] = w[i]
@@ -394,14 +529,20 @@ def fly(plane: Plane, truth: Truth, man: Maneuver, *, gust_deg: float = 0.0, see
         if (i + 1) % every == 0:
             worst = max(worst, abs(fdm["fcs/elevator-pos-rad"] - surface[i]))
             rows.append([fdm[p] * _SCALE.get(k, 1.0) for k, p in _LOGGED.items()])
+            da_log.append(da)
     arr = np.asarray(rows)
     columns = {k: arr[:, j] for j, k in enumerate(_LOGGED)}
+    columns["da_cmd"] = np.asarray(da_log)
+    bank = float(np.degrees(np.max(np.abs(columns["phi"] - phi0))))
+    if roll_hold and bank > MAX_BANK_DEG:
+        raise RuntimeError(f"{plane.model} {man.kind}: the wings-level hold let the bank reach {bank:.1f} deg "
+                           f"off trim (limit {MAX_BANK_DEG:g} deg)")
     k = np.arange(1, n // every + 1)  # sample k is at k / log_hz: the output of the tick issued then
     columns["de_cmd"] = out[k * plane.loop_hz // plane.log_hz]
     if worst > 1e-6:
         raise RuntimeError(f"{plane.model}: JSBSim's surface departs from the commanded one by {worst:.3g} rad "
                            "(the elevator channel has dynamics or feedback)")
-    return Record(t=k / plane.log_hz + 1.0, columns=columns, lead_s=lead, surface_error_rad=worst)
+    return Record(t=k / plane.log_hz + 1.0, columns=columns, lead_s=lead, surface_error_rad=worst, bank_deg=bank)
 
 
 # --- logging -------------------------------------------------------------------------------------
@@ -419,6 +560,11 @@ def servo_params(plane: Plane) -> dict[str, float]:
                 f"SERVO{ch}_MAX": s.pwm_max if el else 1900, f"SERVO{ch}_TRIM": s.pwm_trim if el else 1500,
                 f"SERVO{ch}_REVERSED": int(s.reversed) if el else 0}
     return out | {"SYSID_THISMAV": 1, "AHRS_EKF_TYPE": 3, "ARSPD_USE": 1}
+
+
+def aileron_pwm(da_cmd: float) -> int:
+    """SERVO1's PWM for JSBSim's aileron command (-1..1 over 1100-1900)."""
+    return int(round(1500 + 400 * min(1.0, max(-1.0, float(da_cmd)))))
 
 
 def pwm_of(plane: Plane, throw_deg: float, de_rad: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
@@ -478,6 +624,7 @@ def write_tlog(path: Path, plane: Plane, rec: Record, s: Sensed) -> None:
                                                  c["r"][i]))
             w.put(ts + 0.0002, m.MAVLink_aoa_ssa_message(us, s.alpha_deg[i], math.degrees(c["beta"][i])))
             servos = [1500] * 8
+            servos[0] = aileron_pwm(c["da_cmd"][i])  # SERVO1 is the aileron (function 4)
             servos[1] = int(1100 + 800 * c["thr"][i])  # SERVO2 is the throttle (function 70)
             servos[plane.servo.channel - 1] = int(s.pwm[i])
             w.put(ts + 0.0004, m.MAVLink_servo_output_raw_message(us & 0xFFFFFFFF, 0, *servos))
@@ -568,6 +715,7 @@ def write_bin(path: Path, plane: Plane, rec: Record, s: Sensed) -> None:
             rcou = [0] * 14
             for ch in range(1, 7):
                 rcou[ch - 1] = 1500
+            rcou[0] = aileron_pwm(c["da_cmd"][i])
             rcou[1] = int(1100 + 800 * c["thr"][i])
             rcou[plane.servo.channel - 1] = int(s.pwm[i])
             w.put("RCOU", us + 300, *rcou)
