@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from indicial.model import Aircraft, ManeuverData, OutputErrorEstimator, full_parameters, time_response
 from indicial.model.fit_quality import (
-    coherence_weight,
     cifer_cost,
+    coherence_weight,
     maneuver_cifer_cost,
     sign_problems,
     whiteness,

@@ -45,7 +45,8 @@ def test_the_sample_log_flags_the_wrong_model_only(chirp_log):
     assert any(f.startswith("residuals not white: alpha") for f in chirp.flags["steady"])
     assert all(not m.flags["unsteady"] for m in chirp_log.maneuvers)
     doc = chirp.to_dict("cruise_c.ulg")["models"]["steady"]
-    assert doc["flagged"] and set(doc["whiteness"]) == {"alpha", "q"} and set(doc["cifer_cost_outputs"]) == {"alpha", "q"}
+    assert doc["flagged"] and set(doc["whiteness"]) == {"alpha", "q"}
+    assert set(doc["cifer_cost_outputs"]) == {"alpha", "q"}
     row = chirp_log.rows("x")[0]
     assert row["flagged"] and "residuals not white" in row["flags"]
     for col in ("cifer_cost_alpha", "cifer_cost_q", "whiteness_p_alpha", "whiteness_p_q"):
