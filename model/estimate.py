@@ -481,7 +481,8 @@ class OutputErrorEstimator:
 def _on_bounds(free: Sequence[str], theta: np.ndarray, lo: np.ndarray,
                hi: np.ndarray) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(on a guard-rail bound, at a physical limit) among the free parameters (``PHYSICAL_LIMITS``)."""
-    on, at = [], []
+    on: list[str] = []
+    at: list[str] = []
     for f, t, a, b in zip(free, theta, lo, hi):
         limit = PHYSICAL_LIMITS.get(f, (None, None))
         for side, bound in ((0, a), (1, b)):
