@@ -7,9 +7,11 @@ DataFlash .bin, clean and noisy, through ``indicial identify LOG --aircraft FILE
 
 Each row: the dimensional derivatives M_alpha, M_q, M_de, Z_alpha of the 2-state model in percent
 off the truth; for a log where nothing is identified, the reason indicial gives (identify's
-failures, else inspect's rejection of the maneuver it found). The second column set fits the same
-log with ``--with input_delay``: the servo output is logged at the autopilot's loop, the surface
-follows it 10-40 ms later (per aircraft), which the steady model has no term for.
+failures, else inspect's rejection of the maneuver it found). The first column set is the default
+fit, which estimates the elevator's delay tau_de beside the parameters (the servo output is logged
+at the autopilot's loop, the surface follows it 10-40 ms later); the second holds it at 0
+(``--fix tau_de=0``, the fit before issue 23). Then the coverage: how often the truth of Cmq, Cmde,
+CLa and CLde lies within 2 corrected std of the estimate.
 """
 
 from __future__ import annotations
@@ -24,7 +26,26 @@ from pathlib import Path
 from tests.independent import jsbsim_fleet as fleet
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "FLEET.md"
-FITS = {"steady": ("--model", "steady"), "steady + input_delay": ("--model", "steady", "--with", "input_delay")}
+#: The default fit (the elevator's delay estimated beside the parameters) and the one before issue 23
+#: (no timing: the delay held at 0).
+FITS = {"steady": ("--model", "steady"), "steady, tau_de = 0": ("--model", "steady", "--fix", "tau_de=0")}
+#: Coverage (issue 23): the truth within 2 corrected std, over (maneuver, parameter) pairs.
+COVERED = ("Cmq", "Cmde", "CLa", "CLde")
+
+
+def _estimate(o: fleet.Outcome, name: str) -> tuple[float, float] | None:
+    """A parameter's (value, corrected std) from identify's JSON; CLa from its derived block."""
+    if not o.identified:
+        return None
+    (res,) = next(m for m in o.doc["maneuvers"] if m.get("models"))["models"].values()
+    item = res["derived"][name] if name == "CLa" else res["params"].get(name)
+    if not item or item.get("value") is None or item.get("std_corrected") is None:
+        return None
+    return float(item["value"]), float(item["std_corrected"])
+
+
+def _truth(t: fleet.Truth, name: str) -> float:
+    return t.CLa_tot if name == "CLa" else float(getattr(t, name))
 
 
 def _cells(o: fleet.Outcome, truth: dict[str, float]) -> str:
@@ -39,6 +60,7 @@ def run(names: list[str]) -> str:
     rows: list[str] = []
     reasons: list[str] = []
     counts = {label: [0, 0] for label in FITS}
+    covered = {label: {p: [0, 0] for p in COVERED} for label in FITS}
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
             plane = fleet.BY_NAME[name]
@@ -60,21 +82,32 @@ def run(names: list[str]) -> str:
                 for label, o in outs.items():
                     counts[label][0] += 1
                     counts[label][1] += o.identified
+                    for p in COVERED:
+                        est = _estimate(o, p)
+                        if est is not None:
+                            covered[label][p][0] += 1
+                            covered[label][p][1] += abs(est[0] - _truth(t, p)) <= 2.0 * est[1]
                 status = "identified" if outs["steady"].identified else "rejected"
                 rows.append(f"| {name} | {kind} | {variant} | {fmt} | {status} | {_cells(outs['steady'], truth)} | "
-                            f"{_cells(outs['steady + input_delay'], truth)} |")
+                            f"{_cells(outs['steady, tau_de = 0'], truth)} |")
                 if not outs["steady"].identified:
                     reasons.append(f"- {name} {kind} {variant} {fmt}: {outs['steady'].reason}")
     head = ["| aircraft | mass [t] | TAS [m/s] | alt [m] | omega_sp [rad/s] | zeta_sp | Z_alpha [1/s] | "
             "M_alpha [1/s^2] | M_q [1/s] | M_de [1/s^2] | 3211 / doublet unit [s] | chirp | log / loop [Hz] | "
             "lag [ms] | generate [s] |", "|---" * 15 + "|", *planes]
     cols = " | ".join(fleet.CHECKED)
-    table = [f"| aircraft | maneuver | variant | format | steady | {cols} | {cols} (+ input_delay) |",
+    table = [f"| aircraft | maneuver | variant | format | steady | {cols} | {cols} (tau_de = 0) |",
              "|---" * (5 + 2 * len(fleet.CHECKED)) + "|", *rows]
     summary = [f"- {label}: {ok} of {n} logs identified" for label, (n, ok) in counts.items()]
+    cover = ["| fit | " + " | ".join(COVERED) + " | all |", "|---" * (len(COVERED) + 2) + "|"]
+    for label, per in covered.items():
+        n, k = sum(v[0] for v in per.values()), sum(v[1] for v in per.values())
+        cover.append(f"| {label} | " + " | ".join(f"{c}/{m} ({100 * c / max(m, 1):.0f} %)" for m, c in per.values())
+                     + f" | {k}/{n} ({100 * k / max(n, 1):.0f} %) |")
     return "\n".join(["### The aircraft (truth: JSBSim's linearisation at trim)", "", *head, "",
                       "### Identified against the truth (percent; '-' nothing identified)", "", *summary, "",
-                      *table, "", "### Why nothing was identified (steady)", "", *(reasons or ["- (none)"])])
+                      *table, "", "### Coverage: the truth within 2 corrected std (CLa: the derived total lift slope)",
+                      "", *cover, "", "### Why nothing was identified (steady)", "", *(reasons or ["- (none)"])])
 
 
 #: Task-4 study: why the J3Cub's M_alpha stays low and the T37 doublet high with input_delay. Each
@@ -98,7 +131,7 @@ STUDY = (
 
 
 def study(folder: Path) -> list[str]:
-    """The hypotheses' table (markdown): percent off the truth, steady and steady + input_delay."""
+    """The hypotheses' table (markdown): percent off the truth, the default fit and tau_de = 0."""
     rows = []
     for name in dict.fromkeys(n for n, _ in STUDY_CASES):
         base = fleet.BY_NAME[name]
@@ -131,7 +164,7 @@ def study(folder: Path) -> list[str]:
                 rows.append(f"| {name} | {kind} | {label} | {math.degrees(man.amplitude_rad):.2f} | "
                             + " | ".join(cells) + " |")
     cols = " | ".join(fleet.CHECKED)
-    return [f"| aircraft | maneuver | hypothesis | amplitude [deg] | {cols} | {cols} (+ input_delay) |",
+    return [f"| aircraft | maneuver | hypothesis | amplitude [deg] | {cols} | {cols} (tau_de = 0) |",
             "|---" * (4 + 2 * len(fleet.CHECKED)) + "|", *rows]
 
 
@@ -192,9 +225,9 @@ a vertical gust of 0.1 deg rms in alpha (first-order, L = 300 m, through JSBSim'
 
 The fits: `indicial identify LOG --aircraft FILE --json --model steady`, no windows, no settings
 (the derivatives are identify's own, `models.steady.derived`, at the maneuver's logged airspeed
-and density; identify's default fits may include the input delay `tau_de` as well, in which case
-the two column sets agree); and the same with `--with input_delay`. Tolerances of the issue: 5 %
-clean, 10 % noisy (tests/independent/test_fleet.py checks a fast subset).
+and density; the default fit estimates the elevator's delay `tau_de`); and the same with `--fix
+tau_de=0` (no timing, the fit before issue 23). Tolerances of the issue: 5 % clean, 10 % noisy
+(tests/independent/test_fleet.py checks a fast subset).
 
 Made by `{command}` ({took:.0f} s on a shared 2-core machine, and the study below).
 
