@@ -10,7 +10,9 @@ README)::
                       mean_chord [m] (optional), CLa [per rad], y, z, F, G, H (optional)
     [tail]            aspect_ratio, taper, sweep_deg, root_chord [m], area [m^2], CLa, y, z
     [geometry]        l [m] (wing root quarter chord to the tail control point P),
-                      l_t [m] (tail arm; default l)
+                      l_t [m] (tail arm; default l),
+                      x_acc [m] (the accelerometer ahead of the centre of gravity, default 0:
+                      its nz output reads -x_acc q_dot more than at the c.g., ``model.response``)
     [aero]            deps_dalpha, Cmq, Cmde, CLde, Cmadot (optional, default 0)
     [flight]          airspeed [m/s], rho [kg/m^3]
     [elevator]        throw_deg (deflection at full travel), sign (+1: positive command = TE down)
@@ -144,6 +146,7 @@ class Aircraft:
     Cmadot: float = 0.0  # [per rad, with alpha_dot c/(2U)]
     elevator_throw_rad: float = float(np.deg2rad(25.0))
     elevator_sign: int = 1
+    x_acc: float = 0.0  # accelerometer ahead of the centre of gravity [m] (the nz output)
     description: str = ""
     estimated: tuple[str, ...] = ()  # names estimated from the planform, not given
     notes: tuple[str, ...] = ()  # choices made where the source gave nothing
@@ -162,6 +165,8 @@ class Aircraft:
             raise ValueError(f"l={self.l!r} m must exceed the wing root chord {self.wing.root_chord} m")
         if not 0 <= self.deps_dalpha < 1:
             raise ValueError(f"deps_dalpha={self.deps_dalpha!r} must be in [0, 1)")
+        if not np.isfinite(self.x_acc):
+            raise ValueError(f"x_acc={self.x_acc!r} must be a finite distance [m]")
 
     @cached_property
     def mean_chord(self) -> float:
@@ -197,8 +202,10 @@ class Aircraft:
         def surf(s: Surface) -> dict[str, float]:
             return {k: float(getattr(s, k)) for k in ("aspect_ratio", "taper", "sweep_rad", "root_chord",
                                                        "area", "CLa", "y", "z", "mean_chord")}
+        # x_acc only where given: a file without it describes (and hashes) as it did before the key.
+        acc = {"x_acc": self.x_acc} if self.x_acc != 0.0 else {}
         return {"name": self.name, "mass": self.mass, "Iy": self.Iy, "wing": surf(self.wing),
-                "tail": surf(self.tail), "l": self.l, "l_t": self.l_t, "F": self.F, "G": self.G,
+                "tail": surf(self.tail), "l": self.l, "l_t": self.l_t, **acc, "F": self.F, "G": self.G,
                 "H": self.H, **self.nominal(), "airspeed": self.flight.airspeed, "rho": self.flight.rho,
                 "elevator_throw_rad": self.elevator_throw_rad, "elevator_sign": self.elevator_sign,
                 "estimated": list(self.estimated), "notes": list(self.notes)}
@@ -243,7 +250,7 @@ _SECTIONS: Mapping[str, tuple[str, ...]] = {
     "mass": ("mass", "weight", "Iy"),
     "wing": ("aspect_ratio", "taper", "sweep_deg", "root_chord", "area", "mean_chord", "CLa", "y", "z", "F", "G", "H"),
     "tail": ("aspect_ratio", "taper", "sweep_deg", "root_chord", "area", "mean_chord", "CLa", "y", "z"),
-    "geometry": ("l", "l_t"),
+    "geometry": ("l", "l_t", "x_acc"),
     "aero": ("deps_dalpha", "Cmq", "Cmde", "CLde", "Cmadot"),
     "flight": ("airspeed", "rho"),
     "elevator": ("throw_deg", "sign"),
@@ -502,7 +509,8 @@ def _from_mapping(data: Mapping[str, Any], source: str) -> Aircraft:
             CLde=r.num("aero", "CLde", "[per rad]"), Cmadot=r.num("aero", "Cmadot", "[per rad]", default=0.0),
             flight=flight,
             elevator_throw_rad=float(np.deg2rad(r.num("elevator", "throw_deg", "[deg]", default=25.0))),
-            elevator_sign=int(sign), estimated=tuple(r.estimated),
+            elevator_sign=int(sign), x_acc=r.num("geometry", "x_acc", "[m]", default=0.0),
+            estimated=tuple(r.estimated),
             notes=tuple(str(n) for n in data.get("notes", ())), source=source)
     except ValueError as exc:
         raise AircraftConfigError(source, "-", str(exc)) from None

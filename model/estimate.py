@@ -38,7 +38,16 @@ from .derived import Derived, derive
 from .effects import PARAM_BOUNDS
 from .fit_quality import cifer_cost, maneuver_cifer_cost, sign_problems, whiteness
 from .measurements import FrequencyResponseLike, ManeuverData, response_pair
-from .response import OUTPUTS, PARAMETERS, ModelName, ResponseBasis, StackedBasis, evaluate, full_parameters
+from .response import (
+    ALL_OUTPUTS,
+    OUTPUTS,
+    PARAMETERS,
+    ModelName,
+    ResponseBasis,
+    StackedBasis,
+    evaluate,
+    full_parameters,
+)
 
 PAPER_FOUR: Final = ("CLa_t", "Cmq", "Cmde", "CLde")
 
@@ -72,7 +81,11 @@ class Estimate:
 
     ``params`` holds the free parameters' estimates; ``std`` the conventional Cramer-Rao
     standard deviations and ``std_corrected`` those corrected for coloured residuals;
-    ``residuals`` is (output, frequency); ``fit_percent`` is 100 (1 - |v| / |Y|) per output;
+    ``outputs`` the outputs fitted (alpha, q, and nz where the data carried it and the estimator
+    was asked for it); ``residuals`` is (alpha and q, frequency) and ``nz_residuals`` nz's (None
+    when nz was not fitted), so that what reads two outputs reads them unchanged; ``noise_psd``
+    each fitted output's noise density (in the order of ``outputs``; [rad^2 s^2], [rad^2],
+    [m^2/s^2]) that weighted it; ``fit_percent`` is 100 (1 - |v| / |Y|) per fitted output;
     ``cifer_cost`` CIFER's coherence-weighted magnitude/phase cost averaged over the outputs and
     ``cifer_cost_outputs`` that of each output (alpha/de, q/de; J <= 100 is a good fit,
     ``model.fit_quality``); ``whiteness`` each output's whiteness test of the residuals
@@ -94,7 +107,7 @@ class Estimate:
     cost: float
     residuals: npt.NDArray[np.complex128]
     omega: npt.NDArray[np.float64]
-    noise_psd: tuple[float, float]
+    noise_psd: tuple[float, ...]
     fit_percent: Mapping[str, float]
     cifer_cost: float
     iterations: int
@@ -108,6 +121,8 @@ class Estimate:
     cifer_cost_outputs: Mapping[str, float] = field(default_factory=dict)
     whiteness: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     wrong_sign: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = OUTPUTS
+    nz_residuals: npt.NDArray[np.complex128] | None = None
 
     def __repr__(self) -> str:  # the values with their corrected std, not the arrays
         vals = ", ".join(f"{k}={v:.4g}±{self.std_corrected[k]:.2g}" for k, v in self.params.items())
@@ -122,7 +137,10 @@ class Estimate:
         object.__setattr__(self, "whiteness", MappingProxyType({k: MappingProxyType(dict(v))
                                                                 for k, v in self.whiteness.items()}))
         object.__setattr__(self, "wrong_sign", tuple(self.wrong_sign))
-        for name in ("covariance", "covariance_corrected", "residuals", "omega"):
+        object.__setattr__(self, "outputs", tuple(self.outputs))
+        for name in ("covariance", "covariance_corrected", "residuals", "omega", "nz_residuals"):
+            if getattr(self, name) is None:
+                continue
             arr = np.array(getattr(self, name))
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
@@ -149,6 +167,7 @@ class Estimate:
             "derived": self.derived.to_dict() if self.derived is not None else None,
             "cifer_cost_outputs": dict(self.cifer_cost_outputs),
             "whiteness": {k: dict(v) for k, v in self.whiteness.items()}, "wrong_sign": list(self.wrong_sign),
+            "outputs": list(self.outputs), "noise_psd": dict(zip(self.outputs, self.noise_psd)),
         }
 
 
@@ -179,6 +198,10 @@ class OutputErrorEstimator:
         floor(4 (n/100)^(2/9)) (Newey and West).
     noise_passes : int
         Passes of (fit, re-estimate S_jj) for Fourier-coefficient data.
+    outputs : sequence of str
+        The outputs to fit where the data carry them (``ManeuverData.outputs``): alpha and q
+        always, and ``"nz"`` (the accelerometer) if listed and given; each output is weighted by
+        its own noise density. Default alpha and q.
     strict : bool
         Raise ``NotConverged`` instead of returning a flagged estimate.
     bounds : mapping of str to (float, float), optional
@@ -189,7 +212,8 @@ class OutputErrorEstimator:
     def __init__(self, aircraft: Aircraft, *, model: ModelName = "steady", free: Sequence[str] = PAPER_FOUR,
                  fixed: Mapping[str, float] | None = None, max_iter: int = 60, tol: float = 1e-10,
                  correction_lags: int | None = None, noise_passes: int = 3, strict: bool = False,
-                 bounds: Mapping[str, tuple[float, float]] | None = None) -> None:
+                 bounds: Mapping[str, tuple[float, float]] | None = None,
+                 outputs: Sequence[str] = OUTPUTS) -> None:
         unknown = [f for f in free if f not in PARAMETERS]
         if unknown:
             raise ValueError(f"free={unknown!r} unknown; parameters are {', '.join(PARAMETERS)}")
@@ -205,13 +229,17 @@ class OutputErrorEstimator:
         self.max_iter, self.tol = max_iter, tol
         self.correction_lags, self.noise_passes, self.strict = correction_lags, noise_passes, strict
         self.bounds = MappingProxyType({**BOUNDS, **(bounds or {})})
+        if any(o not in ALL_OUTPUTS for o in outputs) or not set(OUTPUTS) <= set(outputs):
+            raise ValueError(f"outputs={list(outputs)!r} must hold alpha and q, and may add nz")
+        self.outputs = tuple(o for o in ALL_OUTPUTS if o in outputs)
 
     # -- public --------------------------------------------------------------------
     def fit(self, data: ManeuverData | FrequencyResponseLike, *, basis: ResponseBasis | None = None) -> Estimate:
         """Fit the model to one maneuver's transforms or to a measured frequency response."""
-        scale, coherence = None, None
+        scale, coherence, outputs = None, None, OUTPUTS
         if isinstance(data, ManeuverData):
-            omega, Y, U = data.omega, data.Y, data.de
+            outputs = tuple(o for o in self.outputs if o in data.outputs)
+            omega, Y, U = data.omega, data.rows(outputs), data.de
         else:
             pair = response_pair(data)
             omega, Y, U, coherence = pair.omega, pair.H, np.ones(pair.omega.size, complex), pair.coherence
@@ -220,7 +248,7 @@ class OutputErrorEstimator:
                 scale = 1.0 / np.maximum(var, 1e-30)
         if basis is None or basis.omega.shape != omega.shape or not np.array_equal(basis.omega, omega):
             basis = ResponseBasis(omega=omega, aircraft=self.aircraft)
-        return self._fit_arrays(basis, Y, U, np.zeros(omega.size, dtype=int), scale, coherence)
+        return self._fit_arrays(basis, Y, U, np.zeros(omega.size, dtype=int), scale, coherence, outputs=outputs)
 
     def fit_many(self, items: Sequence[tuple[ManeuverData, Aircraft]], *,
                  weights: Sequence[npt.ArrayLike] | None = None) -> Estimate:
@@ -228,43 +256,49 @@ class OutputErrorEstimator:
 
         Each maneuver keeps its own output noise densities (the Fourier coefficients of
         records of different lengths have different noise levels): estimated from the
-        residuals, or given as ``weights`` (1 / noise density per output, one (2,) array per
-        maneuver), which are then held fixed.
+        residuals, or given as ``weights`` (1 / noise density per output, one (n_outputs,) or
+        (n_outputs, n) array per maneuver), which are then held fixed. The outputs fitted are
+        those of the estimator's ``outputs`` that every maneuver carries.
         """
         if not items:
             raise ValueError("fit_many needs at least one (ManeuverData, Aircraft) pair")
         bases = [ResponseBasis(omega=d.omega, aircraft=ac) for d, ac in items]
         basis = StackedBasis.of(bases)
-        Y = np.concatenate([d.Y for d, _ in items], axis=1)
+        outputs = tuple(o for o in self.outputs if all(o in d.outputs for d, _ in items))
+        Y = np.concatenate([d.rows(outputs) for d, _ in items], axis=1)
         U = np.concatenate([d.de for d, _ in items])
         seg = np.concatenate([np.full(d.omega.size, i) for i, (d, _) in enumerate(items)])
         scale = None
         if weights is not None:
             if len(weights) != len(items):
                 raise ValueError(f"{len(weights)} weights for {len(items)} maneuvers")
-            scale = np.concatenate([np.broadcast_to(np.asarray(w, float).reshape(2, -1), (2, d.omega.size))
+            no = len(outputs)
+            scale = np.concatenate([np.broadcast_to(np.asarray(w, float).reshape(no, -1), (no, d.omega.size))
                                     for w, (d, _) in zip(weights, items)], axis=1)
-        return self._fit_arrays(basis, Y, U, seg, scale, None, fixed_weights=scale is not None)
+        return self._fit_arrays(basis, Y, U, seg, scale, None, fixed_weights=scale is not None, outputs=outputs)
 
     def _fit_arrays(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray, scale: np.ndarray | None,
-                    coherence: np.ndarray | None, *, fixed_weights: bool = False) -> Estimate:
-        theta = self._start(basis, Y, U, seg)
+                    coherence: np.ndarray | None, *, fixed_weights: bool = False,
+                    outputs: tuple[str, ...] = OUTPUTS) -> Estimate:
+        # The equation-error start is the alpha and q equations' (Y's first two rows); the outputs
+        # after them enter from the first Levenberg-Marquardt step, each weighted by its own noise.
+        theta = self._start(basis, Y[:2], U, seg)
         passes = 1 if scale is not None else self.noise_passes
         if scale is None:
             # The first pass weights each output by its own power; later passes by S_jj.
             scale = 1.0 / np.maximum(self._segment_mean(np.abs(Y) ** 2, seg), 1e-300)
         total_iter, converged, message = 0, False, ""
         for k in range(passes):
-            theta, it, converged, message = self._levenberg_marquardt(basis, Y, U, scale, theta)
+            theta, it, converged, message = self._levenberg_marquardt(basis, Y, U, scale, theta, outputs)
             total_iter += it
             if passes > 1:
-                v = Y - self._predict(basis, theta, U)
+                v = Y - self._predict(basis, theta, U, outputs)
                 new_scale = 1.0 / np.maximum(self._noise_psd(v, seg), 1e-300)
                 if k > 0 and np.allclose(new_scale, scale, rtol=1e-3):
                     break
                 scale = new_scale
         return self._result(basis, Y, U, seg, scale, theta, total_iter, converged, message, coherence,
-                            fixed_weights or coherence is not None)
+                            fixed_weights or coherence is not None, outputs)
 
     # -- pieces --------------------------------------------------------------------
     def _params(self, theta: np.ndarray) -> dict[str, float]:
@@ -272,8 +306,9 @@ class OutputErrorEstimator:
         p.update(zip(self.free, map(float, theta)))
         return p
 
-    def _predict(self, basis: Any, theta: np.ndarray, U: np.ndarray) -> np.ndarray:
-        return evaluate(basis, self._params(theta)).H * U
+    def _predict(self, basis: Any, theta: np.ndarray, U: np.ndarray,
+                 outputs: tuple[str, ...] = OUTPUTS) -> np.ndarray:
+        return evaluate(basis, self._params(theta), outputs=outputs).H * U
 
     @staticmethod
     def _segment_mean(x: np.ndarray, seg: np.ndarray) -> np.ndarray:
@@ -335,8 +370,8 @@ class OutputErrorEstimator:
         return np.stack([e1, e2])
 
     def _residual_and_jacobian(self, basis: Any, Y: np.ndarray, U: np.ndarray, sw: np.ndarray,
-                               theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        r = evaluate(basis, self._params(theta), self.free)
+                               theta: np.ndarray, outputs: tuple[str, ...] = OUTPUTS) -> tuple[np.ndarray, np.ndarray]:
+        r = evaluate(basis, self._params(theta), self.free, outputs=outputs)
         assert r.jacobian is not None
         v = (Y - r.H * U) * sw
         Jv = -(r.jacobian * U[None, None, :]) * sw[:, None, :]
@@ -345,12 +380,13 @@ class OutputErrorEstimator:
         return np.concatenate([v.real.ravel(), v.imag.ravel()]), Jr
 
     def _levenberg_marquardt(self, basis: Any, Y: np.ndarray, U: np.ndarray, scale: np.ndarray,
-                             theta: np.ndarray) -> tuple[np.ndarray, int, bool, str]:
+                             theta: np.ndarray,
+                             outputs: tuple[str, ...] = OUTPUTS) -> tuple[np.ndarray, int, bool, str]:
         sw = np.sqrt(scale)
         lo = np.array([self.bounds[f][0] for f in self.free])
         hi = np.array([self.bounds[f][1] for f in self.free])
         theta = np.clip(theta, lo, hi)
-        r, J = self._residual_and_jacobian(basis, Y, U, sw, theta)
+        r, J = self._residual_and_jacobian(basis, Y, U, sw, theta, outputs)
         cost, lam = float(r @ r), 1e-3
         for it in range(1, self.max_iter + 1):
             JtJ, g = J.T @ J, J.T @ r
@@ -369,7 +405,7 @@ class OutputErrorEstimator:
                 except np.linalg.LinAlgError:
                     pass
                 trial = np.clip(theta + step, lo, hi)
-                r_t, J_t = self._residual_and_jacobian(basis, Y, U, sw, trial)
+                r_t, J_t = self._residual_and_jacobian(basis, Y, U, sw, trial, outputs)
                 cost_t = float(r_t @ r_t)
                 if cost_t <= cost or lam > 1e12:
                     break
@@ -399,8 +435,8 @@ class OutputErrorEstimator:
 
     def _result(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray, scale: np.ndarray,
                 theta: np.ndarray, iterations: int, converged: bool, message: str,
-                coherence: np.ndarray | None, fixed_weights: bool) -> Estimate:
-        resp = evaluate(basis, self._params(theta), self.free)
+                coherence: np.ndarray | None, fixed_weights: bool, outputs: tuple[str, ...] = OUTPUTS) -> Estimate:
+        resp = evaluate(basis, self._params(theta), self.free, outputs=outputs)
         assert resp.jacobian is not None
         v = Y - resp.H * U
         Jm = resp.jacobian * U[None, None, :]  # d(model output)/d theta, (out, par, freq)
@@ -442,7 +478,7 @@ class OutputErrorEstimator:
         if at_limit:
             message += f"; at a physical limit: {', '.join(at_limit)}"
         fitp = {o: float(100.0 * (1.0 - np.linalg.norm(v[j]) / max(float(np.linalg.norm(Y[j])), 1e-300)))
-                for j, o in enumerate(OUTPUTS)}
+                for j, o in enumerate(outputs)}
         # Fit quality (model.fit_quality): CIFER's J per output, against the record's own smoothed
         # response and coherence for Fourier coefficients, against the measured response and its
         # coherence otherwise; the whiteness test through the fit's own projection.
@@ -456,7 +492,8 @@ class OutputErrorEstimator:
             model=self.model, params=dict(zip(self.free, map(float, theta))), covariance=cov,
             covariance_corrected=cov_c, std=dict(zip(self.free, map(float, std))),
             std_corrected=dict(zip(self.free, map(float, std_c))), cost=float(np.sum(np.abs(v) ** 2 * Wk)),
-            residuals=v, omega=basis.omega, noise_psd=(float(S[0, 0]), float(S[1, 0])), fit_percent=fitp,
+            residuals=v[:2], omega=basis.omega, noise_psd=tuple(float(x) for x in S[:, 0]), fit_percent=fitp,
+            outputs=outputs, nz_residuals=v[outputs.index("nz")] if "nz" in outputs else None,
             cifer_cost=float(np.mean(list(J_out.values()))), cifer_cost_outputs=J_out, whiteness=white,
             wrong_sign=sign_problems(dict(zip(self.free, map(float, theta))), self.aircraft.nominal()),
             iterations=iterations, converged=converged,
@@ -467,7 +504,7 @@ class OutputErrorEstimator:
                       "n_freq": int(basis.omega.size), "correction_lags": L,
                       "residual_lag1_correlation": rho1,
                       "weighting": "coherence" if coherence is not None else "residual noise density",
-                      "n_maneuvers": int(seg.max()) + 1,
+                      "n_maneuvers": int(seg.max()) + 1, "outputs": list(outputs),
                       "estimated_constants": list(self.aircraft.estimated)},
             # Here, not in the pipeline: the estimator alone holds the aircraft at the flight
             # condition, the base values of what is not free and both covariances.

@@ -8,6 +8,7 @@ it reads; anything shaped like it (a response computed from another tool) fits a
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -35,11 +36,16 @@ class ManeuverData:
         Elevator transform [rad s].
     Y : (2, n) complex array
         Transforms of alpha [rad s] and q [rad].
+    nz : (n,) complex array, optional
+        Transform of the accelerometer's normal specific force (trim removed) [m/s], when the
+        log has it: a third output an estimator may fit (``OutputErrorEstimator(outputs=...)``).
+        ``Y`` stays alpha and q, so whatever reads the first two outputs reads them unchanged.
     """
 
     omega: npt.NDArray[np.float64]
     de: npt.NDArray[np.complex128]
     Y: npt.NDArray[np.complex128]
+    nz: npt.NDArray[np.complex128] | None = None
 
     def __repr__(self) -> str:
         w = self.omega
@@ -53,6 +59,23 @@ class ManeuverData:
         n = self.omega.size
         if self.de.shape != (n,) or self.Y.shape != (2, n):
             raise ValueError(f"need de (n,) and Y (2, n) for n={n}; got {self.de.shape}, {self.Y.shape}")
+        if self.nz is not None:
+            object.__setattr__(self, "nz", _frozen(self.nz, complex))
+            if self.nz.shape != (n,):
+                raise ValueError(f"need nz (n,) for n={n}; got {self.nz.shape}")
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """The outputs the data carry: alpha and q, and nz when given."""
+        return (*OUTPUTS, "nz") if self.nz is not None else OUTPUTS
+
+    def rows(self, outputs: Sequence[str]) -> npt.NDArray[np.complex128]:
+        """The transforms of ``outputs`` (those of ``self.outputs``), (len(outputs), n)."""
+        have = {"alpha": self.Y[0], "q": self.Y[1], "nz": self.nz}
+        missing = [o for o in outputs if have.get(o) is None]
+        if missing:
+            raise ValueError(f"the data carry outputs {self.outputs}; not {missing}")
+        return np.stack([have[o] for o in outputs])
 
 
 @runtime_checkable

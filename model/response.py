@@ -15,12 +15,26 @@ The measured outputs add the sensor effects of the discrepancy workflow::
 
     alpha_m = e^{-s tau_alpha} / (1 + s T_alpha) (alpha + x_vane q / U),    q_m = e^{-s tau_q} q
 
+The third output, the accelerometer's normal specific force (``nz``, body z, down positive,
+trim's 1 g removed), is the lift equation's own term: the alpha equation is s alpha = q + a_z / U
+with a_z the normal acceleration, so with the lags of the unsteady model in the CL terms::
+
+    nz = a_z - x_acc s q = U (s alpha - q) - x_acc s q
+       = -(rho U^2 S_w / 2m) { [CLw(s) + sigma CLt(s)] alpha + CLq (c/2U) q + CLadot (c/2U) s alpha + CLde de }
+         - x_acc s q
+
+[m/s^2 per rad], with x_acc the accelerometer ahead of the centre of gravity (``Aircraft.x_acc``;
+q_dot x r adds -x_acc q_dot along z) and alpha, q the airframe's (no vane or gyro effects).
+A gust alpha_g moves the aerodynamic angle and not the flight path: its nz is U (s alpha - s
+alpha_g - q) - x_acc s q. Gravity's share of a pitch change, g sin(theta_0) theta, is left out
+as the equations leave it out.
+
 Everything that depends on geometry and flight condition alone (P_w, P_t, Q, k1, k2 ...)
 lives in a ``ResponseBasis`` computed once per frequency grid; the parameters then enter
 algebraically, so one evaluation with its Jacobian costs a few vector operations.
 
-Arrays are (output, frequency) with outputs ordered ``("alpha", "q")``; the Jacobian is
-(output, parameter, frequency).
+Arrays are (output, frequency) with outputs ordered ``("alpha", "q")`` (``OUTPUTS``), or as
+``evaluate``'s ``outputs`` asks among ``ALL_OUTPUTS``; the Jacobian is (output, parameter, frequency).
 """
 
 from __future__ import annotations
@@ -40,6 +54,8 @@ from .aircraft import Aircraft
 Complex2D = npt.NDArray[np.complex128]
 ModelName = Literal["steady", "unsteady"]
 OUTPUTS: Final = ("alpha", "q")
+#: Every output the response can give: the two of the paper and the accelerometer's nz [m/s^2].
+ALL_OUTPUTS: Final = ("alpha", "q", "nz")
 
 #: Every parameter the response knows, with its unit and meaning.
 PARAMETERS: Final = MappingProxyType({
@@ -111,7 +127,7 @@ class ResponseBasis:
 
     @cached_property
     def constants(self) -> Mapping[str, float]:
-        """k1 [1/s], k2 [1/s^2], sigma, l_t/c, c/(2U) [s], U [m/s]."""
+        """k1 [1/s], k2 [1/s^2], sigma, l_t/c, c/(2U) [s], U [m/s], x_acc [m]."""
         a = self.aircraft
         U, rho = a.flight.airspeed, a.flight.rho
         return MappingProxyType({
@@ -121,6 +137,7 @@ class ResponseBasis:
             "lt_c": a.l_t / a.mean_chord,
             "c_2U": a.mean_chord / (2.0 * U),
             "U": U,
+            "x_acc": a.x_acc,
         })
 
     @cached_property
@@ -196,8 +213,8 @@ class Response:
 
 
 def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[str] = (), *,
-             gust: bool = False) -> Response:
-    """Frequency responses of the measured alpha and q to de, and their Jacobian.
+             gust: bool = False, outputs: Sequence[str] = OUTPUTS) -> Response:
+    """Frequency responses of the measured alpha and q (and nz) to de, and their Jacobian.
 
     Parameters
     ----------
@@ -211,7 +228,13 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
         Also return the response to a vertical gust angle of attack alpha_g (the vane sees
         alpha + alpha_g; the equations are written in the aerodynamic angle, so alpha_g
         enters as the input [s alpha_g, 0]).
+    outputs : sequence of str
+        The rows of H, the Jacobian and the gust response, in this order, among ``ALL_OUTPUTS``
+        (default ``OUTPUTS``, alpha and q).
     """
+    bad = [o for o in outputs if o not in ALL_OUTPUTS]
+    if bad or not outputs:
+        raise ValueError(f"outputs={list(outputs)!r}; allowed: {', '.join(ALL_OUTPUTS)}")
     c, s = basis.constants, basis.s
     k1, k2, sig, lt_c, c2U = c["k1"], c["k2"], c["sigma"], c["lt_c"], c["c_2U"]
     p = params
@@ -232,11 +255,26 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
     Ma = np.exp(-s * p["tau_alpha"]) / (1.0 + s * p["T_alpha"])
     Mq = np.exp(-s * p["tau_q"])
     xU = p["x_vane"] / c["U"]
-    H = np.stack([Ma * (Ha + xU * Hq), Mq * Hq])
+    U, xa = c["U"], c["x_acc"]
+
+    def rows(a: np.ndarray, q: np.ndarray, gust_nz: bool = False) -> np.ndarray:
+        """The outputs asked for from the airframe's alpha and q: nz = U (s alpha - q) - x_acc s q,
+        less U s alpha_g for the gust input (the flight path does not see the gust)."""
+        out = []
+        for o in outputs:
+            if o == "alpha":
+                out.append(Ma * (a + xU * q))
+            elif o == "q":
+                out.append(Mq * q)
+            else:
+                out.append(U * (s * a - q) - xa * s * q - (U * s if gust_nz else 0.0))
+        return np.stack(out)
+
+    H = rows(Ha, Hq)
     G = None
     if gust:  # input vector [s, 0]: alpha_a = (A22 s)/det, q = -A21 s / det
         Ga, Gq = A22 * s / det, -A21 * s / det
-        G = np.stack([Ma * (Ga + xU * Gq), Mq * Gq])
+        G = rows(Ga, Gq, gust_nz=True)
     if not free:
         return Response(H=H, jacobian=None, free=(), gust=G)
     zero = np.zeros_like(s)
@@ -246,7 +284,14 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
         "k_lift": (-p["CLa_w"] * basis.P_w, -p["CLa_t"] * basis.P_t * (1.0 - p["deps_dalpha"] * D)),
         "k_downwash": (zero, p["CLa_t"] * Lt * p["deps_dalpha"] * basis.Q),
     }
-    J = np.empty((2, len(free), s.size), dtype=complex)
+    J = np.empty((len(outputs), len(free), s.size), dtype=complex)
+    ia, iq = outputs.index("alpha") if "alpha" in outputs else -1, outputs.index("q") if "q" in outputs else -1
+
+    def sensor_row(d_alpha: np.ndarray | None, d_q: np.ndarray | None) -> np.ndarray:
+        """A sensor parameter's derivative: it moves its own sensor's output only (nz none)."""
+        d = {"alpha": zero if d_alpha is None else d_alpha, "q": zero if d_q is None else d_q}
+        return np.stack([d.get(o, zero) for o in outputs])
+
     for j, name in enumerate(free):
         dA11 = dA12 = dA21 = dA22 = db1 = db2 = zero
         if name in dCt:
@@ -267,23 +312,23 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
         elif name == "tau_de":
             db1, db2 = -s * b1, -s * b2
         elif name == "tau_alpha":
-            J[:, j] = np.stack([-s * H[0], zero])
+            J[:, j] = sensor_row(-s * H[ia] if ia >= 0 else None, None)
             continue
         elif name == "T_alpha":
-            J[:, j] = np.stack([-s / (1.0 + s * p["T_alpha"]) * H[0], zero])
+            J[:, j] = sensor_row(-s / (1.0 + s * p["T_alpha"]) * H[ia] if ia >= 0 else None, None)
             continue
         elif name == "x_vane":
-            J[:, j] = np.stack([Ma * Hq / c["U"], zero])
+            J[:, j] = sensor_row(Ma * Hq / c["U"], None)
             continue
         elif name == "tau_q":
-            J[:, j] = np.stack([zero, -s * H[1]])
+            J[:, j] = sensor_row(None, -s * H[iq] if iq >= 0 else None)
             continue
         else:
             raise KeyError(f"cannot differentiate with respect to {name!r}; parameters are {', '.join(PARAMETERS)}")
         ddet = dA11 * A22 + A11 * dA22 + dA12 * A21 + A12 * dA21
         dHa = (dA22 * b1 + A22 * db1 + dA12 * b2 + A12 * db2 - Ha * ddet) / det
         dHq = (dA11 * b2 + A11 * db2 - dA21 * b1 - A21 * db1 - Hq * ddet) / det
-        J[:, j] = np.stack([Ma * (dHa + xU * dHq), Mq * dHq])
+        J[:, j] = rows(dHa, dHq)
     return Response(H=H, jacobian=J, free=tuple(free), gust=G)
 
 
