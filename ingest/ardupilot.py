@@ -40,6 +40,12 @@ from .errors import IngestError, MissingChannel
 from .flightlog import Channel, FlightLog, Topic
 
 ELEVATOR_FUNCTION: Final = 19  # ArduPilot SERVOn_FUNCTION for the elevator
+#: [m/s^2] ArduPilot's GRAVITY_MSS. The accelerometers' specific force is body FRD, so level flight
+#: reads z = -GRAVITY_MSS (the canonical ``nz``, down positive, is that value as it is): IMU.AccZ and
+#: HIGHRES_IMU.zacc in m/s^2, RAW_IMU / SCALED_IMU(2,3).zacc in mG (``accel * 1000 / GRAVITY_MSS``,
+#: ``GCS_MAVLINK::send_raw_imu`` / ``send_scaled_imu``), so ``MILLI_G`` converts them.
+GRAVITY_MSS: Final = 9.80665
+MILLI_G: Final = GRAVITY_MSS / 1000.0
 N_SERVOS: Final = 14  # servo outputs the writers describe (RCOU logs C1..C14)
 
 #: ArduPlane flight-mode numbers (ArduPlane/mode.h ``Mode::Number``; pymavlink's names).

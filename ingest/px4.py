@@ -40,7 +40,7 @@ from .flightlog import Channel, FlightLog
 WANTED: Final = (
     "vehicle_angular_velocity", "vehicle_attitude", "airspeed_validated", "airflow_aoa",
     "actuator_servos", "vehicle_air_data", "vehicle_odometry", "sensor_combined",
-    "vehicle_local_position", "wind",
+    "vehicle_local_position", "wind", "vehicle_acceleration",
 )
 
 ELEVATOR_TYPE: Final = 3  # CA_SV_CS{i}_TYPE of an elevator
@@ -132,6 +132,11 @@ def _alpha_derived(log: FlightLog, elevator: ElevatorSetup) -> Channel | None:
                    source=f"derived from {src} and vehicle_attitude.q ({wsrc}; vertical gusts not seen)")
 
 
+def _nz(log: FlightLog, elevator: ElevatorSetup) -> Channel | None:
+    """Body-z specific force [m/s^2]: FRD, gravity included (-9.81 in level flight), as canonical ``nz``."""
+    return _first_column("nz", log, [("sensor_combined", "accelerometer_m_s2[2]"), ("vehicle_acceleration", "xyz[2]")])
+
+
 def elevator_index(params: Mapping[str, float]) -> int | None:
     """Index i of the first control surface with ``CA_SV_CS{i}_TYPE == 3``, or None."""
     count = int(params.get("CA_SV_CS_COUNT", 8))
@@ -186,6 +191,7 @@ PX4_FINDERS: Final[Mapping[str, tuple[Finder, ...]]] = MappingProxyType({
     "airspeed": (_airspeed,),
     "altitude": (_altitude,),
     "rho": (_rho,),
+    "nz": (_nz,),
 })
 
 

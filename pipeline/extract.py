@@ -25,11 +25,18 @@ from indicial.model.derived import derive
 from indicial.model.response import full_parameters
 
 from .settings import RecordOptions, Settings, SettingsLogError
-from .usable import RATE_PER_BAND_TOP, RATE_SLACK, slow_streams, usable_channels, usable_windows
+from .usable import (
+    RATE_PER_BAND_TOP,
+    RATE_SLACK,
+    drop_slow_outputs,
+    slow_streams,
+    usable_channels,
+    usable_windows,
+)
 from .windows import HandWindow, check_inside, windows_for
 
 #: Channels brought onto the common grid; the others are listed by inspect but not used.
-GRID_CHANNELS = ("alpha", "q", "de", "airspeed", "rho", "altitude", "phi")
+GRID_CHANNELS = ("alpha", "q", "de", "airspeed", "rho", "altitude", "phi", "nz")
 #: Fewest grid samples ``detect_maneuvers`` takes.
 MIN_DETECT_SAMPLES = 8
 #: A grid point this close to a gap's last or next sample is that sample, not a bridged one [s].
@@ -319,8 +326,12 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
         _nyquist_check(path, chans, settings)
     missing = {k: _why_missing(log, elevator, k, settings) for k in REQUIRED if k not in chans}
     t0 = _first_sample(chans)
-    usable = usable_channels({k: chans[k] for k in GRID_CHANNELS if k in chans}, t0)
+    # nz (the accelerometer) only where the fits use it, and fast enough for the band (alpha and q's rule).
+    grid_names = [k for k in GRID_CHANNELS if k != "nz" or "nz" in settings.estimator.outputs]
+    usable = usable_channels({k: chans[k] for k in grid_names if k in chans}, t0)
     checks += list(usable.warnings)
+    usable, said = drop_slow_outputs(usable, settings.band)
+    checks += said
     if usable.span_s is None and require:
         raise IngestError(path, checks[-1] if checks else "no usable channel")
     slow = slow_streams(usable.channels, settings.band)  # too slow for the short period: a reason, not a fit

@@ -26,7 +26,7 @@ def estimator(aircraft: Aircraft, model: ModelName, settings: Settings) -> Outpu
     """The output-error estimator the settings describe, for one model at one flight condition."""
     opts = settings.estimator
     return OutputErrorEstimator(aircraft, model=model, free=opts.fitted, fixed=dict(opts.fixed),
-                                bounds=opts.bounds_dict,
+                                bounds=opts.bounds_dict, outputs=opts.outputs,
                                 max_iter=opts.max_iter, tol=opts.tol, correction_lags=opts.correction_lags,
                                 noise_passes=opts.noise_passes)
 

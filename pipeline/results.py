@@ -162,7 +162,9 @@ class ManeuverResult:
             "warnings": list(self.warnings),
             "models": {m: {"params": {k: e.param_dict(k) for k in e.params},
                            "derived": e.derived.to_dict() if e.derived is not None else None,
-                           "cost": e.cost, "converged": e.converged, "fit_percent": dict(e.fit_percent),
+                           "cost": e.cost, "converged": e.converged, "outputs": list(e.outputs),
+                           "fit_percent": dict(e.fit_percent),
+                           "noise_psd": dict(zip(e.outputs, map(float, e.noise_psd))),
                            "cifer_cost": e.cifer_cost, "cifer_cost_outputs": dict(e.cifer_cost_outputs),
                            "whiteness": {k: dict(w) for k, w in e.whiteness.items()},
                            "wrong_sign": list(e.wrong_sign), "message": e.message, "on_bound": list(e.on_bound),
@@ -175,7 +177,7 @@ class ManeuverResult:
         """The arrays a report draws this maneuver's fits from."""
         return FitTrace(index=self.index, omega=self.data.omega, de=self.data.de, Y=self.data.Y,
                         residuals={m: e.residuals for m, e in self.estimates.items()},
-                        noise_psd={m: tuple(map(float, e.noise_psd)) for m, e in self.estimates.items()},
+                        noise_psd={m: tuple(map(float, e.noise_psd[:2])) for m, e in self.estimates.items()},
                         history=self.history)
 
 
@@ -269,6 +271,7 @@ class LogResult:
                     "flagged": bool(m.flags[model]), "flags": "; ".join(m.flags[model]),
                     "cost": e.cost, "cifer_cost": e.cifer_cost, **quality_columns(e),
                     "fit_alpha_pct": e.fit_percent["alpha"], "fit_q_pct": e.fit_percent["q"],
+                    "fit_nz_pct": e.fit_percent.get("nz", float("nan")), "outputs": ",".join(e.outputs),
                     "tool_version": TOOL_VERSION, "settings_sha": settings_digest,
                 }
                 for k in e.params:

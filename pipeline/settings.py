@@ -209,6 +209,12 @@ class EstimatorOptions:
         A fit whose residuals of alpha or q fail the whiteness test (``Estimate.whiteness``)
         at this level (p below it) is flagged: structure the model misses. Each output is
         tested, so a sound fit is flagged at about twice this rate [-]; 0 turns it off.
+    outputs : tuple of str
+        The outputs identify and ensemble fit where the log has them: alpha and q always, and
+        ``"nz"``, the accelerometer's normal specific force (``model.response``), where the log
+        holds it at a rate the band allows (the rule of alpha and q). Each is weighted by its
+        own noise density. ``["alpha", "q"]`` fits as before nz was added; diagnose and design
+        stay on alpha and q.
     """
 
     models: tuple[ModelName, ...] = ("steady", "unsteady")
@@ -223,9 +229,13 @@ class EstimatorOptions:
     timing: tuple[str, ...] = ("tau_de",)
     max_cifer_cost: float = 100.0
     whiteness_alpha: float = 0.001
+    outputs: tuple[str, ...] = ("alpha", "q", "nz")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "models", tuple(self.models))
+        object.__setattr__(self, "outputs", tuple(self.outputs))
+        if not {"alpha", "q"} <= set(self.outputs) or not set(self.outputs) <= {"alpha", "q", "nz"}:
+            raise SettingsError(f"outputs={list(self.outputs)!r} must hold alpha and q, and may add nz")
         object.__setattr__(self, "free", tuple(self.free))
         object.__setattr__(self, "timing", tuple(self.timing))
         if any(p not in TIMING for p in self.timing):

@@ -34,7 +34,8 @@ class TransformedRecord:
         ``airspeed_mps`` [m/s], ``rho_kgm3`` [kg/m^3] and ``altitude_m`` [m] over the record
         (the aircraft file's condition where the log lacks a channel; altitude NaN).
     data : model.ManeuverData
-        The transforms of de, alpha and q.
+        The transforms of de, alpha and q, and of nz where the record has it and the settings'
+        ``[estimator] outputs`` list it.
     """
 
     record: ManeuverRecord = field(repr=False)
@@ -84,9 +85,12 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
     need = lines_needed(settings)
     if f.size < need:
         return rejected(record, _too_few_lines(band, f.size, need, duration, len(settings.estimator.fitted)))
-    spec = maneuver_spectra(ts, {k: values[k] for k in ("de", "alpha", "q")}, f, detrend=trim.trim_mode,
+    # nz's trim (the 1 g, with the accelerometer's bias) goes with the same trim removal as alpha's and q's.
+    names = ("de", "alpha", "q", *(("nz",) if "nz" in values and "nz" in settings.estimator.outputs else ()))
+    spec = maneuver_spectra(ts, {k: values[k] for k in names}, f, detrend=trim.trim_mode,
                             trim_end_s=trim.trim_end_s)
-    data = ManeuverData(omega=2 * np.pi * f, de=spec["de"], Y=np.stack([spec["alpha"], spec["q"]]))
+    data = ManeuverData(omega=2 * np.pi * f, de=spec["de"], Y=np.stack([spec["alpha"], spec["q"]]),
+                        nz=spec["nz"] if "nz" in names else None)
     airspeed, rho, altitude = record.mean("airspeed"), record.mean("rho"), record.mean("altitude")
     flight = {"airspeed_mps": aircraft.flight.airspeed if airspeed is None else airspeed,
               "rho_kgm3": aircraft.flight.rho if rho is None else rho,

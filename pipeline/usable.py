@@ -16,7 +16,8 @@ found instead of failing:
 * SYSID windows of no length are dropped, and those reaching past the grid are cut to it;
 * alpha, q or de sampled too slowly for the short period (``slow_streams``: under
   ``RATE_PER_BAND_TOP`` times the top of the identification band, as 4 Hz telemetry is)
-  is a reason the log cannot be identified.
+  is a reason the log cannot be identified; an optional output (``OPTIONAL_OUTPUTS``: nz)
+  that slow is left out with a note (``drop_slow_outputs``), and alpha and q are fitted alone.
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ CLOCK_JUMP_S = 60.0
 MIN_COVER = 0.9
 #: The channels the grid is built around (those the log has).
 CORE = ("alpha", "q", "de")
+#: Outputs a fit adds where the log has them fast enough (the accelerometer's nz).
+OPTIONAL_OUTPUTS = ("nz",)
 #: Samples per second a core channel needs per hertz of the identification band's top [-]:
 #: Nyquist at twice the band's top keeps aliased content out of the band, and the linear
 #: interpolation onto the grid (a sinc^2 response) keeps >= 81 % of the amplitude at its top.
@@ -153,3 +156,18 @@ def slow_streams(channels: Mapping[str, Channel], band: BandOptions) -> str | No
     return (f"{found}: too slow for the short period; identification needs >= {need:.3g} Hz, "
             f"{RATE_PER_BAND_TOP:g} x the {top:.3g} Hz top of the identification band (the Nyquist frequency, "
             f"half the rate, must lie well above the band)")
+
+
+def drop_slow_outputs(usable: UsableChannels, band: BandOptions) -> tuple[UsableChannels, list[str]]:
+    """``usable`` without the optional outputs (nz) sampled under the core channels' rate rule
+    (``RATE_PER_BAND_TOP`` x the band's top), and a note for each one left out."""
+    need = RATE_PER_BAND_TOP * band_top_hz(band)
+    slow = [k for k in OPTIONAL_OUTPUTS if k in usable.channels
+            and usable.channels[k].rate_hz < need * (1.0 - RATE_SLACK)]
+    if not slow:
+        return usable, []
+    notes = [f"{k} ({usable.channels[k].source}) at {usable.channels[k].rate_hz:.3g} Hz is too slow for the "
+             f"{band_top_hz(band):.3g} Hz top of the band (>= {need:.3g} Hz needed); alpha and q are fitted without it"
+             for k in slow]
+    kept = {k: v for k, v in usable.channels.items() if k not in slow}
+    return dataclasses.replace(usable, channels=kept), notes

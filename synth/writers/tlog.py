@@ -15,6 +15,8 @@ direction the wind comes FROM, ``degrees(atan2(-wind_E, -wind_N))``, and its spe
 ``wind_ned`` is that steady wind [m/s] (north, east: where the air moves to); ``stream_hz``
 sends every periodic stream but HEARTBEAT at one rate, as a slow telemetry link does;
 ``highres_imu=False`` leaves out HIGHRES_IMU (q then comes from ATTITUDE.pitchspeed).
+``raw_imu=True`` (off by default, so that the sample logs keep their bytes) adds RAW_IMU at 50 Hz
+as ArduPilot sends it: accelerations in mG (``accel * 1000 / GRAVITY_MSS``, int16), rates in mrad/s.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from typing import Any, cast
 
 import numpy as np
 import numpy.typing as npt
+from indicial.ingest.ardupilot import MILLI_G
 from indicial.ingest.atmosphere import KELVIN, R_AIR, isa_temperature
 from indicial.ingest.formats.tlog.layout import dialect
 
@@ -51,6 +54,7 @@ class _Options:
     wind_ned: tuple[float, float] = (0.0, 0.0)
     stream_hz: float | None = None
     highres_imu: bool = True
+    raw_imu: bool = False
 
 
 _OPTIONS = _Options()
@@ -107,6 +111,15 @@ def _imu(flight: SimulatedFlight, m: Any, o: _Options = _OPTIONS) -> _Stream:
     return _Stream(send_us=us, build=lambda i: m.MAVLink_highres_imu_message(
         int(us[i]), f[0, i], f[1, i], f[2, i], 0.0, q[i], 0.0, 0.2, 0.0, 0.4, press[i], dp[i], alt[i],
         temp[i] / 100.0, 0x1FFF, 0))
+
+
+def _raw_imu(flight: SimulatedFlight, m: Any, o: _Options = _OPTIONS) -> _Stream:
+    us, t = _times(flight, 50.0, 7, ms=False, options=o)
+    f, q = ap.specific_force(flight, t), flight.sample("q", t)
+    acc = np.clip(np.round(f / MILLI_G), -32768, 32767).astype(np.int64)
+    gyr = np.clip(np.round(q * 1000.0), -32768, 32767).astype(np.int64)
+    return _Stream(send_us=us, build=lambda i: m.MAVLink_raw_imu_message(
+        int(us[i]), int(acc[0, i]), int(acc[1, i]), int(acc[2, i]), 0, int(gyr[i]), 0, 0, 0, 0))
 
 
 def _pressure_stream(flight: SimulatedFlight, m: Any, o: _Options = _OPTIONS) -> _Stream:
@@ -195,6 +208,7 @@ def _packets(flight: SimulatedFlight, o: _Options = _OPTIONS) -> Iterator[tuple[
     """(receive time [us], message) in file order."""
     m = dialect()
     kinds = [_heartbeat, _params, _texts, _attitude, _servo, *([_imu] if o.highres_imu else []),
+             *([_raw_imu] if o.raw_imu else []),
              *([_aoa] if o.aoa else []), _hud, _pressure_stream,
              *([_position, _global_position, _wind] if o.position else [])]
     streams = [f(flight, m, o) for f in kinds]
@@ -209,7 +223,7 @@ def _packets(flight: SimulatedFlight, o: _Options = _OPTIONS) -> Iterator[tuple[
 
 def write(flight: SimulatedFlight, path: str | Path, *, aoa: bool = True, position: bool = False,
           wind_ned: tuple[float, float] = (0.0, 0.0), stream_hz: float | None = None,
-          highres_imu: bool = True) -> None:
+          highres_imu: bool = True, raw_imu: bool = False) -> None:
     """Write ``flight`` as the tlog a ground station records from ArduPlane (see the module docstring).
 
     The same flight (including its ``seed``) and options always give the same bytes.
@@ -230,6 +244,8 @@ def write(flight: SimulatedFlight, path: str | Path, *, aoa: bool = True, positi
         One rate [Hz] for every periodic stream but HEARTBEAT (a slow telemetry link).
     highres_imu : bool
         Send HIGHRES_IMU.
+    raw_imu : bool
+        Send RAW_IMU (accelerations in mG), which ArduPilot's RAW_SENSORS stream carries.
     """
     ap.check_boot_time(flight)
     if not position and any(wind_ned):
@@ -237,7 +253,7 @@ def write(flight: SimulatedFlight, path: str | Path, *, aoa: bool = True, positi
     if stream_hz is not None and not (np.isfinite(stream_hz) and stream_hz > 0):
         raise ValueError(f"{stream_hz=} must be a positive rate [Hz]")
     o = _Options(aoa=aoa, position=position, wind_ned=(float(wind_ned[0]), float(wind_ned[1])),
-                 stream_hz=stream_hz, highres_imu=highres_imu)
+                 stream_hz=stream_hz, highres_imu=highres_imu, raw_imu=raw_imu)
     m = dialect()
     mav = m.MAVLink(None, srcSystem=1, srcComponent=1)
     out = bytearray()

@@ -121,7 +121,8 @@ def canonical(log: FlightLog, elevator: ElevatorSetup, *, required: Collection[s
         SERVOn_FUNCTION=19 output through the log's SERVOn_MIN/TRIM/MAX/REVERSED), ``altitude``
         (BARO.Alt, else POS.Alt), ``rho``
         (BARO Press/Temp, else ISA, estimated), ``airspeed`` (ARSP.Airspeed, an EAS, made
-        true with rho), ``nz`` (IMU.AccZ), each when the log has it.
+        true with rho), ``nz`` (IMU.AccZ [m/s^2], body FRD specific force: -9.81 in level
+        flight), each when the log has it.
 
     Raises
     ------

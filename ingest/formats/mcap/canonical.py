@@ -36,6 +36,15 @@ def _mavros_q(log: FlightLog, elevator: ElevatorSetup) -> Channel | None:
                    unit="rad/s", source=f"{MAVROS_IMU} angular_velocity.y (FLU; q = -y)")
 
 
+def _mavros_nz(log: FlightLog, elevator: ElevatorSetup) -> Channel | None:
+    t = log.topics.get(MAVROS_IMU)
+    if t is None or "linear_acceleration.z" not in t.columns:
+        return None
+    # FLU body (z up): level flight reads +9.81; the canonical FRD specific force is -z
+    return Channel(name="nz", time_s=t.time_s, values=-np.asarray(t.columns["linear_acceleration.z"], float),
+                   unit="m/s^2", source=f"{MAVROS_IMU} linear_acceleration.z (FLU; nz = -z)")
+
+
 def _mavros_attitude(log: FlightLog, which: Literal["phi", "theta"]) -> Channel | None:
     t = log.topics.get(MAVROS_IMU)
     names = [f"orientation.{c}" for c in "wxyz"]
@@ -67,6 +76,7 @@ _MAVROS_FINDERS: Final[Mapping[str, tuple[Finder, ...]]] = MappingProxyType({
     "theta": (lambda log, e: _mavros_attitude(log, "theta"),),
     "phi": (lambda log, e: _mavros_attitude(log, "phi"),),
     "de": (_mavros_de,),
+    "nz": (_mavros_nz,),
 })
 
 

@@ -26,7 +26,10 @@ _SOURCES: Final = {
                         note="(autopilot estimate from EKF velocity and wind)"),),
     "altitude": (ap.Source(name="altitude", topic="VFR_HUD", column="alt", unit="m",
                            note=f"(above mean sea level; {PLACED})"),),
-    "nz": (ap.Source(name="nz", topic="HIGHRES_IMU", column="zacc", unit="m/s^2"),),
+    "nz": (ap.Source(name="nz", topic="HIGHRES_IMU", column="zacc", unit="m/s^2"),
+           *(ap.Source(name="nz", topic=imu, column="zacc", scale=ap.MILLI_G, unit="m/s^2",
+                       note="[mG] (ArduPilot's accel * 1000 / 9.80665)")
+             for imu in ("RAW_IMU", "SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3"))),
 }
 
 
@@ -100,8 +103,9 @@ def canonical(log: FlightLog, elevator: ElevatorSetup, *, required: Collection[s
         LOCAL_POSITION_NED or GLOBAL_POSITION_INT and WIND, estimated), ``de`` (SERVO_OUTPUT_RAW.servo<n>_raw of the
         SERVOn_FUNCTION=19 output through the SERVOn_* PARAM_VALUEs), ``altitude``
         (VFR_HUD.alt), ``rho`` (SCALED_PRESSURE, else ISA, estimated), ``airspeed``
-        (VFR_HUD.airspeed, an EAS, made true with rho), ``nz`` (HIGHRES_IMU.zacc), each when
-        the log has it.
+        (VFR_HUD.airspeed, an EAS, made true with rho), ``nz`` (HIGHRES_IMU.zacc [m/s^2], else
+        RAW_IMU, SCALED_IMU, SCALED_IMU2, SCALED_IMU3 .zacc [mG]; body FRD specific force, -9.81
+        m/s^2 in level flight), each when the log has it.
 
     Raises
     ------

@@ -25,15 +25,18 @@ V1, V2 = 0xFE, 0xFD
 MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID = 6, 8  # HEARTBEATs that are not the vehicle's
 MIN_HEAD: Final = 11  # receive time, magic, length and (MAVLink 2) flags: what sizes a record
 
+#: the accelerometers ArduPilot's RAW_SENSORS stream sends (zacc in mG): topics for ``nz`` as well
+#: as time anchors (``CLOCK_ONLY``)
+IMU_TYPES: Final = ("RAW_IMU", "SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3")
 TOPIC_TYPES: Final = ("ATTITUDE", "AOA_SSA", "SERVO_OUTPUT_RAW", "VFR_HUD", "HIGHRES_IMU", "SCALED_PRESSURE",
-                      "HEARTBEAT", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "WIND")
+                      "HEARTBEAT", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "WIND", *IMU_TYPES)
 #: types read only for their clock: anchors that put the types without one on the vehicle clock
 #: (``clock``). Each field is the autopilot's time since boot when it sent the packet (ArduPilot:
 #: ``AP_HAL::millis``/``micros64``). Not GPS_RAW_INT/GPS2_RAW: their ``time_usec`` is the fix's
 #: Unix time; not SYSTEM_TIME.time_unix_usec (the GPS clock), only its time_boot_ms.
 CLOCK_ONLY: Final = ("SYSTEM_TIME", "RAW_IMU", "SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3", "SCALED_PRESSURE2",
                      "SCALED_PRESSURE3", "ATTITUDE_QUATERNION", "RC_CHANNELS", "RC_CHANNELS_RAW", "VIBRATION")
-WANTED: Final = (*TOPIC_TYPES, *CLOCK_ONLY, "PARAM_VALUE", "STATUSTEXT")
+WANTED: Final = tuple(dict.fromkeys((*TOPIC_TYPES, *CLOCK_ONLY, "PARAM_VALUE", "STATUSTEXT")))
 _MS, _US, _US32 = ("time_boot_ms", 32, 1e-3), ("time_usec", 64, 1e-6), ("time_usec", 32, 1e-6)
 #: the payload clock of each type: (field, counter bits, seconds per count); the topics' types
 #: without one (VFR_HUD, WIND, HEARTBEAT) are placed on it by ``clock``

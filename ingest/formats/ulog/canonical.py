@@ -30,7 +30,8 @@ def canonical(log: FlightLog, elevator: ElevatorSetup, *, required: Collection[s
         ``sensor_combined``), ``theta``/``phi`` from the attitude quaternion, ``alpha``
         from the ``airflow_aoa`` vane (valid samples) or derived (estimated), ``de`` from ``actuator_servos``,
         ``airspeed`` (true), ``altitude`` (baro), ``rho`` (logged, else from pressure and
-        temperature, else ISA and ``estimated``).
+        temperature, else ISA and ``estimated``), ``nz`` (``sensor_combined.accelerometer_m_s2[2]``,
+        else ``vehicle_acceleration.xyz[2]``: FRD specific force, -9.81 m/s^2 in level flight).
 
     Raises
     ------
