@@ -51,6 +51,7 @@ SIM_HZ: Final = 3200
 #: At 85 kt (alpha 2.5 deg) the three maneuvers agree (docs/JSBSIM_VALIDATION.md, item 4).
 TRIM_KTS, TRIM_FT = 85.0, 4000.0
 FAST_HZ: Final = 50  # ATTITUDE, AOA_SSA, SERVO_OUTPUT_RAW (a companion-computer link)
+IMU_NOISE_MPS2: Final = 0.1  # accelerometer noise of write_tlog(imu=True), per 50 Hz sample [m/s^2]
 SLOW_HZ: Final = 10  # VFR_HUD, SCALED_PRESSURE, GLOBAL_POSITION_INT, LOCAL_POSITION_NED
 LINK_DELAY_US: Final = 12_000  # ground-station receive time after the vehicle's sample time
 UNIX_START_US: Final = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z, the tlog's first receive time
@@ -254,9 +255,22 @@ _LOGGED: Final = {
     "vd": "velocities/v-down-fps", "h": "position/h-sl-ft", "lat": "position/lat-geod-deg",
     "lon": "position/long-gc-deg", "p_amb": "atmosphere/P-psf", "T": "atmosphere/T-R",
     "rho": "atmosphere/rho-slugs_ft3", "thr": "fcs/throttle-pos-norm",
+    # the specific force along body z at the pilot's eye point [g], -1 in level flight (FRD, as
+    # ArduPilot's accelerometers): the IMU of ``write_tlog(imu=True)``, EYE_AHEAD_M ahead of the c.g.
+    "nz_g": "accelerations/n-pilot-z-norm",
 }
 _SCALE: Final = {"vt": FT, "vn": FT, "ve": FT, "vd": FT, "h": FT, "p_amb": 47.880259, "T": 5.0 / 9.0,
                  "rho": SLUG_FT3}
+
+
+#: JSBSim's standard gravity [m/s^2] (32.174 ft/s^2), which n-pilot-z-norm is scaled by.
+G_JSBSIM: Final = 32.174 * FT
+
+
+def eye_ahead_m(fdm: Any) -> float:
+    """The c172p's eye point (where n-pilot-z-norm is taken) ahead of the c.g. [m]: JSBSim's
+    structural x points aft."""
+    return float((fdm["inertia/cg-x-in"] - fdm["metrics/eyepoint-x-in"]) * 0.0254)
 
 
 def fly(maneuver: Maneuver, fdm: Any | None = None, *, centred_de: bool = True) -> tuple[Record, Trim, Any]:
@@ -334,11 +348,14 @@ class _Writer:
         self.f.write(struct.pack(">Q", UNIX_START_US + round(boot_s * 1e6) + LINK_DELAY_US) + buf)
 
 
-def write_tlog(path: Path, rec: Record, seed: int, noise: float = 1.0) -> None:
+def write_tlog(path: Path, rec: Record, seed: int, noise: float = 1.0, *, imu: bool = False) -> None:
     """ArduPlane-style telemetry of ``rec``: ATTITUDE, AOA_SSA, SERVO_OUTPUT_RAW at 50 Hz, the rest slower.
 
     Sensor noise (seeded): alpha 0.05 deg, attitude 0.03 deg, body rates 0.1 deg/s; PWM is
     an integer microsecond, as a servo output is. ``noise`` scales the sensor noise.
+    ``imu`` (off by default: the validation's logs stay as they are) adds RAW_IMU at 50 Hz as
+    ArduPilot sends it, zacc [mG] the accelerometer at the eye point (n-pilot-z-norm, with
+    IMU_NOISE_MPS2 of noise drawn after the others), the other fields 0.
     """
     rng = np.random.default_rng(seed)
     c = rec.columns
@@ -364,6 +381,9 @@ def write_tlog(path: Path, rec: Record, seed: int, noise: float = 1.0) -> None:
             w.put(t0 - 0.4 + 0.001 * i, m.MAVLink_param_value_message(
                 name.encode(), float(value), m.MAV_PARAM_TYPE_REAL32, len(params), i))
         slow = FAST_HZ // SLOW_HZ
+        if imu:
+            nz = c["nz_g"] * G_JSBSIM + noise * rng.normal(0, IMU_NOISE_MPS2, n)
+            zacc = np.clip(np.rint(nz / (9.80665 / 1000.0)), -32768, 32767).astype(np.int64)
         for i in range(n):
             ts, ms = rec.t[i], int(round(rec.t[i] * 1000))
             us = int(round(rec.t[i] * 1e6))
@@ -371,6 +391,8 @@ def write_tlog(path: Path, rec: Record, seed: int, noise: float = 1.0) -> None:
             w.put(ts + 0.0002, m.MAVLink_aoa_ssa_message(us, alpha_deg[i], math.degrees(c["beta"][i])))
             w.put(ts + 0.0004, m.MAVLink_servo_output_raw_message(
                 us & 0xFFFFFFFF, 0, PWM_TRIM, int(pwm[i]), int(PWM_MIN + 800 * c["thr"][i]), PWM_TRIM, 0, 0, 0, 0))
+            if imu:
+                w.put(ts + 0.0006, m.MAVLink_raw_imu_message(us, 0, 0, int(zacc[i]), 0, 0, 0, 0, 0, 0))
             if i % slow == 0:
                 w.put(ts + 0.001, m.MAVLink_vfr_hud_message(
                     float(eas[i]), float(np.hypot(c["vn"][i], c["ve"][i])), int(np.degrees(c["psi"][i])) % 360,
@@ -394,10 +416,12 @@ def write_tlog(path: Path, rec: Record, seed: int, noise: float = 1.0) -> None:
 # --- the aircraft file -------------------------------------------------------------------------
 
 
-def aircraft_toml(path: Path, tr: Trim, truth: Truth) -> None:
+def aircraft_toml(path: Path, tr: Trim, truth: Truth, x_acc: float | None = None) -> None:
     """indicial's aircraft file for the trimmed c172p: JSBSim's geometry and mass, the truth's
-    lift slopes; Cmq, Cmde, CLde are the truth too (reference values, the fit frees them)."""
+    lift slopes; Cmq, Cmde, CLde are the truth too (reference values, the fit frees them).
+    ``x_acc`` (given with the IMU's logs) is the accelerometer ahead of the c.g. [m]."""
     A = tr.b**2 / tr.S
+    x_line = "" if x_acc is None else f"x_acc = {float(x_acc)!r}\n"
     tail_A = 4.0  # not in JSBSim's file; only the unsteady model's indicial constants use it
     tail_b = math.sqrt(tail_A * tr.S_t)
     text = f"""name = "jsbsim-c172p"
@@ -427,7 +451,7 @@ CLa = {float(truth.CLa_t)!r}
 [geometry]
 l = {float(tr.l_t)!r}
 l_t = {float(tr.l_t)!r}
-
+{x_line}
 [aero]
 deps_dalpha = {float(truth.deps_dalpha)!r}
 Cmq = {float(truth.Cmq)!r}
@@ -457,10 +481,11 @@ class Flights:
 
 
 def make_flights(folder: Path, maneuvers: Sequence[Maneuver] = MANEUVERS, *, seed: int = 100, noise: float = 1.0,
-                 centred_de: bool = True) -> Flights:
+                 centred_de: bool = True, imu: bool = False) -> Flights:
     """Fly each maneuver from the same trim and write its tlog, the aircraft TOML and truth.json.
 
-    Maneuver k's sensor noise is seeded ``seed + k`` and scaled by ``noise``; ``centred_de`` as in ``fly``.
+    Maneuver k's sensor noise is seeded ``seed + k`` and scaled by ``noise``; ``centred_de`` as in ``fly``;
+    ``imu`` adds the accelerometer (``write_tlog``) and its place (``x_acc``) to the aircraft file.
     """
     folder.mkdir(parents=True, exist_ok=True)
     logs: dict[str, Path] = {}
@@ -472,9 +497,9 @@ def make_flights(folder: Path, maneuvers: Sequence[Maneuver] = MANEUVERS, *, see
     for k, man in enumerate(maneuvers):
         rec, _, _ = fly(man, _fdm(), centred_de=centred_de)
         logs[man.kind] = folder / f"c172p_{man.kind}.tlog"
-        write_tlog(logs[man.kind], rec, seed=seed + k, noise=noise)
+        write_tlog(logs[man.kind], rec, seed=seed + k, noise=noise, imu=imu)
     aircraft = folder / "jsbsim_c172p.toml"
-    aircraft_toml(aircraft, tr, truth)
+    aircraft_toml(aircraft, tr, truth, x_acc=eye_ahead_m(fdm) if imu else None)
     (folder / "truth.json").write_text(json.dumps({"truth": asdict(truth), "trim": asdict(tr)}, indent=1))
     return Flights(logs=logs, aircraft=aircraft, truth=truth, trim=tr)
 
