@@ -236,7 +236,8 @@ class OutputErrorEstimator:
     # -- public --------------------------------------------------------------------
     def fit(self, data: ManeuverData | FrequencyResponseLike, *, basis: ResponseBasis | None = None) -> Estimate:
         """Fit the model to one maneuver's transforms or to a measured frequency response."""
-        scale, coherence, outputs = None, None, OUTPUTS
+        scale, coherence = None, None
+        outputs: tuple[str, ...] = OUTPUTS
         if isinstance(data, ManeuverData):
             outputs = tuple(o for o in self.outputs if o in data.outputs)
             omega, Y, U = data.omega, data.rows(outputs), data.de
