@@ -164,8 +164,8 @@ def base_bias(items: Sequence[Item], noise: Sequence[np.ndarray], base: ModelNam
         H = evaluate(ResponseBasis(omega=d.omega, aircraft=ac), full_parameters(ac, base, {**point, **overrides})).H
         synth.append((ManeuverData(omega=d.omega, de=d.de, Y=H * d.de), ac))
     fixed = {k: v for k, v in point.items() if k not in free}
-    est = OutputErrorEstimator(items[0][1], model=base, free=free, fixed=fixed, noise_passes=1).fit_many(
-        synth, weights=[1.0 / S for S in noise])
+    est = OutputErrorEstimator(items[0][1], model=base, free=free, fixed=fixed, noise_passes=1,
+                               whiteness=False).fit_many(synth, weights=[1.0 / S for S in noise])
     ref = {k: point.get(k, full_parameters(items[0][1], base)[k]) for k in free}
     return {k: float(est.params[k] - ref[k]) for k in free}
 

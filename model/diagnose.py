@@ -326,7 +326,7 @@ class _Fitter:
 
     def fit(self, idx: Sequence[int]) -> Estimate:
         est = OutputErrorEstimator(self.items[0][1], model=self.base, free=self.free, fixed=self.fixed, noise_passes=1,
-                                   bounds=self.bounds)
+                                   whiteness=False, bounds=self.bounds)
         return est.fit_many([self.items[i] for i in idx], weights=[1.0 / self.noise[i] for i in idx])
 
     def cost(self, est: Estimate, idx: Sequence[int]) -> tuple[float, int]:
@@ -633,7 +633,7 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
     if unknown:
         raise ValueError(f"unknown candidates {unknown}; effects are {', '.join(EFFECTS)}")
     # Noise from each maneuver's own base-model residuals (see model.noise for why residuals).
-    noise = [noise_weights(d.de, OutputErrorEstimator(ac, model=base, free=free).fit(d).residuals)
+    noise = [noise_weights(d.de, OutputErrorEstimator(ac, model=base, free=free, whiteness=False).fit(d).residuals)
              for d, ac in items]
     fold_idx = _folds(len(items), folds)
     everything = list(range(len(items)))

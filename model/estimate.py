@@ -207,13 +207,17 @@ class OutputErrorEstimator:
     bounds : mapping of str to (float, float), optional
         Physical bounds per parameter [its unit]; default ``BOUNDS``. Parameters left out
         keep the default bounds.
+    whiteness : bool
+        Whether each fit carries the whiteness test of its residuals (``Estimate.whiteness``;
+        default True). Its reference draws cost some 0.2 s a fit: a search that refits a model
+        a hundred times for its parameters alone (diagnose, detectability, design) turns it off.
     """
 
     def __init__(self, aircraft: Aircraft, *, model: ModelName = "steady", free: Sequence[str] = PAPER_FOUR,
                  fixed: Mapping[str, float] | None = None, max_iter: int = 60, tol: float = 1e-10,
                  correction_lags: int | None = None, noise_passes: int = 3, strict: bool = False,
                  bounds: Mapping[str, tuple[float, float]] | None = None,
-                 outputs: Sequence[str] = OUTPUTS) -> None:
+                 outputs: Sequence[str] = OUTPUTS, whiteness: bool = True) -> None:
         unknown = [f for f in free if f not in PARAMETERS]
         if unknown:
             raise ValueError(f"free={unknown!r} unknown; parameters are {', '.join(PARAMETERS)}")
@@ -228,6 +232,7 @@ class OutputErrorEstimator:
         self.base = full_parameters(aircraft, model, self.fixed)
         self.max_iter, self.tol = max_iter, tol
         self.correction_lags, self.noise_passes, self.strict = correction_lags, noise_passes, strict
+        self.test_whiteness = whiteness
         self.bounds = MappingProxyType({**BOUNDS, **(bounds or {})})
         if any(o not in ALL_OUTPUTS for o in outputs) or not set(OUTPUTS) <= set(outputs):
             raise ValueError(f"outputs={list(outputs)!r} must hold alpha and q, and may add nz")
@@ -486,7 +491,7 @@ class OutputErrorEstimator:
         # A measured frequency response comes as U = 1 (``fit``): its lines are not a record's.
         if coherence is None and not np.all(U == 1.0):
             J_out = maneuver_cifer_cost(Y, U, resp.H, seg)
-            white = whiteness(v, U, seg, jacobian=Jm, weights=Wk)
+            white = whiteness(v, U, seg, jacobian=Jm, weights=Wk) if self.test_whiteness else {}
         else:
             J_out, white = dict(zip(OUTPUTS, map(float, cifer_cost(Y / U, resp.H, coherence)))), {}
         est = Estimate(

@@ -262,7 +262,7 @@ def design_flight(aircraft: Aircraft, effect: str, *, logs: Sequence[Path] = (),
     M0, n0, mind_now = np.zeros((len(names), len(names))), 0, None
     if logs:
         noise_model, items, noise = logs_noise(logs, aircraft, settings)
-        est = OutputErrorEstimator(items[0][1], free=free, noise_passes=1).fit_many(
+        est = OutputErrorEstimator(items[0][1], free=free, noise_passes=1, whiteness=False).fit_many(
             items, weights=[1.0 / S for S in noise])
         point = dict(est.params)
         M0, n0 = _fisher(items, noise, point, names), sum(d.Y.size for d, _ in items)
