@@ -150,3 +150,62 @@ def render(design: InputDesign, t: npt.NDArray[np.float64], t0: float, *,
                 t0 + design.duration_s)
     return (multisine(t, t0, design.duration_s, design.band_hz, a, fade_s=design.fade_s, periods=design.periods),
             t0 + design.duration_s)
+
+
+# --- the chirps the autopilots fly (for `indicial design`'s parameter files) -------------------------------
+
+def ardupilot_chirp(t: np.ndarray, t0: float, *, t_rec: float, f_start: float, f_stop: float, magnitude: float,
+                    fade_in: float, fade_out: float) -> np.ndarray:
+    """The chirp of ArduPilot's system-ID mode as its parameters set it (SID_T_REC, SID_F_START_HZ, ...).
+
+    Stated law (ArduPilot's ``AP_Math`` chirp, as its parameters document it): the record lasts
+    ``t_rec`` [s] from ``t0``; the first ``2 / f_start`` of it dwell at ``f_start`` (two cycles),
+    the rest sweeps exponentially from ``f_start`` to ``f_stop`` with the phase continuous; the
+    magnitude is faded in over the first ``fade_in`` [s] and out over the last ``fade_out`` [s]
+    (both counted inside ``t_rec``, raised-cosine ramps). Zero outside the record.
+    """
+    tau = np.asarray(t, dtype=float) - t0
+    dwell = 2.0 / f_start
+    sweep = max(t_rec - dwell, 1e-9)
+    w0, w1 = 2 * np.pi * f_start, 2 * np.pi * f_stop
+    B = np.log(w1 / w0) if f_stop != f_start else 0.0
+    s = np.clip(tau - dwell, 0.0, sweep)
+    if B:
+        phase_sweep = w0 * sweep / B * (np.exp(B * s / sweep) - 1.0)
+    else:
+        phase_sweep = w0 * s
+    phase = np.where(tau <= dwell, w0 * (tau - dwell), phase_sweep)
+    env = np.ones_like(tau)
+    if fade_in > 0:
+        env = np.where(tau < fade_in, 0.5 - 0.5 * np.cos(np.pi * np.clip(tau, 0, fade_in) / fade_in), env)
+    if fade_out > 0:
+        rest = t_rec - tau
+        env = np.where(rest < fade_out, 0.5 - 0.5 * np.cos(np.pi * np.clip(rest, 0, fade_out) / fade_out), env)
+    return np.where((tau > 0) & (tau <= t_rec), magnitude * env * np.sin(phase), 0.0)
+
+
+def ardupilot_frequency(tau: np.ndarray, *, t_rec: float, f_start: float, f_stop: float) -> np.ndarray:
+    """The instantaneous frequency [Hz] of ``ardupilot_chirp`` at time ``tau`` [s] into the record."""
+    dwell = 2.0 / f_start
+    s = np.clip((np.asarray(tau, dtype=float) - dwell) / max(t_rec - dwell, 1e-9), 0.0, 1.0)
+    return f_start * (f_stop / f_start) ** s
+
+
+def px4_sweep(t: np.ndarray, t0: float, *, duration: float, f0: float, f1: float, amplitude: float,
+              law: Literal["linear", "logarithmic"]) -> np.ndarray:
+    """PX4's fixed-wing autotune sine sweep (FW_AT_SYSID_TYPE 1 linear, 2 logarithmic), unfaded.
+
+    Stated law (PX4's signal generator): the sweep starts at phase 0 at ``f0`` and ends at ``f1``
+    after ``duration`` [s] (FW_AT_SYSID_TIME), frequency linear or exponential in time; no fade
+    and no dwell. Zero outside.
+    """
+    tau = np.asarray(t, dtype=float) - t0
+    s = np.clip(tau, 0.0, duration)
+    if law == "linear":
+        phase = 2 * np.pi * (f0 * s + 0.5 * (f1 - f0) * s**2 / duration)
+    elif law == "logarithmic":
+        r = f1 / f0
+        phase = 2 * np.pi * f0 * duration * (r ** (s / duration) - 1.0) / np.log(r)
+    else:
+        raise ValueError(f"law={law!r}; allowed: linear, logarithmic")
+    return np.where((tau >= 0) & (tau <= duration), amplitude * np.sin(phase), 0.0)

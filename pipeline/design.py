@@ -33,7 +33,9 @@ from indicial.model.effects import CANDIDATES, EFFECTS
 from indicial.model.estimate import OutputErrorEstimator
 from indicial.model.noise import noise_spectrum
 from indicial.model.timesim import time_response
+from scipy import stats
 
+from .extract import detection_for
 from .settings import Settings
 
 #: Noise densities per unit record length S/T [output unit^2 s] (alpha [rad], q [rad/s]), by
@@ -48,7 +50,7 @@ MAX_AMPLITUDE_DEG = 3.0
 MAX_ALPHA_DEG = 3.0
 _DT = 0.02
 _DURATIONS_S = (10.0, 20.0, 30.0)
-_EDGES_HZ = tuple(float(x) for x in np.geomspace(0.1, 2.5, 10))
+_EDGES_HZ = tuple(float(f"{x:.3g}") for x in np.geomspace(0.1, 2.5, 10))  # as --band prints them
 _MAX_REPEATS = 60
 
 
@@ -131,25 +133,36 @@ class Design:
     noise: NoiseModel
     alternatives: tuple[dict[str, Any], ...] = field(default=())
     aircraft: str = ""
+    #: how ``simulate --aircraft`` names it: a preset's name or the aircraft file's path
+    aircraft_arg: str = ""
+    #: the claim: probability that diagnose names the effect (its predicted size) after this flight
+    power: float = 0.8
+    candidates: int = 0
+    candidates_unvetted: int = 0  # rejected by the maneuver vetting (``vetted``) before scoring
+
+    @property
+    def band_arg(self) -> str:
+        lo, hi = self.input.band_hz
+        return f"{lo:g}:{hi:g}"
 
     @property
     def simulate_args(self) -> list[str]:
         d = self.input
-        return ["--maneuver", d.kind, "--band", f"{d.band_hz[0]:.3g}:{d.band_hz[1]:.3g}", "--duration",
-                f"{d.duration_s:g}", "--amplitude", f"{np.rad2deg(d.amplitude):.3g}", "--repeats", str(self.repeats),
-                "--format", "bin"]
+        return ["--aircraft", self.aircraft_arg or self.aircraft, "--maneuver", d.kind, "--band", self.band_arg,
+                "--duration", f"{d.duration_s:g}", "--amplitude", f"{np.rad2deg(d.amplitude):.3g}",
+                "--repeats", str(self.repeats), "--format", "bin"]
+
+    def simulate_command(self, out: str = "designed.bin") -> str:
+        import shlex
+
+        args = [*self.simulate_args, "--out", out]
+        return "indicial simulate " + " ".join(shlex.quote(a) for a in args)
 
     def sysid_params(self, throw_rad: float) -> dict[str, float]:
-        """ArduPlane's system-ID parameters for the same band as a chirp (SID_AXIS 11: mixer pitch, the elevator).
+        """ArduPlane's system-ID parameters that fly this design's sweep (``autopilot_params``)."""
+        from .autopilot_params import ardupilot_params
 
-        SID_MAGNITUDE is a fraction of full travel for the mixer axes; SID_T_REC the sweep's length [s],
-        SID_T_FADE_IN / OUT the ramps [s] (ArduPilot holds 2 / SID_F_START_HZ at the start frequency first).
-        """
-        d = self.input
-        return {"SID_AXIS": 11, "SID_MAGNITUDE": round(float(d.amplitude / throw_rad), 4),
-                "SID_F_START_HZ": round(d.band_hz[0], 3), "SID_F_STOP_HZ": round(d.band_hz[1], 3),
-                "SID_T_FADE_IN": round(d.fade_s, 2), "SID_T_REC": round(d.duration_s, 1),
-                "SID_T_FADE_OUT": round(d.fade_s, 2)}
+        return ardupilot_params(self.input, throw_rad)
 
     def summary(self) -> str:
         d = self.input
@@ -158,23 +171,61 @@ class Design:
         now = ("" if self.min_detectable_now is None else
                f" With the logs alone the smallest {self.param} these data would name is "
                f"{self.min_detectable_now:.3g}.")
+        fade = f", faded in and out over {d.fade_s:g} s" if d.fade_s else ""
         return (f"To tell {self.effect} ({self.param} = {self.predicted:g}{unit} predicted) from the model without "
-                f"it: fly a {d.kind} over {d.band_hz[0]:.2f}-{d.band_hz[1]:.2f} Hz for {d.duration_s:g} s at "
-                f"{np.rad2deg(d.amplitude):.2g} deg elevator, {times} ({self.flight_time_s / 60:.1f} min "
-                f"of maneuvers).{now} With them the smallest detectable {self.param} becomes "
-                f"{self.expected_min_detectable:.3g} (80 % power). Noise: {self.noise.source}.")
+                f"it: fly a {d.kind} over {d.band_hz[0]:.2f}-{d.band_hz[1]:.2f} Hz for {d.duration_s:g} s{fade} at "
+                f"{np.rad2deg(d.amplitude):.2g} deg elevator, after {_LEAD_S:g} s of quiet trim and followed by "
+                f"{_QUIET_S:g} s, {times} ({self.flight_time_s / 60:.1f} min of maneuvers).{now} With them the "
+                f"smallest detectable {self.param} becomes {self.expected_min_detectable:.3g} (80 % power); "
+                f"power at the predicted {self.param} = {self.predicted:g}: {100 * self.power:.0f} % (the claim: "
+                f"the chance that diagnose names it after this flight). Noise: {self.noise.source}.")
 
     def to_dict(self, throw_rad: float) -> dict[str, Any]:
         d = self.input
+        from .autopilot_params import px4_params
+
         return {"effect": self.effect, "param": self.param, "predicted": self.predicted, "aircraft": self.aircraft,
+                "aircraft_arg": self.aircraft_arg or self.aircraft, "power": self.power,
+                "vetting": {"candidates": self.candidates, "rejected": self.candidates_unvetted,
+                            "lead_s": _LEAD_S, "quiet_after_s": _QUIET_S},
                 "input": {"kind": d.kind, "band_hz": list(d.band_hz), "duration_s": d.duration_s,
                           "amplitude_deg": float(np.rad2deg(d.amplitude)), "fade_s": d.fade_s,
-                          "chirp_law": d.chirp_law},
+                          "chirp_law": d.chirp_law, "periods": d.periods},
+                "simulate_command": self.simulate_command(),
+                "px4_params": px4_params(self.input, throw_rad) if d.kind == "chirp" else None,
                 "repeats": self.repeats, "expected_min_detectable": self.expected_min_detectable,
                 "min_detectable_now": self.min_detectable_now, "information_per_flight": self.information_per_flight,
                 "flight_time_s": self.flight_time_s, "simulate_args": self.simulate_args,
-                "sysid_params": self.sysid_params(throw_rad), "noise": self.noise.to_dict(),
+                "sysid_params": self.sysid_params(throw_rad) if d.kind == "chirp" else None,
+                "noise": self.noise.to_dict(),
                 "alternatives": list(self.alternatives), "summary": self.summary()}
+
+
+#: what ``indicial simulate`` flies before and after each maneuver [s] (its FlightPlan; campaign's quiet_s)
+_LEAD_S = 4.0
+_QUIET_S = 10.0
+
+
+def flown_input(aircraft: Aircraft, kind: str) -> InputDesign:
+    """The input ``indicial simulate --maneuver KIND`` flies, before --band/--duration/--amplitude replace
+    their fields: its law, fades and periods are what the design must assume (``synth.flights``)."""
+    from indicial.synth.flights import designs_for
+
+    return designs_for(aircraft, kind, np.random.default_rng(0))
+
+
+def vetted(aircraft: Aircraft, design: InputDesign, detection: Any) -> bool:
+    """Whether the input, flown as ``simulate`` flies it (quiet trim before, quiet after), passes
+    the project's maneuver detection and vetting from the elevator and pitch rate alone (no
+    system-ID markers): one maneuver, accepted, covering the input (noise-free linear response)."""
+    from indicial.ingest.signals import detect_maneuvers
+
+    t = np.arange(0.0, _LEAD_S + design.length_s + _QUIET_S, _DT)
+    x, _ = render(design, t, _LEAD_S)
+    q = time_response(aircraft, full_parameters(aircraft, "steady"), x, _DT).q
+    found = detect_maneuvers(t, x, q, options=detection)
+    return (len(found) == 1 and found[0].accepted and found[0].t_start_s <= _LEAD_S + 0.5
+            and found[0].t_end_s >= _LEAD_S + design.length_s - 0.5)
 
 
 def _transform(design: InputDesign) -> tuple[np.ndarray, np.ndarray, float]:
@@ -242,8 +293,14 @@ def _min_detectable(M: np.ndarray, u_true: np.ndarray, names: Sequence[str], n_f
 
 
 def design_flight(aircraft: Aircraft, effect: str, *, logs: Sequence[Path] = (), settings: Settings | None = None,
-                  n_candidates: int = len(CANDIDATES)) -> Design:
-    """The least flight time that makes ``effect``'s predicted size detectable."""
+                  n_candidates: int = len(CANDIDATES), aircraft_arg: str | None = None,
+                  kinds: Sequence[str] = ("chirp", "multisine")) -> Design:
+    """The least flight time that makes ``effect``'s predicted size detectable.
+
+    ``aircraft_arg`` is how ``simulate --aircraft`` names the aircraft (a preset's name or the
+    file's path; default the aircraft's name, a preset); ``kinds`` the inputs to choose from (the
+    autopilots fly chirps only).
+    """
     settings = settings or Settings()
     if effect not in EFFECTS:
         raise ValueError(f"--discriminate {effect!r}: unknown effect; effects are {', '.join(EFFECTS)}")
@@ -269,21 +326,25 @@ def design_flight(aircraft: Aircraft, effect: str, *, logs: Sequence[Path] = (),
         mind_now = pred * _min_detectable(M0, u, names, len(free), n0, level, _members(effect))
     else:
         noise_model = default_noise()
+    flown = {k: flown_input(aircraft, k) for k in kinds}
+    detection = detection_for(aircraft, settings)[0]
     found = []
-    for kind in ("chirp", "multisine"):
+    for kind in kinds:
         for T in _DURATIONS_S:
             for i, lo in enumerate(_EDGES_HZ):
                 for hi in _EDGES_HZ[i + 2:]:
-                    d = InputDesign(kind=kind, amplitude=1.0, duration_s=T, band_hz=(lo, hi), fade_s=1.0,
-                                    periods=2, chirp_law="exponential")
+                    d = replace(flown[kind], amplitude=1.0, duration_s=T, band_hz=(lo, hi))
                     w, de1, Tlen = _transform(d)
                     if w.size < 2 * len(free) + 2:
                         continue
                     found.append((d, w, de1, Tlen))
-    scored = []
+    scored, unvetted = [], 0
     for d, w, de1, Tlen in found:
         a = _amplitude(aircraft, d)
         dd = replace(d, amplitude=a)
+        if not vetted(aircraft, dd, detection):
+            unvetted += 1
+            continue
         S = noise_model.density(w / (2 * np.pi), Tlen)
         item = (ManeuverData(omega=w, de=np.asarray(de1 * a, dtype=complex), Y=np.zeros((2, w.size), complex)),
                 aircraft)
@@ -293,14 +354,21 @@ def design_flight(aircraft: Aircraft, effect: str, *, logs: Sequence[Path] = (),
             mind = pred * _min_detectable(M0 + r * Md, u, names, len(free), n0 + r * 2 * w.size, level,
                                           _members(effect))
             if mind <= abs(pred):
-                scored.append((r * Tlen, mind, r, dd, per))
+                scored.append((r * Tlen, mind, r, dd, per, n0 + r * 2 * w.size))
                 break
         else:
-            scored.append((float("inf"), mind, _MAX_REPEATS, dd, per))
+            scored.append((float("inf"), mind, _MAX_REPEATS, dd, per, n0 + _MAX_REPEATS * 2 * w.size))
+    if not scored:
+        raise ValueError(f"--discriminate {effect}: no candidate input passes the maneuver vetting on {aircraft.name}")
     scored.sort(key=lambda s: (s[0], s[1]))
-    time_s, mind, r, best, per = scored[0]
+    time_s, mind, r, best, per, n_lines = scored[0]
     alts = tuple({"kind": s[3].kind, "band_hz": list(s[3].band_hz), "duration_s": s[3].duration_s, "repeats": s[2],
                   "expected_min_detectable": s[1], "flight_time_s": s[0]} for s in scored[1:4])
+    t = threshold(n_lines, len(free), level=level)
+    lam = noncentrality(t.value, 0.8) * (abs(pred) / mind) ** 2 if np.isfinite(mind) and mind > 0 else 0.0
+    power = float(stats.ncx2.sf(t.value, 1, lam))
     return Design(effect=effect, param=next(iter(direction(effect))), predicted=float(pred), input=best, repeats=r,
                   expected_min_detectable=mind, min_detectable_now=mind_now, information_per_flight=per,
-                  flight_time_s=time_s, noise=noise_model, alternatives=alts, aircraft=aircraft.name)
+                  flight_time_s=time_s, noise=noise_model, alternatives=alts, aircraft=aircraft.name,
+                  aircraft_arg=aircraft_arg or aircraft.name, power=power, candidates_unvetted=unvetted,
+                  candidates=len(found))
