@@ -49,8 +49,12 @@ def maneuvers(ac: Aircraft, effects: dict[str, float], seed: int) -> list[tuple[
 
 def row(pair: tuple[str, ...], dg: Diagnosis, seconds: float) -> str:
     both = set(pair) <= set(dg.named)
-    eqs = "; ".join(e["text"].split(" on these data")[0] for e in dg.equivalences
-                    if set(e["effects"]) & set(pair)) or "-"
+    # The named-first swaps and near-alike alternatives of the headline ("Equivalent: ..."), then the
+    # Fisher-information equivalences that involve a hidden effect.
+    alike = [(f"{x['named']} named for {x['other']}" if x["swapped"] else f"{x['other']} fits nearly as {x['named']}")
+             + f" ({x['misfit_other']:.3f} vs {x['misfit']:.3f})" for x in dg.equivalent_named]
+    eqs = "; ".join(alike + [e["text"].split(" on these data")[0] for e in dg.equivalences
+                             if set(e["effects"]) & set(pair)]) or "-"
     return (f"| {' + '.join(pair)} | {', '.join(dg.named) or '-'} | {'yes' if both else '**no**'} | "
             f"{dg.misfit_final:.2f} | {'yes' if dg.adequate else 'no'} | {eqs} | {seconds:.1f} |")
 

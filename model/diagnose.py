@@ -95,8 +95,9 @@ MISFITS: Mapping[str, str] = {
         "the headline's quantity for the model before and after each step: the first step starts at "
         "misfit_base and the last ends at misfit_final"),
     "steps cv_misfit_before, cv_misfit_after": (
-        "the same mean, each maneuver scored with parameters fitted to the other maneuvers "
-        "(cross-validation over maneuvers): above the in-sample value when a model fits noise"),
+        "the same mean, each maneuver scored with the effects' parameters fitted to the other maneuvers and its "
+        "own base parameters refitted to it alone (cross-validation over maneuvers that does not punish base "
+        "parameters that differ from input to input): it rises when an effect only fits noise"),
     "band misfit (where, where_after, band_misfit)": (
         "the same mean over the lines of one output in one frequency band"),
     "noise": (
@@ -104,6 +105,44 @@ MISFITS: Mapping[str, str] = {
         "output) times c, its simulated noise-only E[|v|^2 / S_hat] (1.01-1.06), so that 1 = noise only; the "
         "search itself ranked against the base model's, which a gross model error inflates"),
 }
+
+
+#: Effects that fit alike on elevator-only data (docs/DIAGNOSE_PAIRS.md): the delays, and the
+#: alpha-dot family (q and alpha-dot nearly collinear; a small phase lead or lag of alpha).
+FAMILIES: tuple[frozenset[str], ...] = (
+    frozenset({"input_delay", "q_sensor_delay", "alpha_sensor_delay"}),
+    frozenset({"Cmadot", "CLq", "CLadot", "unsteady_lift", "downwash_lag", "vane_offset", "alpha_sensor_delay",
+               "alpha_sensor_lag"}),
+)
+
+#: Physical support of an effect, said when it is named before an equivalent one.
+SUPPORT: Mapping[str, str] = {
+    "input_delay": "an input delay is what autopilot logging produces (a held servo output, the surface behind it)",
+    "CLq": "CL_q has a geometric prior (the tail's 2 (S_t/S)(l_t/c) CLa_t)",
+    "unsteady_lift": "indicial theory predicts it (factor 1)",
+    "downwash_lag": "indicial theory predicts it (factor 1)",
+}
+
+
+def _family(effect: str) -> list[str]:
+    """The effects that fit alike with ``effect`` on elevator-only data, supported ones first."""
+    out = sorted({a for f in FAMILIES if effect in f for a in f}, key=lambda a: (a not in SUPPORT, a))
+    return out
+
+
+def hz(label: str) -> str:
+    """A band label ``lo-hi`` [rad/s] as ``lo-hi rad/s (lo-hi Hz)``: both units, as ``--band`` is in Hz."""
+    try:
+        lo, hi = (float(x) for x in label.split("-"))
+    except ValueError:
+        return f"{label} rad/s"
+    return f"{label} rad/s ({lo / (2 * np.pi):.2f}-{hi / (2 * np.pi):.2f} Hz)"
+
+
+def hz_range(label: str) -> list[float]:
+    """A band label ``lo-hi`` [rad/s] as [lo, hi] in Hz."""
+    lo, hi = (float(x) for x in label.split("-"))
+    return [lo / (2 * np.pi), hi / (2 * np.pi)]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -174,6 +213,9 @@ class Diagnosis:
     band_p_after: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     #: output -> band label -> the named model's RMS residual / RMS response, sqrt(sum |v|^2 / sum |H U|^2)
     band_relative_after: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    #: named effects with an alternative that fits (nearly) alike: named, other, swapped (the other
+    #: was found first and the named one has physical support), misfit, misfit_other, params_other, support
+    equivalent_named: tuple[Mapping[str, Any], ...] = ()
 
     @property
     def named(self) -> tuple[str, ...]:
@@ -228,8 +270,9 @@ class Diagnosis:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON document of ``indicial diagnose --json``."""
-        where = [{"output": d.output, "band_rad_s": list(d.band_rad_s), "kind": d.kind, "misfit": d.misfit,
-                  "p_value": d.p_value} for d in self.where]
+        where = [{"output": d.output, "band_rad_s": list(d.band_rad_s),
+                  "band_hz": [d.band_rad_s[0] / (2 * np.pi), d.band_rad_s[1] / (2 * np.pi)], "kind": d.kind,
+                  "misfit": d.misfit, "p_value": d.p_value} for d in self.where]
         out, band, worst = self.worst_band
         return {
             "base": self.base, "where": where,
@@ -241,10 +284,11 @@ class Diagnosis:
             "named": list(self.named), "gap_shrink": self.gap_shrink, "raw_shrink": self.raw_shrink,
             "misfit_base": self.misfit_base, "misfit_final": self.misfit_final,
             "adequate": self.adequate, "adequate_within": self.adequate_within,
-            "inadequate_bands": [{"output": o, "band_rad_s": b, "misfit": m, "p_value": p,
+            "inadequate_bands": [{"output": o, "band_rad_s": b, "band_hz": hz_range(b), "misfit": m, "p_value": p,
                                   "relative": self.band_relative_after.get(o, {}).get(b, float("nan"))}
                                  for o, b, m, p in self.inadequate_bands],
-            "worst_band": {"output": out, "band_rad_s": band, "misfit": worst},
+            "worst_band": {"output": out, "band_rad_s": band, "band_hz": hz_range(band) if band else [],
+                           "misfit": worst},
             "band_misfit": {o: {b: {"before": v[0], "after": v[1],
                                     "p_after": self.band_p_after.get(o, {}).get(b, float("nan")),
                                     "relative_after": self.band_relative_after.get(o, {}).get(b, float("nan"))}
@@ -256,8 +300,11 @@ class Diagnosis:
             "alternatives": [{**a, "effects": list(a["effects"])} for a in self.alternatives],
             "equivalences": [{**e, "effects": list(e["effects"]), "coefficients": dict(e["coefficients"])}
                              for e in self.equivalences],
+            "equivalent_named": [{**x, "params_other": dict(x["params_other"])} for x in self.equivalent_named],
+            "searched_pairs": bool(self.extra.get("searched_pairs", False)),
+            "bands_hz": {b: hz_range(b) for row in self.band_misfit.values() for b in row},
             "units": self.units, "misfits": dict(MISFITS),
-            "alpha": self.alpha, "conclusion": self.conclusion(),
+            "alpha": self.alpha, "verdict": self.verdict(), "conclusion": self.conclusion(),
         }
 
     def _unexplained(self) -> str:
@@ -268,24 +315,51 @@ class Diagnosis:
             f"{u['effect']} fits only with an unphysical value ("
             + ", ".join(_value(k, v) for k, v in u["params"].items())
             + f", physical range [{u['bounds'][0]:g}, {u['bounds'][1]:g}]) and is not named" for u in self.unphysical)
-        bands = ", ".join(f"{d.output} {d.band_rad_s[0]:.2f}-{d.band_rad_s[1]:.2f} rad/s ({d.misfit:.1f} x noise)"
+        return (f"{fits}. The remaining misfit ({self.misfit_final:.2f} x noise) is unexplained by the effects "
+                f"library{self._where()}")
+
+    def _where(self) -> str:
+        bands = ", ".join(f"{d.output} {hz(f'{d.band_rad_s[0]:.2f}-{d.band_rad_s[1]:.2f}')} ({d.misfit:.1f} x noise)"
                           for d in self.where_after)
-        where = f"; it sits in {bands}" if bands else ""
-        return (f"{fits}. The remaining misfit ({self.misfit_final:.2f} x noise) is unexplained by the "
-                f"effects library{where}")
+        return f"; it sits in {bands}" if bands else ""
+
+    def _band(self, out: str, band: str, misfit: float) -> str:
+        """``q 0.71-1.93 rad/s (0.11-0.31 Hz) at 2.60 x noise (p = 0.0011, residual 6.5 % of the response)``."""
+        p = self.band_p_after.get(out, {}).get(band)
+        rel = self.band_relative_after.get(out, {}).get(band)
+        notes = ([f"p = {p:.2g}"] if p is not None else []) + (
+            [f"residual {100 * rel:.2g} % of the response"] if rel is not None and np.isfinite(rel) else [])
+        return f"{out} {hz(band)} at {misfit:.2f} x noise" + (f" ({', '.join(notes)})" if notes else "")
 
     def verdict(self) -> str:
-        """The last sentence of every diagnosis: the misfit left against the noise, and adequacy."""
+        """The last sentence of every diagnosis: the misfit left against the noise, and adequacy with its reason
+        (the bands the model misses, worst first; or, adequate, the worst band and why it does not count)."""
         out, band, worst = self.worst_band
         model = f"{self.base} + {' + '.join(self.named)}" if self.steps else self.base
-        is_ = "adequate" if self.adequate else "NOT adequate"
-        p = self.band_p_after.get(out, {}).get(band)
-        chance = f", p = {p:.2g} under noise only" if p is not None else ""
-        rel = self.band_relative_after.get(out, {}).get(band)
-        size = f", residual {100 * rel:.2g} % of the response" if rel is not None and np.isfinite(rel) else ""
-        return (f"Misfit left: {self.misfit_final:.2f} x noise overall, worst band {out} {band} rad/s at "
-                f"{worst:.2f} x noise{chance}{size}; the model {model} is {is_} (adequate: no band both above "
-                f"{self.adequate_within:g} x the noise and significant at {self.alpha:g} over the bands)")
+        head = f"Misfit left: {self.misfit_final:.2f} x noise overall; the model {model} is"
+        if not np.isfinite(worst):
+            return f"{head} not adequate: no band has lines to judge it on"
+        bad = sorted(self.inadequate_bands, key=lambda c: -c[2])
+        if bad:
+            shown = "; ".join(self._band(o, b, m) for o, b, m, _ in bad[:3])
+            more = f"; and {len(bad) - 3} more bands (JSON inadequate_bands)" if len(bad) > 3 else ""
+            return f"{head} not adequate: {shown}{more}"
+        return (f"{head} adequate: no band both above {self.adequate_within:g} x the noise and significant at "
+                f"{self.alpha:g}, the worst {self._band(out, band, worst)}")
+
+    def _equivalent(self) -> str:
+        """One line per named effect that another fits (nearly) alike, the physically supported one first."""
+        lines = []
+        for x in self.equivalent_named:
+            other = ", ".join(_value(k, v) for k, v in x["params_other"].items())
+            if x["swapped"]:
+                lines.append(f"{x['named']} is named before {x['other']} ({other}), which fits alike (misfit "
+                             f"{x['misfit_other']:.2f} against {x['misfit']:.2f}): {x['support']}")
+            else:
+                why = f"; {SUPPORT[x['other']]}" if x["other"] in SUPPORT else ""
+                lines.append(f"{x['other']} ({other}) fits nearly as well as {x['named']} (misfit "
+                             f"{x['misfit_other']:.2f} against {x['misfit']:.2f}): these data cannot rule it out{why}")
+        return "".join(f" Equivalent: {line}." for line in lines)
 
     def conclusion(self, not_seen: str = "") -> str:
         """The diagnosis in words; NOT_SEEN (what physics predicts and these data could not have seen)
@@ -294,6 +368,11 @@ class Diagnosis:
         tail = (f" {rest}." if rest else "") + (f" Not seen: {not_seen}." if not_seen else "")
         tail += " " + self.verdict() + "."
         if not self.steps:
+            pairs = " or pair of effects" if self.extra.get("searched_pairs") else ""
+            if not self.adequate and not rest and self.misfit_base > self.adequate_within:  # far above the noise
+                return (f"unexplained by the effects library: misfit {self.misfit_base:.2f} x noise, and no effect"
+                        f"{pairs} of the library closes a significant, useful part of it at the {self.alpha:g} level"
+                        f"{self._where()}.{tail}")
             return (f"no significant missing effect at the {self.alpha:g} level (misfit {self.misfit_base:.2f} x "
                     f"noise).{tail}")
         parts = []
@@ -313,7 +392,7 @@ class Diagnosis:
         eqs = "".join(f" {e['text']}." for e in self.equivalences[:3])
         if len(self.equivalences) > 3:
             eqs += f" ({len(self.equivalences) - 3} more near-equivalences in the JSON.)"
-        return f"{named}.{alts}{eqs}{tail}"
+        return f"{named}.{self._equivalent()}{alts}{eqs}{tail}"
 
 
 class _Fitter:
@@ -405,14 +484,30 @@ def _folds(n: int, k: int) -> list[list[int]]:
     return [list(range(i, n, k)) for i in range(k)]
 
 
-def _cv(f: _Fitter, folds: list[list[int]]) -> float:
-    """Cross-validated misfit: each fold scored with the parameters fitted to the others."""
+def _cv(f: _Fitter, folds: list[list[int]], base_free: Sequence[str]) -> float:
+    """Cross-validated misfit of the effects' parameters (docs/DIAGNOSE_SEARCH.md).
+
+    Each held-out maneuver is scored with the *effects'* parameters fitted to the other maneuvers
+    and held, and the base model's free parameters ``base_free`` refitted to that maneuver alone.
+    Maneuvers of different inputs (a 3211, a doublet, a chirp of a real aircraft) want somewhat
+    different base parameters (amplitude, nonlinearity, the band each excites); scoring a held-out
+    one with the base parameters of the others punishes every candidate alike. Only the effects'
+    parameters are asked to carry over: one that fits noise does not (it makes the held-out
+    maneuver worse), one that is there does. With no effect the score is each maneuver's own fit.
+    """
+    shared = [p for p in f.free if p not in base_free]
+    own = [p for p in f.free if p in base_free]
     total, n = 0.0, 0
     all_idx = set(range(len(f.items)))
     for held in folds:
-        est = f.fit(sorted(all_idx - set(held)))
-        c, m = f.cost(est, held)
-        total, n = total + c, n + m
+        fixed = dict(f.fixed)
+        if shared:
+            est = f.fit(sorted(all_idx - set(held)))
+            fixed.update({p: est.params[p] for p in shared})
+        g = _Fitter(f.items, f.noise, f.base, own, fixed, bounds=f.bounds)
+        for i in held:
+            c, m = g.cost(g.fit([i]), [i])
+            total, n = total + c, n + m
     return total / n
 
 
@@ -648,35 +743,83 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
 
     # Beam search, size by size; the explanation grows only while the F test and the
     # cross-validated gain both say the larger set is worth its extra parameters.
-    chosen, cv_chosen = root, _cv(root.fitter, fold_idx)
+    cv_memo: dict[frozenset[str], float] = {}
+
+    def cv_of(f: _Fit) -> float:
+        if f.key not in cv_memo:
+            cv_memo[f.key] = _cv(f.fitter, fold_idx, free)
+        return cv_memo[f.key]
+
+    def passes(f: _Fit, against: _Fit, cv_against: float, level: float) -> bool:
+        # Significant is not enough with thousands of lines: the set must also close a useful
+        # part of the gap (a tenth of it) or one per cent of the misfit, on held-out maneuvers.
+        p = _f_test(against.cost, f.cost, f.n_params - against.n_params, f.n_params, n_lines)
+        if p >= level:
+            return False
+        return cv_against - cv_of(f) >= max(min_gain * cv_against, 0.1 * max(cv_against - 1.0, 0.0))
+
+    chosen, cv_chosen = root, cv_of(root)
     level = [root]
     first_round: list[dict[str, Any]] = []
     best_level: list[_Fit] = []
-    for _ in range(max_steps):
+    searched_pairs = False
+    while len(chosen.effects) < max_steps:
         tried = {search.fit((*f.effects, c)) for f in level for c in pool if c not in f.effects}
         fits = sorted((f for f in tried if f.admissible), key=lambda f: f.cost)
-        if not fits:
-            break
-        if not first_round:
-            first_round = [{"effect": f.effects[0], "cv_misfit": _cv(f.fitter, fold_idx), "misfit": f.cost / n_lines,
+        if not first_round and fits:
+            first_round = [{"effect": f.effects[0], "cv_misfit": cv_of(f), "misfit": f.cost / n_lines,
                             "p_value": _f_test(root.cost, f.cost, f.n_params - root.n_params, f.n_params, n_lines)}
                            for f in fits]
             first_round.sort(key=lambda r: r["cv_misfit"])
-        best = fits[0]
-        p = _f_test(chosen.cost, best.cost, best.n_params - chosen.n_params, best.n_params, n_lines)
-        cv_best = _cv(best.fitter, fold_idx)
-        # Significant is not enough with thousands of lines: the set must also close a useful
-        # part of the gap (a tenth of it) or one per cent of the misfit, on held-out maneuvers.
-        useful = cv_chosen - cv_best >= max(min_gain * cv_chosen, 0.1 * max(cv_chosen - 1.0, 0.0))
-        if not (p < crit and useful):
+        # The best-fitting few of this size, in order of fit: the first that passes is taken.
+        ok = next((f for f in fits[:beam] if passes(f, chosen, cv_chosen, crit)), None)
+        if ok is None and not chosen.effects and max_steps >= 2:
+            # No single effect passes. Two effects can hide each other (an input delay that
+            # alone fits only as a lead, with a CL_q that alone is too small to see): every
+            # pair of the library, not only those built on the best singles, at alpha over
+            # the number of pairs.
+            pairs = list(combinations(pool, 2))
+            fits = sorted((f for f in (search.fit(q) for q in pairs) if f.admissible), key=lambda f: f.cost)
+            searched_pairs = True
+            ok = next((f for f in fits[:beam] if passes(f, root, cv_chosen, alpha / max(len(pairs), 1))), None)
+        if ok is None:
             break
-        chosen, cv_chosen, best_level = best, cv_best, fits
+        chosen, cv_chosen, best_level = ok, cv_of(ok), fits
         level = fits[:beam]
 
     # Ties: other admissible sets of the chosen size that leave about the same gap.
     m_best = chosen.cost / n_lines
     tie_gap = tie_fraction * max(m_best - 1.0, 0.0) + 0.02 * m_best
-    ties = [f for f in best_level[1:] if f.cost / n_lines - m_best <= tie_gap] if chosen.effects else []
+
+    # Equivalent explanations said, the physically supported one named first: a family member
+    # that, swapped for a named effect, fits alike (within the tie) is named in its place when it
+    # has physical support and the named one has none; one that closes most of what the named
+    # effect closes is said beside it.
+    alike: list[dict[str, Any]] = []
+    for e in list(chosen.effects):
+        rest = tuple(x for x in chosen.effects if x != e)
+        without = search.fit(rest).cost
+        closes = without - chosen.cost
+        for a in _family(e):
+            if a == e or a not in pool or a in chosen.effects:
+                continue
+            swap = search.fit((*rest, a))
+            if not swap.admissible or closes <= 0:
+                continue
+            share = (without - swap.cost) / closes
+            tied = swap.cost / n_lines - m_best <= tie_gap
+            if tied and a in SUPPORT and e not in SUPPORT:
+                alike.append({"named": a, "other": e, "fit_other": chosen, "swapped": True})
+                chosen = swap
+                m_best = chosen.cost / n_lines
+                break
+            if share >= 0.9:
+                alike.append({"named": e, "other": a, "fit_other": swap, "swapped": False})
+    if any(x["swapped"] for x in alike):
+        cv_chosen = cv_of(chosen)
+        alike = [x for x in alike if x["named"] in chosen.effects and x["other"] not in chosen.effects]
+    ties = ([f for f in best_level if f.key != chosen.key and f.cost / n_lines - m_best <= tie_gap]
+            if chosen.effects else [])
 
     # Unphysical surrogates, judged on top of the named model.
     unphysical: list[dict[str, Any]] = []
@@ -702,7 +845,7 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
         noise = [noise_weights(d.de, d.Y - model_response((d, ac), base, est_fin.params)) for d, ac in items]
     report = [_Fitter(items, noise, base, f.fitter.free, {}) for f in path]
     costs = [r.cost(f.estimate, everything)[0] / n_lines for r, f in zip(report, path)]
-    cvs = [_cv(r, fold_idx) for r in report] if chosen.effects else [cv_chosen]
+    cvs = [_cv(r, fold_idx, free) for r in report] if chosen.effects else [cv_chosen]
     steps: list[Step] = []
     for k in range(1, len(path)):
         f, eff = path[k], EFFECTS[path[k].effects[-1]]
@@ -718,6 +861,14 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
                           p_value=_f_test(costs[k - 1], costs[k], f.n_params - path[k - 1].n_params, f.n_params,
                                           n_lines),
                           indistinguishable_from=swaps))
+    equivalent_named = []
+    for x in alike:
+        fo = x["fit_other"]
+        m_other = _Fitter(items, noise, base, fo.fitter.free, {}).cost(fo.estimate, everything)[0] / n_lines
+        equivalent_named.append({"named": x["named"], "other": x["other"], "swapped": x["swapped"],
+                                 "misfit": costs[-1], "misfit_other": m_other,
+                                 "params_other": {q: fo.estimate.params[q] for q in EFFECTS[x["other"]].params},
+                                 "support": SUPPORT.get(x["named"], "")})
     alternatives = [{"effects": t.effects,
                      "misfit": _Fitter(items, noise, base, t.fitter.free, {}).cost(t.estimate, everything)[0] / n_lines}
                     for t in ties if len(t.key ^ chosen.key) > 2]
@@ -733,7 +884,8 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
                      band_misfit=band_misfit, base_estimate=est0, final_estimate=est_fin, final_fixed={},
                      alpha=alpha, bands_rad_s=bands, noise=tuple(noise), unphysical=tuple(unphysical),
                      alternatives=tuple(alternatives), equivalences=tuple(eqs), adequate_within=adequate_within,
-                     band_p_after=p_after, band_relative_after=rel_after)
+                     band_p_after=p_after, band_relative_after=rel_after, equivalent_named=tuple(equivalent_named),
+                     extra={"searched_pairs": searched_pairs})
 
 
 def model_response(item: Item, base: ModelName, params: Mapping[str, float]) -> np.ndarray:

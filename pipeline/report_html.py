@@ -188,21 +188,16 @@ def diagnose_page(doc: Mapping[str, Any], *, figs: Mapping[str, bytes]) -> str:
              for st in doc["steps"]]
     cands = [row(c["effect"], f"{c['cv_misfit']:.3f}", f"{c['misfit']:.3f}", f"{c['p_value']:.2g}")
              for c in doc["candidates"]]
-    where = (f"{w['output']}: {w['band_rad_s'][0]:.2f}-{w['band_rad_s'][1]:.2f} rad/s, {w['kind']} "
+    where = (f"{w['output']}: {w['band_rad_s'][0]:.2f}-{w['band_rad_s'][1]:.2f} rad/s"
+             + (f" ({w['band_hz'][0]:.2f}-{w['band_hz'][1]:.2f} Hz)" if "band_hz" in w else "") + f", {w['kind']} "
              f"(misfit {w['misfit']:.2f} x noise, p = {w['p_value']:.1g})" for w in doc["where"])
-    verdict = "adequate" if doc.get("adequate") else "NOT adequate"
-    worst = doc.get("worst_band") or {}
     adequacy = ""
     if "misfit_final" in doc:
-        cell = doc.get("band_misfit", {}).get(worst.get("output"), {}).get(worst.get("band_rad_s"), {})
-        rel = cell.get("relative_after")
-        size = (f", its residual {100 * rel:.2g} % of the model's response there" if isinstance(rel, float)
-                and rel == rel else "")  # NaN: not recorded
-        worst_at = (f"; worst {worst['output']} {worst['band_rad_s']} rad/s at {worst['misfit']:.2f} x noise{size}"
-                    if worst.get("band_rad_s") else "")
+        # The verdict with its reason (the bands missed, worst first, rad/s and Hz), as the conclusion ends.
+        reason = str(doc.get("verdict", "")).split(" is ", 1)[-1]
         adequacy = (f"Misfit left {doc['misfit_final']:.2f} x noise (base model {doc['misfit_base']:.2f}); the named "
-                    f"model is {verdict}: the test is that no output and band has a misfit both above "
-                    f"{doc['adequate_within']:g} x the noise and significant (chi-square over the bands){worst_at}.")
+                    f"model is {reason}. The test: no output and band has a misfit both above "
+                    f"{doc['adequate_within']:g} x the noise and significant (chi-square over the bands).")
     return render(
         "diagnose.html", conclusion=esc(doc["conclusion"]), adequacy=esc(adequacy),
         equivalences=bullets((e["text"] for e in doc.get("equivalences", ())), "none found"),

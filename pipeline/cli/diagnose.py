@@ -62,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_OK
     print(result.conclusion())  # the diagnosis's, with what physics predicts and these data could not see
     for w in doc["where"]:
-        print(f"  misses: {w['output']} {w['band_rad_s'][0]:.2f}-{w['band_rad_s'][1]:.2f} rad/s ({w['kind']}, "
+        print(f"  misses: {w['output']} {w['band_rad_s'][0]:.2f}-{w['band_rad_s'][1]:.2f} rad/s "
+              f"({w['band_hz'][0]:.2f}-{w['band_hz'][1]:.2f} Hz; {w['kind']}, "
               f"{w['misfit']:.2f} x noise)")
     units = doc["units"]
     for s in doc["steps"]:
@@ -71,20 +72,15 @@ def run(args: argparse.Namespace) -> int:
               f"cross-validated {s['cv_misfit_before']:.2f} -> {s['cv_misfit_after']:.2f} (p = {s['p_value']:.2g})")
     print("  (misfit: mean |residual|^2 / noise density over every maneuver, output and frequency, 1 = noise only; "
           "the steps run from the headline's base misfit to its final one; cross-validated: each maneuver scored "
-          "with parameters fitted to the others; ± is the standard deviation corrected for coloured residuals)")
+          "with the effects' parameters fitted to the others and its own base parameters; ± is the standard "
+          "deviation corrected for coloured residuals)")
     for name, e in doc.get("detectability", {}).items():  # smallest size named with 80 % power
         pred = "no prediction" if e["predicted"] is None else f"predicted {e['predicted']:.3g}"
         seen = {True: "detectable", False: "NOT detectable", None: ""}[e["detectable"]]
         print(f"  detectability {name}: {e['param']} >= {e['min_detectable']:.3g}{_unit(units, e['param'])} "
               f"({pred}{', ' + seen if seen else ''})")
-    worst = doc["worst_band"]
-    verdict = "adequate" if doc["adequate"] else "NOT adequate"
-    cell = doc.get("band_misfit", {}).get(worst["output"], {}).get(worst["band_rad_s"], {})
-    rel = cell.get("relative_after")
-    size = f", residual {100 * rel:.2g} % of the response" if isinstance(rel, float) and rel == rel else ""
-    print(f"misfit left: {doc['misfit_final']:.2f} x noise (worst band {worst['output']} {worst['band_rad_s']} rad/s "
-          f"at {worst['misfit']:.2f} x noise{size}); {verdict} (no band both above {doc['adequate_within']:g} x noise "
-          "and significant)")
+    # The verdict with its reason: the bands the model misses, worst first, in rad/s and Hz.
+    print(doc["verdict"][:1].lower() + doc["verdict"][1:])
     if args.out:
         print(f"report: {Path(args.out) / 'diagnose.html'}", file=sys.stderr)
     return EXIT_OK

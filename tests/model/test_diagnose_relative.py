@@ -80,6 +80,7 @@ def test_the_verdict_says_how_large_the_worst_band_is(runs: dict) -> None:
     out, band, _ = dg.worst_band
     rel = dg.band_relative_after[out][band]
     assert f"residual {100 * rel:.2g} % of the response" in dg.verdict()
-    assert dg.conclusion().endswith("significant at 0.01 over the bands).")
+    assert dg.conclusion().endswith(dg.verdict() + ".")
+    assert f"{out} {band} rad/s (" in dg.verdict() and " Hz) at " in dg.verdict()  # the band, in both units
     # Reported, not decided on: adequacy is still the misfit and its significance alone.
     assert dg.adequate == (not dg.inadequate_bands)

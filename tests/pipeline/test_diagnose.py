@@ -97,7 +97,7 @@ def test_outputs_are_one_set_and_the_page_says_if_the_model_is_adequate(tmp_path
     result = run_diagnose([path], aircraft, out_dir=out)
     doc = result.to_dict()
     page = (out / "diagnose.html").read_text()
-    verdict = "adequate" if doc["adequate"] else "NOT adequate"
+    verdict = "adequate: no band both above" if doc["adequate"] else "not adequate: "
     assert f"Misfit left {doc['misfit_final']:.2f} x noise" in page and f"the named model is {verdict}" in page
     assert re.search(r"<td>tau_de = [0-9.]+ ± [0-9.e-]+ s</td>", page)  # the step's value with its unit
     if "detectability" not in doc:  # an older run's figure does not stay beside this run's report

@@ -43,7 +43,13 @@ def test_json_carries_adequacy_the_final_misfit_and_a_units_map(doc: dict) -> No
     assert doc["worst_band"]["misfit"] == pytest.approx(worst)
     assert doc["units"]["x_vane"] == "m" and doc["units"]["tau_de"] == "s" and doc["units"]["Cmq"] == "per rad"
     last = doc["conclusion"].rsplit(" Misfit left:", 1)  # the verdict is always the last sentence
-    assert len(last) == 2 and "Not seen" not in last[1] and last[1].endswith("significant at 0.01 over the bands).")
+    assert len(last) == 2 and "Not seen" not in last[1] and " Misfit left:" + last[1] == " " + doc["verdict"] + "."
+    # the verdict gives its reason: the bands missed with their misfit (rad/s and Hz), or why none counts
+    if doc["adequate"]:
+        assert "is adequate: no band both above 1.5 x the noise and significant at 0.01, the worst" in last[1]
+    else:
+        o, b = doc["inadequate_bands"][0]["output"], doc["inadequate_bands"][0]["band_rad_s"]
+        assert f"is not adequate: {o} {b} rad/s (" in last[1] and " Hz) at " in last[1]
 
 
 def test_step_misfits_chain_from_the_headline_base_to_its_final(doc: dict) -> None:
