@@ -813,7 +813,7 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
                 chosen = swap
                 m_best = chosen.cost / n_lines
                 break
-            if share >= 0.9:
+            if share >= 0.9 and swap.cost / n_lines - m_best <= 0.1 * m_best:  # nearly alike: within 10 % of it
                 alike.append({"named": e, "other": a, "fit_other": swap, "swapped": False})
     if any(x["swapped"] for x in alike):
         cv_chosen = cv_of(chosen)
