@@ -372,3 +372,72 @@ def design_flight(aircraft: Aircraft, effect: str, *, logs: Sequence[Path] = (),
                   flight_time_s=time_s, noise=noise_model, alternatives=alts, aircraft=aircraft.name,
                   aircraft_arg=aircraft_arg or aircraft.name, power=power, candidates_unvetted=unvetted,
                   candidates=len(found))
+
+
+def flown_band(t: np.ndarray, de: np.ndarray) -> tuple[float, float]:
+    """The band [Hz] an input covers: where its amplitude spectrum (smoothed over 5 lines) is above a
+    quarter of its peak, between the first and the last such line."""
+    x = np.asarray(de, dtype=float) - float(np.mean(de))
+    dt = float(np.median(np.diff(t)))
+    n = 4 * x.size
+    spec = np.abs(np.fft.rfft(x, n))
+    f = np.fft.rfftfreq(n, dt)
+    smooth = np.convolve(spec, np.ones(5) / 5, mode="same")
+    keep = np.flatnonzero((smooth >= 0.25 * smooth[f > 0.02].max()) & (f > 0.02))
+    return (float(f[keep[0]]), float(f[keep[-1]])) if keep.size else (0.0, 0.0)
+
+
+def chirp_band(t: np.ndarray, de: np.ndarray) -> tuple[float, float]:
+    """A sweep's start and stop frequency [Hz]: the half periods between its crossings of +-20 % of
+    the peak (hysteresis against noise), log frequency fitted linearly in time (the exponential
+    law) and taken at the record's ends (the fades hide them)."""
+    x = np.asarray(de, dtype=float) - float(np.median(de))
+    h = 0.2 * float(np.max(np.abs(x)))
+    state, times = 0, []
+    for ti, xi in zip(t, x):
+        s = 1 if xi > h else (-1 if xi < -h else 0)
+        if s and s != state:
+            if state:
+                times.append(ti)
+            state = s
+    half = np.diff(times)
+    if half.size < 6:
+        return 0.0, 0.0
+    mid = 0.5 * (np.asarray(times[1:]) + np.asarray(times[:-1]))
+    b, a = np.polyfit(mid, np.log(1 / (2 * half)), 1)  # the exponential law: log f linear in time
+    return float(np.exp(a + b * t[0])), float(np.exp(a + b * t[-1]))
+
+
+def compare_flown(design: dict[str, Any], maneuvers: Sequence[Any], grid: Any) -> list[str]:
+    """For each maneuver, "matches" or what differs from ``design`` (``design --json``'s document):
+    the input's kind, band (within 20 % at each edge), amplitude (within 30 %) and duration (within
+    15 % or 1.5 s; a firmware chirp may add its two-cycle dwell at the start frequency)."""
+    want = design["input"]
+    lo, hi = want["band_hz"]
+    T, amp = want["duration_s"], want["amplitude_deg"]
+    dwell = 2.0 / lo if want["kind"] == "chirp" else 0.0
+    out = []
+    for m in maneuvers:
+        diffs = []
+        if m.input != want["kind"]:
+            diffs.append(f"input {m.input}, designed {want['kind']}")
+        a0 = m.input_start_s if m.input_start_s is not None else m.t_start_s
+        a1 = m.input_end_s if m.input_end_s is not None else m.t_end_s
+        dur = a1 - a0
+        if not any(abs(dur - L) <= max(0.15 * L, 1.5) for L in (T, T + dwell)):
+            diffs.append(f"duration {dur:.1f} s, designed {T:g} s")
+        flown_amp = float(np.rad2deg(m.amplitude_rad))
+        if abs(flown_amp - amp) > 0.3 * amp:
+            diffs.append(f"amplitude {flown_amp:.2g} deg, designed {amp:.2g} deg")
+        if dwell and abs(dur - T - dwell) < abs(dur - T):
+            a0 += dwell  # a firmware chirp: the sweep starts after its dwell at the start frequency
+        sel = (grid.time_s >= a0) & (grid.time_s <= a1)
+        if sel.sum() > 16:
+            band = chirp_band if want["kind"] == "chirp" else flown_band
+            f0, f1 = band(grid.time_s[sel], grid["de"][sel])
+            if abs(f0 - lo) > 0.2 * lo or abs(f1 - hi) > 0.2 * hi:
+                diffs.append(f"band {f0:.2f}-{f1:.2f} Hz, designed {lo:.2f}-{hi:.2f} Hz")
+        if not m.accepted:
+            diffs.append(f"rejected by the vetting ({m.reason})")
+        out.append("matches the design" if not diffs else "differs: " + "; ".join(diffs))
+    return out

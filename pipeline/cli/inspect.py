@@ -23,6 +23,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", nargs="+", help="log files or folders (a single file: its document; else a list)")
     add_aircraft(p, help="for the elevator throw and sign (default paper-table3)")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--design", metavar="DESIGN.json",
+                   help="compare each maneuver's band, amplitude and duration with `indicial design --json`'s "
+                        "document (one log)")
     add_topic_map(p)
     add_settings(p)
 
@@ -33,6 +36,8 @@ def run(args: argparse.Namespace) -> int:
     from ..inspection import inspect_log
 
     ac, opts = aircraft(args), settings(args)
+    if getattr(args, "design", None):
+        return run_design_check(args, ac, opts)
     if len(args.log) == 1 and not Path(args.log[0]).is_dir():  # one file: its own document, as always
         found = inspect_log(Path(args.log[0]), ac, opts)
         if args.json:
@@ -61,6 +66,38 @@ def run(args: argparse.Namespace) -> int:
     if failed:
         return EXIT_USAGE if len(failed) == len(paths) else EXIT_PARTIAL
     return EXIT_OK
+
+
+def run_design_check(args: argparse.Namespace, ac: object, opts: object) -> int:
+    """inspect --design: the listing (or document) with each maneuver compared to the design."""
+    import json
+
+    from ..design import compare_flown
+    from ..extract import extract_log
+    from ..inspection import inspection
+
+    if len(args.log) != 1 or Path(args.log[0]).is_dir():
+        raise UsageError("--design compares one log file with the design")
+    try:
+        design = json.loads(Path(args.design).read_text(encoding="utf-8"))
+        design["input"]["band_hz"], design["input"]["kind"]  # noqa: B018 - the keys the comparison needs
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UsageError(f"--design {args.design}: not a design document from `indicial design --json` ({exc})") \
+            from None
+    ext = extract_log(Path(args.log[0]), ac, opts, require=False)  # type: ignore[arg-type]
+    found = inspection(ext, str(args.log[0]))
+    verdicts = compare_flown(design, found.maneuvers, ext.grid)
+    if args.json:
+        doc = found.to_dict()
+        for m, v in zip(doc["maneuvers"], verdicts):
+            m["design"] = v
+        print_json(doc)
+    else:
+        print_listing(found)
+        print(f"against the design ({args.design}):")
+        for i, v in enumerate(verdicts):
+            print(f"  {i:2d} {v}")
+    return EXIT_OK if verdicts and all(v.startswith("matches") for v in verdicts) else EXIT_PARTIAL
 
 
 def print_listing(found: Inspection) -> None:

@@ -35,7 +35,7 @@ def closed_loop(seed: int, folder: Path) -> dict[str, Any]:
     before = run_diagnose(logs, ac)
     design = design_flight(ac, "unsteady", logs=logs)
     flown = folder / "designed.bin"
-    rc = main(["simulate", "--aircraft", AIRCRAFT, *design.simulate_args, "--out", str(flown),
+    rc = main(["simulate", *design.simulate_args, "--out", str(flown),
                "--seed", str(100 * seed + 9), "--effect", "unsteady=1"])
     assert rc == 0
     after = run_diagnose([*logs, flown], ac)
@@ -45,6 +45,7 @@ def closed_loop(seed: int, folder: Path) -> dict[str, Any]:
     return {"before_named": list(before.diagnosis.named), "before_detectable": det0["detectable"],
             "before_min_detectable": det0["min_detectable"], "before_conclusion": before.conclusion(),
             "design": design.to_dict(ac.elevator_throw_rad), "after_named": list(after.diagnosis.named),
+            "claimed_power": design.power, "effect_named": bool(set(after.diagnosis.named) & set(INDICIAL)),
             "indicial_named": value, "after_conclusion": after.conclusion(),
             "gap_before": before.diagnosis.misfit_base, "gap_shrink": after.diagnosis.gap_shrink,
             "misfit_base": after.diagnosis.misfit_base, "misfit_final": after.diagnosis.misfit_final}
