@@ -72,6 +72,10 @@ MAX_LAGS: Final = 5
 WHITENESS_DRAWS: Final = 4999
 #: Below this chi-square p-value the reference draws replace it (above, it is accurate enough) [-].
 REFINE_BELOW: Final = 0.05
+#: The reference draws stop, in batches of 1000, once every output has this many exceedances: its
+#: p-value is then above 20/draws >= 0.004, far from a flag, and the rest of the draws would only
+#: sharpen a number nobody acts on (a sequential Monte Carlo p-value, Besag and Clifford 1991).
+STOP_AFTER_EXCEED: Final = 20
 
 
 def coherence_weight(gamma2: npt.ArrayLike) -> npt.NDArray[np.float64]:
@@ -195,8 +199,12 @@ def whiteness(v: np.ndarray, U: np.ndarray, seg: np.ndarray | None = None, *, ja
         h = 0.5 * (np.sum(basis[:half] ** 2, axis=1) + np.sum(basis[half:] ** 2, axis=1))
         mag = mag / np.sqrt(1.0 - np.clip(h, 0.0, 0.9)).reshape(v.shape)
     exceed = np.zeros(v.shape[0])
+    drawn = 0
     for start in range(0, draws, 1000):
+        if np.all(exceed >= STOP_AFTER_EXCEED):  # p is well above any flag already (Besag and Clifford)
+            break
         b = min(1000, draws - start)
+        drawn += b
         eps = mag[None] * np.exp(2j * np.pi * rng.random((b, *v.shape)))
         if basis is not None:
             flat = np.concatenate([eps.real.reshape(b, -1), eps.imag.reshape(b, -1)], axis=1)
@@ -205,7 +213,7 @@ def whiteness(v: np.ndarray, U: np.ndarray, seg: np.ndarray | None = None, *, ja
             eps = (flat[:, :half] + 1j * flat[:, half:]).reshape(b, *v.shape)
         Q_ref = _portmanteau(eps[:, :, keep] * turn[None], sg, L)
         exceed += np.sum(Q_ref >= Q_obs[None, :], axis=0)
-    p = np.where(p_chi2 >= REFINE_BELOW, p_chi2, (1.0 + exceed) / (draws + 1.0))
+    p = np.where(p_chi2 >= REFINE_BELOW, p_chi2, (1.0 + exceed) / (drawn + 1.0))
     return {o: {"Q": float(Q_obs[j]), "dof": float(2 * L), "p": float(p[j]), "lines": float(n)}
             for j, o in enumerate(OUTPUTS)}
 
