@@ -484,30 +484,21 @@ def _folds(n: int, k: int) -> list[list[int]]:
     return [list(range(i, n, k)) for i in range(k)]
 
 
-def _cv(f: _Fitter, folds: list[list[int]], base_free: Sequence[str]) -> float:
-    """Cross-validated misfit of the effects' parameters (docs/DIAGNOSE_SEARCH.md).
+def _cv(f: _Fitter, folds: list[list[int]]) -> float:
+    """Cross-validated misfit: each fold scored with the parameters fitted to the others.
 
-    Each held-out maneuver is scored with the *effects'* parameters fitted to the other maneuvers
-    and held, and the base model's free parameters ``base_free`` refitted to that maneuver alone.
-    Maneuvers of different inputs (a 3211, a doublet, a chirp of a real aircraft) want somewhat
-    different base parameters (amplitude, nonlinearity, the band each excites); scoring a held-out
-    one with the base parameters of the others punishes every candidate alike. Only the effects'
-    parameters are asked to carry over: one that fits noise does not (it makes the held-out
-    maneuver worse), one that is there does. With no effect the score is each maneuver's own fit.
+    (Scoring held-out maneuvers with only the effects' parameters carried over and the base
+    refitted per maneuver was tried for issue 24: it lowered the power of effects the base
+    parameters partly absorb below what ``model.detectability`` claims, q_sensor_delay named in
+    57 % of 40 seeds at its 80 % size, and it named the indicial effects on three logs at 0.95 x
+    noise; docs/DIAGNOSE_SEARCH.md.)
     """
-    shared = [p for p in f.free if p not in base_free]
-    own = [p for p in f.free if p in base_free]
     total, n = 0.0, 0
     all_idx = set(range(len(f.items)))
     for held in folds:
-        fixed = dict(f.fixed)
-        if shared:
-            est = f.fit(sorted(all_idx - set(held)))
-            fixed.update({p: est.params[p] for p in shared})
-        g = _Fitter(f.items, f.noise, f.base, own, fixed, bounds=f.bounds)
-        for i in held:
-            c, m = g.cost(g.fit([i]), [i])
-            total, n = total + c, n + m
+        est = f.fit(sorted(all_idx - set(held)))
+        c, m = f.cost(est, held)
+        total, n = total + c, n + m
     return total / n
 
 
@@ -626,9 +617,11 @@ def _ordered(search: _Search, chosen: Sequence[str]) -> list[_Fit]:
     path: list[_Fit] = [search.fit(())]
     left = list(chosen)
     while left:
-        nxt = min((search.fit((*path[-1].effects, e)) for e in left), key=lambda f: f.cost)
-        path.append(nxt)
-        left.remove(nxt.effects[-1])
+        # The effect added is tracked by name: the cache is keyed by set, so a fit made earlier in
+        # another order (the pair search) lists its effects in that order.
+        added = min(left, key=lambda e: search.fit((*path[-1].effects, e)).cost)
+        path.append(search.fit((*path[-1].effects, added)))
+        left.remove(added)
     return path
 
 
@@ -747,7 +740,7 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
 
     def cv_of(f: _Fit) -> float:
         if f.key not in cv_memo:
-            cv_memo[f.key] = _cv(f.fitter, fold_idx, free)
+            cv_memo[f.key] = _cv(f.fitter, fold_idx)
         return cv_memo[f.key]
 
     def passes(f: _Fit, against: _Fit, cv_against: float, level: float) -> bool:
@@ -845,10 +838,11 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
         noise = [noise_weights(d.de, d.Y - model_response((d, ac), base, est_fin.params)) for d, ac in items]
     report = [_Fitter(items, noise, base, f.fitter.free, {}) for f in path]
     costs = [r.cost(f.estimate, everything)[0] / n_lines for r, f in zip(report, path)]
-    cvs = [_cv(r, fold_idx, free) for r in report] if chosen.effects else [cv_chosen]
+    cvs = [_cv(r, fold_idx) for r in report] if chosen.effects else [cv_chosen]
     steps: list[Step] = []
     for k in range(1, len(path)):
-        f, eff = path[k], EFFECTS[path[k].effects[-1]]
+        f = path[k]
+        eff = EFFECTS[next(iter(set(f.effects) - set(path[k - 1].effects)))]  # the one this step added
         est_k = f.estimate
         # A tie that swaps this one effect for another: the step's effect is indistinguishable from it.
         swaps = tuple(next(iter(t.key - chosen.key)) for t in ties

@@ -60,7 +60,10 @@ def succeeded(r: dict[str, Any]) -> bool:
 
 
 def test_designed_flight_makes_the_hidden_unsteady_effect_named(tmp_path):
-    r = closed_loop(1, tmp_path)  # seed 1: see bench/design_loop.py for how often the loop succeeds
+    # Seed 2: a case where the three logs hide the effect. Since diagnose tries every pair when no
+    # single effect passes (issue 24), seed 1's logs already name downwash_lag + unsteady_lift (the
+    # truth), as do 5 of seeds 1-7; see bench/design_loop.py for how often the loop succeeds.
+    r = closed_loop(2, tmp_path)
     assert not set(r["before_named"]) & set(INDICIAL), r["before_conclusion"]
     assert r["before_detectable"] is False and r["before_min_detectable"] > 1.0
     assert "unsteady aerodynamics predicted, not detectable with these data" in r["before_conclusion"]
