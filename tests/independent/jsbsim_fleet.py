@@ -729,54 +729,17 @@ def write_bin(path: Path, plane: Plane, rec: Record, s: Sensed) -> None:
 
 
 def aircraft_toml(path: Path, tr: Trim, truth: Truth) -> None:
-    """indicial's aircraft file: JSBSim's geometry and mass at trim, the truth's lift slopes and
-    quasi-steady coefficients (reference values; the fit frees CLa_t, Cmq, Cmde, CLde)."""
-    A = tr.b**2 / tr.S
-    tail_A = 4.0  # not in JSBSim's files; only the unsteady model's indicial constants use it
-    tail_b = math.sqrt(tail_A * tr.S_t)
-    path.write_text(f"""name = "jsbsim-{tr.model}"
-description = "JSBSim {tr.model} trimmed at {tr.airspeed:.2f} m/s, {tr.altitude:.0f} m (jsbsim_fleet.py)"
-notes = ["wing taken rectangular with root chord = JSBSim's mean chord; tail A 4 assumed; l = l_t = JSBSim's lh",
-         "CLa_w, CLa_t, Cmq, Cmde, CLde: quasi-steady equivalents of JSBSim's linearisation at trim"]
+    """indicial's aircraft file (``jsbsim_flights.aircraft_text``): JSBSim's geometry and mass at
+    trim, the truth's lift slopes and quasi-steady coefficients (reference values; the fit frees
+    CLa_t, Cmq, Cmde, CLde)."""
+    from tests.independent.jsbsim_flights import aircraft_text
 
-[mass]
-mass = {float(tr.mass)!r}
-Iy = {float(tr.Iy)!r}
-
-[wing]
-aspect_ratio = {float(A)!r}
-taper = 1.0
-root_chord = {float(tr.cbar)!r}
-area = {float(tr.S)!r}
-mean_chord = {float(tr.cbar)!r}
-CLa = {float(truth.CLa_w)!r}
-
-[tail]
-aspect_ratio = {float(tail_A)!r}
-taper = 1.0
-root_chord = {float(tr.S_t / tail_b)!r}
-area = {float(tr.S_t)!r}
-CLa = {float(truth.CLa_t)!r}
-
-[geometry]
-l = {float(tr.l_t)!r}
-l_t = {float(tr.l_t)!r}
-
-[aero]
-deps_dalpha = {float(truth.deps_dalpha)!r}
-Cmq = {float(truth.Cmq)!r}
-Cmde = {float(truth.Cmde)!r}
-CLde = {float(truth.CLde)!r}
-Cmadot = 0.0
-
-[flight]
-airspeed = {float(tr.airspeed)!r}
-rho = {float(tr.rho)!r}
-
-[elevator]
-throw_deg = {float(truth.throw_deg)!r}
-sign = 1
-""", encoding="utf-8")
+    path.write_text(aircraft_text(
+        tr, truth, name=f"jsbsim-{tr.model}",
+        description=f"JSBSim {tr.model} trimmed at {tr.airspeed:.2f} m/s, {tr.altitude:.0f} m (jsbsim_fleet.py)",
+        notes=("wing taken rectangular with root chord = JSBSim's mean chord; tail A 4 assumed; l = l_t = JSBSim's lh",
+               "CLa_w, CLa_t, Cmq, Cmde, CLde: quasi-steady equivalents of JSBSim's linearisation at trim"),
+        throw_deg=truth.throw_deg), encoding="utf-8")
 
 
 # --- one aircraft's logs -------------------------------------------------------------------------

@@ -416,18 +416,21 @@ def write_tlog(path: Path, rec: Record, seed: int, noise: float = 1.0, *, imu: b
 # --- the aircraft file -------------------------------------------------------------------------
 
 
-def aircraft_toml(path: Path, tr: Trim, truth: Truth, x_acc: float | None = None) -> None:
-    """indicial's aircraft file for the trimmed c172p: JSBSim's geometry and mass, the truth's
-    lift slopes; Cmq, Cmde, CLde are the truth too (reference values, the fit frees them).
-    ``x_acc`` (given with the IMU's logs) is the accelerometer ahead of the c.g. [m]."""
+def aircraft_text(tr: Any, truth: Any, *, name: str, description: str, notes: tuple[str, str], throw_deg: float,
+                  x_acc: float | None = None) -> str:
+    """indicial's aircraft file for a trimmed JSBSim aircraft (this module's and jsbsim_fleet's):
+    JSBSim's geometry and mass (``tr``: mass, Iy, b, S, cbar, S_t, l_t, airspeed, rho), the truth's
+    lift slopes, downwash and quasi-steady coefficients (reference values, the fit frees them), a
+    rectangular wing of JSBSim's mean chord, a tail of aspect ratio 4 (not in JSBSim's files; only
+    the unsteady model's indicial constants use it), ``x_acc`` the accelerometer ahead of the c.g. [m]."""
     A = tr.b**2 / tr.S
     x_line = "" if x_acc is None else f"x_acc = {float(x_acc)!r}\n"
-    tail_A = 4.0  # not in JSBSim's file; only the unsteady model's indicial constants use it
+    tail_A = 4.0
     tail_b = math.sqrt(tail_A * tr.S_t)
-    text = f"""name = "jsbsim-c172p"
-description = "JSBSim c172p trimmed at {tr.airspeed:.2f} m/s, {tr.altitude:.0f} m (tests/independent/jsbsim_flights.py)"
-notes = ["wing taken rectangular with root chord = JSBSim's mean chord; tail A 4 assumed; l = l_t = htailarm",
-         "CLa_w, CLa_t, Cmq, Cmde, CLde: quasi-steady equivalents of the linearisation (docs/JSBSIM_VALIDATION.md)"]
+    return f"""name = "{name}"
+description = "{description}"
+notes = ["{notes[0]}",
+         "{notes[1]}"]
 
 [mass]
 mass = {float(tr.mass)!r}
@@ -464,10 +467,22 @@ airspeed = {float(tr.airspeed)!r}
 rho = {float(tr.rho)!r}
 
 [elevator]
-throw_deg = {float(THROW_DEG)!r}
+throw_deg = {float(throw_deg)!r}
 sign = 1
 """
-    path.write_text(text, encoding="utf-8")
+
+
+def aircraft_toml(path: Path, tr: Trim, truth: Truth, x_acc: float | None = None) -> None:
+    """indicial's aircraft file for the trimmed c172p (``aircraft_text``); ``x_acc`` (given with the
+    IMU's logs) is the accelerometer ahead of the c.g. [m]."""
+    path.write_text(aircraft_text(
+        tr, truth, name="jsbsim-c172p",
+        description=(f"JSBSim c172p trimmed at {tr.airspeed:.2f} m/s, {tr.altitude:.0f} m "
+                     "(tests/independent/jsbsim_flights.py)"),
+        notes=("wing taken rectangular with root chord = JSBSim's mean chord; tail A 4 assumed; l = l_t = htailarm",
+               "CLa_w, CLa_t, Cmq, Cmde, CLde: quasi-steady equivalents of the linearisation "
+               "(docs/JSBSIM_VALIDATION.md)"),
+        throw_deg=THROW_DEG, x_acc=x_acc), encoding="utf-8")
 
 
 @dataclass(frozen=True, kw_only=True)
