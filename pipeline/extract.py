@@ -224,8 +224,11 @@ def short_period_hz(aircraft: Aircraft) -> float:
 def detection_for(aircraft: Aircraft, settings: Settings) -> tuple[DetectionOptions, str]:
     """Detection's options for this aircraft, and what was changed (empty when nothing)."""
     opts = settings.detection
-    period = 1.0 / short_period_hz(aircraft)
-    if not opts.scale_to_aircraft or period <= DETECTION_PERIOD_S:
+    f_sp = short_period_hz(aircraft)
+    if not opts.scale_to_aircraft or not (np.isfinite(f_sp) and f_sp > 0):  # no short period to scale by
+        return opts, ""
+    period = 1.0 / f_sp
+    if period <= DETECTION_PERIOD_S:
         return opts, ""
     factor = period / DETECTION_PERIOD_S
     return opts.slowed(factor), (f"detection's durations stretched {factor:.2g}x for {aircraft.name}'s "
@@ -246,7 +249,7 @@ def _hand_maneuvers(t: np.ndarray, grid: Resampled, windows: Sequence[HandWindow
     without one, ``classify_input`` of the elevator about its trim: the median over the
     window widened by half detection's trim window on each side (mostly trim, as detection's
     running median is; the median of an input alone is not its trim, e.g. for a 3-2-1-1).
-        Returns the windows' maneuvers and the activity found elsewhere, which no record may reach into.
+    Returns the windows' maneuvers and the activity found elsewhere, which no record may reach into.
     """
     marks = [(t0 + w.t_start_s, t0 + w.t_end_s) for w in windows]
     found = detect_maneuvers(t, grid["de"], grid["q"], airspeed=grid.values.get("airspeed"),
