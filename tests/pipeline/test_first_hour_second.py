@@ -1,0 +1,68 @@
+"""Issue 25, a new user's first hour (second round): strict JSON, identify's rejections in its
+JSON, a command list for a missing or mistyped command, one-line errors for bad settings and
+schedulers, a hint when nothing was identified, singular nouns for one."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+from indicial.pipeline.cli import identify as identify_cli
+from indicial.pipeline.cli import main
+
+from ..conftest import SAMPLES
+
+A = SAMPLES / "cruise_a.bin"
+
+
+def strict_loads(text: str):
+    """RFC 8259 JSON only: NaN, Infinity and -Infinity are refused."""
+    def refuse(c):
+        raise ValueError(f"not JSON: {c}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def run_json(argv, capsys):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr().out
+    return code, strict_loads(out)
+
+
+# -- 1. every --json document is strict JSON --------------------------------------------
+
+
+def test_strict_encoder_writes_null_for_nan_and_infinity():
+    import numpy as np
+    from indicial.pipeline.cli.output import dumps
+
+    doc = strict_loads(dumps({"a": float("nan"), "b": [np.float64("inf"), -np.inf], "c": np.float32(1.5),
+                              "d": (np.int64(3), np.bool_(True)), "e": np.array([1.0, np.nan])}))
+    assert doc == {"a": None, "b": [None, None], "c": 1.5, "d": [3, True], "e": [1.0, None]}
+
+
+def test_identify_json_with_nan_altitude_is_strict(capsys, monkeypatch):
+    real = identify_cli.identify_log
+
+    def no_altitude(path, ac, opts=None):  # a log without a barometer: altitude unknown
+        res = real(path, ac, opts)
+        ms = tuple(dataclasses.replace(m, flight={**m.flight, "altitude_m": float("nan")}) for m in res.maneuvers)
+        return dataclasses.replace(res, maneuvers=ms)
+
+    monkeypatch.setattr(identify_cli, "identify_log", no_altitude)
+    code, doc = run_json(["identify", A, "--json", "--model", "steady"], capsys)
+    assert code == 0 and doc["maneuvers"]
+    assert all(m["flight"]["altitude_m"] is None for m in doc["maneuvers"])
+
+
+def test_ensemble_json_of_one_log_is_strict(tmp_path, capsys):
+    code, doc = run_json(["ensemble", A, "--out", tmp_path / "ens", "--json"], capsys)
+    assert code == 0
+    assert "input_dependence_p" in json.dumps(doc)  # NaN with one log's inputs: written as null
+
+
+@pytest.mark.parametrize("cmd", ["inspect", "diagnose"])
+def test_inspect_and_diagnose_json_are_strict(cmd, capsys):
+    code, doc = run_json([cmd, A, "--json"], capsys)
+    assert code in (0, 3) and doc
