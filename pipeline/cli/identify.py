@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     digest = opts.digest(ac)
     if not args.json:
         print(aircraft_line(ac, args.aircraft))
-    maneuvers, rows, failed, duplicates = [], [], [], []
+    maneuvers, rows, failed, duplicates, logs = [], [], [], [], []
     first_with: dict[str, str] = {}  # content hash -> first path with it
     bar = Progress(len(paths), quiet_s=progress.AFTER_S)  # one line per log, once the run has taken a while
     for path in paths:
@@ -84,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"indicial identify: {path}: partial (truncated or damaged); identified up to the damage",
                   file=sys.stderr)
         maneuvers += [{**m.to_dict(path), "partial": res.partial} for m in res.maneuvers]
+        logs.append(log_doc(path, res))
         rows += res.rows(digest)
         if not args.json:
             print_result(path, res)
@@ -97,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
             atomic_write_bytes(out, buf.getvalue())
     if args.json:
         print_json({"maneuvers": maneuvers, "failed": failed, "duplicates": duplicates, "settings_sha": digest,
-                    "aircraft": aircraft_doc(ac, args.aircraft)})
+                    "aircraft": aircraft_doc(ac, args.aircraft), "logs": logs})
     if failed and len(failed) == len(paths):
         return EXIT_USAGE
     return EXIT_PARTIAL if failed else EXIT_OK
@@ -108,6 +109,12 @@ def identify_log(path: str | Path, ac: Aircraft, opts: Settings | None = None) -
     from ..identify import identify_log as identify
 
     return identify(path, ac, opts)
+
+
+def log_doc(path: str, res: LogResult) -> dict[str, object]:
+    """One identified log in the JSON: what the text says of it, the rejections and the log's warnings included."""
+    return {"log": path, "format": res.format, "partial": res.partial, "n_maneuvers": len(res.maneuvers),
+            "rejected": [r.to_dict() for r in res.rejected], "warnings": list(res.warnings)}
 
 
 def aircraft_doc(ac: Aircraft, given: str | None) -> dict[str, object]:

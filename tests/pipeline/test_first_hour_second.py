@@ -66,3 +66,18 @@ def test_ensemble_json_of_one_log_is_strict(tmp_path, capsys):
 def test_inspect_and_diagnose_json_are_strict(cmd, capsys):
     code, doc = run_json([cmd, A, "--json"], capsys)
     assert code in (0, 3) and doc
+
+
+# -- 2. identify --json says per log what was rejected and the log's warnings -----------------
+
+
+def test_identify_json_lists_rejections_and_warnings_per_log(capsys):
+    code, doc = run_json(["identify", A, "--json", "--model", "steady", "--window", "8:12"], capsys)
+    assert code == 0
+    assert {"maneuvers", "failed", "duplicates", "settings_sha", "aircraft"} <= set(doc)  # the keys kept
+    (log,) = doc["logs"]
+    assert log["log"] == str(A) and log["n_maneuvers"] == len(doc["maneuvers"]) == 0
+    (r,) = log["rejected"]
+    assert set(r) == {"index", "t_start_s", "t_end_s", "input", "reason"}
+    assert "no elevator input" in r["reason"] and r["t_start_s"] < r["t_end_s"]
+    assert any("AOA.AOA" in w for w in log["warnings"])
