@@ -60,8 +60,36 @@ def one_line_warnings(command: str) -> None:
     warnings.showwarning = show
 
 
+def command_list(commands: Sequence[Command] = COMMANDS) -> str:
+    """The commands, one a line with its help, for a missing or unknown command."""
+    width = max(len(c.name) for c in commands)
+    return "commands:\n" + "\n".join(f"  {c.name:<{width}}  {c.help}" for c in commands)
+
+
+def no_such_command(argv: Sequence[str], commands: Sequence[Command] = COMMANDS) -> str | None:
+    """The one line of error for a missing or unknown command (a near miss gets "did you mean"), or None."""
+    import difflib
+
+    if not argv:
+        return "a command is needed (`indicial COMMAND --help` for its options)"
+    first = argv[0]
+    names = [c.name for c in commands]
+    if first.startswith("-") or first in names:
+        return None  # options (--version, --help) and known commands are argparse's
+    if first == "help":
+        return "'help' is not a command; `indicial --help` or `indicial COMMAND --help` shows the options"
+    near = difflib.get_close_matches(first, names, n=1)
+    hint = f"; did you mean {near[0]}?" if near else ""
+    return f"unknown command {first!r}{hint}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    error = no_such_command(argv)
+    if error:
+        print(f"indicial: {error}\n{command_list()}", file=sys.stderr)
+        return EXIT_USAGE
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

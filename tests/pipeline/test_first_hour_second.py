@@ -81,3 +81,25 @@ def test_identify_json_lists_rejections_and_warnings_per_log(capsys):
     assert set(r) == {"index", "t_start_s", "t_end_s", "input", "reason"}
     assert "no elevator input" in r["reason"] and r["t_start_s"] < r["t_end_s"]
     assert any("AOA.AOA" in w for w in log["warnings"])
+
+
+# -- 3. no command, `help`, a mistyped command: one line of error, the command list, exit 2 ---
+
+
+@pytest.mark.parametrize("argv, needle", [
+    ([], "a command is needed"),
+    (["help"], "'help' is not a command"),
+    (["inspekt", "x.bin"], "unknown command 'inspekt'; did you mean inspect?"),
+    (["idnetify"], "did you mean identify?"),
+    (["zzzz"], "unknown command 'zzzz'"),
+])
+def test_missing_or_unknown_command_lists_the_commands(argv, needle, capsys):
+    from indicial.pipeline.cli import COMMANDS
+
+    assert main(argv) == 2
+    cap = capsys.readouterr()
+    first, *rest = cap.err.strip().splitlines()
+    assert needle in first and "Traceback" not in cap.err and cap.out == ""
+    assert "did you mean" not in first or argv[0] != "zzzz"
+    listed = [line.split()[0] for line in rest[1:]]
+    assert rest[0] == "commands:" and listed == [c.name for c in COMMANDS]
