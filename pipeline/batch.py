@@ -39,6 +39,10 @@ RECYCLE_AFTER = 200
 LOG_SUFFIXES = (".bin", ".tlog", ".ulg", ".mcap", ".log")
 
 
+class SchedulerError(RuntimeError):
+    """``--scheduler`` cannot be used: Dask is not installed, or no scheduler answers at the address."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class TaskOutcome:
     """What one log gave: rows for the results table, or the reason it failed."""
@@ -389,8 +393,13 @@ def _dask(tasks: Sequence[tuple], address: str, on_done: OnDone) -> None:
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise RuntimeError("--scheduler needs dask.distributed: pip install 'indicial[dask]'") from None
-    with Client(address, timeout="20s") as client:
+        raise SchedulerError("--scheduler needs the dask extra: pip install 'indicial[dask]'") from None
+    try:
+        client = Client(address, timeout="20s")
+    except (ValueError, TypeError, OSError, TimeoutError) as exc:  # a malformed address, nobody listening there
+        raise SchedulerError(f"cannot reach the scheduler at {address}: {' '.join(str(exc).split())}; "
+                             "give the address of a running Dask scheduler, e.g. tcp://127.0.0.1:8786") from None
+    with client:
         futures = {client.submit(_run_task, *args, pure=False): args for args in tasks}
         for fut in as_completed(futures):
             args = futures[fut]

@@ -242,6 +242,9 @@ class EstimatorOptions:
             raise SettingsError(f"timing={list(self.timing)!r}: timing parameters are {', '.join(TIMING)}")
         if not self.models or any(m not in ("steady", "unsteady") for m in self.models):
             raise SettingsError(f"models={list(self.models)!r} must name steady and/or unsteady")
+        if not self.free:
+            raise SettingsError(f"free=[] must name at least one parameter to fit; parameters are "
+                                f"{', '.join(PARAMETERS)}")
         unknown = [p for p in (*self.free, *dict(self.bounds)) if p not in PARAMETERS]
         if unknown:
             raise SettingsError(f"unknown parameters {unknown}; parameters are {', '.join(PARAMETERS)}")

@@ -34,6 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..batch import SchedulerError
     from ..ensemble import run_ensemble
     from ..settings import SettingsError
 
@@ -46,8 +47,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         result = run_ensemble(paths or args.path, aircraft(args), out, jobs=args.jobs, scheduler=args.scheduler,
                               settings=settings(args, paths))
-    except SettingsError as exc:  # a hand window outside its log, a band above a log's Nyquist frequency
-        raise UsageError(str(exc)) from None
+    except (SettingsError, SchedulerError) as exc:  # a hand window outside its log, a band above a log's
+        raise UsageError(str(exc)) from None  # Nyquist frequency, no Dask or no scheduler at --scheduler
     print(f"{result.n_logs} logs, {result.n_maneuvers} maneuvers; report: {out / 'report.html'}", file=sys.stderr)
     if args.json:
         print_json(result.to_dict())

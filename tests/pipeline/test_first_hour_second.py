@@ -103,3 +103,36 @@ def test_missing_or_unknown_command_lists_the_commands(argv, needle, capsys):
     assert "did you mean" not in first or argv[0] != "zzzz"
     listed = [line.split()[0] for line in rest[1:]]
     assert rest[0] == "commands:" and listed == [c.name for c in COMMANDS]
+
+
+# -- 4. an empty free list, no Dask, a bad scheduler address: one line, exit 2 -----------------
+
+
+def one_line_exit_2(argv, capsys, *needles):
+    assert main([str(a) for a in argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "Traceback" not in err and "internal error" not in err, err
+    for n in needles:
+        assert n in err, (n, err)
+    return err
+
+
+@pytest.mark.parametrize("cmd", ["identify", "diagnose"])
+def test_settings_with_nothing_free_is_one_line(cmd, tmp_path, capsys):
+    s = tmp_path / "s.toml"
+    s.write_text("[estimator]\nfree = []\n")
+    one_line_exit_2([cmd, A, "--settings", s], capsys, str(s), "estimator", "free=[]", "CLa_t")
+
+
+def test_scheduler_without_dask_says_how_to_install(tmp_path, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed raises ImportError
+    one_line_exit_2(["ensemble", A, "--out", tmp_path / "e", "--scheduler", "tcp://127.0.0.1:8786"], capsys,
+                    "--scheduler needs the dask extra: pip install 'indicial[dask]'")
+
+
+def test_scheduler_nonsense_says_it_cannot_be_reached(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    one_line_exit_2(["ensemble", A, "--out", tmp_path / "e", "--scheduler", "nonsense"], capsys,
+                    "cannot reach the scheduler at nonsense:", "tcp://")
