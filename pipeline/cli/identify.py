@@ -22,6 +22,11 @@ if TYPE_CHECKING:
     from ..settings import Settings
 
 
+#: Said on stderr when the logs were read but no maneuver was identified in any (still exit 0).
+NO_MANEUVER_HINT = ("no maneuver identified; try --window START:END, --force, or --band LO:HI; "
+                    "`indicial inspect LOG` lists what was found")
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", nargs="+", help="log files or folders")
     add_aircraft(p)
@@ -99,6 +104,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json({"maneuvers": maneuvers, "failed": failed, "duplicates": duplicates, "settings_sha": digest,
                     "aircraft": aircraft_doc(ac, args.aircraft), "logs": logs})
+    if logs and not maneuvers:  # every log read, none gave a maneuver: say where to go from here
+        print(f"indicial identify: {NO_MANEUVER_HINT}", file=sys.stderr)
     if failed and len(failed) == len(paths):
         return EXIT_USAGE
     return EXIT_PARTIAL if failed else EXIT_OK

@@ -136,3 +136,20 @@ def test_scheduler_nonsense_says_it_cannot_be_reached(tmp_path, capsys):
     pytest.importorskip("distributed")
     one_line_exit_2(["ensemble", A, "--out", tmp_path / "e", "--scheduler", "nonsense"], capsys,
                     "cannot reach the scheduler at nonsense:", "tcp://")
+
+
+# -- 5. identify finding nothing in every log: exit 0 (README) and a hint on stderr -------------
+
+
+def test_identify_with_no_maneuver_gives_a_hint(capsys):
+    assert main(["identify", str(A), "--model", "steady", "--window", "8:12"]) == 0
+    cap = capsys.readouterr()
+    assert "0 maneuvers identified" in cap.out or "0 maneuver" in cap.out
+    hint = [line for line in cap.err.splitlines() if "no maneuver identified" in line]
+    assert hint == ["indicial identify: no maneuver identified; try --window START:END, --force, or --band "
+                    "LO:HI; `indicial inspect LOG` lists what was found"]
+
+
+def test_identify_with_maneuvers_gives_no_hint(capsys):
+    assert main(["identify", str(A), "--model", "steady", "--window", "3:5"]) == 0
+    assert "no maneuver identified" not in capsys.readouterr().err
