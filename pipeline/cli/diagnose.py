@@ -12,7 +12,7 @@ from . import progress
 from .command import Command
 from .errors import EXIT_OK, UsageError
 from .options import add_aircraft, add_fit_options, add_settings, add_topic_map, aircraft, log_paths, settings
-from .output import print_json
+from .output import count, print_json
 
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
 if TYPE_CHECKING:
@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     opts = settings(args, paths)
     ac = with_fixed(aircraft(args), dict(opts.estimator.fixed))
     try:
-        with progress.heartbeat("diagnose", f"fitting the maneuvers of {len(paths)} logs"):
+        with progress.heartbeat("diagnose", f"fitting the maneuvers of {count(len(paths), 'log')}"):
             result = run_diagnose(paths or args.log, ac, base=args.base,
                                   out_dir=Path(args.out) if args.out else None, settings=opts)
     except ValueError as exc:

@@ -11,7 +11,7 @@ from typing import Any
 from .command import Command
 from .errors import EXIT_OK, EXIT_PARTIAL, UsageError
 from .options import add_aircraft, add_fit_options, add_settings, add_topic_map, aircraft, log_paths, settings
-from .output import print_json
+from .output import count, print_json
 
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
 
@@ -49,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
                               settings=settings(args, paths))
     except (SettingsError, SchedulerError) as exc:  # a hand window outside its log, a band above a log's
         raise UsageError(str(exc)) from None  # Nyquist frequency, no Dask or no scheduler at --scheduler
-    print(f"{result.n_logs} logs, {result.n_maneuvers} maneuvers; report: {out / 'report.html'}", file=sys.stderr)
+    print(f"{count(result.n_logs, 'log')}, {count(result.n_maneuvers, 'maneuver')}; report: {out / 'report.html'}",
+          file=sys.stderr)
     if args.json:
         print_json(result.to_dict())
     else:
@@ -72,10 +73,10 @@ def print_flagged(flagged: Mapping[str, Any]) -> None:
     models = ", ".join(f"{m} {n}" for m, n in flagged["by_model"].items())
     why = ", ".join(f"{k} {n}" for k, n in flagged["by_reason"].items())
     if flagged["excluded"]:
-        print(f"flagged: {flagged['n']} fits ({models}) left out of the statistics: {why}; "
+        print(f"flagged: {count(flagged['n'], 'fit')} ({models}) left out of the statistics: {why}; "
               "--keep-flagged keeps them", file=sys.stderr)
     else:
-        print(f"flagged: {flagged['n']} fits ({models}) kept in the statistics (--keep-flagged): {why}",
+        print(f"flagged: {count(flagged['n'], 'fit')} ({models}) kept in the statistics (--keep-flagged): {why}",
               file=sys.stderr)
 
 

@@ -12,7 +12,7 @@ from . import progress
 from .command import Command
 from .errors import EXIT_OK, EXIT_PARTIAL, EXIT_USAGE, UsageError
 from .options import add_aircraft, add_fit_options, add_settings, add_topic_map, aircraft, log_paths, settings
-from .output import print_json
+from .output import count, print_json
 
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
 if TYPE_CHECKING:
@@ -164,7 +164,7 @@ def print_result(path: str, res: LogResult) -> None:
     rejected = f", {len(res.rejected)} rejected" if res.rejected else ""
     partial = " (PARTIAL: truncated or damaged, identified up to the damage)" if res.partial else ""
     hand = " (windows by hand)" if any(m.by_hand for m in res.maneuvers) else ""
-    print(f"{path}: {len(res.maneuvers)} maneuvers identified{rejected}{partial}{hand}")
+    print(f"{path}: {count(len(res.maneuvers), 'maneuver')} identified{rejected}{partial}{hand}")
     if res.maneuvers:
         print("  each parameter: value ± corrected std (Cramer-Rao, corrected for coloured residuals); "
               "fit a/q: 100 (1 - |residual| / |measured|) [%]; J a/q: CIFER's cost of alpha/de and q/de "

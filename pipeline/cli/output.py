@@ -50,3 +50,8 @@ def dumps(doc: Any) -> str:
 
 def print_json(doc: Any) -> None:
     sys.stdout.write(dumps(doc) + "\n")
+
+
+def count(n: int, noun: str) -> str:
+    """``n`` and the noun, singular for one: "1 maneuver", "0 maneuvers", "3 logs"."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"

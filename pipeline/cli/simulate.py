@@ -11,6 +11,7 @@ from . import progress
 from .command import Command
 from .errors import EXIT_OK, UsageError
 from .options import DEFAULT_AIRCRAFT
+from .output import count
 
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
 if TYPE_CHECKING:
@@ -75,14 +76,15 @@ def run_simulate(args: argparse.Namespace) -> int:
         ac = Aircraft.load(args.aircraft or DEFAULT_AIRCRAFT)
         inputs = designed_inputs(args, ac)
         fmt = {"bin": "dataflash", "ulg": "ulog"}.get(args.format, args.format)
-        with progress.heartbeat("simulate", f"simulating {args.repeats} {args.maneuver} maneuvers"):
+        with progress.heartbeat("simulate", f"simulating {count(args.repeats, args.maneuver + ' maneuver')}"):
             entry = simulate_one(ac, args.maneuver, fmt,
                                  Path(args.out), seed=args.seed, effects=effects, repeats=args.repeats,
                                  sigma_w=args.turbulence,
                                  options={"encoding": args.encoding} if args.encoding else None, inputs=inputs)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    print(f"wrote {Path(args.out).parent / entry['file']}: {len(entry['maneuvers'])} {args.maneuver} maneuvers, "
+    made = count(len(entry["maneuvers"]), f"{args.maneuver} maneuver")
+    print(f"wrote {Path(args.out).parent / entry['file']}: {made}, "
           f"{entry['bytes'] / 1e6:.2f} MB, truth {', '.join(f'{k}={v:g}' for k, v in entry['truth'].items() if v)}",
           file=sys.stderr)
     return EXIT_OK

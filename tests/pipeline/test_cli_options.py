@@ -199,7 +199,7 @@ def test_progress_on_stderr_once_work_takes_a_while(tmp_path, capsys, monkeypatc
     assert "indicial: 1/1 cruise_b.tlog: ok" in capsys.readouterr().err
     assert main(["simulate", "--maneuver", "doublet", "--format", "tlog", "--repeats", "1",
                  "--out", str(tmp_path / "s.tlog")]) == 0
-    assert "indicial simulate: simulating 1 doublet maneuvers ... 0 s" in capsys.readouterr().err
+    assert "indicial simulate: simulating 1 doublet maneuver ... 0 s" in capsys.readouterr().err
 
 
 def test_topic_map_naming_a_topic_not_in_the_log(tmp_path, capsys):

@@ -331,4 +331,5 @@ def test_ensemble_json_and_jobs_range(campaign_dir, tmp_path, capsys):
     one_line_exit_2(["ensemble", campaign_dir, "--out", tmp_path / "file"], capsys, "--out", "is a file")
     assert main(["ensemble", str(campaign_dir / "a.tlog"), "--out", str(tmp_path / "o"), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)  # one document and nothing else
-    assert doc == json.loads((tmp_path / "o" / "summary.json").read_text())
+    # stdout is strict JSON (issue 25): summary.json's NaN (a test on too few inputs) is null there
+    assert doc == json.loads((tmp_path / "o" / "summary.json").read_text(), parse_constant=lambda c: None)

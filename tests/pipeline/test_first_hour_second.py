@@ -153,3 +153,37 @@ def test_identify_with_no_maneuver_gives_a_hint(capsys):
 def test_identify_with_maneuvers_gives_no_hint(capsys):
     assert main(["identify", str(A), "--model", "steady", "--window", "3:5"]) == 0
     assert "no maneuver identified" not in capsys.readouterr().err
+
+
+# -- 6. one of a thing is singular in the text outputs ------------------------------------------
+
+
+def test_count_is_singular_for_one():
+    from indicial.pipeline.cli.output import count
+
+    assert [count(n, "log") for n in (0, 1, 2)] == ["0 logs", "1 log", "2 logs"]
+
+
+def test_identify_of_one_maneuver_says_maneuver(capsys):
+    assert main(["identify", str(A), "--model", "steady", "--window", "3:5"]) == 0
+    out = capsys.readouterr().out
+    assert f"{A}: 1 maneuver identified" in out and "1 maneuvers" not in out
+
+
+def test_ensemble_of_one_log_says_log(tmp_path, capsys, monkeypatch):
+    from indicial.pipeline import ensemble as ens
+
+    class One:  # run_ensemble's result, as the summary line reads it
+        n_logs, n_maneuvers, verdicts, duplicates, partial_logs, failed, flagged = 1, 1, {}, (), (), (), {"n": 0}
+
+    monkeypatch.setattr(ens, "run_ensemble", lambda *a, **k: One())
+    assert main(["ensemble", str(A), "--out", str(tmp_path / "e")]) == 0
+    err = capsys.readouterr().err
+    assert "1 log, 1 maneuver; report" in err, err
+
+
+def test_simulate_of_one_maneuver_says_maneuver(tmp_path, capsys):
+    assert main(["simulate", "--aircraft", "paper-table3", "--maneuver", "doublet", "--format", "bin",
+                 "--repeats", "1", "--out", str(tmp_path / "d.bin")]) == 0
+    err = capsys.readouterr().err
+    assert "1 doublet maneuver," in err, err
