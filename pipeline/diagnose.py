@@ -7,7 +7,6 @@ as `identify` finds them), runs the workflow and writes ``DIR/diagnose.json``,
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +21,7 @@ from indicial.model.effects import CANDIDATES
 from . import plots, plots_detect, report_html
 from .batch import atomic_write_set, find_logs
 from .extract import extract_log
+from .json_strict import dumps
 from .settings import Settings
 from .transform import TransformedRecord, transform_record
 
@@ -156,7 +156,7 @@ def write_outputs(dg: Diagnosis, doc: dict[str, Any], items: list, labels: list[
     # figures; a figure this run does not draw is removed rather than left from an earlier run.
     files: dict[str, bytes | None] = {name: None for name in FIGURES}
     files.update(figs)
-    files["diagnose.json"] = json.dumps(doc, indent=2, default=float).encode("utf-8")
+    files["diagnose.json"] = dumps(doc).encode("utf-8")  # strict: NaN as null, a numpy bool as a bool
     files["diagnose.html"] = _html(dg, doc, figs).encode("utf-8")
     atomic_write_set(out, files)
 

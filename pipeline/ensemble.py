@@ -16,12 +16,12 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-import numpy as np
 from indicial.model import Aircraft, FlightCondition, ResponseBasis, evaluate, full_parameters
 
 from . import plots, report_html, report_logs
 from .batch import BatchResult, atomic_write_set, collect_rows, find_logs, load_trace, run_batch
 from .ensemble_stats import flagged_fits, flagged_mask, summarise
+from .json_strict import dumps
 from .results import Rejected
 from .settings import TOOL_VERSION, Settings, SettingsLogError
 
@@ -151,16 +151,8 @@ def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path
     # One set: a run without rows removes the previous run's table and report rather than leave them beside
     # its own summary.
     atomic_write_set(out_dir, {"results.parquet": results, "report.html": report,
-                               "summary.json": json.dumps(summary, indent=2, default=_num).encode("utf-8")})
+                               "summary.json": dumps(summary).encode("utf-8")})
     return result
-
-
-def _num(x: Any) -> Any:
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.bool_):
-        return bool(x)
-    raise TypeError(type(x).__name__)
 
 
 def typical_row(df: Any, settings: Settings) -> Any:

@@ -62,6 +62,16 @@ def test_ensemble_json_of_one_log_is_strict(tmp_path, capsys):
     assert "input_dependence_p" in json.dumps(doc)  # NaN with one log's inputs: written as null
 
 
+def test_files_the_tool_writes_are_strict_json_too(tmp_path, capsys):
+    """summary.json and diagnose.json, not only stdout: a strict parser reads them (they held NaN)."""
+    assert main(["ensemble", str(A), "--out", str(tmp_path / "ens")]) == 0
+    summary = strict_loads((tmp_path / "ens" / "summary.json").read_text())
+    assert summary["parameters"]
+    assert main(["diagnose", str(A), "--out", str(tmp_path / "dg")]) in (0, 3)
+    assert strict_loads((tmp_path / "dg" / "diagnose.json").read_text())
+    capsys.readouterr()
+
+
 @pytest.mark.parametrize("cmd", ["inspect", "diagnose"])
 def test_inspect_and_diagnose_json_are_strict(cmd, capsys):
     code, doc = run_json([cmd, A, "--json"], capsys)
