@@ -13,18 +13,11 @@ from indicial.model.response import PARAMETERS
 from indicial.pipeline.cli import main
 from indicial.synth.campaign import LogSpec, simulate_log
 
-from ..conftest import SAMPLES
+from ..conftest import SAMPLES, one_line_exit_2
 
 LOG = SAMPLES / "cruise_b.tlog"
 
 
-def one_line_exit_2(argv, capsys, *needles):
-    assert main([str(a) for a in argv]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "\n" not in err and "Traceback" not in err and "internal error" not in err, err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
 
 
 def identify_json(argv, capsys):

@@ -8,18 +8,11 @@ import pandas as pd
 import pytest
 from indicial.pipeline.cli import main
 
-from ..conftest import SAMPLES
+from ..conftest import SAMPLES, one_line_exit_2
 
 LOG = SAMPLES / "cruise_b.tlog"  # the manifest's inputs: 3211, doublet, multisine, chirp, 3211, doublet
 
 
-def one_line_exit_2(argv, capsys, *needles):
-    assert main([str(a) for a in argv]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "\n" not in err and "Traceback" not in err and "internal error" not in err, err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
 
 
 @pytest.fixture(scope="module")

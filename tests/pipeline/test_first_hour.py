@@ -10,19 +10,11 @@ import sys
 import pytest
 from indicial.pipeline.cli import main
 
-from ..conftest import ROOT
+from ..conftest import ROOT, one_line_exit_2
 
 PRESET = ROOT / "model" / "presets" / "paper-table3.toml"
 
 
-def one_line_exit_2(argv, capsys, *needles):
-    """Run the CLI: exit 2, a single stderr line with every needle, no traceback; returns the line."""
-    assert main([str(a) for a in argv]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "\n" not in err and "Traceback" not in err and "internal error" not in err, err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
 
 
 # -- 1. campaign files cannot write outside --out ------------------------------------------

@@ -11,7 +11,7 @@ import pytest
 from indicial.pipeline.cli import identify as identify_cli
 from indicial.pipeline.cli import main
 
-from ..conftest import SAMPLES
+from ..conftest import SAMPLES, one_line_exit_2
 
 A = SAMPLES / "cruise_a.bin"
 
@@ -118,13 +118,6 @@ def test_missing_or_unknown_command_lists_the_commands(argv, needle, capsys):
 # -- 4. an empty free list, no Dask, a bad scheduler address: one line, exit 2 -----------------
 
 
-def one_line_exit_2(argv, capsys, *needles):
-    assert main([str(a) for a in argv]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "\n" not in err and "Traceback" not in err and "internal error" not in err, err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
 
 
 @pytest.mark.parametrize("cmd", ["identify", "diagnose"])
