@@ -312,8 +312,9 @@ def test_ctrl_c_at_start_up_is_one_line():
     time.sleep(0.4)  # inside the imports of numpy, scipy and pandas (about 1.3 s), or just after
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
-    # 130, or killed by SIGINT itself (-2: CPython re-raises the signal at exit when the interrupt
-    # landed inside the interpreter's own start-up or import machinery): a shell shows both as $? = 130.
+    # 130, or ended by SIGINT itself (-2): seen once on a fresh clone, the one line printed and the
+    # process then ended by the signal (CPython can re-deliver an interrupt it took during its own
+    # start-up); a shell shows both as $? = 130.
     assert proc.returncode in (130, -signal.SIGINT), (proc.returncode, err)
     assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("indicial")
     assert "interrupted" in err and "finished work is kept" not in err
