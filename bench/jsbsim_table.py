@@ -2,6 +2,7 @@
 
     python -m bench.jsbsim_table            # table, ablations, noise seeds, passes (~3 min)
     python -m bench.jsbsim_table table      # only the table of docs/JSBSIM_VALIDATION.md
+    python -m bench.jsbsim_table nz         # alpha + q against alpha + q + nz (~1 min)
 
 ``table``: tests.independent.jsbsim_flights' logs (seeded noise) through ``indicial identify``
 with the steady model, the steady model + CLq and the unsteady model; per maneuver and pooled
@@ -56,6 +57,24 @@ def _errors(fl: jf.Flights, est: jf.Estimates, kind: str) -> str:
 def table() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         print(jf.table_markdown(jf.make_flights(Path(tmp))))
+
+
+def nz() -> None:
+    """The accelerometer as a third output: the logs with RAW_IMU (``make_flights(imu=True)``), steady
+    + CLq fitted on alpha and q alone and on alpha, q and nz (docs/JSBSIM_VALIDATION.md)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        fl = jf.make_flights(Path(tmp) / "f", imu=True)
+        aq = Path(tmp) / "aq.toml"
+        aq.write_text('[estimator]\noutputs = ["alpha", "q"]\n', encoding="utf-8")
+        fit = ["--model", "steady", "--with", "CLq"]
+        two, three = jf.identify(fl, [*fit, "--settings", str(aq)]), jf.identify(fl, fit)
+        truth = fl.truth.params()
+        print("| maneuver | parameter | truth | alpha + q | alpha + q + nz | std ratio |\n|---|---|---|---|---|---|")
+        for kind in [*fl.logs, "pooled"]:
+            for k in jf.TABLE_PARAMS:
+                (va, sa), (vb, sb) = ((jf.pooled(e, k) if kind == "pooled" else e[kind][k]) for e in (two, three))
+                print(f"| {kind} | {k} | {truth[k]:.3f} | {va:.3f} ± {sa:.3f} ({100 * (va / truth[k] - 1):+.1f} %) | "
+                      f"{vb:.3f} ± {sb:.3f} ({100 * (vb / truth[k] - 1):+.1f} %) | {sb / sa:.2f} |")
 
 
 def ablations() -> None:
@@ -136,7 +155,7 @@ def passes(n: int = 6) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parts = {"table": table, "ablations": ablations, "seeds": seeds, "passes": passes}
+    parts = {"table": table, "nz": nz, "ablations": ablations, "seeds": seeds, "passes": passes}
     names = (argv if argv is not None else sys.argv[1:]) or list(parts)
     for name in names:
         if name not in parts:

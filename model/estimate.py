@@ -455,8 +455,10 @@ class OutputErrorEstimator:
         # is the one given it (the constrained estimate's), not one that lets it cross the limit.
         held = np.array([f in at_limit for f in self.free])
         M_all = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real
-        Jm = Jm * (~held)[None, :, None]
-        M = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real
+        M = M_all
+        if held.any():
+            Jm = Jm * (~held)[None, :, None]
+            M = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real
         g = 2.0 * np.einsum("opk,ok,ok->kp", Jm.conj(), Wk, v).real  # score per frequency
         cov = _pinv_sym(M)
         # Leverage of each frequency, h_k = tr(M_k M^-1): a fitted residual's variance is the

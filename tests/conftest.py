@@ -31,3 +31,17 @@ def one_line_exit_2(argv, capsys, *needles):
     for n in needles:
         assert n in err, (n, err)
     return err
+
+
+def assert_same_topics(fast, ref) -> None:
+    """A fast reader's topics equal the library reference's: names, times, columns, values and dtypes."""
+    import numpy as np
+
+    assert sorted(fast.topics) == sorted(ref.topics)
+    for name, topic in fast.topics.items():
+        other = ref.topics[name]
+        np.testing.assert_array_equal(topic.time_s, other.time_s, err_msg=name)
+        assert sorted(topic.columns) == sorted(other.columns), name
+        for col, values in topic.columns.items():
+            np.testing.assert_array_equal(values, other.columns[col], err_msg=f"{name}.{col}")
+            assert values.dtype == other.columns[col].dtype, f"{name}.{col}"

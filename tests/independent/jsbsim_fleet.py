@@ -34,7 +34,8 @@ from typing import Any, Final
 import numpy as np
 import numpy.typing as npt
 
-from tests.independent.jsbsim_flights import FT, RHO_SL, SLUG, SLUG_FT3, Maneuver, _Writer
+from tests.independent import jsbsim_flights as jf
+from tests.independent.jsbsim_flights import FT, RHO_SL, SLUG_FT3, Maneuver, _Writer
 
 #: JSBSim's integration rate for the fleet. Cmq and Cmde move by under 1 % between 1600 and 3200 Hz
 #: on the c172p (docs/JSBSIM_VALIDATION.md, item 3); the fleet checks M_alpha, M_q, M_de, Z_alpha.
@@ -196,32 +197,16 @@ def elevator_map(fdm: Any) -> ElevatorMap:
 
 
 @dataclass(frozen=True, kw_only=True)
-class Trim:
-    """The trimmed flight condition and the geometry (SI)."""
+class Trim(jf.Trim):
+    """``jsbsim_flights.Trim`` (the trimmed condition and the geometry, SI) with the aircraft's name
+    and its trimmed throttle."""
 
     model: str
-    airspeed: float  # true [m/s]
-    rho: float  # [kg/m^3]
-    alpha: float  # [rad]
-    de: float  # trim surface [rad]
-    mass: float  # [kg]
-    Iy: float  # [kg m^2]
-    S: float  # wing area [m^2]
-    b: float  # span [m]
-    cbar: float  # mean chord [m]
-    S_t: float  # horizontal tail area [m^2]
-    l_t: float  # tail arm [m]
-    altitude: float  # [m]
     throttle: float
 
 
 def trim_of(fdm: Any, model: str) -> Trim:
-    return Trim(model=model, airspeed=fdm["velocities/vt-fps"] * FT, rho=fdm["atmosphere/rho-slugs_ft3"] * SLUG_FT3,
-                alpha=fdm["aero/alpha-rad"], de=fdm["fcs/elevator-pos-rad"], mass=fdm["inertia/mass-slugs"] * SLUG,
-                Iy=fdm["inertia/iyy-slugs_ft2"] * SLUG * FT**2, S=fdm["metrics/Sw-sqft"] * FT**2,
-                b=fdm["metrics/bw-ft"] * FT, cbar=fdm["metrics/cbarw-ft"] * FT, S_t=fdm["metrics/Sh-sqft"] * FT**2,
-                l_t=fdm["metrics/lh-ft"] * FT, altitude=fdm["position/h-sl-ft"] * FT,
-                throttle=fdm["fcs/throttle-pos-norm"])
+    return Trim(**asdict(jf.trim_of(fdm)), model=model, throttle=fdm["fcs/throttle-pos-norm"])
 
 
 def constants(airspeed: float, rho: float, mass: float, Iy: float, S: float, cbar: float) -> tuple[float, float, float]:

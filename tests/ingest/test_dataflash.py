@@ -20,6 +20,8 @@ from indicial.synth.writers.dataflash import write as write_bin
 
 from tests.ingest.flights import small_flight
 
+from ..conftest import assert_same_topics
+
 DEG = np.pi / 180.0
 FMT_LENGTH = 89
 
@@ -79,13 +81,7 @@ def test_fast_read_equals_reference(path: Path, fast: Any) -> None:
     assert sorted(fast.topics) == sorted(ref.topics)
     expected = {"IMU[0]", "IMU[1]", "ATT", "AOA", "RCOU", "ARSP[0]", "BARO[0]", "AETR", "MODE", "SIDS", "SIDD"}
     assert expected <= set(fast.topics)
-    for name, topic in fast.topics.items():
-        other = ref.topics[name]
-        np.testing.assert_array_equal(topic.time_s, other.time_s, err_msg=name)
-        assert sorted(topic.columns) == sorted(other.columns), name
-        for col, values in topic.columns.items():
-            np.testing.assert_array_equal(values, other.columns[col], err_msg=f"{name}.{col}")
-            assert values.dtype == other.columns[col].dtype, f"{name}.{col}"
+    assert_same_topics(fast, ref)
     assert dict(fast.params) == dict(ref.params)
     assert fast.messages == ref.messages
     assert fast.issues == ref.issues == () and not fast.partial and not ref.partial

@@ -18,6 +18,8 @@ from indicial.synth.writers.tlog import write as write_tlog
 from tests.ingest.flights import small_flight
 from tests.ingest.test_dataflash import minimal_flight, with_timeout
 
+from ..conftest import assert_same_topics
+
 WANTED_COUNTS = ("ATTITUDE", "AOA_SSA", "SERVO_OUTPUT_RAW", "VFR_HUD", "HIGHRES_IMU", "SCALED_PRESSURE", "HEARTBEAT")
 
 
@@ -57,13 +59,7 @@ def records(buf: bytes) -> list[tuple[int, int]]:
 def test_fast_read_equals_reference(path: Path, fast: Any) -> None:
     ref = tlog.read_reference(path)
     assert sorted(fast.topics) == sorted(ref.topics) == sorted(WANTED_COUNTS)
-    for name, topic in fast.topics.items():
-        other = ref.topics[name]
-        np.testing.assert_array_equal(topic.time_s, other.time_s, err_msg=name)
-        assert sorted(topic.columns) == sorted(other.columns), name
-        for col, values in topic.columns.items():
-            np.testing.assert_array_equal(values, other.columns[col], err_msg=f"{name}.{col}")
-            assert values.dtype == other.columns[col].dtype, f"{name}.{col}"
+    assert_same_topics(fast, ref)
     assert dict(fast.params) == dict(ref.params) and fast.params["SERVO2_FUNCTION"] == 19
     assert fast.messages == ref.messages
     assert fast.issues == ref.issues == () and not fast.partial

@@ -21,6 +21,8 @@ import numpy as np
 import pytest
 from indicial.ingest.formats.tlog import ADAPTER as tlog
 
+from ..conftest import assert_same_topics
+
 SPAN_S = 120.0
 BOOT_S = 300.0  # vehicle time of the first packet [s since boot]
 UNIX0_US = 1_767_225_600_000_000
@@ -165,13 +167,7 @@ def test_timestamped_types_keep_their_own_clock(case: tuple[str, Path, dict]) ->
 def test_fast_read_equals_reference(case: tuple[str, Path, dict]) -> None:
     _, path, _ = case
     fast, ref = tlog.read(path), tlog.read_reference(path)
-    assert sorted(fast.topics) == sorted(ref.topics)
-    for name, topic in fast.topics.items():
-        other = ref.topics[name]
-        np.testing.assert_array_equal(topic.time_s, other.time_s, err_msg=name)
-        assert sorted(topic.columns) == sorted(other.columns), name
-        for col, values in topic.columns.items():
-            np.testing.assert_array_equal(values, other.columns[col], err_msg=f"{name}.{col}")
+    assert_same_topics(fast, ref)
     assert fast.messages == ref.messages and fast.issues == ref.issues == ()
 
 

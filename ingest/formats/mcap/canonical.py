@@ -27,22 +27,17 @@ def _mapped(name: str, fm: FieldMap) -> Finder:
     return find
 
 
-def _mavros_q(log: FlightLog, elevator: ElevatorSetup) -> Channel | None:
-    t = log.topics.get(MAVROS_IMU)
-    if t is None or "angular_velocity.y" not in t.columns:
-        return None
-    # MAVROS publishes body rates in FLU (y to the left): nose-up pitch rate is -y
-    return Channel(name="q", time_s=t.time_s, values=-np.asarray(t.columns["angular_velocity.y"], float),
-                   unit="rad/s", source=f"{MAVROS_IMU} angular_velocity.y (FLU; q = -y)")
-
-
-def _mavros_nz(log: FlightLog, elevator: ElevatorSetup) -> Channel | None:
-    t = log.topics.get(MAVROS_IMU)
-    if t is None or "linear_acceleration.z" not in t.columns:
-        return None
-    # FLU body (z up): level flight reads +9.81; the canonical FRD specific force is -z
-    return Channel(name="nz", time_s=t.time_s, values=-np.asarray(t.columns["linear_acceleration.z"], float),
-                   unit="m/s^2", source=f"{MAVROS_IMU} linear_acceleration.z (FLU; nz = -z)")
+def _mavros_flu(name: str, field: str, unit: str) -> Finder:
+    """A body-axis channel of MAVROS's imu/data, published in FLU (y left, z up): the canonical FRD
+    value is its negative (nose-up pitch rate is -y; the specific force in level flight, -9.81 m/s^2
+    FRD, reads +9.81 as z)."""
+    def find(log: FlightLog, elevator: ElevatorSetup) -> Channel | None:
+        t = log.topics.get(MAVROS_IMU)
+        if t is None or field not in t.columns:
+            return None
+        return Channel(name=name, time_s=t.time_s, values=-np.asarray(t.columns[field], float), unit=unit,
+                       source=f"{MAVROS_IMU} {field} (FLU; {name} = -{field[-1]})")
+    return find
 
 
 def _mavros_attitude(log: FlightLog, which: Literal["phi", "theta"]) -> Channel | None:
@@ -72,11 +67,11 @@ def _mavros_de(log: FlightLog, elevator: ElevatorSetup) -> Channel | None:
 
 
 _MAVROS_FINDERS: Final[Mapping[str, tuple[Finder, ...]]] = MappingProxyType({
-    "q": (_mavros_q,),
+    "q": (_mavros_flu("q", "angular_velocity.y", "rad/s"),),
     "theta": (lambda log, e: _mavros_attitude(log, "theta"),),
     "phi": (lambda log, e: _mavros_attitude(log, "phi"),),
     "de": (_mavros_de,),
-    "nz": (_mavros_nz,),
+    "nz": (_mavros_flu("nz", "linear_acceleration.z", "m/s^2"),),
 })
 
 
