@@ -11,7 +11,8 @@ failures, else inspect's rejection of the maneuver it found). The first column s
 fit, which estimates the elevator's delay tau_de beside the parameters (the servo output is logged
 at the autopilot's loop, the surface follows it 10-40 ms later); the second holds it at 0
 (``--fix tau_de=0``, the fit before issue 23). Then the coverage: how often the truth of Cmq, Cmde,
-CLa and CLde lies within 2 corrected std of the estimate.
+CLa and CLde lies within 2 corrected std of the estimate, over every fit and over the sound fits (no
+flag, not model-inadequate: issue 23 item 3).
 """
 
 from __future__ import annotations
@@ -44,6 +45,12 @@ def _estimate(o: fleet.Outcome, name: str) -> tuple[float, float] | None:
     return float(item["value"]), float(item["std_corrected"])
 
 
+def _sound(o: fleet.Outcome) -> bool:
+    """Whether the fit is neither flagged nor model-inadequate: the fits whose error bars promise anything."""
+    (res,) = next(m for m in o.doc["maneuvers"] if m.get("models"))["models"].values()
+    return not res.get("flags")
+
+
 def _truth(t: fleet.Truth, name: str) -> float:
     return t.CLa_tot if name == "CLa" else float(getattr(t, name))
 
@@ -60,7 +67,7 @@ def run(names: list[str]) -> str:
     rows: list[str] = []
     reasons: list[str] = []
     counts = {label: [0, 0] for label in FITS}
-    covered = {label: {p: [0, 0] for p in COVERED} for label in FITS}
+    covered = {label: {p: [0, 0] for p in COVERED} for label in (*FITS, *(f"{k}, sound fits" for k in FITS))}
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
             plane = fleet.BY_NAME[name]
@@ -84,9 +91,10 @@ def run(names: list[str]) -> str:
                     counts[label][1] += o.identified
                     for p in COVERED:
                         est = _estimate(o, p)
-                        if est is not None:
-                            covered[label][p][0] += 1
-                            covered[label][p][1] += abs(est[0] - _truth(t, p)) <= 2.0 * est[1]
+                        for into in (label, f"{label}, sound fits") if est is not None and _sound(o) else (label,):
+                            if est is not None:
+                                covered[into][p][0] += 1
+                                covered[into][p][1] += abs(est[0] - _truth(t, p)) <= 2.0 * est[1]
                 status = "identified" if outs["steady"].identified else "rejected"
                 rows.append(f"| {name} | {kind} | {variant} | {fmt} | {status} | {_cells(outs['steady'], truth)} | "
                             f"{_cells(outs['steady, tau_de = 0'], truth)} |")
@@ -107,7 +115,9 @@ def run(names: list[str]) -> str:
     return "\n".join(["### The aircraft (truth: JSBSim's linearisation at trim)", "", *head, "",
                       "### Identified against the truth (percent; '-' nothing identified)", "", *summary, "",
                       *table, "", "### Coverage: the truth within 2 corrected std (CLa: the derived total lift slope)",
-                      "", *cover, "", "### Why nothing was identified (steady)", "", *(reasons or ["- (none)"])])
+                      "", "Every identified fit, and the sound fits only: neither flagged nor model-inadequate "
+                      "(a residual above the noise the data hold: the error bars assume it is not).", "", *cover, "",
+                      "### Why nothing was identified (steady)", "", *(reasons or ["- (none)"])])
 
 
 #: Task-4 study: why the J3Cub's M_alpha stays low and the T37 doublet high with input_delay. Each

@@ -36,7 +36,7 @@ import numpy.typing as npt
 from .aircraft import Aircraft
 from .derived import Derived, derive
 from .effects import PARAM_BOUNDS
-from .fit_quality import cifer_cost, maneuver_cifer_cost, sign_problems, whiteness
+from .fit_quality import adequacy, cifer_cost, maneuver_cifer_cost, sign_problems, whiteness
 from .measurements import FrequencyResponseLike, ManeuverData, response_pair
 from .response import (
     ALL_OUTPUTS,
@@ -91,7 +91,9 @@ class Estimate:
     ``model.fit_quality``); ``whiteness`` each output's whiteness test of the residuals
     (``{"Q", "dof", "p", "lines"}``; empty for a fit to a measured frequency response, whose
     smoothed spectra correlate neighbouring lines by construction); ``wrong_sign`` the free
-    parameters whose sign a conventional aircraft cannot have, one line each;
+    parameters whose sign a conventional aircraft cannot have, one line each; ``adequacy`` each
+    output's residual against the noise the data hold (``model.fit_quality.adequacy``; empty where not
+    tested), ``inadequate`` the outputs where the model misses more than noise;
     ``predicted`` what the geometry predicts for a free parameter that has such a prior (CLq:
     ``Aircraft.predicted_CLq``), to show beside the fitted value; ``derived`` the dimensional
     derivatives and short period at the fit's flight condition (``model.derived``), filled by the
@@ -123,6 +125,13 @@ class Estimate:
     wrong_sign: tuple[str, ...] = ()
     outputs: tuple[str, ...] = OUTPUTS
     nz_residuals: npt.NDArray[np.complex128] | None = None
+    adequacy: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+
+    @property
+    def inadequate(self) -> tuple[str, ...]:
+        """The outputs whose residual is significantly above the noise (``adequacy``): the model misses
+        something these data hold, and the error bars, which assume it does not, do not hold."""
+        return tuple(o for o, a in self.adequacy.items() if not a["adequate"])
 
     def __repr__(self) -> str:  # the values with their corrected std, not the arrays
         vals = ", ".join(f"{k}={v:.4g}±{self.std_corrected[k]:.2g}" for k, v in self.params.items())
@@ -134,8 +143,9 @@ class Estimate:
     def __post_init__(self) -> None:
         for name in ("params", "std", "std_corrected", "fit_percent", "settings", "predicted", "cifer_cost_outputs"):
             object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
-        object.__setattr__(self, "whiteness", MappingProxyType({k: MappingProxyType(dict(v))
-                                                                for k, v in self.whiteness.items()}))
+        for name in ("whiteness", "adequacy"):
+            object.__setattr__(self, name, MappingProxyType({k: MappingProxyType(dict(v))
+                                                             for k, v in getattr(self, name).items()}))
         object.__setattr__(self, "wrong_sign", tuple(self.wrong_sign))
         object.__setattr__(self, "outputs", tuple(self.outputs))
         for name in ("covariance", "covariance_corrected", "residuals", "omega", "nz_residuals"):
@@ -167,6 +177,7 @@ class Estimate:
             "derived": self.derived.to_dict() if self.derived is not None else None,
             "cifer_cost_outputs": dict(self.cifer_cost_outputs),
             "whiteness": {k: dict(v) for k, v in self.whiteness.items()}, "wrong_sign": list(self.wrong_sign),
+            "adequacy": {k: {**v, "adequate": bool(v["adequate"])} for k, v in self.adequacy.items()},
             "outputs": list(self.outputs), "noise_psd": dict(zip(self.outputs, self.noise_psd)),
         }
 
@@ -208,9 +219,10 @@ class OutputErrorEstimator:
         Physical bounds per parameter [its unit]; default ``BOUNDS``. Parameters left out
         keep the default bounds.
     whiteness : bool
-        Whether each fit carries the whiteness test of its residuals (``Estimate.whiteness``;
-        default True). Its reference draws cost some 0.2 s a fit: a search that refits a model
-        a hundred times for its parameters alone (diagnose, detectability, design) turns it off.
+        Whether each fit carries the whiteness test of its residuals (``Estimate.whiteness``) and
+        the residual against the noise (``Estimate.adequacy``; default True). Their reference draws
+        cost some 0.2 s a fit: a search that refits a model a hundred times for its parameters alone
+        (diagnose, detectability, design) turns them off.
     """
 
     def __init__(self, aircraft: Aircraft, *, model: ModelName = "steady", free: Sequence[str] = PAPER_FOUR,
@@ -494,8 +506,11 @@ class OutputErrorEstimator:
         if coherence is None and not np.all(U == 1.0):
             J_out = maneuver_cifer_cost(Y, U, resp.H, seg)
             white = whiteness(v, U, seg, jacobian=Jm, weights=Wk) if self.test_whiteness else {}
+            adequate = (adequacy(v, U, basis.omega, seg, outputs=outputs, jacobian=Jm, weights=Wk)
+                        if self.test_whiteness else {})
         else:
             J_out, white = dict(zip(OUTPUTS, map(float, cifer_cost(Y / U, resp.H, coherence)))), {}
+            adequate = {}
         est = Estimate(
             model=self.model, params=dict(zip(self.free, map(float, theta))), covariance=cov,
             covariance_corrected=cov_c, std=dict(zip(self.free, map(float, std))),
@@ -503,6 +518,7 @@ class OutputErrorEstimator:
             residuals=v[:2], omega=basis.omega, noise_psd=tuple(float(x) for x in S[:, 0]), fit_percent=fitp,
             outputs=outputs, nz_residuals=v[outputs.index("nz")] if "nz" in outputs else None,
             cifer_cost=float(np.mean(list(J_out.values()))), cifer_cost_outputs=J_out, whiteness=white,
+            adequacy=adequate,
             wrong_sign=sign_problems(dict(zip(self.free, map(float, theta))), self.aircraft.nominal()),
             iterations=iterations, converged=converged,
             message=message, on_bound=on_bound, at_limit=at_limit, predicted=predicted_values(self.aircraft, self.free),

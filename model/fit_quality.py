@@ -1,4 +1,5 @@
-"""How well a fit fits: CIFER's cost per output, a whiteness test of the residuals, a sign check.
+"""How well a fit fits: CIFER's cost per output, a whiteness test of the residuals, the residual
+against the noise (adequacy), a sign check.
 
 CIFER's cost (Tischler and Remple, *Aircraft and Rotorcraft System Identification*, ch. 11)
 compares the model's frequency response T_c with the measured one T_m of each output (alpha/de,
@@ -52,6 +53,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.stats import chi2
 
+from .noise import noise_spectrum
 from .response import OUTPUTS
 
 #: Lines of the Daniell window that estimates one record's response and coherence [-].
@@ -245,3 +247,108 @@ def sign_problems(params: Mapping[str, float], nominal: Mapping[str, float]) -> 
         if bad and np.isfinite(value):
             out.append(f"{name} {value:+.3g} has the wrong sign ({why})")
     return tuple(out)
+
+
+# --- adequacy: the residual against the noise the data hold -----------------------------------------
+
+#: A band whose residual is above this many times the noise, and significantly so, is a misfit the
+#: model does not explain: the diagnosis's own rule (``model.diagnose.Diagnosis.adequate_within``).
+ADEQUATE_WITHIN: Final = 1.5
+#: Log-spaced bands of the fit's frequencies in which the residual is weighed against the noise [-].
+ADEQUACY_BANDS: Final = 3
+#: Reference residuals behind a fit's adequacy, drawn in batches of ``ADEQUACY_BATCH`` up to
+#: ``ADEQUACY_DRAWS`` (its p-value's resolution is 1 / (draws + 1), 0.00025) and only while a band above
+#: ``ADEQUATE_WITHIN`` is undecided: the first batch gives every band's reference mean [-].
+ADEQUACY_BATCH: Final = 400
+ADEQUACY_DRAWS: Final = 4000
+
+
+def adequacy(v: npt.ArrayLike, U: npt.ArrayLike, omega: npt.ArrayLike, seg: npt.ArrayLike | None = None, *,
+             outputs: tuple[str, ...] = OUTPUTS, jacobian: npt.ArrayLike | None = None,
+             weights: npt.ArrayLike | None = None, alpha: float = 0.01) -> dict[str, dict[str, float]]:
+    """Each output's residual against the noise the data hold, as the discrepancy workflow measures it.
+
+    The noise density S_hat is the local polynomial estimate of the residuals themselves
+    (``model.noise.noise_spectrum``): a smooth model error is taken up by the local polynomial and left
+    out of it, noise is not. Per output and per ``ADEQUACY_BANDS`` log-spaced band of the fit's lines,
+    X = sum |v|^2 / S_hat. Its distribution for a model that explains all but the noise comes from
+    reference residuals: independent circular noise of the fit's own weights, passed through the fit's
+    projection (``jacobian``, as ``whiteness`` does, for the parameters take noise out where they are
+    informed, which lowers S_hat around those lines) and through the same S_hat. ``band_misfit`` is X
+    over its reference mean (1 = noise only); ``p`` matches g chi^2(h) to the reference mean and variance
+    (Satterthwaite); ``adequate`` is 0 where a band is above ``ADEQUATE_WITHIN`` x the noise and
+    significant at ``alpha`` / (bands x outputs). Reported per output: the most significant band above
+    the threshold, else the highest, and ``misfit`` over the whole fit.
+
+    Returns ``{output: {"misfit", "band_lo_hz", "band_hi_hz", "band_misfit", "p", "adequate"}}``; empty when
+    a maneuver has too few lines for a local noise estimate.
+    """
+    v = np.atleast_2d(np.asarray(v, dtype=complex))
+    U = np.asarray(U, dtype=complex)
+    w = np.asarray(omega, dtype=float)
+    seg = np.zeros(w.size, dtype=int) if seg is None else np.asarray(seg)
+    n_out, n = v.shape
+    segments = [np.flatnonzero(seg == k) for k in np.unique(seg)]
+    if any(idx.size < 9 for idx in segments):  # the local polynomial needs 2R + 1 > 6 lines
+        return {}
+    sw = np.ones(v.shape) if weights is None else np.sqrt(np.broadcast_to(np.asarray(weights, float), v.shape))
+    basis = None
+    if jacobian is not None:  # what the fit's parameters take out of noise (weighted, real-stacked)
+        A = np.asarray(jacobian) * sw[:, None, :]
+        R = np.concatenate([A.real.transpose(0, 2, 1).reshape(-1, A.shape[1]),
+                            A.imag.transpose(0, 2, 1).reshape(-1, A.shape[1])])
+        basis, _ = np.linalg.qr(R[:, np.linalg.norm(R, axis=0) > 0])  # a parameter held at a limit: none
+
+    def ratios(x: np.ndarray) -> np.ndarray:
+        """|x|^2 / S_hat per line, S_hat the local estimate of x itself per maneuver; x (rows, n)."""
+        out = np.empty(x.shape)
+        for idx in segments:
+            out[:, idx] = np.abs(x[:, idx]) ** 2 / np.maximum(noise_spectrum(U[idx], x[:, idx]), 1e-300)
+        return out
+
+    rng = np.random.default_rng(20241224)  # fixed: the same verdict on every run
+
+    def reference(b: int) -> np.ndarray:
+        """(b, outputs, n) ratios of reference residuals: circular noise of the fit's weights, projected."""
+        eps = (rng.standard_normal((b, n_out, n)) + 1j * rng.standard_normal((b, n_out, n))) / np.sqrt(2.0)
+        if basis is not None:
+            flat = np.concatenate([eps.real.reshape(b, -1), eps.imag.reshape(b, -1)], axis=1)
+            flat -= (flat @ basis) @ basis.T
+            eps = (flat[:, :n_out * n] + 1j * flat[:, n_out * n:]).reshape(b, n_out, n)
+        return ratios((eps / sw[None]).reshape(b * n_out, n)).reshape(b, n_out, n)
+
+    edges = np.geomspace(max(float(w.min()), 1e-9), float(w.max()) * (1 + 1e-9), ADEQUACY_BANDS + 1)
+    sels = [s for s in ((w >= lo) & (w < hi) for lo, hi in zip(edges[:-1], edges[1:]))]
+    level = alpha / (ADEQUACY_BANDS * n_out)
+    obs = ratios(v)
+    X = np.array([[np.sum(obs[j, s]) for s in sels] for j in range(n_out)])  # (outputs, bands)
+    ref = reference(ADEQUACY_BATCH)
+    mean = np.array([[np.mean(np.sum(ref[:, j, s], axis=1)) if s.any() else np.nan for s in sels]
+                     for j in range(n_out)])
+    misfit = X / mean
+    exceed = np.array([[np.sum(np.sum(ref[:, j, s], axis=1) >= X[j, b]) for b, s in enumerate(sels)]
+                       for j in range(n_out)], dtype=float)
+    drawn = ADEQUACY_BATCH
+    # More draws only where a band is above the threshold and its Monte Carlo p-value is undecided:
+    # neither below the level yet nor clearly above it (20 exceedances, as ``whiteness`` stops).
+    while drawn < ADEQUACY_DRAWS:
+        p_mc = (1.0 + exceed) / (1.0 + drawn)
+        open_ = (misfit > ADEQUATE_WITHIN) & (p_mc >= level) & (exceed < STOP_AFTER_EXCEED)
+        if not open_.any():
+            break
+        ref = reference(ADEQUACY_BATCH)
+        drawn += ADEQUACY_BATCH
+        for j, b in zip(*np.nonzero(open_)):
+            exceed[j, b] += np.sum(np.sum(ref[:, j, sels[b]], axis=1) >= X[j, b])
+    p = (1.0 + exceed) / (1.0 + drawn)
+    out: dict[str, dict[str, float]] = {}
+    for j, name in enumerate(outputs):
+        ok = [b for b in range(len(sels)) if sels[b].any()]
+        over = [b for b in ok if misfit[j, b] > ADEQUATE_WITHIN]  # the most significant above the threshold
+        b = min(over, key=lambda k: p[j, k]) if over else max(ok, key=lambda k: misfit[j, k])
+        whole = float(np.sum(obs[j]) / np.nansum(mean[j]))
+        bad = misfit[j, b] > ADEQUATE_WITHIN and p[j, b] < level
+        out[name] = {"misfit": whole, "band_lo_hz": float(edges[b] / (2 * np.pi)),
+                     "band_hi_hz": float(edges[b + 1] / (2 * np.pi)), "band_misfit": float(misfit[j, b]),
+                     "p": float(p[j, b]), "adequate": float(not bad)}
+    return out

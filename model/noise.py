@@ -222,3 +222,66 @@ def _simulated_factor(n: int, R: int, order_h: int, order_t: int, size: int) -> 
     sim = 1 + diff
     sim.flags.writeable = False  # cached: shared by every caller
     return sim
+
+
+# --- the noise-only reference: what a misfit of pure noise looks like against S_hat -------------------
+
+#: Replicate-lines of the noise-only simulation of one maneuver (replicates x lines): c to about
+#: 0.3 % per line on a 25-line grid (8192 replicates), 1 % on a 400-line one (1000; 512 at the fewest).
+_SIM_SIZE = 400_000
+
+
+def noise_only(U: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """(c, cum) for pure noise on the grid of input spectrum U, S_hat = ``noise_spectrum`` of the noise itself.
+
+    c per line is E[|v|^2 / S_hat] for noise v of density S: the weights 1 / (c S_hat) give a misfit of 1 in
+    expectation (``model.diagnose``'s docstring). cum (replicates, n + 1) holds the cumulative sums over lines
+    of |v|^2 / (c S_hat) per replicate: the noise-only distribution of any contiguous band's statistic.
+
+    Simulated, since S_hat is a running median of overlapping local fits that share lines with v, and over
+    this maneuver's own input: the local fits' columns are r^i U, and a smooth input spectrum (a doublet's)
+    lowers c by 1-2 % from a white one's. E|v|^2 = 1 exactly, so 1 + E[|v|^2 (1 / S_hat - 1)] is c with the
+    scatter of |v|^2 itself taken out.
+    """
+    U = np.ascontiguousarray(U, dtype=complex)
+    return _noise_only(U.tobytes())
+
+
+@functools.lru_cache(maxsize=32)
+def _noise_only(u_bytes: bytes) -> tuple[np.ndarray, np.ndarray]:
+    U = np.frombuffer(u_bytes, dtype=complex)
+    n = U.size
+    replicates = int(np.clip(_SIM_SIZE // max(n, 1), 512, 8192))
+    rng = np.random.default_rng(20240611)  # fixed: the same factors in every run
+    v = (rng.standard_normal((replicates, n)) + 1j * rng.standard_normal((replicates, n))) / np.sqrt(2)
+    e = np.abs(v) ** 2
+    r = e / noise_spectrum(U, v)
+    c = 1.0 + (r - e).mean(axis=0)
+    cum = np.zeros((replicates, n + 1))
+    np.cumsum(r / c, axis=1, out=cum[:, 1:])
+    for a in (c, cum):
+        a.flags.writeable = False  # cached: shared by every caller
+    return c, cum
+
+
+def band_variance(U: npt.ArrayLike, lines: np.ndarray) -> float:
+    """Variance under noise only of sum |v|^2 / (c S_hat) over the contiguous ``lines`` of U's grid."""
+    cum = noise_only(U)[1]
+    return float(np.var(cum[:, lines[-1] + 1] - cum[:, lines[0]]))
+
+
+def noise_weights(U: npt.ArrayLike, residuals: npt.ArrayLike) -> np.ndarray:
+    """The noise density each line's misfit is measured against: ``noise_spectrum`` of the residuals times
+    ``noise_only``'s c (so that the exact model on pure noise has misfit 1 in expectation)."""
+    return np.maximum(noise_spectrum(U, residuals) * noise_only(U)[0][None, :], 1e-300)
+
+
+def band_p(chi2: float, dof: int, var: float) -> float:
+    """P(statistic >= chi2) under noise only, for a statistic of mean ``dof`` and variance ``var``.
+
+    With a known noise density it would be chi^2(dof) (variance 2 dof); against S_hat its variance
+    differs (S_hat shares lines with v), so it is matched by its first two moments with g chi^2(h),
+    g = var / (2 dof), h = 2 dof^2 / var (Satterthwaite).
+    """
+    g = var / (2.0 * dof) if var > 0 else 1.0
+    return float(stats.chi2.sf(chi2 / g, dof / g))

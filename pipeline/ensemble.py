@@ -131,7 +131,8 @@ def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path
              if len(df) else {"parameters": {}, "verdicts": {}})
     est = settings.estimator
     flagged = flagged_fits(df, keep=ens.keep_flagged, min_fit_percent=est.min_fit_percent,
-                           max_cifer_cost=est.max_cifer_cost, whiteness_alpha=est.whiteness_alpha)
+                           max_cifer_cost=est.max_cifer_cost, whiteness_alpha=est.whiteness_alpha,
+                           adequacy_alpha=est.adequacy_alpha)
     first_model = settings.estimator.models[0]
     typ = typical_row(df, settings)
     result = EnsembleResult(

@@ -126,10 +126,13 @@ def flagged_mask(df: pd.DataFrame) -> pd.Series:
 
 
 def flagged_fits(df: pd.DataFrame, *, keep: bool, min_fit_percent: float, max_cifer_cost: float = 100.0,
-                 whiteness_alpha: float = 0.001) -> dict[str, Any]:
+                 whiteness_alpha: float = 0.001, adequacy_alpha: float = 0.0) -> dict[str, Any]:
     """How many fits are flagged, per model and per reason (the text before a flag's colon: "on a
     bound", "CIFER cost", "residuals not white", "implausible sign", ...), and which; ``excluded``
-    says whether the statistics left them out; the thresholds the rules used beside them."""
+    says whether the statistics left them out; the thresholds the rules used beside them.
+
+    ``inadequate`` counts the fits flagged "model inadequate" per model (``results.CAUTIONS``): they
+    stay in the statistics (a caution, not a failed fit) and are counted apart."""
     mask = flagged_mask(df) if len(df) else pd.Series(dtype=bool)
     bad = df[mask] if len(df) else df
     reasons: dict[str, int] = {}
@@ -141,9 +144,15 @@ def flagged_fits(df: pd.DataFrame, *, keep: bool, min_fit_percent: float, max_ci
             reasons[kind] = reasons.get(kind, 0) + 1
         fits.append({"log": str(r["log"]), "index": int(r["index"]), "model": str(r["model"]), "flags": flags})
     by_model = {str(m): int(n) for m, n in bad.groupby("model").size().items()} if len(bad) else {}
+    inadequate: dict[str, int] = {}
+    if len(df) and "model_inadequate" in df:
+        kept = df[~mask]  # of the fits the statistics use
+        inadequate = {str(m): int(g["model_inadequate"].astype(bool).sum()) for m, g in kept.groupby("model")}
     return {"excluded": not keep, "min_fit_percent": min_fit_percent, "max_cifer_cost": max_cifer_cost,
-            "whiteness_alpha": whiteness_alpha, "n": len(fits), "by_model": by_model,
-            "by_reason": reasons, "fits": fits}
+            "whiteness_alpha": whiteness_alpha, "adequacy_alpha": adequacy_alpha, "n": len(fits),
+            "by_model": by_model, "by_reason": reasons, "fits": fits,
+            "inadequate": {m: n for m, n in inadequate.items() if n},
+            "used": {str(m): int(n) for m, n in df[~mask].groupby("model").size().items()} if len(df) else {}}
 
 
 def summarise(df: pd.DataFrame, params: Sequence[str], *, alpha: float = ALPHA, ratio_level: float = 0.95,

@@ -153,6 +153,13 @@ def _flagged_intro(flagged: Mapping[str, Any]) -> str:
                  + "; or when a fitted Cmq is positive, a lift slope not positive or Cmde of the other sign "
                    "than the aircraft file's")
     rule += "."
+    inadequate = flagged.get("inadequate") or {}
+    if inadequate:
+        used = flagged.get("used") or {}
+        rule += (" Model inadequate (kept in the statistics, not a failed fit): "
+                 + ", ".join(f"{m} {n} of {used.get(m, n)}" for m, n in inadequate.items())
+                 + " fits used have a residual above the noise the data hold ([estimator] adequacy_alpha), so their"
+                 " own error bars do not hold; problem 2 above measures by how much.")
     n = int(flagged.get("n", 0))
     if not n:
         return rule + " No fit was flagged."

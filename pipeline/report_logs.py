@@ -64,6 +64,9 @@ def log_rows(df: Any, batch: BatchResult, settings: Settings) -> list[LogRow]:
         flagged = int(mine["flagged"].astype(bool).sum()) if len(mine) and "flagged" in mine else 0
         if flagged:
             notes.append(f"{flagged} flagged fit{'s' * (flagged != 1)} ({last})")
+        inadequate = int(mine["model_inadequate"].astype(bool).sum()) if len(mine) and "model_inadequate" in mine else 0
+        if inadequate:
+            notes.append(f"{inadequate} model-inadequate fit{'s' * (inadequate != 1)} ({last}; kept in the statistics)")
         if o.warnings:
             notes.append(f"{len(o.warnings)} warning{'s' * (len(o.warnings) != 1)}")
         out.append(LogRow(
@@ -112,9 +115,9 @@ def maneuver_figures(df: Any, batch: BatchResult, settings: Settings,
                  f"into the log) — {fits}")
         # Said where the numbers are shown, not only in the table; one line for models flagged alike.
         by_flags: dict[str, list[str]] = {}
-        for m, f in _flags(df, r).items():
-            by_flags.setdefault(f, []).append(m)
-        marks = [f"FLAGGED ({', '.join(ms)}): {f}" for f, ms in by_flags.items()]
+        for m, (f, excluded) in _flags(df, r).items():
+            by_flags.setdefault(("FLAGGED" if excluded else "caution", f), []).append(m)
+        marks = [f"{head} ({', '.join(ms)}): {f}" for (head, f), ms in by_flags.items()]
         if "warnings" in r and str(r["warnings"] or ""):
             marks.append(f"warnings: {r['warnings']}")
         filled = float(r["filled_fraction"]) if "filled_fraction" in r else 0.0
@@ -127,12 +130,16 @@ def maneuver_figures(df: Any, batch: BatchResult, settings: Settings,
     return figs, left
 
 
-def _flags(df: Any, r: Any) -> dict[str, str]:
-    """model -> its fit's flags for the maneuver of row R, for the models whose fit is flagged."""
+def _flags(df: Any, r: Any) -> dict[str, tuple[str, bool]]:
+    """model -> (its fit's flags, whether the statistics leave it out) for the maneuver of row R, for the
+    models whose fit is flagged or carries a caution (model inadequate)."""
     if "flagged" not in df:
         return {}
-    m = df[(df["log"] == r["log"]) & (df["index"] == r["index"]) & df["flagged"].astype(bool)]
-    return {str(x["model"]): str(x.get("flags", "") or "flagged") for _, x in m.iterrows()}
+    marked = df["flagged"].astype(bool)
+    if "model_inadequate" in df:
+        marked = marked | df["model_inadequate"].astype(bool)
+    m = df[(df["log"] == r["log"]) & (df["index"] == r["index"]) & marked]
+    return {str(x["model"]): (str(x.get("flags", "") or "flagged"), bool(x["flagged"])) for _, x in m.iterrows()}
 
 
 def _pct(df: Any, r: Any, model: str, out: str) -> str:

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 from indicial.model import Estimate, ManeuverData
+from indicial.model.fit_quality import ADEQUACY_BANDS, ADEQUATE_WITHIN
 
 from .history import TimeHistory
 from .settings import TOOL_VERSION, Settings
@@ -67,8 +68,20 @@ def filled_text(fraction: float) -> str:
 FLAG_KINDS = ("on a bound", "not converged", "fit below", "CIFER cost", "residuals not white", "implausible sign")
 
 
+#: Flags that say how far a fit's error bars can be trusted, not that the fit failed: shown wherever the
+#: fit's numbers appear, but the fit stays in the ensemble's statistics, whose problem 2 (the ensemble
+#: scatter against the reported error bars) is the measure of how far they are off. Leaving the steady
+#: fits that the unsteady truth makes inadequate out of the ensemble would hide the paper's own problem.
+CAUTIONS: tuple[str, ...] = ("model inadequate",)
+
+
+def is_caution(flag: str) -> bool:
+    """Whether a flag (``fit_flags``'s line) is a caution (``CAUTIONS``), not a failed fit."""
+    return flag.split(":")[0] in CAUTIONS
+
+
 def fit_flags(e: Estimate, min_fit_percent: float, *, max_cifer_cost: float = 100.0,
-              whiteness_alpha: float = 0.001) -> tuple[str, ...]:
+              whiteness_alpha: float = 0.001, adequacy_alpha: float = 0.01) -> tuple[str, ...]:
     """Why a fit is not to be trusted as it stands, one line per rule with its threshold; empty
     for a sound fit:
 
@@ -77,6 +90,10 @@ def fit_flags(e: Estimate, min_fit_percent: float, *, max_cifer_cost: float = 10
       100 (CIFER's guideline)");
     - the residuals of alpha or q not white at level ``whiteness_alpha`` ("residuals not
       white: q p 2e-05 < 0.001 (structure the model misses)"; 0 turns the rule off);
+    - the residual of an output, in one band of its frequencies, above 1.5 x the noise the data hold
+      and significantly so at ``adequacy_alpha`` over the bands and outputs ("model inadequate: q
+      1.14-2.45 Hz at 2.5 x the noise (p 2e-07 < 0.0011): the model misses what the data hold, so its
+      error bars do not hold"; 0 turns the rule off);
     - a free parameter whose sign a conventional aircraft cannot have ("implausible sign: Cmq
       +3.6 has the wrong sign (pitch damping is negative)").
     """
@@ -94,6 +111,13 @@ def fit_flags(e: Estimate, min_fit_percent: float, *, max_cifer_cost: float = 10
                 if w["p"] < whiteness_alpha]  # NaN (too few lines to test) is not a flag
     if coloured:
         flags.append(f"residuals not white: {', '.join(coloured)} (structure the model misses)")
+    level = adequacy_alpha / (ADEQUACY_BANDS * max(len(e.adequacy), 1))
+    above = [f"{k} {a['band_lo_hz']:.2f}-{a['band_hi_hz']:.2f} Hz at {a['band_misfit']:.3g} x the noise "
+             f"(p {a['p']:.2g} < {level:.2g})" for k, a in e.adequacy.items()
+             if a["band_misfit"] > ADEQUATE_WITHIN and a["p"] < level]
+    if above:
+        flags.append(f"model inadequate: {', '.join(above)}: the model misses what the data hold, so its "
+                     "error bars do not hold")
     if e.wrong_sign:
         flags.append(f"implausible sign: {'; '.join(e.wrong_sign)}")
     return tuple(flags)
@@ -101,18 +125,23 @@ def fit_flags(e: Estimate, min_fit_percent: float, *, max_cifer_cost: float = 10
 
 def flags_for(e: Estimate, settings: Settings) -> tuple[str, ...]:
     """``fit_flags`` with the settings' thresholds (``[estimator]`` min_fit_percent, max_cifer_cost,
-    whiteness_alpha)."""
+    whiteness_alpha, adequacy_alpha)."""
     o = settings.estimator
-    return fit_flags(e, o.min_fit_percent, max_cifer_cost=o.max_cifer_cost, whiteness_alpha=o.whiteness_alpha)
+    return fit_flags(e, o.min_fit_percent, max_cifer_cost=o.max_cifer_cost, whiteness_alpha=o.whiteness_alpha,
+                     adequacy_alpha=o.adequacy_alpha)
 
 
 def quality_columns(e: Estimate) -> dict[str, float]:
-    """The fit-quality numbers of one fit as flat columns: ``cifer_cost_alpha``/``_q`` and
-    ``whiteness_p_alpha``/``_q`` (NaN where not computed)."""
+    """The fit-quality numbers of one fit as flat columns: ``cifer_cost_alpha``/``_q``,
+    ``whiteness_p_alpha``/``_q`` and ``noise_misfit_alpha``/``_q``/``_nz`` (the worst band's residual
+    over the noise, ``Estimate.adequacy``) with its ``adequacy_p_...`` (NaN where not computed)."""
     out: dict[str, float] = {}
     for k in ("alpha", "q"):
         out[f"cifer_cost_{k}"] = float(e.cifer_cost_outputs.get(k, float("nan")))
         out[f"whiteness_p_{k}"] = float(e.whiteness.get(k, {}).get("p", float("nan")))
+    for k in ("alpha", "q", "nz"):
+        out[f"noise_misfit_{k}"] = float(e.adequacy.get(k, {}).get("band_misfit", float("nan")))
+        out[f"adequacy_p_{k}"] = float(e.adequacy.get(k, {}).get("p", float("nan")))
     return out
 
 
@@ -167,9 +196,11 @@ class ManeuverResult:
                            "noise_psd": dict(zip(e.outputs, map(float, e.noise_psd))),
                            "cifer_cost": e.cifer_cost, "cifer_cost_outputs": dict(e.cifer_cost_outputs),
                            "whiteness": {k: dict(w) for k, w in e.whiteness.items()},
+                           "adequacy": {k: {**a, "adequate": bool(a["adequate"])} for k, a in e.adequacy.items()},
                            "wrong_sign": list(e.wrong_sign), "message": e.message, "on_bound": list(e.on_bound),
                            "at_limit": list(e.at_limit),
-                           "flagged": bool(self.flags[m]), "flags": list(self.flags[m])}
+                           "flagged": any(not is_caution(f) for f in self.flags[m]),
+                           "model_inadequate": any(is_caution(f) for f in self.flags[m]), "flags": list(self.flags[m])}
                        for m, e in self.estimates.items()},
         }
 
@@ -268,7 +299,8 @@ class LogResult:
                     "warnings": "; ".join(m.warnings),
                     "model": model, "converged": e.converged, "on_bound": ",".join(e.on_bound),
                     "at_limit": ",".join(e.at_limit),
-                    "flagged": bool(m.flags[model]), "flags": "; ".join(m.flags[model]),
+                    "flagged": any(not is_caution(f) for f in m.flags[model]), "flags": "; ".join(m.flags[model]),
+                    "model_inadequate": any(is_caution(f) for f in m.flags[model]),
                     "cost": e.cost, "cifer_cost": e.cifer_cost, **quality_columns(e),
                     "fit_alpha_pct": e.fit_percent["alpha"], "fit_q_pct": e.fit_percent["q"],
                     "fit_nz_pct": e.fit_percent.get("nz", float("nan")), "outputs": ",".join(e.outputs),

@@ -209,6 +209,12 @@ class EstimatorOptions:
         A fit whose residuals of alpha or q fail the whiteness test (``Estimate.whiteness``)
         at this level (p below it) is flagged: structure the model misses. Each output is
         tested, so a sound fit is flagged at about twice this rate [-]; 0 turns it off.
+    adequacy_alpha : float
+        A fit is flagged ``model inadequate`` where an output's residual, in one of three bands
+        of its frequencies, lies above 1.5 x the noise the data hold (``Estimate.adequacy``, the
+        discrepancy workflow's measure) and significantly so at this level (Bonferroni over the
+        bands and outputs): the model misses what the data hold, so its error bars, which
+        assume it does not, do not hold [-]; 0 turns it off.
     outputs : tuple of str
         The outputs identify and ensemble fit where the log has them: alpha and q always, and
         ``"nz"``, the accelerometer's normal specific force (``model.response``), where the log
@@ -229,6 +235,7 @@ class EstimatorOptions:
     timing: tuple[str, ...] = ("tau_de",)
     max_cifer_cost: float = 100.0
     whiteness_alpha: float = 0.001
+    adequacy_alpha: float = 0.01
     outputs: tuple[str, ...] = ("alpha", "q", "nz")
 
     def __post_init__(self) -> None:
@@ -275,6 +282,8 @@ class EstimatorOptions:
             raise SettingsError(f"max_cifer_cost={self.max_cifer_cost!r} must be positive (100: CIFER's guideline)")
         if not 0 <= self.whiteness_alpha < 1:
             raise SettingsError(f"whiteness_alpha={self.whiteness_alpha!r} must lie in [0, 1) (0: no whiteness flag)")
+        if not 0 <= self.adequacy_alpha < 1:
+            raise SettingsError(f"adequacy_alpha={self.adequacy_alpha!r} must lie in [0, 1) (0: no adequacy flag)")
 
     @property
     def fitted(self) -> tuple[str, ...]:

@@ -159,7 +159,7 @@ def check_out(out: str | None) -> Path | None:
 def print_result(path: str, res: LogResult) -> None:
     from indicial.model.derived import QUASI_STEADY_NOTE, summary_lines
 
-    from ..results import filled_text
+    from ..results import filled_text, is_caution
 
     rejected = f", {len(res.rejected)} rejected" if res.rejected else ""
     partial = " (PARTIAL: truncated or damaged, identified up to the damage)" if res.partial else ""
@@ -180,8 +180,9 @@ def print_result(path: str, res: LogResult) -> None:
               f"band {m.band_hz[0]:.2f}-{m.band_hz[1]:.2f} Hz  U {m.flight['airspeed_mps']:.1f} m/s")
         for model, e in m.estimates.items():
             vals = "  ".join(f"{k} {v:8.3f} ±{e.std_corrected[k]:.3f}" for k, v in e.params.items())
-            flags = [_shout(f) for f in m.flags.get(model, ())]
+            flags = [_shout(f) for f in m.flags.get(model, ()) if not is_caution(f)]
             flag = f"  [FLAGGED: {'; '.join(flags)}]" if flags else ""
+            flag += "".join(f"  [{f}]" for f in m.flags.get(model, ()) if is_caution(f))
             print(f"     {model:<8} {vals}  fit a {e.fit_percent['alpha']:.0f}% q {e.fit_percent['q']:.0f}%"
                   f"{_quality(e)}{flag}")
             if e.derived is not None:

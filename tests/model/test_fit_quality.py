@@ -115,3 +115,48 @@ def test_the_sign_rule():
     assert sign_problems({"Cmde": -0.4}, {"Cmde": 2.0})  # a file with the other convention
     assert sign_problems({"CLa_t": -0.1}, nominal)
     assert sign_problems({"Cmq": -20.0, "Cmde": -3.0, "CLa_t": 2.9, "CLde": -5.0}, nominal) == ()
+
+
+def test_adequacy_holds_its_level_on_fits_of_the_exact_model(ac):
+    """200 seeds, unsteady truth fitted with the unsteady model, white noise: the residual sits at the
+    noise (misfit about 1) and the rule (a band above 1.5 x the noise at p < 0.01 / 6) flags about 1 %
+    of the fits (2 expected; 6 or more has probability 0.5 % at 1 %). Seen: 3 of the first 100 seeds,
+    5 of 300. A chi-square matched to the reference's mean and variance (the diagnosis's band p-value)
+    flagged 7 of 100: |v|^2 / S_hat has a heavier tail than any chi-square."""
+    truth = full_parameters(ac, "unsteady")
+    est = OutputErrorEstimator(ac, model="unsteady")
+    fits = [est.fit(simulated(ac, "3211", truth=truth, seed=s)) for s in range(200)]
+    misfit = np.array([[a["misfit"] for a in e.adequacy.values()] for e in fits])
+    assert 0.9 <= np.median(misfit) <= 1.1
+    assert sum(bool(e.inadequate) for e in fits) <= 5
+
+
+@pytest.mark.parametrize("kind", ["3211", "chirp"])
+def test_adequacy_finds_what_the_model_misses(ac, kind):
+    """Unsteady truth at high signal to noise: the steady model misses it by many times the noise
+    (inadequate on every seed), the unsteady model does not; a 50 ms input delay the unsteady model
+    lacks is found as well. The measure is the residual against the noise the data hold, not against
+    the residual's own level: a fit's noise estimate from its own residual (the estimator's weights)
+    would call every fit adequate."""
+    truth = full_parameters(ac, "unsteady")
+    delayed = full_parameters(ac, "unsteady", {"tau_de": 0.05})
+    for s in range(3):
+        d = simulated(ac, kind, truth=truth, seed=s, snr=10)
+        steady = OutputErrorEstimator(ac, model="steady").fit(d)
+        assert steady.inadequate and max(a["band_misfit"] for a in steady.adequacy.values()) > 3
+        unsteady = OutputErrorEstimator(ac, model="unsteady").fit(d)
+        assert not unsteady.inadequate
+        late = OutputErrorEstimator(ac, model="unsteady").fit(simulated(ac, kind, truth=delayed, seed=s, snr=10))
+        assert late.inadequate
+
+
+def test_adequacy_is_left_out_where_the_fit_quality_tests_are(ac):
+    """A search's refits (whiteness=False) carry neither test; the flag reads the estimate's own numbers."""
+    from indicial.pipeline.results import fit_flags
+
+    d = simulated(ac, "3211", truth=full_parameters(ac, "unsteady"), seed=1, snr=10)
+    assert OutputErrorEstimator(ac, model="steady", whiteness=False).fit(d).adequacy == {}
+    e = OutputErrorEstimator(ac, model="steady").fit(d)
+    (flag,) = [f for f in fit_flags(e, 50.0) if f.startswith("model inadequate")]
+    assert "x the noise" in flag and "Hz" in flag
+    assert not [f for f in fit_flags(e, 50.0, adequacy_alpha=0.0) if f.startswith("model inadequate")]
