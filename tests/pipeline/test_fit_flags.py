@@ -83,3 +83,26 @@ def test_settings_file_keys(tmp_path):
     p.write_text("[estimator]\nmax_cifer_cost = 150.0\nwhiteness_alpha = 0.0\n")
     s = Settings.from_toml(p)
     assert s.estimator.max_cifer_cost == 150.0 and s.estimator.whiteness_alpha == 0.0
+
+
+def test_model_inadequate_is_a_caution_kept_in_the_statistics():
+    """cruise_a.bin (unsteady truth): the steady model misses the unsteady lift by more than the noise
+    (nz above 1 Hz), so its fits are marked model inadequate; the unsteady model, the truth, on most
+    maneuvers is not. The mark is in the text's flags, the JSON and the row, and it does not make the
+    row 'flagged': the ensemble keeps the fit and counts it apart."""
+    res = identify_log(SAMPLES / "cruise_a.bin", Aircraft.preset("paper-table3"), Settings())
+    steady = [m for m in res.maneuvers if m.estimates["steady"].inadequate]
+    unsteady = [m for m in res.maneuvers if m.estimates["unsteady"].inadequate]
+    assert len(steady) >= 3 and len(unsteady) <= 1, (len(steady), len(unsteady))
+    m = steady[0]
+    (flag,) = [f for f in m.flags["steady"] if f.startswith("model inadequate")]
+    assert "x the noise" in flag and "error bars do not hold" in flag
+    doc = m.to_dict("cruise_a.bin")["models"]["steady"]
+    assert doc["model_inadequate"] and not doc["flagged"] and doc["adequacy"]
+    assert any(not a["adequate"] for a in doc["adequacy"].values())
+    rows = [r for r in res.rows("x") if r["index"] == m.index and r["model"] == "steady"]
+    assert rows[0]["model_inadequate"] and not rows[0]["flagged"] and rows[0]["noise_misfit_nz"] > 1.5
+    df = pd.DataFrame(res.rows("x"))
+    f = flagged_fits(df, keep=False, min_fit_percent=50.0, adequacy_alpha=0.01)
+    assert f["inadequate"]["steady"] == len(steady) and f["used"]["steady"] == len(res.maneuvers)
+    assert "model inadequate" not in f["by_reason"]
