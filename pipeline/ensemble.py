@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -185,7 +186,10 @@ def typical_maneuver_figures(df: Any, batch: BatchResult, aircraft: Aircraft,
     ac = aircraft.with_flight(FlightCondition(airspeed=float(row["airspeed_mps"]), rho=float(row["rho_kgm3"])))
     basis = ResponseBasis(omega=m.omega, aircraft=ac)
     fixed = dict(settings.estimator.fixed)  # the values --fix held, as the fit used them
-    params = {r["model"]: {**fixed, **{k: float(r[f"{k}_value"]) for k in settings.estimator.fitted}}
+    est = settings.estimator
+    estimated = (*est.fitted, *est.lift_terms)  # the lift terms where the fit had nz (their columns)
+    params = {r["model"]: {**fixed, **{k: float(r[f"{k}_value"]) for k in estimated
+                                       if f"{k}_value" in r and math.isfinite(float(r[f"{k}_value"]))}}
               for _, r in rows.iterrows()}
     fitted = {k: evaluate(basis, full_parameters(ac, k, params[k])).H for k in m.residuals}  # type: ignore[arg-type]
     title = f"{row['log']} maneuver {m.index} ({row['input']}, {row['t_start_s']:.1f}-{row['t_end_s']:.1f} s)"

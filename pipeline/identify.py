@@ -22,10 +22,12 @@ from .transform import TransformedRecord, transform_record
 FIT_CHANNELS = ("alpha", "q", "de")
 
 
-def estimator(aircraft: Aircraft, model: ModelName, settings: Settings) -> OutputErrorEstimator:
-    """The output-error estimator the settings describe, for one model at one flight condition."""
+def estimator(aircraft: Aircraft, model: ModelName, settings: Settings,
+              outputs: Sequence[str] = ("alpha", "q")) -> OutputErrorEstimator:
+    """The output-error estimator the settings describe, for one model at one flight condition and data
+    carrying ``outputs`` (nz frees the settings' lift terms: ``EstimatorOptions.fitted_for``)."""
     opts = settings.estimator
-    return OutputErrorEstimator(aircraft, model=model, free=opts.fitted, fixed=dict(opts.fixed),
+    return OutputErrorEstimator(aircraft, model=model, free=opts.fitted_for(outputs), fixed=dict(opts.fixed),
                                 bounds=opts.bounds_dict, outputs=opts.outputs,
                                 max_iter=opts.max_iter, tol=opts.tol, correction_lags=opts.correction_lags,
                                 noise_passes=opts.noise_passes)
@@ -34,7 +36,7 @@ def estimator(aircraft: Aircraft, model: ModelName, settings: Settings) -> Outpu
 def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -> ManeuverResult:
     """Every model of the settings fitted to one transformed record."""
     ac = rec.aircraft_at(aircraft)
-    estimators = {mod: estimator(ac, mod, settings) for mod in settings.estimator.models}
+    estimators = {mod: estimator(ac, mod, settings, rec.data.outputs) for mod in settings.estimator.models}
     estimates: dict[str, Estimate] = {mod: est.fit(rec.data) for mod, est in estimators.items()}
     r = rec.record
     # Each model's whole parameter set as its fit used it: the estimator's base (nominal and fixed

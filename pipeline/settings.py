@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -56,6 +57,8 @@ BoundsItems = tuple[tuple[str, tuple[float, float]], ...]
 ModelName = Literal["steady", "unsteady"]
 #: The timing parameters ``EstimatorOptions.timing`` may name (delays of the input and the sensors).
 TIMING = ("tau_de", "tau_alpha", "tau_q")
+#: The lift terms ``EstimatorOptions.lift_terms`` may name (those the accelerometer's nz pins).
+LIFT_TERMS = ("CLq", "CLadot")
 TrimMode = Literal["endpoints", "mean", "linear"]
 Interpolation = Literal["linear", "pchip", "makima", "cubic"]
 
@@ -221,6 +224,14 @@ class EstimatorOptions:
         holds it at a rate the band allows (the rule of alpha and q). Each is weighted by its
         own noise density. ``["alpha", "q"]`` fits as before nz was added; diagnose and design
         stay on alpha and q.
+    lift_terms : tuple of str
+        Lift terms estimated beside ``fitted`` where the fit has nz: the accelerometer measures
+        the lift itself, which pins them, where alpha alone leaves them to trade with CLde. By
+        default CLq, the tail's lift due to pitch rate (0 in the paper's Eq. 18; a light
+        aircraft's is 3-8): held at 0, it leaves CLde 40-60 % low on JSBSim's c172p (whose CLq is
+        5.5; fitted: 6.2 +- 1.0 from a 3211, and CLde within its error bar). Where nz is not
+        fitted they stay at the paper's 0 (alpha alone gives CLq +- 6). A term free or fixed
+        already keeps that role; ``lift_terms = []`` turns it off.
     """
 
     models: tuple[ModelName, ...] = ("steady", "unsteady")
@@ -237,6 +248,7 @@ class EstimatorOptions:
     whiteness_alpha: float = 0.001
     adequacy_alpha: float = 0.01
     outputs: tuple[str, ...] = ("alpha", "q", "nz")
+    lift_terms: tuple[str, ...] = ("CLq",)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "models", tuple(self.models))
@@ -245,6 +257,9 @@ class EstimatorOptions:
             raise SettingsError(f"outputs={list(self.outputs)!r} must hold alpha and q, and may add nz")
         object.__setattr__(self, "free", tuple(self.free))
         object.__setattr__(self, "timing", tuple(self.timing))
+        object.__setattr__(self, "lift_terms", tuple(self.lift_terms))
+        if any(p not in LIFT_TERMS for p in self.lift_terms):
+            raise SettingsError(f"lift_terms={list(self.lift_terms)!r}: lift terms are {', '.join(LIFT_TERMS)}")
         if any(p not in TIMING for p in self.timing):
             raise SettingsError(f"timing={list(self.timing)!r}: timing parameters are {', '.join(TIMING)}")
         if not self.models or any(m not in ("steady", "unsteady") for m in self.models):
@@ -291,6 +306,14 @@ class EstimatorOptions:
         neither free already nor fixed."""
         fixed = dict(self.fixed)
         return self.free + tuple(p for p in self.timing if p not in self.free and p not in fixed)
+
+    def fitted_for(self, outputs: Sequence[str]) -> tuple[str, ...]:
+        """What a fit to these outputs estimates: ``fitted``, and the ``lift_terms`` (neither free nor
+        fixed) where nz is among them and among the settings' outputs."""
+        if "nz" not in outputs or "nz" not in self.outputs:
+            return self.fitted
+        fixed = dict(self.fixed)
+        return self.fitted + tuple(p for p in self.lift_terms if p not in self.fitted and p not in fixed)
 
     @property
     def bounds_dict(self) -> dict[str, tuple[float, float]]:

@@ -32,8 +32,10 @@ def test_free_fix_and_band_reach_the_fit(capsys, tmp_path):
     base = identify_json([LOG], capsys)
     doc = identify_json([LOG, "--free", "CLa_t,Cmq", "--free", "Cmde", "--band", "0.3:1.5"], capsys)
     for m in doc["maneuvers"]:
-        # --free names the aerodynamic parameters; the timing (tau_de) is estimated beside them unless fixed
-        assert set(m["models"]["steady"]["params"]) == {"CLa_t", "Cmq", "Cmde", "tau_de"}
+        # --free names the aerodynamic parameters; the timing (tau_de) is estimated beside them unless
+        # fixed, and CLq where the fit has the accelerometer's nz ([estimator] lift_terms)
+        fit = m["models"]["steady"]
+        assert set(fit["params"]) == {"CLa_t", "Cmq", "Cmde", "tau_de"} | ({"CLq"} if "nz" in fit["outputs"] else set())
         lo, hi = m["band_hz"]
         assert 0.3 <= lo < hi <= 1.5
     assert doc["settings_sha"] != base["settings_sha"]

@@ -18,6 +18,11 @@ def test_identify_shows_the_predicted_CLq_beside_the_fitted_one():
     assert "predicted" not in doc["CLde"]
     row = res.rows("digest")[0]
     assert row["CLq_predicted"] == pytest.approx(aircraft.predicted_CLq)
-    # a fit without CLq carries no prior column
-    plain = identify_log(SAMPLES / "cruise_a.bin", aircraft, Settings(estimator=EstimatorOptions(models=("steady",))))
+    # a fit without CLq carries no prior column; with the accelerometer's nz the default fit frees CLq
+    # ([estimator] lift_terms) and shows the prior too
+    plain = identify_log(SAMPLES / "cruise_a.bin", aircraft,
+                         Settings(estimator=EstimatorOptions(models=("steady",), lift_terms=())))
     assert "CLq_predicted" not in plain.rows("digest")[0]
+    default = identify_log(SAMPLES / "cruise_a.bin", aircraft, Settings(estimator=EstimatorOptions(models=("steady",))))
+    assert "nz" in default.maneuvers[0].estimates["steady"].outputs
+    assert default.rows("digest")[0]["CLq_predicted"] == pytest.approx(aircraft.predicted_CLq)

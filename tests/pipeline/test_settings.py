@@ -44,6 +44,8 @@ def _other(value: typing.Any, hint: typing.Any, name: str) -> typing.Any:
         return ("unsteady",)
     if name == "timing":  # no timing estimated
         return ()
+    if name == "lift_terms":  # no lift term freed by nz
+        return ()
     if name == "outputs":  # alpha and q without the accelerometer
         return ("alpha", "q")
     if name == "fixed":  # --fix: a parameter that is not free, held at a value inside its bounds
