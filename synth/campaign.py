@@ -21,7 +21,7 @@ from indicial.model import Aircraft, FlightCondition, FlightPlan, full_parameter
 
 from .checks import check_effect, check_relative, check_repeats, check_sigma_w, confined
 from .flights import designs_for, pwm_quantised, servo_for, to_flight
-from .writers import write_log
+from .writers import write_log, writer_options
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -60,7 +60,14 @@ def simulate_log(aircraft: Aircraft, spec: LogSpec, out: Path) -> dict[str, Any]
                        band_hz=designs[0].band_hz if designs else (0.1, 2.0))
     path = confined(out, spec.file, "file")
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_log(flight, path, fmt, **spec.options)
+    try:
+        write_log(flight, path, fmt, **spec.options)
+    except ValueError as exc:  # a writer option's value (e.g. an MCAP encoding it does not know)
+        raise ValueError(f"{spec.file}: {exc}") from None
+    except TypeError as exc:  # an option whose default is None takes any kind of value until the writer uses it
+        if not spec.options:
+            raise
+        raise ValueError(f"{spec.file}: options {dict(spec.options)!r}: a value of the wrong kind ({exc})") from None
     return {
         "file": spec.file, "format": fmt, "seed": spec.seed, "aircraft": aircraft.name,
         "effects": dict(spec.effects), "sigma_w_mps": spec.sigma_w, "airspeed_mps": aircraft.flight.airspeed,
@@ -147,8 +154,42 @@ def _log_spec(path: Path, i: int, log: Any) -> LogSpec:
     options = log.get("options", {})
     if not isinstance(options, dict):
         raise ValueError(f"{where}: options = {options!r}: must be a table of writer options")
+    fmt = SUFFIXES.get(Path(file).suffix.lower())
+    if fmt is None:
+        raise ValueError(f"{where}: file = {file!r}: the suffix must be one of {', '.join(SUFFIXES)}")
+    allowed = writer_options(fmt)
+    for key, value in options.items():
+        if key not in allowed:
+            raise ValueError(f"{where}: options.{key}: not an option of the {fmt} writer ({file}); "
+                             f"its options are {', '.join(allowed)}")
+        if not _like(value, allowed[key]):
+            raise ValueError(f"{where}: options.{key} = {value!r}: must be {_kind(allowed[key])} "
+                             f"(the {fmt} writer's default is {allowed[key]!r})")
     return LogSpec(file=file, maneuvers=tuple(maneuvers), effects=checked, sigma_w=num.get("sigma_w", 0.5),
                    seed=seed, airspeed=num.get("airspeed"), options=dict(options))
+
+
+def _kind(default: object) -> str:
+    if isinstance(default, bool):
+        return "true or false"
+    if isinstance(default, (int, float)):
+        return "a number"
+    if isinstance(default, str):
+        return "a string"
+    return "a list of numbers" if isinstance(default, tuple) else "a value"
+
+
+def _like(value: object, default: object) -> bool:
+    """A TOML value of the kind of a writer option's default (None: any kind; the writer checks it)."""
+    if default is None:
+        return True
+    if isinstance(default, bool) or isinstance(value, bool):
+        return isinstance(value, bool) and isinstance(default, bool)
+    if isinstance(default, (int, float)):
+        return isinstance(value, (int, float))
+    if isinstance(default, tuple):
+        return isinstance(value, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    return isinstance(value, type(default))
 
 
 def run_campaign(path: Path, out: Path, *, command: str) -> Path:

@@ -8,6 +8,7 @@ One module per format, each with ``write(flight, path, **options)``; imported la
 from __future__ import annotations
 
 import importlib
+import inspect
 from pathlib import Path
 from typing import Final
 
@@ -17,6 +18,14 @@ from ..truth import SimulatedFlight
 
 #: the formats with a writer (``writers/<name>.py``)
 WRITERS: Final = ("dataflash", "tlog", "ulog", "mcap")
+
+
+def writer_options(fmt: str) -> dict[str, object]:
+    """The keyword options of ``fmt``'s writer (``write(flight, path, *, OPTION=DEFAULT)``), in its order."""
+    if fmt not in WRITERS:
+        raise ValueError(f"format={fmt!r}; formats are {', '.join(WRITERS)}")
+    write = importlib.import_module(f".{fmt}", __package__).write
+    return {name: p.default for name, p in inspect.signature(write).parameters.items() if p.kind is p.KEYWORD_ONLY}
 
 
 def write_log(flight: SimulatedFlight, path: str | Path, fmt: str | None = None, **options: object) -> Path:

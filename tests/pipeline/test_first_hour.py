@@ -56,12 +56,26 @@ def test_campaign_file_through_a_symlink_out_of_out_is_refused(tmp_path, capsys)
      ("effects.input_delay", "-0.05", "[0, 0.5] s")),
     ('[[log]]\nfile = "a.bin"\nmaneuvers = ["doublet"]\nsigma_w = 50\n', ("sigma_w", "50", "[0, 10] m/s")),
     ('[[log]]\nfile = "a.bin"\nmaneuver = ["doublet"]\n', ("unknown key 'maneuver'", "maneuvers")),
+    # issue 25: the README's options = { encoding = "json" } on a .bin was a TypeError (exit 1)
+    ('[[log]]\nfile = "a.bin"\nmaneuvers = ["doublet"]\noptions = { encoding = "json" }\n',
+     ("options.encoding", "dataflash writer", "aoa, ekf, wind_ned")),
+    ('[[log]]\nfile = "a.mcap"\nmaneuvers = ["doublet"]\noptions = { encodng = "json" }\n',
+     ("options.encodng", "mcap writer", "encoding")),
+    ('[[log]]\nfile = "a.tlog"\nmaneuvers = ["doublet"]\noptions = { aoa = 1 }\n',
+     ("options.aoa = 1", "true or false")),
+    ('[[log]]\nfile = "a.txt"\nmaneuvers = ["doublet"]\n', ("file = 'a.txt'", ".mcap, .ulg")),
 ])
 def test_bad_campaign_file(body, needles, tmp_path, capsys):
     camp = tmp_path / "c.toml"
     camp.write_text(body)
     one_line_exit_2(["campaign", camp, "--out", tmp_path / "out"], capsys, "c.toml", *needles)
     assert not (tmp_path / "out").exists()
+
+
+def test_bad_writer_option_value_names_the_file(tmp_path, capsys):
+    camp = tmp_path / "c.toml"
+    camp.write_text('[[log]]\nfile = "a.mcap"\nmaneuvers = ["doublet"]\noptions = { encoding = "xml" }\n')
+    one_line_exit_2(["campaign", camp, "--out", tmp_path / "out"], capsys, "a.mcap", "encoding='xml'", "ros2")
 
 
 @pytest.mark.parametrize("extra, needles", [
