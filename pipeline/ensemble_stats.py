@@ -29,7 +29,7 @@ left out and why.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, Final, cast
 
 import numpy as np
@@ -108,6 +108,7 @@ def parameter_stats(df: pd.DataFrame, param: str, *, ratio_level: float = 0.95,
                     for b, g in pd.Series(v).groupby(groups)}
     return {
         "n": n, "mean": float(np.mean(v)), "std": sd,
+        "not_tested": _untested(n, sc, by_condition, by_input, p_hom, ratio_c, p_in),
         "mean_reported_std": rep, "mean_reported_std_corrected": rep_c,
         "ratio": ratio, "ratio_ci": list(ratio_ci(ratio, n, ratio_level)),
         "ratio_corrected": ratio_c, "ratio_corrected_ci": list(ratio_ci(ratio_c, n, ratio_level)),
@@ -115,6 +116,27 @@ def parameter_stats(df: pd.DataFrame, param: str, *, ratio_level: float = 0.95,
         "input_dependence_F": F, "input_dependence_p": p_in,
         "by_input": by_input, "by_condition": by_condition,
     }
+
+
+def _untested(n: int, stds: np.ndarray, by_condition: Mapping[Any, Any], by_input: Mapping[Any, Any], p_hom: float,
+              ratio: float, p_in: float) -> dict[str, str]:
+    """Why each problem that could not be tested was not (problem key -> reason); tested ones are absent."""
+    def counts(groups: Mapping[Any, Any]) -> str:
+        return ", ".join(f"{k} n = {g['n']}" for k, g in groups.items())
+
+    few = f"{n} estimate{'s' * (n != 1)}, a test needs 2 or more"
+    no_std = "no finite error bars" if not np.isfinite(stds).any() else ""
+    out: dict[str, str] = {}
+    if not np.isfinite(p_hom):
+        out["1_scatter_under_similar_conditions"] = (
+            few if n < 2 else no_std or f"no airspeed group holds 2 or more estimates ({counts(by_condition)})")
+    if not np.isfinite(ratio):
+        out["2_variances_too_optimistic"] = few if n < 2 else no_std or "no finite error bars"
+    if not np.isfinite(p_in):
+        out["3_input_dependence"] = (
+            few if n < 2 else f"one input type ({counts(by_input)})" if len(by_input) == 1
+            else f"fewer than 2 input types with 2 or more estimates each ({counts(by_input)})")
+    return out
 
 
 def flagged_mask(df: pd.DataFrame) -> pd.Series:
@@ -155,12 +177,19 @@ def summarise(df: pd.DataFrame, params: Sequence[str], *, alpha: float = ALPHA, 
     for p in params:
         out[p] = {m: parameter_stats(g, p, ratio_level=ratio_level, speed_bin_mps=speed_bin_mps)
                   for m, g in used.groupby("model") if len(g) >= 2}
-    return {"parameters": out, "verdicts": verdicts(out, alpha=alpha)}
+    n_used = used.groupby("model").size()
+    too_few = {str(m): (int(n_used.get(m, 0)), int(n)) for m, n in df.groupby("model").size().items()
+               if n_used.get(m, 0) < 2}
+    return {"parameters": out, "verdicts": verdicts(out, alpha=alpha, too_few=too_few)}
 
 
-def verdicts(per_param: dict[str, Any], *, alpha: float = ALPHA) -> dict[str, Any]:
-    """Per problem and model: which parameters show it (at test level ``alpha``), and a one-line reading."""
-    models = sorted({m for v in per_param.values() for m in v})
+def verdicts(per_param: dict[str, Any], *, alpha: float = ALPHA,
+             too_few: dict[str, tuple[int, int]] | None = None) -> dict[str, Any]:
+    """Per problem and model: which parameters show it (at test level ``alpha``), which could not be
+    tested and why (``not_tested``: param -> reason), and a one-line reading. ``too_few``: the models with
+    fewer than 2 usable fits, as (usable, all): none of their problems can be tested."""
+    too_few = too_few or {}
+    models = sorted({m for v in per_param.values() for m in v} | set(too_few))
     res: dict[str, Any] = {}
     tests = {
         "1_scatter_under_similar_conditions": lambda s: s["homogeneity_p"] < alpha,
@@ -170,8 +199,20 @@ def verdicts(per_param: dict[str, Any], *, alpha: float = ALPHA) -> dict[str, An
     for problem, test in tests.items():
         res[problem] = {}
         for m in models:
-            hits = [p for p, v in per_param.items() if m in v and bool(test(v[m]))]
-            res[problem][m] = {"present": bool(hits), "parameters": hits}
+            if m in too_few:
+                usable, total = too_few[m]
+                why = (f"{usable} usable fit{'s' * (usable != 1)} of {total}"
+                       + (" (the others flagged; --keep-flagged keeps them)" if usable < total else "")
+                       + ", a test needs 2 or more")
+                res[problem][m] = {"present": False, "parameters": [], "tested": [],
+                                   "not_tested": dict.fromkeys(per_param, why)}
+                continue
+            stats_m = {p: v[m] for p, v in per_param.items() if m in v}
+            untested = {p: st["not_tested"][problem] for p, st in stats_m.items()
+                        if problem in st.get("not_tested", {})}
+            tested = [p for p in stats_m if p not in untested]
+            hits = [p for p in tested if bool(test(stats_m[p]))]
+            res[problem][m] = {"present": bool(hits), "parameters": hits, "tested": tested, "not_tested": untested}
     conventional = {m: [p for p, v in per_param.items() if m in v and v[m]["ratio_ci"][0] > 1.0] for m in models}
     res["2_variances_too_optimistic"]["conventional_std"] = conventional
     res["reading"] = _reading(res, models)
@@ -187,7 +228,14 @@ def _reading(res: dict[str, Any], models: list[str]) -> list[str]:
         parts = []
         for m in models:
             r = res[key][m]
+            untested = r.get("not_tested", {})
+            if not r.get("tested", True):  # nothing could be tested: say why, never "not found"
+                reasons = list(dict.fromkeys(untested.values()))
+                parts.append(f"{m}: not tested: {'; '.join(reasons) if reasons else 'no estimates'}")
+                continue
             text = f"{m}: {'present in ' + ', '.join(r['parameters']) if r['present'] else 'not found'}"
+            if untested:
+                text += "; not tested for " + "; ".join(f"{p} ({why})" for p, why in untested.items())
             conv = res[key].get("conventional_std", {}).get(m)
             if conv is not None and conv != r["parameters"]:
                 text += f" (with the conventional std: {'present in ' + ', '.join(conv) if conv else 'not found'})"

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import base64
 import html
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from functools import cache
 from importlib.resources import files
@@ -73,7 +74,19 @@ def figures(figs: Iterable[tuple[str, bytes]]) -> str:
 
 
 def _ci(ratio: float, ci: Sequence[float]) -> str:
+    if not all(math.isfinite(x) for x in (ratio, *ci)):
+        return "not tested"
     return f"{ratio:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]"
+
+
+def _p(p: float) -> str:
+    """A p-value, or "not tested" where the test could not be made (the verdicts say why)."""
+    return f"{p:.2g}" if math.isfinite(p) else "not tested"
+
+
+def _group(k: str, g: Mapping[str, Any]) -> str:
+    spread = f" ± {g['std']:.2g}" if math.isfinite(g["std"]) else ""
+    return f"{k}: {g['mean']:.4g}{spread} (n={g['n']})"
 
 
 def ensemble_page(summary: Mapping[str, Any], *, params: Sequence[str], truth: Mapping[str, float] | None,
@@ -93,11 +106,10 @@ def ensemble_page(summary: Mapping[str, Any], *, params: Sequence[str], truth: M
             "older run); every maneuver is in results.parquet." if maneuvers_left else "")
     rows = [row(p, m, s["n"], f"{s['mean']:.4g}", f"{s['std']:.3g}", f"{s['mean_reported_std']:.3g}",
                 _ci(s["ratio"], s["ratio_ci"]), f"{s['mean_reported_std_corrected']:.3g}",
-                _ci(s["ratio_corrected"], s["ratio_corrected_ci"]), f"{s['homogeneity_p']:.2g}",
-                f"{s['input_dependence_p']:.2g}", "" if not truth else f"{truth[p]:.4g}")
+                _ci(s["ratio_corrected"], s["ratio_corrected_ci"]), _p(s["homogeneity_p"]),
+                _p(s["input_dependence_p"]), "" if not truth else f"{truth[p]:.4g}")
             for p, m, s in stats]
-    groups = [row(p, m, ", ".join(f"{k}: {g['mean']:.4g} ± {g['std']:.2g} (n={g['n']})"
-                                  for k, g in s["by_input"].items()),
+    groups = [row(p, m, ", ".join(_group(k, g) for k, g in s["by_input"].items()),
                   ", ".join(f"{k}: {g['mean']:.4g} (n={g['n']})" for k, g in s["by_condition"].items()))
               for p, m, s in stats]
     rejected = (f"{PurePath(r['log']).name} {r['t_start_s']:.1f}-{r['t_end_s']:.1f} s ({r['input']}): {r['reason']}"
