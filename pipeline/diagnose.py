@@ -7,6 +7,7 @@ as `identify` finds them), runs the workflow and writes ``DIR/diagnose.json``,
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +23,7 @@ from . import plots, plots_detect, report_html
 from .batch import atomic_write_set, find_logs
 from .extract import extract_log
 from .json_strict import dumps
+from .outputs import hold
 from .settings import Settings
 from .transform import TransformedRecord, transform_record
 
@@ -96,7 +98,14 @@ def collect_items(paths: Sequence[Path], aircraft: Aircraft, settings: Settings 
 
 def run_diagnose(inputs: Sequence[str | Path], aircraft: Aircraft, *, base: str = "steady",
                  out_dir: Path | None = None, settings: Settings | None = None) -> DiagnoseResult:
-    """The workflow from log files to a Diagnosis and its JSON document (and files in out_dir)."""
+    """The workflow from log files to a Diagnosis and its JSON document (and files in out_dir, checked for
+    writing before any work and held for this run: a second run into it meanwhile raises ``OutputError``)."""
+    with hold(out_dir) if out_dir is not None else contextlib.nullcontext():
+        return _run_diagnose(inputs, aircraft, base=base, out_dir=out_dir, settings=settings)
+
+
+def _run_diagnose(inputs: Sequence[str | Path], aircraft: Aircraft, *, base: str, out_dir: Path | None,
+                  settings: Settings | None) -> DiagnoseResult:
     settings = settings or Settings()
     paths = find_logs(inputs)
     if not paths:

@@ -19,9 +19,19 @@ from typing import Any
 from indicial.model import Aircraft, FlightCondition, ResponseBasis, evaluate, full_parameters
 
 from . import plots, report_html, report_logs
-from .batch import BatchResult, atomic_write_set, collect_rows, find_logs, load_trace, run_batch
+from .batch import (
+    BatchResult,
+    Skipped,
+    atomic_write_set,
+    collect_rows,
+    find_logs,
+    load_trace,
+    run_batch,
+    skipped_by_folder,
+)
 from .ensemble_stats import flagged_fits, flagged_mask, summarise
 from .json_strict import dumps
+from .outputs import hold
 from .results import Rejected
 from .settings import TOOL_VERSION, Settings, SettingsLogError
 
@@ -66,6 +76,8 @@ class EnsembleResult:
     typical_maneuver: Mapping[str, Any] | None = None
     #: ``ensemble_stats.flagged_fits``: how many fits were flagged, why, and whether the statistics left them out.
     flagged: Mapping[str, Any] = field(default_factory=dict, repr=False)
+    #: the files in the folders given that were not read, per folder and reason (``batch.skipped_by_folder``)
+    skipped: tuple[Mapping[str, Any], ...] = ()
 
     def __repr__(self) -> str:
         return (f"EnsembleResult({self.n_logs} logs, {self.n_maneuvers} maneuvers, {len(self.failed)} failed, "
@@ -87,6 +99,7 @@ class EnsembleResult:
             "partial_logs": list(self.partial_logs),
             "typical_maneuver": None if self.typical_maneuver is None else dict(self.typical_maneuver),
             "flagged_fits": dict(self.flagged),
+            "skipped": [dict(g) for g in self.skipped],
         }
 
 
@@ -107,12 +120,27 @@ def manifest_truth(paths: Sequence[Path], params: Sequence[str]) -> dict[str, fl
 
 def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path, *, jobs: int = 1,
                  scheduler: str | None = None, settings: Settings | None = None,
-                 progress: bool = True) -> EnsembleResult:
-    """Identify every log found, then write results.parquet, summary.json and report.html."""
+                 progress: bool = True, skipped: Sequence[Mapping[str, Any]] = ()) -> EnsembleResult:
+    """Identify every log found, then write results.parquet, summary.json and report.html.
+
+    ``out_dir`` is checked for writing before any work and held for this run (``outputs.hold``):
+    a second run into it meanwhile raises ``OutputError``. The files the folders in ``inputs`` hold
+    that are not logs are in ``skipped`` (with those a caller found, ``skipped``, in front).
+    """
+    with hold(Path(out_dir)):
+        return _run_ensemble(inputs, aircraft, Path(out_dir), jobs=jobs, scheduler=scheduler, settings=settings,
+                             progress=progress, skipped=skipped)
+
+
+def _run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path, *, jobs: int,
+                  scheduler: str | None, settings: Settings | None, progress: bool,
+                  skipped: Sequence[Mapping[str, Any]]) -> EnsembleResult:
     settings = settings or Settings()
-    paths = find_logs(inputs)
+    found: list[Skipped] = []
+    paths = find_logs(inputs, found)
     if not paths:
         raise FileNotFoundError(f"no log files found in {', '.join(map(str, inputs))}")
+    skipped = [*skipped, *skipped_by_folder(found)]
     out_dir.mkdir(parents=True, exist_ok=True)
     batch = run_batch(paths, aircraft, out_dir, settings=settings, jobs=jobs, scheduler=scheduler, progress=progress)
     wrong = [o for o in batch.outcomes if o.usage_error]
@@ -144,7 +172,7 @@ def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path
         rejected_maneuvers=tuple((o.path, r) for o in batch.outcomes for r in o.rejected), batch=batch,
         duplicates=batch.duplicates, partial_logs=tuple(o.path for o in batch.outcomes if o.ok and o.partial),
         typical_maneuver=None if typ is None else {"log": str(typ["log"]), "index": int(typ["index"])},
-        flagged=flagged)
+        flagged=flagged, skipped=tuple(skipped))
     summary = result.to_dict()
     truth = manifest_truth(paths, params)
     report = render_report(df, summary, batch, aircraft, settings, truth).encode("utf-8") if len(df) else None

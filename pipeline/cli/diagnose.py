@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 from . import progress
 from .command import Command
 from .errors import EXIT_OK, UsageError
-from .options import add_aircraft, add_fit_options, add_settings, add_topic_map, aircraft, log_paths, settings
+from .options import add_aircraft, add_fit_options, add_settings, add_topic_map, aircraft, found_logs, settings
 from .output import count, print_json
 
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
@@ -47,7 +47,7 @@ def with_fixed(ac: Aircraft, fixed: dict[str, float]) -> Aircraft:
 def run(args: argparse.Namespace) -> int:
     from ..diagnose import run_diagnose
 
-    paths = log_paths("diagnose", args.log)
+    paths, skipped = found_logs("diagnose", args.log)
     opts = settings(args, paths)
     ac = with_fixed(aircraft(args), dict(opts.estimator.fixed))
     try:
@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     doc = result.to_dict()
     if args.json:
-        print_json(doc)
+        print_json({**doc, "skipped": skipped})
         return EXIT_OK
     print(result.conclusion())  # the diagnosis's, with what physics predicts and these data could not see
     for w in doc["where"]:

@@ -10,7 +10,7 @@ from typing import Any
 
 from .command import Command
 from .errors import EXIT_OK, EXIT_PARTIAL, UsageError
-from .options import add_aircraft, add_fit_options, add_settings, add_topic_map, aircraft, log_paths, settings
+from .options import add_aircraft, add_fit_options, add_settings, add_topic_map, aircraft, found_logs, settings
 from .output import count, print_json
 
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
@@ -43,10 +43,10 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: is a file; give a folder for results.parquet, summary.json, report.html")
-    paths = log_paths("ensemble", args.path)
+    paths, skipped = found_logs("ensemble", args.path)
     try:
         result = run_ensemble(paths or args.path, aircraft(args), out, jobs=args.jobs, scheduler=args.scheduler,
-                              settings=settings(args, paths))
+                              settings=settings(args, paths), skipped=skipped)
     except (SettingsError, SchedulerError) as exc:  # a hand window outside its log, a band above a log's
         raise UsageError(str(exc)) from None  # Nyquist frequency, no Dask or no scheduler at --scheduler
     print(f"{count(result.n_logs, 'log')}, {count(result.n_maneuvers, 'maneuver')}; report: {out / 'report.html'}",

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 from . import progress
 from .command import Command
 from .errors import EXIT_OK, EXIT_PARTIAL, EXIT_USAGE, UsageError
-from .options import add_aircraft, add_fit_options, add_settings, add_topic_map, aircraft, log_paths, settings
+from .options import add_aircraft, add_fit_options, add_settings, add_topic_map, aircraft, found_logs, settings
 from .output import count, print_json
 
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
 
     out = check_out(args.out)
     ac = aircraft(args)
-    paths = log_paths("identify", args.log)
+    paths, skipped = found_logs("identify", args.log)
     if not paths:
         raise UsageError(f"no log files found in {', '.join(args.log)}")
     opts = settings(args, paths)
@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
             atomic_write_bytes(out, buf.getvalue())
     if args.json:
         print_json({"maneuvers": maneuvers, "failed": failed, "duplicates": duplicates, "settings_sha": digest,
-                    "aircraft": aircraft_doc(ac, args.aircraft), "logs": logs})
+                    "aircraft": aircraft_doc(ac, args.aircraft), "logs": logs, "skipped": skipped})
     if logs and not maneuvers:  # every log read, none gave a maneuver: say where to go from here
         print(f"indicial identify: {NO_MANEUVER_HINT}", file=sys.stderr)
     if failed and len(failed) == len(paths):
@@ -153,6 +153,9 @@ def check_out(out: str | None) -> Path | None:
         raise UsageError(f"--out {out}: is a folder; give a file name ending .parquet or .csv")
     if path.suffix.lower() not in (".parquet", ".csv"):
         raise UsageError(f"--out {out}: the suffix picks the format; allowed: .parquet, .csv")
+    from ..outputs import check_file
+
+    check_file(path)  # a place that cannot be written: one line now, not after the fit
     return path
 
 

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 from .command import Command
 from .errors import EXIT_OK, EXIT_PARTIAL, EXIT_USAGE, UsageError
-from .options import add_aircraft, add_settings, add_topic_map, aircraft, log_paths, settings
+from .options import add_aircraft, add_settings, add_topic_map, aircraft, found_logs, settings
 from .output import print_json
 
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             print_listing(found)
         return EXIT_OK
-    paths = log_paths("inspect", args.log)
+    paths, skipped = found_logs("inspect", args.log)
     if not paths:
         raise UsageError(f"no log files found in {', '.join(args.log)}")
     docs, failed = [], []
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
                 print()
             print_listing(found)
     if args.json:  # one document: every log's, in order, and those that could not be read
-        print_json({"logs": docs, "failed": failed})
+        print_json({"logs": docs, "failed": failed, "skipped": skipped})
     if failed:
         return EXIT_USAGE if len(failed) == len(paths) else EXIT_PARTIAL
     return EXIT_OK

@@ -7,8 +7,7 @@ import argparse
 import math
 import sys
 from collections.abc import Sequence
-from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .errors import UsageError
 
@@ -63,14 +62,21 @@ def aircraft(args: argparse.Namespace) -> Aircraft:
 
 
 def log_paths(command: str, inputs: Sequence[str]) -> list[str]:
-    """The logs the inputs name; an extensionless file in a folder that is no log is said, not skipped silently."""
-    from ..batch import find_logs
+    """The logs the inputs name; the other files in a folder are said once per folder, not skipped silently."""
+    return found_logs(command, inputs)[0]
 
-    skipped: list[tuple[Path, str]] = []
+
+def found_logs(command: str, inputs: Sequence[str]) -> tuple[list[str], list[dict[str, Any]]]:
+    """The logs the inputs name, and the files skipped in their folders (``batch.skipped_by_folder``),
+    each folder's said in one line on stderr."""
+    from ..batch import Skipped, find_logs, skipped_by_folder, skipped_lines
+
+    skipped: list[Skipped] = []
     paths = [str(p) for p in find_logs(inputs, skipped)]
-    for path, why in skipped:
-        print(f"indicial {command}: skipped {path}: {why}", file=sys.stderr)
-    return paths
+    groups = skipped_by_folder(skipped)
+    for line in skipped_lines(groups):
+        print(f"indicial {command}: {line}", file=sys.stderr)
+    return paths, groups
 
 
 def settings(args: argparse.Namespace, logs: Sequence[str] = ()) -> Settings:

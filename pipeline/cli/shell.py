@@ -106,6 +106,8 @@ def _run(run: Any, args: argparse.Namespace) -> int:
     from indicial.ingest.errors import IngestError
     from indicial.model.aircraft import AircraftConfigError
 
+    from ..outputs import OutputError
+
     try:
         return int(run(args))
     except BrokenPipeError:  # the reader (e.g. `| head`) stopped: stop quietly, and say nothing more on stdout
@@ -114,7 +116,7 @@ def _run(run: Any, args: argparse.Namespace) -> int:
         except (OSError, ValueError):  # stdout is no file (captured in a test)
             pass
         return EXIT_OK
-    except (UsageError, IngestError, AircraftConfigError, FileNotFoundError, IsADirectoryError) as exc:
+    except (UsageError, IngestError, AircraftConfigError, OutputError, FileNotFoundError, IsADirectoryError) as exc:
         print(f"indicial {args.command}: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:

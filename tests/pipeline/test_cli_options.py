@@ -159,7 +159,7 @@ def test_inspect_a_folder_lists_every_log(tmp_path, capsys):
     assert [(d["file"], d["format"]) for d in doc["logs"]] == [(str(tmp_path / "a.tlog"), "tlog"),
                                                                 (str(tmp_path / "flight"), "ulog")]
     assert all(d["maneuvers"] for d in doc["logs"]) and doc["failed"] == []
-    assert f"skipped {tmp_path / 'NOTES'}: " in cap.err
+    assert f"skipped 1 file in {tmp_path}: NOTES (is not a " in cap.err
     assert main(["inspect", str(tmp_path)]) == 0
     text = capsys.readouterr().out
     assert f"{tmp_path / 'a.tlog'}: tlog" in text and f"{tmp_path / 'flight'}: ulog" in text

@@ -8,10 +8,11 @@ import re
 
 import numpy as np
 import pandas as pd
+import pytest
 from indicial.pipeline.cli import main
 from indicial.pipeline.ensemble_stats import summarise
 
-from ..conftest import SAMPLES
+from ..conftest import SAMPLES, one_line_exit_2
 
 A = SAMPLES / "cruise_a.bin"
 NAN = re.compile(r"\bnan\b", re.I)
@@ -66,3 +67,145 @@ def test_ensemble_of_one_log_reports_untestable_input_dependence(tmp_path, capsy
     assert "not tested" in html
     summary = json.loads((out / "summary.json").read_text())
     assert summary["verdicts"]["3_input_dependence"]["unsteady"]["not_tested"]["Cmq"].startswith("fewer than 2")
+
+
+# -- 3. outputs checked before the work; one run at a time in an --out folder ------------------
+
+
+@pytest.fixture
+def unwritable(tmp_path):
+    """A folder nobody may write in: chmod for a user, the immutable attribute for root (who ignores modes)."""
+    import os
+    import subprocess
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    if os.geteuid() != 0:
+        ro.chmod(0o555)
+        yield ro
+        ro.chmod(0o755)
+        return
+    if subprocess.run(["chattr", "+i", str(ro)], capture_output=True).returncode != 0:
+        pytest.skip("running as root on a file system without chattr +i: no folder root cannot write in")
+    try:
+        yield ro
+    finally:
+        subprocess.run(["chattr", "-i", str(ro)], check=True)
+
+
+def no_fitting(monkeypatch):
+    from indicial.pipeline import diagnose, ensemble
+    from indicial.pipeline.cli import identify
+
+    def fit(*a, **k):
+        raise AssertionError("fitted before the output was checked")
+
+    monkeypatch.setattr(identify, "identify_log", fit)
+    monkeypatch.setattr(ensemble, "run_batch", fit)
+    monkeypatch.setattr(diagnose, "collect_items", fit)
+
+
+@pytest.mark.parametrize("argv, needles", [
+    (["identify", A, "--out", "{ro}/res.csv"], ("--out {ro}/res.csv", "cannot write there")),
+    (["identify", A, "--out", "{ro}/sub/res.parquet"], ("--out {ro}/sub/res.parquet", "cannot write there")),
+    (["ensemble", A, "--out", "{ro}/ens"], ("--out {ro}/ens", "cannot write there")),
+    (["diagnose", A, "--out", "{ro}"], ("--out {ro}", "cannot write there")),
+])
+def test_unwritable_out_is_one_line_before_any_fit(argv, needles, unwritable, monkeypatch, capsys):
+    no_fitting(monkeypatch)
+    fill = [str(a).replace("{ro}", str(unwritable)) for a in argv]
+    one_line_exit_2(fill, capsys, *(n.replace("{ro}", str(unwritable)) for n in needles))
+
+
+@pytest.mark.parametrize("cmd", ["identify", "ensemble", "diagnose"])
+def test_out_under_a_file_is_one_line_before_any_fit(cmd, tmp_path, monkeypatch, capsys):
+    no_fitting(monkeypatch)
+    (tmp_path / "afile").write_text("")
+    out = tmp_path / "afile" / ("r.csv" if cmd == "identify" else "dir")
+    one_line_exit_2([cmd, A, "--out", out], capsys, f"--out {out}", "afile is a file, not a folder")
+
+
+def test_second_ensemble_into_the_same_out_is_refused(tmp_path, capsys):
+    """Two real processes: the second run into the folder is refused while the first holds it."""
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "ens"
+    first = subprocess.Popen([sys.executable, "-m", "indicial.pipeline.cli", "ensemble", str(A), "--out", str(out)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    lock = out / ".indicial.lock"
+    try:
+        deadline = time.monotonic() + 30
+        while (not (lock.exists() and lock.read_text().strip()) and first.poll() is None
+               and time.monotonic() < deadline):
+            time.sleep(0.02)
+        assert first.poll() is None, "the first run ended before the second started"
+        one_line_exit_2(["ensemble", A, "--out", out], capsys, f"--out {out}",
+                        f"another indicial run is writing there (pid {first.pid})")
+    finally:
+        _, err = first.communicate(timeout=120)
+    assert first.returncode == 0, err
+    assert not lock.exists() and (out / "summary.json").exists()
+    assert main(["ensemble", str(A), "--out", str(out)]) == 0  # free again once the first has finished
+    capsys.readouterr()
+
+
+def test_diagnose_into_a_held_folder_is_refused(tmp_path, monkeypatch, capsys):
+    from indicial.pipeline.outputs import hold
+
+    no_fitting(monkeypatch)
+    with hold(tmp_path / "dg"):
+        one_line_exit_2(["diagnose", A, "--out", tmp_path / "dg"], capsys, "another indicial run is writing there")
+    assert not (tmp_path / "dg").exists()  # made for the lock, left empty: removed
+
+
+# -- 4. the files a folder holds that are not read: once per folder, on stderr and in --json ---------
+
+
+@pytest.fixture
+def mixed(tmp_path):
+    import shutil
+
+    d = tmp_path / "flights"
+    (d / "sub").mkdir(parents=True)
+    shutil.copy(A, d / "a.bin")
+    shutil.copy(SAMPLES / "cruise_b.tlog", d / "b.tlog.bak")
+    (d / "a.txt").write_text("a log renamed by hand, or not\n")
+    (d / "notes.md").write_text("# notes\n")
+    (d / "sub" / "README").write_text("x\n")
+    (d / ".hidden").write_text("x\n")
+    return d
+
+
+@pytest.mark.parametrize("cmd", ["inspect", "identify"])
+def test_skipped_files_are_listed_once_per_folder(cmd, mixed, capsys):
+    assert main([cmd, str(mixed), "--json"]) == 0
+    cap = capsys.readouterr()
+    lines = [line for line in cap.err.splitlines() if ": skipped " in line]
+    assert len(lines) == 1, cap.err
+    assert lines[0].startswith(f"indicial {cmd}: skipped 4 files in {mixed}: a.txt, b.tlog.bak, notes.md (not a log "
+                               "format indicial reads by name: .bin, .tlog"), lines[0]
+    assert "; sub/README (is not a DataFlash, tlog, ULog or MCAP log" in lines[0]
+    doc = json.loads(cap.out)
+    assert doc["skipped"][0] == {"folder": str(mixed), "files": ["a.txt", "b.tlog.bak", "notes.md"],
+                                 "reason": doc["skipped"][0]["reason"]}
+    assert doc["skipped"][1]["files"] == ["sub/README"]
+
+
+def test_ensemble_summary_lists_the_skipped_files(mixed, tmp_path, capsys):
+    assert main(["ensemble", str(mixed), "--out", str(tmp_path / "ens"), "--json"]) == 0
+    cap = capsys.readouterr()
+    assert sum("skipped 4 files in" in line for line in cap.err.splitlines()) == 1
+    doc = json.loads(cap.out)
+    assert [g["files"] for g in doc["skipped"]] == [["a.txt", "b.tlog.bak", "notes.md"], ["sub/README"]]
+    assert json.loads((tmp_path / "ens" / "summary.json").read_text())["skipped"] == doc["skipped"]
+
+
+def test_a_folder_of_logs_only_skips_nothing(tmp_path, capsys):
+    import shutil
+
+    shutil.copy(A, tmp_path / "a.bin")
+    assert main(["inspect", str(tmp_path), "--json"]) == 0
+    cap = capsys.readouterr()
+    assert ": skipped " not in cap.err and json.loads(cap.out)["skipped"] == []
