@@ -251,7 +251,7 @@ def _hand_maneuvers(t: np.ndarray, grid: Resampled, windows: Sequence[HandWindow
     running median is; the median of an input alone is not its trim, e.g. for a 3-2-1-1).
     Returns the windows' maneuvers and the activity found elsewhere, which no record may reach into.
     """
-    marks = [(t0 + w.t_start_s, t0 + w.t_end_s) for w in windows]
+    marks = [w.on_log_clock(t0) for w in windows]
     found = detect_maneuvers(t, grid["de"], grid["q"], airspeed=grid.values.get("airspeed"),
                              phi=grid.values.get("phi"), sysid_windows=tuple(marks), options=settings.detection)
     dt = float(t[1] - t[0])
@@ -351,7 +351,7 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
     others: tuple[Maneuver, ...] = ()  # activity that is no record (outside hand windows): records stop short of it
     hand = windows_for(path, settings.hand.windows)
     if hand and t.size:
-        check_inside(hand, (float(t[0]) - t0, float(t[-1]) - t0), path)
+        check_inside(hand, (float(t[0]) - t0, float(t[-1]) - t0), path, t0)
     if "de" in grid.values and "q" in grid.values and t.size < MIN_DETECT_SAMPLES:
         checks.append(f"only {t.size} samples of de and q on the grid; too short to look for maneuvers")
     elif hand and "de" in grid.values and "q" in grid.values:

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 from indicial.ingest import CANONICAL
@@ -77,6 +77,20 @@ class Inspection:
     #: each topic (message type, ULog/MCAP topic) of the log: the rate it was sent at [Hz] (``Topic.rate_hz``)
     #: and sample count
     streams: Mapping[str, tuple[float, int]] = field(default_factory=dict)
+    #: where t = 0 (the first sample, the origin of every time above) is on the log's own clock [s]
+    t0_log_s: float = 0.0
+
+    @property
+    def log_clock(self) -> str:
+        """The log's own clock, as its format names it (``LOG_CLOCKS``)."""
+        return LOG_CLOCKS.get(self.format, ("the log's timestamps", 0.0))[0]
+
+    def clock_text(self) -> str:
+        """Where t = 0 is on the log's own clock, in words ("t = 0 is TimeUS 12345678 (12.346 s)")."""
+        name, per_s = LOG_CLOCKS.get(self.format, ("the log's timestamps", 0.0))
+        count = f" {self.t0_log_s * per_s:.0f}" if per_s else ""
+        return (f"t = 0 is {name}{count} ({self.t0_log_s:.3f} s on the log's clock); "
+                "--clock log takes --window/--windows times on that clock")
 
     def __repr__(self) -> str:
         accepted = sum(m.accepted for m in self.maneuvers)
@@ -88,7 +102,16 @@ class Inspection:
                 "channels": {k: c.to_dict() for k, c in self.channels.items()},
                 "missing": dict(self.missing),
                 "streams": {k: {"rate_hz": r, "samples": n} for k, (r, n) in self.streams.items()},
-                "maneuvers": [m.to_dict() for m in self.maneuvers], "warnings": list(self.warnings)}
+                "maneuvers": [m.to_dict() for m in self.maneuvers], "warnings": list(self.warnings),
+                "t0_log_s": self.t0_log_s, "log_clock": self.log_clock}
+
+
+#: Each format's own clock, the one every ``time_s`` is on (``ingest.flightlog``): its field and counts per
+#: second (0: no single count). DataFlash TimeUS [us since boot]; a tlog's vehicle messages carry
+#: time_boot_ms [ms since boot] (others are placed on it); ULog and the PX4 bridge's MCAP the timestamp [us].
+LOG_CLOCKS: Final[Mapping[str, tuple[str, float]]] = {
+    "dataflash": ("TimeUS", 1e6), "tlog": ("time_boot_ms", 1e3), "ulog": ("timestamp", 1e6),
+    "mcap": ("the messages' timestamp", 0.0)}
 
 
 def inspect_log(path: str | Path, aircraft: Aircraft, settings: Settings | None = None) -> Inspection:
@@ -123,7 +146,7 @@ def inspection(ext: ExtractedLog, file: str) -> Inspection:
                 for k, c in ext.channels.items()}
     return Inspection(file=file, format=ext.format, partial=ext.partial, channels=channels,
                       maneuvers=tuple(maneuvers), warnings=tuple(warnings), missing=missing,
-                      streams=dict(ext.streams))
+                      streams=dict(ext.streams), t0_log_s=t0)
 
 
 def gap_summary(gaps: Sequence[Gap], t0: float) -> list[str]:

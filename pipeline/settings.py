@@ -341,9 +341,10 @@ class DiagnoseOptions:
             raise SettingsError(f"adequate_within={self.adequate_within!r} must lie in [1, 100)")
 
 
-#: A hand window as the settings keep it: (log path, start, end [s from the log's first sample],
-#: input label or "", where it was given). ``pipeline.windows.HandWindow`` is its object.
-WindowItem = tuple[str, float, float, str, str]
+#: A hand window as the settings keep it: (log path, start, end [s], input label or "", where it was
+#: given, clock: "first" for seconds from the log's first sample, "log" for seconds on the log's own
+#: clock). ``pipeline.windows.HandWindow`` is its object.
+WindowItem = tuple[str, float, float, str, str, str]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -352,10 +353,11 @@ class HandOptions:
 
     Parameters
     ----------
-    windows : tuple of (log, t_start_s, t_end_s, label, origin)
+    windows : tuple of (log, t_start_s, t_end_s, label, origin, clock)
         Hand windows (``--window``, ``--windows FILE.csv``; see ``pipeline.windows``): for a
         log named here they replace detection. Times in seconds from the log's first sample,
-        as inspect prints them.
+        as inspect prints them (clock "first", the default of an item without one), or on the
+        log's own clock (clock "log": TimeUS, time_boot_ms, the ULog timestamp, in seconds).
     force : bool
         Keep maneuvers that fail vetting; the reasons become warnings on their results.
     """
@@ -364,12 +366,14 @@ class HandOptions:
     force: bool = False
 
     def __post_init__(self) -> None:
-        items = tuple((str(log), float(a), float(b), str(label), str(origin))
-                      for log, a, b, label, origin in self.windows)
+        items = tuple((str(w[0]), float(w[1]), float(w[2]), str(w[3]), str(w[4]), str(w[5]) if len(w) > 5 else "first")
+                      for w in self.windows)
         object.__setattr__(self, "windows", tuple(sorted(items)))
-        for log, a, b, _, origin in items:
+        for log, a, b, _, origin, clock in items:
             if not b > a:
                 raise SettingsError(f"window {a:g}:{b:g} of {log} ({origin}) must have end > start")
+            if clock not in ("first", "log"):
+                raise SettingsError(f"window {a:g}:{b:g} of {log} ({origin}): clock {clock!r}; allowed: first, log")
 
 
 class SettingsLogError(SettingsError):

@@ -27,6 +27,8 @@ from .settings import SettingsLogError, WindowItem
 #: The input types a label may name (``ingest.signals.classify.InputKind``).
 LABELS: Final = ("doublet", "3211", "chirp", "multisine", "other")
 COLUMNS: Final = ("log", "t_start_s", "t_end_s", "label")
+#: What a window's times count from (``HandWindow.clock``, ``--clock``).
+CLOCKS: Final = ("first", "log")
 REQUIRED_COLUMNS: Final = ("log", "t_start_s", "t_end_s")
 
 
@@ -48,6 +50,10 @@ class HandWindow:
         Input type (one of ``LABELS``); None: classified from the elevator.
     origin : str
         Where it was given (``--window 3:8``, ``wins.csv row 2``), for messages.
+    clock : {"first", "log"}
+        What the times count from: "first", the log's first sample (as inspect prints times);
+        "log", the log's own clock (``--clock log``: DataFlash TimeUS, tlog time_boot_ms, the
+        ULog and MCAP timestamp, in seconds; inspect prints where its t = 0 is on it).
     """
 
     log: str
@@ -55,11 +61,14 @@ class HandWindow:
     t_end_s: float
     label: str | None = None
     origin: str = ""
+    clock: str = "first"
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.t_start_s) and math.isfinite(self.t_end_s)):
             raise WindowError(f"{self.origin}: times must be finite numbers of seconds")
-        if self.t_start_s < 0:
+        if self.clock not in CLOCKS:
+            raise WindowError(f"{self.origin}: clock {self.clock!r}; allowed: {', '.join(CLOCKS)}")
+        if self.t_start_s < 0 and self.clock == "first":
             raise WindowError(f"{self.origin}: start {self.t_start_s:g} s is before the log's first sample (0 s)")
         if not self.t_end_s > self.t_start_s:
             raise WindowError(f"{self.origin}: end {self.t_end_s:g} s must be after start {self.t_start_s:g} s")
@@ -69,12 +78,17 @@ class HandWindow:
 
     def item(self) -> WindowItem:
         """As the settings keep it (hashed with them)."""
-        return (self.log, self.t_start_s, self.t_end_s, self.label or "", self.origin)
+        return (self.log, self.t_start_s, self.t_end_s, self.label or "", self.origin, self.clock)
 
     @classmethod
     def from_item(cls, item: WindowItem) -> HandWindow:
-        log, a, b, label, origin = item
-        return cls(log=log, t_start_s=a, t_end_s=b, label=label or None, origin=origin)
+        log, a, b, label, origin, clock = item
+        return cls(log=log, t_start_s=a, t_end_s=b, label=label or None, origin=origin, clock=clock)
+
+    def on_log_clock(self, t0: float) -> tuple[float, float]:
+        """(start, end) on the log's own clock [s], ``t0`` its first sample there."""
+        shift = 0.0 if self.clock == "log" else t0
+        return (self.t_start_s + shift, self.t_end_s + shift)
 
     def matches(self, path: str | Path) -> bool:
         return _same(self.log, path)
@@ -94,14 +108,18 @@ def _number(text: str, what: str, origin: str) -> float:
     return v
 
 
-def parse_window(text: str, log: str | Path) -> HandWindow:
-    """``START:END`` [s from the log's first sample] for ``log``."""
-    origin = f"--window {text}"
+def _counted(clock: str) -> str:
+    return "on the log's own clock" if clock == "log" else "from the log's first sample"
+
+
+def parse_window(text: str, log: str | Path, clock: str = "first") -> HandWindow:
+    """``START:END`` [s from the log's first sample, or on its own clock with ``clock="log"``] for ``log``."""
+    origin = f"--window {text}" + (" (--clock log)" if clock == "log" else "")
     start, sep, end = text.partition(":")
     if not sep:
-        raise WindowError(f"{origin}: expected START:END in seconds from the log's first sample, e.g. 12.5:20")
+        raise WindowError(f"{origin}: expected START:END in seconds {_counted(clock)}, e.g. 12.5:20")
     return HandWindow(log=str(log), t_start_s=_number(start.strip(), "start", origin),
-                      t_end_s=_number(end.strip(), "end", origin), origin=origin)
+                      t_end_s=_number(end.strip(), "end", origin), origin=origin, clock=clock)
 
 
 def _log_of(name: str, logs: Sequence[str | Path], csv_dir: Path, origin: str) -> str:
@@ -118,8 +136,8 @@ def _log_of(name: str, logs: Sequence[str | Path], csv_dir: Path, origin: str) -
     raise WindowError(f"{origin}: log {name!r} is not among the logs given")
 
 
-def read_windows_csv(path: str | Path, logs: Sequence[str | Path]) -> tuple[HandWindow, ...]:
-    """Every window of a windows CSV file, each matched to one of ``logs``."""
+def read_windows_csv(path: str | Path, logs: Sequence[str | Path], clock: str = "first") -> tuple[HandWindow, ...]:
+    """Every window of a windows CSV file, each matched to one of ``logs`` (times on ``clock``)."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8-sig")
@@ -147,7 +165,7 @@ def read_windows_csv(path: str | Path, logs: Sequence[str | Path]) -> tuple[Hand
         log = _log_of(cell["log"], logs, p.parent, origin)
         out.append(HandWindow(log=log, t_start_s=_number(cell["t_start_s"], "t_start_s", origin),
                               t_end_s=_number(cell["t_end_s"], "t_end_s", origin),
-                              label=cell.get("label") or None, origin=origin))
+                              label=cell.get("label") or None, origin=origin, clock=clock))
     if not out:
         raise WindowError(f"--windows {p}: no windows (only a header row)")
     check_overlaps(out)
@@ -173,11 +191,14 @@ def windows_for(path: str | Path, items: Sequence[WindowItem]) -> tuple[HandWind
     return tuple(sorted(found, key=lambda w: w.t_start_s))
 
 
-def check_inside(windows: Sequence[HandWindow], span_s: tuple[float, float], path: str | Path) -> None:
-    """Every window inside the log's common grid ``span_s`` [s from its first sample]."""
-    lo, hi = span_s
+def check_inside(windows: Sequence[HandWindow], span_s: tuple[float, float], path: str | Path,
+                 t0: float = 0.0) -> None:
+    """Every window inside the log's common grid ``span_s`` [s from its first sample, ``t0`` on its clock]."""
     for w in windows:
+        shift = t0 if w.clock == "log" else 0.0
+        lo, hi = span_s[0] + shift, span_s[1] + shift
         if w.t_start_s < lo or w.t_end_s > hi:
             raise WindowError(f"{w.origin}: window {w.t_start_s:g}-{w.t_end_s:g} s lies outside {path}, whose "
-                              f"channels run {lo:.2f}-{hi:.2f} s (seconds from its first sample, as inspect "
-                              "prints them)")
+                              f"channels run {lo:.2f}-{hi:.2f} s (seconds {_counted(w.clock)}"
+                              + (", as inspect prints them)" if w.clock == "first" else
+                                 f"; its first sample is at {t0:.3f} s there, as inspect says)"))

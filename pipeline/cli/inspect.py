@@ -102,6 +102,7 @@ def run_design_check(args: argparse.Namespace, ac: object, opts: object) -> int:
 
 def print_listing(found: Inspection) -> None:
     print(f"{found.file}: {found.format}{' (PARTIAL)' if found.partial else ''}")
+    print(f"time: {found.clock_text()}")
     print("channels:")
     for k, c in found.channels.items():
         print(f"  {k:<9} {c.rate_hz:7.1f} Hz  [{c.unit}]  {c.source}")

@@ -51,6 +51,11 @@ def add_fit_options(p: argparse.ArgumentParser) -> None:
                         "replaces detection (repeatable; a single log only)")
     p.add_argument("--windows", metavar="FILE.csv",
                    help="maneuvers by hand for several logs: columns log, t_start_s, t_end_s and optional label")
+    p.add_argument("--clock", choices=("first", "log"), default="first",
+                   help="what --window and --windows times count from: 'first', the log's first sample (as "
+                        "inspect prints maneuvers; the default), or 'log', the autopilot's own clock in seconds "
+                        "(DataFlash TimeUS, tlog time_boot_ms, ULog/MCAP timestamp; inspect prints where t = 0 "
+                        "is on it)")
     p.add_argument("--force", action="store_true",
                    help="keep maneuvers that fail vetting; their reasons become warnings on the results")
 
@@ -164,11 +169,11 @@ def hand_windows(args: argparse.Namespace, logs: Sequence[str]) -> tuple[HandWin
             if len(logs) != 1:
                 raise UsageError(f"--window {given[0]}: applies to a single log, and {len(logs)} were given; "
                                  "use --windows FILE.csv for several")
-            found = tuple(parse_window(w, logs[0]) for w in given)
+            found = tuple(parse_window(w, logs[0], getattr(args, "clock", "first")) for w in given)
             check_overlaps(found)
             return found
         if csv_file:
-            return read_windows_csv(csv_file, logs)
+            return read_windows_csv(csv_file, logs, getattr(args, "clock", "first"))
     except SettingsError as exc:
         raise UsageError(str(exc)) from None
     return ()

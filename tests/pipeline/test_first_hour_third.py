@@ -209,3 +209,52 @@ def test_a_folder_of_logs_only_skips_nothing(tmp_path, capsys):
     assert main(["inspect", str(tmp_path), "--json"]) == 0
     cap = capsys.readouterr()
     assert ": skipped " not in cap.err and json.loads(cap.out)["skipped"] == []
+
+
+# -- 5. --clock log: windows on the autopilot's clock; inspect says where t = 0 is on it -------------
+
+
+@pytest.fixture(scope="module")
+def booted(tmp_path_factory):
+    """A tlog by pymavlink's own encoder whose clock starts 600 s after boot (tests/ingest/foreign_logs.py)."""
+    from tests.ingest.foreign_logs import FLIGHTS, write_tlog
+
+    f = FLIGHTS["late_3211"]  # a 3-2-1-1 from 1.5 to 3.6 s after the first sample
+    return write_tlog(tmp_path_factory.mktemp("clock") / "late.tlog", f.span_s, f.de_dev, seed=0)
+
+
+def test_inspect_says_where_t0_is_on_the_log_clock(booted, capsys):
+    assert main(["inspect", str(booted), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["log_clock"] == "time_boot_ms" and 600.0 <= doc["t0_log_s"] < 600.1
+    assert main(["inspect", str(booted)]) == 0
+    second = capsys.readouterr().out.splitlines()[1]
+    assert second == (f"time: t = 0 is time_boot_ms {doc['t0_log_s'] * 1e3:.0f} ({doc['t0_log_s']:.3f} s on the log's "
+                      "clock); --clock log takes --window/--windows times on that clock")
+
+
+def estimates(argv, capsys):
+    assert main([str(a) for a in argv] + ["--json", "--model", "steady"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    (m,) = doc["maneuvers"]
+    return m["t_start_s"], {k: p["value"] for k, p in m["models"]["steady"]["params"].items()}
+
+
+def test_a_window_on_the_log_clock_is_the_same_window(booted, capsys, tmp_path):
+    assert main(["inspect", str(booted), "--json"]) == 0
+    t0 = json.loads(capsys.readouterr().out)["t0_log_s"]
+    a, b = 1.4937, 3.6113  # [s from the first sample]
+    first = estimates(["identify", booted, "--window", f"{a}:{b}"], capsys)
+    on_log = estimates(["identify", booted, "--window", f"{t0 + a!r}:{t0 + b!r}", "--clock", "log"], capsys)
+    assert on_log[0] == pytest.approx(first[0], abs=1e-9)
+    assert on_log[1] == pytest.approx(first[1], rel=1e-9)
+    csv = tmp_path / "w.csv"
+    csv.write_text(f"log,t_start_s,t_end_s\n{booted.name},{t0 + a!r},{t0 + b!r}\n")
+    by_csv = estimates(["identify", booted, "--windows", csv, "--clock", "log"], capsys)
+    assert by_csv[1] == pytest.approx(first[1], rel=1e-9)
+
+
+def test_a_first_sample_window_given_as_log_clock_is_outside(booted, capsys):
+    one_line_exit_2(["identify", booted, "--window", "1.5:3.6", "--clock", "log"], capsys,
+                    "--window 1.5:3.6 (--clock log)", "lies outside", "on the log's own clock",
+                    "its first sample is at 600.0")
