@@ -307,7 +307,8 @@ class Progress:
         state = "done earlier" if outcome.skipped else ("ok" if outcome.ok else f"FAILED: {outcome.reason}")
         if self.tty:
             bar = "#" * int(30 * self.done / max(self.total, 1))
-            sys.stderr.write(f"\r[{bar:<30}] {self.done}/{self.total} logs, {self.failed} failed, "
+            logs = f"log{'s' * (self.total != 1)}"
+            sys.stderr.write(f"\r[{bar:<30}] {self.done}/{self.total} {logs}, {self.failed} failed, "
                              f"{el:.0f}s elapsed, ~{eta:.0f}s left ")
             if self.done == self.total:
                 sys.stderr.write("\n")

@@ -34,6 +34,7 @@ from typing import Any, Final, cast
 
 import numpy as np
 import pandas as pd
+from indicial.ingest.signals.maneuvers import split_reasons
 from scipy import stats
 
 ALPHA: Final = 0.01
@@ -157,7 +158,7 @@ def flagged_fits(df: pd.DataFrame, *, keep: bool, min_fit_percent: float, max_ci
     reasons: dict[str, int] = {}
     fits = []
     for _, r in bad.iterrows():
-        flags = [f for f in str(r.get("flags", "") or "").split("; ") if f] or ["not converged or on a bound"]
+        flags = split_reasons(str(r.get("flags", "") or "")) or ["not converged or on a bound"]
         for f in flags:
             kind = f.split(":")[0]  # "on a bound", "not converged", "fit below 50%"
             reasons[kind] = reasons.get(kind, 0) + 1

@@ -18,6 +18,7 @@ from indicial.ingest import REQUIRED, Channel, ElevatorSetup, FlightLog, IngestE
 from indicial.ingest.registry import canonical_channels, open_log, sysid_windows
 from indicial.ingest.signals import DetectionOptions, Maneuver, classify_input, detect_maneuvers, resample
 from indicial.ingest.signals.classify import InputKind
+from indicial.ingest.signals.maneuvers import split_reasons
 from indicial.ingest.signals.resample import Gap, Resampled, usable_samples
 from indicial.ingest.signals.runs import true_runs
 from indicial.model import Aircraft
@@ -273,7 +274,7 @@ def _forced(m: Maneuver, force: bool) -> tuple[Maneuver, tuple[str, ...]]:
     """A rejected maneuver kept by ``force``: accepted, its reasons as warnings."""
     if not force or m.accepted:
         return m, ()
-    return replace(m, accepted=True, reason=""), tuple(f"kept by force: {r}" for r in m.reason.split("; ") if r)
+    return replace(m, accepted=True, reason=""), tuple(f"kept by force: {r}" for r in split_reasons(m.reason))
 
 
 def _nyquist_check(path: str | Path, chans: Mapping[str, Channel], settings: Settings) -> None:
@@ -284,9 +285,11 @@ def _nyquist_check(path: str | Path, chans: Mapping[str, Channel], settings: Set
     if band is None or not rates:
         return
     slow = min(rates, key=lambda k: rates[k])
-    top = rates[slow] / (RATE_PER_BAND_TOP * (1.0 - RATE_SLACK))
+    quarter = rates[slow] / RATE_PER_BAND_TOP
+    top = quarter / (1.0 - RATE_SLACK)  # the slack a drifting stream rate is allowed (usable.RATE_SLACK)
     if band[1] > top:
-        raise SettingsLogError(f"--band {band[0]:g}:{band[1]:g}: HI must be at most {top:.3g} Hz for {path}: "
+        raise SettingsLogError(f"--band {band[0]:g}:{band[1]:g}: HI must be at most {quarter:.3g} Hz for {path} "
+                               f"({top:.3g} Hz with the {RATE_SLACK:.0%} a stream's rate may fall short): "
                                f"{slow} is sampled at {rates[slow]:.3g} Hz and identification needs "
                                f"{RATE_PER_BAND_TOP:g} x the band's top (the Nyquist frequency well above the band)")
 

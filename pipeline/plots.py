@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import io
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -22,8 +23,32 @@ def _plt():
     return plt
 
 
+@functools.cache
+def _charmap(font_file: str) -> frozenset[int]:
+    from matplotlib.ft2font import FT2Font
+
+    return frozenset(FT2Font(font_file).get_charmap())
+
+
+def _drawable(fig: Any) -> None:
+    """Every character the figure's fonts lack (a log named in Chinese or Cyrillic, an emoji) drawn as "?",
+    instead of an empty box and a "Glyph missing from font" warning per character."""
+    from matplotlib.font_manager import findfont
+    from matplotlib.text import Text
+
+    for t in fig.findobj(Text):
+        text = t.get_text()
+        if not text or text.isascii():
+            continue
+        have = _charmap(findfont(t.get_fontproperties()))
+        fixed = "".join(c if ord(c) in have or c in "\n$" else "?" for c in text)
+        if fixed != text:
+            t.set_text(fixed)
+
+
 def _png(fig: Any, dpi: int = 110) -> bytes:
     buf = io.BytesIO()
+    _drawable(fig)
     fig.savefig(buf, format="png", dpi=dpi)
     _plt().close(fig)
     return buf.getvalue()

@@ -22,6 +22,8 @@ from typing import Any
 
 from indicial.model.response import PARAMETERS
 
+from .glossary import GLOSSARY
+
 _TEMPLATES = files(f"{__package__}.templates")
 
 
@@ -125,6 +127,7 @@ def ensemble_page(summary: Mapping[str, Any], *, params: Sequence[str], truth: M
         rejected=bullets(rejected, "none"), log_notes=_log_notes(summary),
         log_section=_log_section(heads, cells, last_model),
         units=esc("; ".join(f"{p} {PARAMETERS[p][0]}" for p in params if p in PARAMETERS)),
+        glossary=bullets(f"{p} [{GLOSSARY[p][0]}]: {GLOSSARY[p][1]}" for p in params if p in GLOSSARY),
         maneuver_figures=figures(maneuver_figs), maneuvers_left=esc(left),
         flagged_intro=esc(_flagged_intro(summary.get("flagged_fits", {}))),
         flagged=_flagged_list(summary.get("flagged_fits", {})))

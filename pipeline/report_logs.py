@@ -61,11 +61,12 @@ def log_rows(df: Any, batch: BatchResult, settings: Settings) -> list[LogRow]:
             notes.append(f"failed: {o.reason}")
         if o.partial:
             notes.append("partial (read up to the damage)")
-        flagged = int(mine["flagged"].astype(bool).sum()) if len(mine) and "flagged" in mine else 0
-        if flagged:
-            notes.append(f"{flagged} flagged fit{'s' * (flagged != 1)} ({last})")
-        if o.warnings:
-            notes.append(f"{len(o.warnings)} warning{'s' * (len(o.warnings) != 1)}")
+        every = df[df["log"] == name] if len(df) and "flagged" in df else df.iloc[0:0]
+        flagged = every[every["flagged"].astype(bool)] if len(every) else every
+        if len(flagged):  # every model's, not only the table's
+            by_model = ", ".join(f"{m} {n}" for m, n in flagged.groupby("model", sort=False).size().items())
+            notes.append(f"{len(flagged)} flagged fit{'s' * (len(flagged) != 1)} ({by_model})")
+        notes += [f"warning: {w}" for w in o.warnings]  # said, not only counted
         out.append(LogRow(
             log=name, format=str(mine["format"].iloc[0]) if len(mine) else "-", identified=int(len(mine)),
             rejected=len(o.rejected),

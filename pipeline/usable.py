@@ -50,6 +50,10 @@ RATE_PER_BAND_TOP = 4.0
 RATE_SLACK = 0.05
 
 
+
+def _times(n: int) -> str:
+    return {1: "once", 2: "twice"}.get(n, f"{n} times")
+
 @dataclass(frozen=True, kw_only=True)
 class UsableChannels:
     """The channels to put on the grid, the span they share [s] (None: none) and what was done."""
@@ -73,7 +77,7 @@ def usable_channels(channels: Mapping[str, Channel], t0_s: float) -> UsableChann
         raw = ch.time_s[np.isfinite(ch.time_s)]
         back = int(np.count_nonzero(np.diff(raw) < 0))
         if back:
-            warnings.append(f"time goes backwards {back} times in {k} ({ch.source}); its samples are taken "
+            warnings.append(f"time goes backwards {_times(back)} in {k} ({ch.source}); its samples are taken "
                             "in time order")
         if t.size < 2:
             warnings.append(f"{k} ({ch.source}) has {t.size} usable samples; not used")
@@ -89,7 +93,7 @@ def usable_channels(channels: Mapping[str, Channel], t0_s: float) -> UsableChann
         best = int(np.argmax(np.diff(edges)))
         lo, hi = float(stamps[edges[best]]), float(stamps[edges[best + 1] - 1])
         share = 100.0 * (edges[best + 1] - edges[best]) / stamps.size
-        warnings.append(f"the clock jumps {jumps.size} times (first from {stamps[jumps[0]] - t0_s:.2f} s to "
+        warnings.append(f"the clock jumps {_times(jumps.size)} (first from {stamps[jumps[0]] - t0_s:.2f} s to "
                         f"{stamps[jumps[0] + 1] - t0_s:.2f} s); only {lo - t0_s:.2f}-{hi - t0_s:.2f} s is used "
                         f"({share:.0f} % of the samples)")
         for k in list(kept):

@@ -382,6 +382,29 @@ def _window(fl: _Flight, a: int, b: int, next_start: int | None, opts: Detection
     return max(0, a - lead), max(b, min(last, fl.t.size - 1))
 
 
+def split_reasons(text: str) -> list[str]:
+    """The reasons of a ``Maneuver.reason`` (joined by "; "), split only outside parentheses, so that a
+    reason with a "; " in its parenthesis stays one reason."""
+    out, depth, start = [], 0, 0
+    for i, c in enumerate(text):
+        depth += (c == "(") - (c == ")")
+        if depth <= 0 and text.startswith("; ", i):
+            out.append(text[start:i])
+            start = i + 2
+    out.append(text[start:])
+    return [r for r in out if r]
+
+
+def seconds_short_of(x: float, need: float) -> str:
+    """``x`` [s] to one decimal, or to as many as it takes to read below ``need`` (1.96 of 2 s is "1.96",
+    never "2.0")."""
+    for digits in (1, 2, 3):
+        text = f"{x:.{digits}f}"
+        if float(text) < need:
+            return text
+    return f"{x:.3f}"
+
+
 def _quiet_before(fl: _Flight, a: int, opts: DetectionOptions) -> tuple[list[str], list[str]]:
     """(reasons, warnings) from the quiet trim before the input starting at ``a``.
 
@@ -400,18 +423,18 @@ def _quiet_before(fl: _Flight, a: int, opts: DetectionOptions) -> tuple[list[str
         return [], []
     if quiet >= least:
         short = "record" if quiet == a else "quiet trim"
-        return [], [f"only {quiet * fl.dt:.1f} s of {short} before the input, used as trim "
-                    f"(normally {opts.quiet_before_s:g} s)"]
+        return [], [f"only {seconds_short_of(quiet * fl.dt, opts.quiet_before_s)} s of {short} before the input, "
+                    f"used as trim (normally {opts.quiet_before_s:g} s)"]
     if a < least:
-        return [f"only {a * fl.dt:.1f} s of record before the input "
+        return [f"only {seconds_short_of(a * fl.dt, opts.min_quiet_before_s)} s of record before the input "
                 f"(need {opts.min_quiet_before_s:g} s of quiet trim)"], []
     recent = slice(a - least, a)
     if np.any(np.abs(fl.x[recent]) > fl.threshold):
         return [f"elevator not at trim in the {opts.min_quiet_before_s:g} s before the input "
-                f"(quiet trim only the last {quiet * fl.dt:.1f} s)"], []
+                f"(quiet trim only the last {seconds_short_of(quiet * fl.dt, opts.min_quiet_before_s)} s)"], []
     worst = float(np.max(np.abs(fl.q_dev[recent])))
     return [f"pitch rate not at trim before the input (|q - trim| up to {worst / DEG:.1f} deg/s; "
-            f"quiet trim only the last {quiet * fl.dt:.1f} s)"], []
+            f"quiet trim only the last {seconds_short_of(quiet * fl.dt, opts.min_quiet_before_s)} s)"], []
 
 
 def _conditions(fl: _Flight, first: int, last: int, opts: DetectionOptions) -> list[str]:

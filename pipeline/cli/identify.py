@@ -28,6 +28,10 @@ NO_MANEUVER_HINT = ("no maneuver identified; try --window START:END, --force, or
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from ..glossary import glossary_text
+
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.epilog = "the parameters estimated (the paper's four):\n" + glossary_text()
     p.add_argument("log", nargs="+", help="log files or folders")
     add_aircraft(p)
     p.add_argument("--model", choices=["steady", "unsteady", "both"], default=None,
@@ -182,7 +186,9 @@ def print_result(path: str, res: LogResult) -> None:
         print(f"  #{m.index} {m.input:<9} {m.t_start_s:7.1f}-{m.t_end_s:7.1f} s  "
               f"band {m.band_hz[0]:.2f}-{m.band_hz[1]:.2f} Hz  U {m.flight['airspeed_mps']:.1f} m/s")
         for model, e in m.estimates.items():
-            vals = "  ".join(f"{k} {v:8.3f} ±{e.std_corrected[k]:.3f}" for k, v in e.params.items())
+            vals = "  ".join(f"{k} {v:8.3f} ±{e.std_corrected[k]:.3f}"
+                             + (f" (geometry {e.predicted[k]:.3f})" if k in e.predicted else "")
+                             for k, v in e.params.items())
             flags = [_shout(f) for f in m.flags.get(model, ())]
             flag = f"  [FLAGGED: {'; '.join(flags)}]" if flags else ""
             print(f"     {model:<8} {vals}  fit a {e.fit_percent['alpha']:.0f}% q {e.fit_percent['q']:.0f}%"

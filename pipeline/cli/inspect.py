@@ -112,7 +112,7 @@ def print_listing(found: Inspection) -> None:
             print(f"  {k:<9} {why}")
     print(f"streams ({len(found.streams)}):")
     for name, (rate, n) in found.streams.items():
-        print(f"  {name:<32} {rate:8.1f} Hz  {n:>8} samples")
+        print(f"  {name:<32} {rate:8.1f} Hz  {n:>8} sample{'s' * (n != 1)}")
     print(f"maneuvers ({sum(m.accepted for m in found.maneuvers)} accepted of {len(found.maneuvers)}):")
     for i, m in enumerate(found.maneuvers):
         fl = m.flight

@@ -83,9 +83,30 @@ def no_such_command(argv: Sequence[str], commands: Sequence[Command] = COMMANDS)
     return f"unknown command {first!r}{hint}"
 
 
+#: Options whose value may start with "-" ("--band -1:2", "--window -2:5"): argparse would take the value
+#: for an option and answer "expected one argument"; joined as "--band=-1:2", the option's own check answers.
+DASH_VALUES: Final = ("--band", "--window", "--fix", "--effect", "--free")
+
+
+def join_dash_values(argv: Sequence[str]) -> list[str]:
+    """``--band -1:2`` as ``--band=-1:2`` (see ``DASH_VALUES``); everything else as given."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        nxt = argv[i + 1] if i + 1 < len(argv) else ""
+        if a in DASH_VALUES and nxt.startswith("-") and not nxt.startswith("--") and nxt != "-h":
+            out.append(f"{a}={nxt}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code."""
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = join_dash_values(list(sys.argv[1:] if argv is None else argv))
     error = no_such_command(argv)
     if error:
         print(f"indicial: {error}\n{command_list()}", file=sys.stderr)

@@ -20,10 +20,13 @@ if TYPE_CHECKING:
 
 def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--aircraft", default=DEFAULT_AIRCRAFT, help="preset name or TOML file (default paper-table3)")
-    p.add_argument("--maneuver", required=True, choices=["doublet", "3211", "chirp", "multisine"])
-    p.add_argument("--format", required=True, choices=["tlog", "bin", "ulg", "mcap"])
+    p.add_argument("--maneuver", required=True, choices=["doublet", "3211", "chirp", "multisine"],
+                   help="the elevator input flown, repeated --repeats times")
+    p.add_argument("--format", required=True, choices=["tlog", "bin", "ulg", "mcap"],
+                   help="the log format written (tlog MAVLink telemetry, bin DataFlash, ulg PX4 ULog, mcap ROS 2)")
     p.add_argument("--out", required=True, help="log file to write")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0,
+                   help="random seed of the turbulence and sensor noise, a whole number >= 0 (default 0)")
     p.add_argument("--repeats", type=int, default=4, help="maneuvers in the log (default 4)")
     p.add_argument("--turbulence", type=float, default=0.5, metavar="SIGMA_W",
                    help="RMS vertical gust velocity [m/s] (default 0.5, light turbulence; 0 for still air)")
@@ -69,6 +72,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     from indicial.model import Aircraft
     from indicial.synth import parse_effects, simulate_one
 
+    if args.seed < 0:
+        raise UsageError(f"--seed {args.seed}: must be a whole number >= 0")
     if args.encoding and args.format != "mcap":
         raise UsageError(f"--encoding {args.encoding}: applies to --format mcap only (got --format {args.format})")
     try:

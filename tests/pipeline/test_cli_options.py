@@ -66,7 +66,7 @@ def test_free_fix_and_band_reach_the_fit(capsys, tmp_path):
     (["--band", "0:1"], ["--band 0:1", "0 < LO < HI"]),
     (["--band", "low:high"], ["--band low:high", "LO:HI in Hz"]),
     # The same rule as a log too slow for the default band: the rate >= 4 x the band's top (5 % slack).
-    (["--band", "0.2:3"], ["--band 0.2:3", "at most 2.63 Hz", "alpha is sampled at 10 Hz", "cruise_b.tlog"]),
+    (["--band", "0.2:3"], ["--band 0.2:3", "at most 2.5 Hz", "alpha is sampled at 10 Hz", "cruise_b.tlog"]),
 ])
 def test_fit_options_are_range_checked(argv, needles, capsys):
     one_line_exit_2(["identify", LOG, *argv], capsys, *needles)

@@ -258,3 +258,135 @@ def test_a_first_sample_window_given_as_log_clock_is_outside(booted, capsys):
     one_line_exit_2(["identify", booted, "--window", "1.5:3.6", "--clock", "log"], capsys,
                     "--window 1.5:3.6 (--clock log)", "lies outside", "on the log's own clock",
                     "its first sample is at 600.0")
+
+
+# -- 6. the smaller items ---------------------------------------------------------------------
+
+
+def test_record_short_of_two_seconds_never_reads_two(tmp_path, capsys):
+    """A 3-2-1-1 2.02 s after the first sample has 1.98 s of record before it: not "only 2.0 s ... (normally 2 s)"."""
+    from tests.ingest.foreign_logs import DEG, fine_grid, pulses, write_tlog
+
+    t = fine_grid(14.0)
+    de = pulses(t, 2.02, [0.9, 0.6, 0.3, 0.3], [2.5 * DEG, -2.5 * DEG, 2.5 * DEG, -2.5 * DEG])
+    log = write_tlog(tmp_path / "w.tlog", 14.0, de, seed=3)
+    assert main(["inspect", str(log), "--json"]) == 0
+    (m,) = json.loads(capsys.readouterr().out)["maneuvers"]
+    (w,) = m["warnings"]
+    assert re.fullmatch(r"only 1\.9\d s of record before the input, used as trim \(normally 2 s\)", w), w
+
+
+def test_seconds_short_of_reads_below_the_need():
+    from indicial.ingest.signals.maneuvers import seconds_short_of
+
+    assert [seconds_short_of(x, n) for x, n in [(1.5, 2), (1.96, 2), (1.999, 2), (0.999, 1), (0.3, 1)]] == [
+        "1.5", "1.96", "1.999", "0.999", "0.3"]
+
+
+def test_a_reason_with_a_semicolon_in_its_parenthesis_stays_one():
+    from indicial.ingest.signals.maneuvers import split_reasons
+    from indicial.pipeline.ensemble_stats import flagged_fits
+
+    why = "pitch rate not at trim before the input (|q - trim| up to 1.2 deg/s; quiet trim only the last 0.3 s)"
+    assert split_reasons(f"{why}; bank 35 deg") == [why, "bank 35 deg"]
+    assert split_reasons("") == []
+    df = pd.DataFrame([{"log": "a.bin", "index": 0, "model": "steady", "flagged": True,
+                        "flags": "residuals not white: alpha p 0.0002 < 0.001 (structure; the model misses)"}])
+    assert flagged_fits(df, keep=False, min_fit_percent=50)["fits"][0]["flags"] == [
+        "residuals not white: alpha p 0.0002 < 0.001 (structure; the model misses)"]
+
+
+def test_forced_maneuver_keeps_each_reason_whole():
+    from indicial.ingest.signals.maneuvers import Maneuver
+    from indicial.pipeline.extract import _forced
+
+    why = "pitch rate not at trim before the input (|q - trim| up to 1.2 deg/s; quiet trim only the last 0.3 s)"
+    m = Maneuver(t_start_s=0.0, t_end_s=5.0, input="doublet", amplitude_rad=0.03, accepted=False,
+                 reason=f"{why}; bank 35 deg")
+    assert _forced(m, True)[1] == (f"kept by force: {why}", "kept by force: bank 35 deg")
+
+
+def test_report_notes_say_the_warnings_and_every_models_flags():
+    from types import SimpleNamespace
+
+    from indicial.pipeline.report_logs import log_rows
+    from indicial.pipeline.settings import Settings
+
+    outcome = SimpleNamespace(path="/x/a.bin", ok=True, reason="", partial=False, rejected=(),
+                              warnings=("alpha is AOA.AOA (autopilot estimate)",))
+    batch = SimpleNamespace(outcomes=[outcome], duplicates=())
+    df = pd.DataFrame([{"log": "a.bin", "model": m, "flagged": m == "steady" and i == 0, "format": "dataflash",
+                        "airspeed_mps": 47.0, "fit_alpha_pct": 95.0, "fit_q_pct": 98.0, "filled_fraction": 0.0,
+                        "index": i} for m in ("steady", "unsteady") for i in range(2)])
+    (row,) = log_rows(df, batch, Settings())
+    assert row.notes == "1 flagged fit (steady 1); warning: alpha is AOA.AOA (autopilot estimate)", row.notes
+
+
+def test_a_log_name_the_font_lacks_draws_without_warnings():
+    """filterwarnings=error: one "Glyph ... missing from font" warning would fail this test."""
+    from indicial.pipeline import plots
+
+    fig, ax = plots._plt().subplots()
+    fig.suptitle("飞行日志.bin maneuver 0 ± α")
+    ax.set_title("полёт 😀")
+    assert plots._png(fig)[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("argv, needles", [
+    (["identify", A, "--band", "-1:2"], ("--band -1:2", "allowed 0 < LO < HI")),
+    (["identify", A, "--window", "-2:5"], ("--window -2:5", "before the log's first sample")),
+    (["simulate", "--maneuver", "3211", "--format", "bin", "--out", "{tmp}/s.bin", "--seed", "-1"],
+     ("--seed -1", "a whole number >= 0")),
+])
+def test_values_that_start_with_a_dash_get_their_own_message(argv, needles, tmp_path, capsys):
+    one_line_exit_2([str(a).replace("{tmp}", str(tmp_path)) for a in argv], capsys, *needles)
+
+
+def test_band_limit_is_a_quarter_of_the_rate(capsys):
+    one_line_exit_2(["identify", SAMPLES / "cruise_b.tlog", "--band", "0.2:3"], capsys,
+                    "HI must be at most 2.5 Hz for", "(2.63 Hz with the 5% a stream's rate may fall short)",
+                    "alpha is sampled at 10 Hz")
+
+
+def test_once_twice_and_one_sample():
+    from indicial.pipeline.usable import _times
+
+    assert [_times(n) for n in (1, 2, 3)] == ["once", "twice", "3 times"]
+
+
+def test_inspect_says_one_sample(capsys):
+    assert main(["inspect", str(A)]) == 0
+    mode = next(line for line in capsys.readouterr().out.splitlines() if line.strip().startswith("MODE"))
+    assert mode.endswith(" 1 sample"), mode
+
+
+def test_progress_of_one_log_says_log(capsys):
+    from types import SimpleNamespace
+
+    from indicial.pipeline.batch import Progress
+
+    p = Progress(1)
+    p.tty = True
+    p.update(SimpleNamespace(path="a.bin", skipped=False, ok=True, reason="", usage_error=False))
+    assert "1/1 log," in capsys.readouterr().err
+
+
+def test_fitted_clq_is_shown_beside_the_geometry(capsys):
+    from indicial.model import Aircraft
+
+    assert main(["identify", str(A), "--with", "CLq", "--model", "steady"]) == 0
+    out = capsys.readouterr().out
+    predicted = Aircraft.preset("paper-table3").predicted_CLq
+    assert re.search(rf"CLq +-?[0-9.]+ ±[0-9.]+ \(geometry {predicted:.3f}\)", out), out
+
+
+def test_glossary_in_identify_help_and_the_report(tmp_path, capsys):
+    assert main(["identify", "--help"]) == 0
+    text = capsys.readouterr().out
+    for p in ("CLa_t [per rad]", "Cmq [per rad]: pitch damping", "Cmde [per rad]: elevator control power",
+              "CLde [per rad]: elevator lift"):
+        assert p in text, p
+    assert main(["ensemble", str(A), "--out", str(tmp_path / "e")]) == 0
+    html = (tmp_path / "e" / "report.html").read_text()
+    assert "<li>Cmq [per rad]: pitch damping" in html
+    capsys.readouterr()

@@ -166,7 +166,8 @@ def _fast_columns(buf: bytes, starts: npt.NDArray[np.int64]) -> tuple[dict[str, 
         mine = pk.pick(order[a:b])
         raw[name], bad = _decode(data, mine, layout)
         if bad:
-            issues.append(LogIssue(kind="corrupt", offset=None, message=f"{bad} {name} packets with a bad CRC dropped"))
+            packets = f"{bad} {name} packet{'s' * (bad != 1)}"
+            issues.append(LogIssue(kind="corrupt", offset=None, message=f"{packets} with a bad CRC dropped"))
     return raw, issues
 
 
