@@ -49,8 +49,9 @@ def run(args: argparse.Namespace) -> int:
                               settings=settings(args, paths), skipped=skipped)
     except (SettingsError, SchedulerError) as exc:  # a hand window outside its log, a band above a log's
         raise UsageError(str(exc)) from None  # Nyquist frequency, no Dask or no scheduler at --scheduler
-    print(f"{count(result.n_logs, 'log')}, {count(result.n_maneuvers, 'maneuver')}; report: {out / 'report.html'}",
-          file=sys.stderr)
+    made = (f"report: {out / 'report.html'}" if result.n_maneuvers else
+            f"no report (no maneuver to report on); summary: {out / 'summary.json'}")
+    print(f"{count(result.n_logs, 'log')}, {count(result.n_maneuvers, 'maneuver')}; {made}", file=sys.stderr)
     if args.json:
         print_json(result.to_dict())
     else:

@@ -14,7 +14,7 @@ import os
 import sys
 import warnings
 from collections.abc import Sequence
-from typing import Any, Final
+from typing import Any, Final, NoReturn
 
 from . import design, diagnose, ensemble, identify, inspect, reproduce, simulate
 from .command import Command
@@ -25,8 +25,16 @@ COMMANDS: Final[tuple[Command, ...]] = (reproduce.COMMAND, simulate.SIMULATE, si
                                         identify.COMMAND, ensemble.COMMAND, diagnose.COMMAND, design.COMMAND)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse's usage errors as one line naming the command, the option and the problem (exit 2),
+    without the usage block; ``--help`` still prints the whole of it."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: {message} (`{self.prog} --help` lists the options)\n")
+
+
 def build_parser(commands: Sequence[Command] = COMMANDS) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="indicial", description="Aerodynamic parameters with honest error bars from "
+    p = OneLineParser(prog="indicial", description="Aerodynamic parameters with honest error bars from "
                                 "flight logs, with quasi-steady and unsteady (indicial) aerodynamics.")
     from indicial import __version__
 

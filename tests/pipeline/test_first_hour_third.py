@@ -390,3 +390,27 @@ def test_glossary_in_identify_help_and_the_report(tmp_path, capsys):
     html = (tmp_path / "e" / "report.html").read_text()
     assert "<li>Cmq [per rad]: pitch damping" in html
     capsys.readouterr()
+
+
+def test_ensemble_with_no_maneuver_names_no_report(tmp_path, capsys):
+    """It said "report: DIR/report.html" and wrote none."""
+    from tests.ingest.foreign_logs import fine_grid, write_tlog
+
+    t = fine_grid(20.0)
+    log = write_tlog(tmp_path / "quiet.tlog", 20.0, np.zeros_like(t), seed=1)  # trim only: no maneuver
+    out = tmp_path / "ens"
+    assert main(["ensemble", str(log), "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert f"1 log, 0 maneuvers; no report (no maneuver to report on); summary: {out / 'summary.json'}" in err, err
+    assert "report.html" not in err and not (out / "report.html").exists()
+
+
+@pytest.mark.parametrize("argv, needles", [
+    (["identify"], ("indicial identify: the following arguments are required: log", "--help")),
+    (["identify", A, "--model", "stedy"], ("argument --model: invalid choice: 'stedy'", "'steady'")),
+    (["simulate", "--maneuver", "dublet", "--format", "bin", "--out", "x.bin"], ("--maneuver", "'dublet'")),
+])
+def test_argparse_errors_are_one_line(argv, needles, capsys):
+    """They printed the whole usage block before the error."""
+    err = one_line_exit_2(argv, capsys, *needles)
+    assert "usage:" not in err
