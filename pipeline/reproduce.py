@@ -19,7 +19,7 @@ import csv
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 from indicial.ingest.signals import FrequencyResponse
@@ -109,6 +109,23 @@ def table(number: str) -> dict[str, Any]:
     return doc
 
 
+#: A shift of the "omitted" column smaller than this share of the truth is no shift [-].
+NO_SHIFT: Final = 0.005
+
+
+def shift_direction(truth: float, paper: float, ours: float) -> str:
+    """How our quasi-steady value moves from the truth against how the paper's does."""
+    def moved(v: float) -> bool:
+        return abs(v - truth) >= NO_SHIFT * abs(truth)
+
+    ours_pct = f"{100 * (ours - truth) / abs(truth):+.1f} %"
+    if not moved(paper):
+        return "no shift, as paper" if not moved(ours) else f"paper: no shift; ours {ours_pct}"
+    if not moved(ours):
+        return "paper shifts; ours does not"
+    return "same as paper" if np.sign(ours - truth) == np.sign(paper - truth) else "OPPOSITE to paper"
+
+
 def format_table(doc: Mapping[str, Any]) -> str:
     """A text table: truth, paper's columns, ours (std), and the shift's direction."""
     lines = [f"Table {doc['table']}: parameters from unsteady data, fitted without and with unsteady aerodynamics",
@@ -117,10 +134,9 @@ def format_table(doc: Mapping[str, Any]) -> str:
     for k in PAPER_FOUR:
         t, ps, pu = doc["truth"][k], doc["paper"]["steady"][k], doc["paper"]["unsteady"][k]
         os_, ou = doc["steady"][k], doc["unsteady"][k]
-        same = np.sign(os_["value"] - t) == np.sign(ps - t) or abs(ps - t) < 0.005 * abs(t)
         lines.append(f"{k:>7} {t:8.3f} | {ps:10.3f} {os_['value']:10.3f} ({os_['std']:7.4f}) | {pu:9.3f} "
-                     f"{ou['value']:10.4f}"
-                     f"  {'same as paper' if same else 'OPPOSITE to paper'}")
+                     f"{ou['value']:10.4f}  {shift_direction(t, ps, os_['value'])}")
+    lines.append("units: every parameter per rad (Cmq per unit of q c/(2U)); std: the Cramer-Rao bound")
     s = doc["settings"]
     lines.append(f"grid {s['band_rad_s'][0]}-{s['band_rad_s'][1]} rad/s, {s['n_freq']} points; l = {s['l_m']:.3f} m"
                  " (derived); variances in the paper's sense are std^2")

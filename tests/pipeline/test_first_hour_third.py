@@ -414,3 +414,17 @@ def test_argparse_errors_are_one_line(argv, needles, capsys):
     """They printed the whole usage block before the error."""
     err = one_line_exit_2(argv, capsys, *needles)
     assert "usage:" not in err
+
+
+def test_reproduce_says_when_the_paper_shows_no_shift(capsys):
+    """Table 4's Cmde: the paper's 'omitted' value is the truth, ours moves 1.7 %: not "same as paper"."""
+    from indicial.pipeline.reproduce import shift_direction
+
+    assert shift_direction(-2.93, -2.93, -2.879) == "paper: no shift; ours +1.7 %"
+    assert shift_direction(-2.93, -2.93, -2.931) == "no shift, as paper"
+    assert shift_direction(2.98, 2.68, 2.669) == "same as paper"
+    assert shift_direction(2.98, 2.68, 3.2) == "OPPOSITE to paper"
+    assert main(["reproduce", "table4"]) == 0
+    out = capsys.readouterr().out
+    assert "Cmde   -2.930 |     -2.930     -2.879" in out and "paper: no shift; ours +1.7 %" in out
+    assert "units: every parameter per rad" in out
