@@ -19,7 +19,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the effect to tell apart (e.g. unsteady, unsteady_lift, downwash_lag, CLq)")
     p.add_argument("--logs", nargs="+", default=[], metavar="LOG",
                    help="logs whose noise (and maneuvers) the design builds on; default: a stated noise level")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true",
+                   help="print the design as one JSON document on stdout (what inspect --design reads)")
     p.add_argument("--out", metavar="FILE",
                    help="write the design as the autopilot's parameter file: FILE.parm (ArduPilot, Mission Planner) "
                         "or FILE.params (PX4, QGroundControl)")

@@ -22,8 +22,9 @@ if TYPE_CHECKING:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", nargs="+", help="log files or folders")
     add_aircraft(p)
-    p.add_argument("--base", choices=["steady", "unsteady"], default="steady")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--base", choices=["steady", "unsteady"], default="steady",
+                   help="the model the candidate effects are added to (default steady)")
+    p.add_argument("--json", action="store_true", help="print the diagnosis (diagnose.json's document) on stdout")
     p.add_argument("--out", help="folder for diagnose.html, diagnose.json and the figures")
     add_topic_map(p)
     add_settings(p)

@@ -36,7 +36,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_aircraft(p)
     p.add_argument("--model", choices=["steady", "unsteady", "both"], default=None,
                    help="which models to fit (default: the settings', both)")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON document on stdout: maneuvers, failed, duplicates, logs (rejections, warnings)")
     p.add_argument("--out", metavar="FILE.parquet|FILE.csv", help="the results table, Parquet or CSV by its suffix")
     add_topic_map(p)
     add_settings(p)

@@ -22,12 +22,13 @@ DEG = 57.29578  # [deg/rad] for the listing only
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", nargs="+", help="log files or folders (a single file: its document; else a list)")
     add_aircraft(p, help="for the elevator throw and sign (default paper-table3)")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON document on stdout (for a folder or several logs: {logs, failed, skipped})")
     p.add_argument("--design", metavar="DESIGN.json",
                    help="compare each maneuver's band, amplitude and duration with `indicial design --json`'s "
                         "document (one log)")
     add_topic_map(p)
-    add_settings(p)
+    add_settings(p, fits=False)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -31,10 +31,13 @@ def add_topic_map(p: argparse.ArgumentParser) -> None:
                    help="where an MCAP recording keeps channels the presets do not know ([q] topic/field/scale ...)")
 
 
-def add_settings(p: argparse.ArgumentParser) -> None:
+def add_settings(p: argparse.ArgumentParser, *, fits: bool = True) -> None:
     p.add_argument("--settings", metavar="FILE.toml",
                    help="options of detection, records, band, estimator, ensemble and diagnose (see pipeline.settings)")
-    # With the settings: every command that reads them fits the same model (identify, ensemble, diagnose).
+    # With the settings: every command that reads them fits the same model (identify, ensemble, diagnose);
+    # inspect fits nothing (fits=False).
+    if not fits:
+        return
     p.add_argument("--with", dest="with_effects", action="append", metavar="EFFECT", default=None,
                    help="fit the base model plus this effect's terms (repeatable; e.g. --with CLq --with input_delay)")
 

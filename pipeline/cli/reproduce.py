@@ -11,7 +11,8 @@ from .output import dumps, print_json
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("what", choices=["fig2", "table2", "table4"])
+    p.add_argument("what", choices=["fig2", "table2", "table4"],
+                   help="the paper's figure 2 or its table 2 or 4, recomputed")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     p.add_argument("--out", help="directory for figures and files (default ./out for fig2)")
 

@@ -428,3 +428,16 @@ def test_reproduce_says_when_the_paper_shows_no_shift(capsys):
     out = capsys.readouterr().out
     assert "Cmde   -2.930 |     -2.930     -2.879" in out and "paper: no shift; ours +1.7 %" in out
     assert "units: every parameter per rad" in out
+
+
+def test_every_option_has_help_and_inspect_offers_no_fit_options():
+    import argparse
+
+    from indicial.pipeline.cli.shell import build_parser
+
+    (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    missing = [(name, a.option_strings or a.dest) for name, sp in sub.choices.items() for a in sp._actions
+               if not a.help]
+    assert missing == []
+    inspect_options = {o for a in sub.choices["inspect"]._actions for o in a.option_strings}
+    assert "--with" not in inspect_options and "--json" in inspect_options
