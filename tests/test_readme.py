@@ -9,8 +9,8 @@ the demo table is checked against the summary.json it writes. Every TOML file th
 is read by the tool's own loader, the Python example runs, and ``make test`` is the one example
 not run: it is this suite.
 
-About 35 s: the commands take about 25 s together (the demo's ensemble 8 s, the two diagnoses
-2-3 s each, the design 3.5 s), the Python example's ensemble about 8 s.
+About 30-50 s on a 2-core machine: the commands about 25 s together (the demo's ensemble 8 s, the two
+diagnoses 2-3 s each, the design 3.5 s), make demo's recipe 8-10 s, the Python example's ensemble 7 s.
 """
 
 from __future__ import annotations
