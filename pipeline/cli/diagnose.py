@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 from . import progress
 from .command import Command
 from .errors import EXIT_OK, UsageError
-from .options import add_aircraft, add_fit_options, add_settings, add_topic_map, aircraft, log_paths, settings
+from .options import add_aircraft, add_fit_options, add_settings, add_topic_map, aircraft, found_logs, settings
 from .output import count, print_json
 
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
@@ -22,8 +22,9 @@ if TYPE_CHECKING:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", nargs="+", help="log files or folders")
     add_aircraft(p)
-    p.add_argument("--base", choices=["steady", "unsteady"], default="steady")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--base", choices=["steady", "unsteady"], default="steady",
+                   help="the model the candidate effects are added to (default steady)")
+    p.add_argument("--json", action="store_true", help="print the diagnosis (diagnose.json's document) on stdout")
     p.add_argument("--out", help="folder for diagnose.html, diagnose.json and the figures")
     add_topic_map(p)
     add_settings(p)
@@ -47,7 +48,7 @@ def with_fixed(ac: Aircraft, fixed: dict[str, float]) -> Aircraft:
 def run(args: argparse.Namespace) -> int:
     from ..diagnose import run_diagnose
 
-    paths = log_paths("diagnose", args.log)
+    paths, skipped = found_logs("diagnose", args.log)
     opts = settings(args, paths)
     ac = with_fixed(aircraft(args), dict(opts.estimator.fixed))
     try:
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     doc = result.to_dict()
     if args.json:
-        print_json(doc)
+        print_json({**doc, "skipped": skipped})
         return EXIT_OK
     print(result.conclusion())  # the diagnosis's, with what physics predicts and these data could not see
     for w in doc["where"]:

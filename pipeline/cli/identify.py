@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 from . import progress
 from .command import Command
 from .errors import EXIT_OK, EXIT_PARTIAL, EXIT_USAGE, UsageError
-from .options import add_aircraft, add_fit_options, add_settings, add_topic_map, aircraft, log_paths, settings
+from .options import add_aircraft, add_fit_options, add_settings, add_topic_map, aircraft, found_logs, settings
 from .output import count, print_json
 
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
@@ -28,11 +28,16 @@ NO_MANEUVER_HINT = ("no maneuver identified; try --window START:END, --force, or
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from ..glossary import glossary_text
+
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.epilog = "the parameters estimated (the paper's four):\n" + glossary_text()
     p.add_argument("log", nargs="+", help="log files or folders")
     add_aircraft(p)
     p.add_argument("--model", choices=["steady", "unsteady", "both"], default=None,
                    help="which models to fit (default: the settings', both)")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON document on stdout: maneuvers, failed, duplicates, logs (rejections, warnings)")
     p.add_argument("--out", metavar="FILE.parquet|FILE.csv", help="the results table, Parquet or CSV by its suffix")
     add_topic_map(p)
     add_settings(p)
@@ -49,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
 
     out = check_out(args.out)
     ac = aircraft(args)
-    paths = log_paths("identify", args.log)
+    paths, skipped = found_logs("identify", args.log)
     if not paths:
         raise UsageError(f"no log files found in {', '.join(args.log)}")
     opts = settings(args, paths)
@@ -103,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
             atomic_write_bytes(out, buf.getvalue())
     if args.json:
         print_json({"maneuvers": maneuvers, "failed": failed, "duplicates": duplicates, "settings_sha": digest,
-                    "aircraft": aircraft_doc(ac, args.aircraft), "logs": logs})
+                    "aircraft": aircraft_doc(ac, args.aircraft), "logs": logs, "skipped": skipped})
     if logs and not maneuvers:  # every log read, none gave a maneuver: say where to go from here
         print(f"indicial identify: {NO_MANEUVER_HINT}", file=sys.stderr)
     if failed and len(failed) == len(paths):
@@ -153,6 +158,9 @@ def check_out(out: str | None) -> Path | None:
         raise UsageError(f"--out {out}: is a folder; give a file name ending .parquet or .csv")
     if path.suffix.lower() not in (".parquet", ".csv"):
         raise UsageError(f"--out {out}: the suffix picks the format; allowed: .parquet, .csv")
+    from ..outputs import check_file
+
+    check_file(path)  # a place that cannot be written: one line now, not after the fit
     return path
 
 
@@ -179,7 +187,9 @@ def print_result(path: str, res: LogResult) -> None:
         print(f"  #{m.index} {m.input:<9} {m.t_start_s:7.1f}-{m.t_end_s:7.1f} s  "
               f"band {m.band_hz[0]:.2f}-{m.band_hz[1]:.2f} Hz  U {m.flight['airspeed_mps']:.1f} m/s")
         for model, e in m.estimates.items():
-            vals = "  ".join(f"{k} {v:8.3f} ±{e.std_corrected[k]:.3f}" for k, v in e.params.items())
+            vals = "  ".join(f"{k} {v:8.3f} ±{e.std_corrected[k]:.3f}"
+                             + (f" (geometry {e.predicted[k]:.3f})" if k in e.predicted else "")
+                             for k, v in e.params.items())
             flags = [_shout(f) for f in m.flags.get(model, ()) if not is_caution(f)]
             flag = f"  [FLAGGED: {'; '.join(flags)}]" if flags else ""
             flag += "".join(f"  [{f}]" for f in m.flags.get(model, ()) if is_caution(f))

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 from .command import Command
 from .errors import EXIT_OK, EXIT_PARTIAL, EXIT_USAGE, UsageError
-from .options import add_aircraft, add_settings, add_topic_map, aircraft, log_paths, settings
+from .options import add_aircraft, add_settings, add_topic_map, aircraft, found_logs, settings
 from .output import print_json
 
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
@@ -22,12 +22,13 @@ DEG = 57.29578  # [deg/rad] for the listing only
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", nargs="+", help="log files or folders (a single file: its document; else a list)")
     add_aircraft(p, help="for the elevator throw and sign (default paper-table3)")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON document on stdout (for a folder or several logs: {logs, failed, skipped})")
     p.add_argument("--design", metavar="DESIGN.json",
                    help="compare each maneuver's band, amplitude and duration with `indicial design --json`'s "
                         "document (one log)")
     add_topic_map(p)
-    add_settings(p)
+    add_settings(p, fits=False)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             print_listing(found)
         return EXIT_OK
-    paths = log_paths("inspect", args.log)
+    paths, skipped = found_logs("inspect", args.log)
     if not paths:
         raise UsageError(f"no log files found in {', '.join(args.log)}")
     docs, failed = [], []
@@ -62,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
                 print()
             print_listing(found)
     if args.json:  # one document: every log's, in order, and those that could not be read
-        print_json({"logs": docs, "failed": failed})
+        print_json({"logs": docs, "failed": failed, "skipped": skipped})
     if failed:
         return EXIT_USAGE if len(failed) == len(paths) else EXIT_PARTIAL
     return EXIT_OK
@@ -102,6 +103,7 @@ def run_design_check(args: argparse.Namespace, ac: object, opts: object) -> int:
 
 def print_listing(found: Inspection) -> None:
     print(f"{found.file}: {found.format}{' (PARTIAL)' if found.partial else ''}")
+    print(f"time: {found.clock_text()}")
     print("channels:")
     for k, c in found.channels.items():
         print(f"  {k:<9} {c.rate_hz:7.1f} Hz  [{c.unit}]  {c.source}")
@@ -111,7 +113,7 @@ def print_listing(found: Inspection) -> None:
             print(f"  {k:<9} {why}")
     print(f"streams ({len(found.streams)}):")
     for name, (rate, n) in found.streams.items():
-        print(f"  {name:<32} {rate:8.1f} Hz  {n:>8} samples")
+        print(f"  {name:<32} {rate:8.1f} Hz  {n:>8} sample{'s' * (n != 1)}")
     print(f"maneuvers ({sum(m.accepted for m in found.maneuvers)} accepted of {len(found.maneuvers)}):")
     for i, m in enumerate(found.maneuvers):
         fl = m.flight

@@ -7,8 +7,7 @@ import argparse
 import math
 import sys
 from collections.abc import Sequence
-from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .errors import UsageError
 
@@ -32,10 +31,13 @@ def add_topic_map(p: argparse.ArgumentParser) -> None:
                    help="where an MCAP recording keeps channels the presets do not know ([q] topic/field/scale ...)")
 
 
-def add_settings(p: argparse.ArgumentParser) -> None:
+def add_settings(p: argparse.ArgumentParser, *, fits: bool = True) -> None:
     p.add_argument("--settings", metavar="FILE.toml",
                    help="options of detection, records, band, estimator, ensemble and diagnose (see pipeline.settings)")
-    # With the settings: every command that reads them fits the same model (identify, ensemble, diagnose).
+    # With the settings: every command that reads them fits the same model (identify, ensemble, diagnose);
+    # inspect fits nothing (fits=False).
+    if not fits:
+        return
     p.add_argument("--with", dest="with_effects", action="append", metavar="EFFECT", default=None,
                    help="fit the base model plus this effect's terms (repeatable; e.g. --with CLq --with input_delay)")
 
@@ -52,6 +54,11 @@ def add_fit_options(p: argparse.ArgumentParser) -> None:
                         "replaces detection (repeatable; a single log only)")
     p.add_argument("--windows", metavar="FILE.csv",
                    help="maneuvers by hand for several logs: columns log, t_start_s, t_end_s and optional label")
+    p.add_argument("--clock", choices=("first", "log"), default="first",
+                   help="what --window and --windows times count from: 'first', the log's first sample (as "
+                        "inspect prints maneuvers; the default), or 'log', the autopilot's own clock in seconds "
+                        "(DataFlash TimeUS, tlog time_boot_ms, ULog/MCAP timestamp; inspect prints where t = 0 "
+                        "is on it)")
     p.add_argument("--force", action="store_true",
                    help="keep maneuvers that fail vetting; their reasons become warnings on the results")
 
@@ -63,14 +70,21 @@ def aircraft(args: argparse.Namespace) -> Aircraft:
 
 
 def log_paths(command: str, inputs: Sequence[str]) -> list[str]:
-    """The logs the inputs name; an extensionless file in a folder that is no log is said, not skipped silently."""
-    from ..batch import find_logs
+    """The logs the inputs name; the other files in a folder are said once per folder, not skipped silently."""
+    return found_logs(command, inputs)[0]
 
-    skipped: list[tuple[Path, str]] = []
+
+def found_logs(command: str, inputs: Sequence[str]) -> tuple[list[str], list[dict[str, Any]]]:
+    """The logs the inputs name, and the files skipped in their folders (``batch.skipped_by_folder``),
+    each folder's said in one line on stderr."""
+    from ..batch import Skipped, find_logs, skipped_by_folder, skipped_lines
+
+    skipped: list[Skipped] = []
     paths = [str(p) for p in find_logs(inputs, skipped)]
-    for path, why in skipped:
-        print(f"indicial {command}: skipped {path}: {why}", file=sys.stderr)
-    return paths
+    groups = skipped_by_folder(skipped)
+    for line in skipped_lines(groups):
+        print(f"indicial {command}: {line}", file=sys.stderr)
+    return paths, groups
 
 
 def settings(args: argparse.Namespace, logs: Sequence[str] = ()) -> Settings:
@@ -158,11 +172,11 @@ def hand_windows(args: argparse.Namespace, logs: Sequence[str]) -> tuple[HandWin
             if len(logs) != 1:
                 raise UsageError(f"--window {given[0]}: applies to a single log, and {len(logs)} were given; "
                                  "use --windows FILE.csv for several")
-            found = tuple(parse_window(w, logs[0]) for w in given)
+            found = tuple(parse_window(w, logs[0], getattr(args, "clock", "first")) for w in given)
             check_overlaps(found)
             return found
         if csv_file:
-            return read_windows_csv(csv_file, logs)
+            return read_windows_csv(csv_file, logs, getattr(args, "clock", "first"))
     except SettingsError as exc:
         raise UsageError(str(exc)) from None
     return ()

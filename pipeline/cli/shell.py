@@ -14,7 +14,7 @@ import os
 import sys
 import warnings
 from collections.abc import Sequence
-from typing import Any, Final
+from typing import Any, Final, NoReturn
 
 from . import design, diagnose, ensemble, identify, inspect, reproduce, simulate
 from .command import Command
@@ -25,8 +25,16 @@ COMMANDS: Final[tuple[Command, ...]] = (reproduce.COMMAND, simulate.SIMULATE, si
                                         identify.COMMAND, ensemble.COMMAND, diagnose.COMMAND, design.COMMAND)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse's usage errors as one line naming the command, the option and the problem (exit 2),
+    without the usage block; ``--help`` still prints the whole of it."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: {message} (`{self.prog} --help` lists the options)\n")
+
+
 def build_parser(commands: Sequence[Command] = COMMANDS) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="indicial", description="Aerodynamic parameters with honest error bars from "
+    p = OneLineParser(prog="indicial", description="Aerodynamic parameters with honest error bars from "
                                 "flight logs, with quasi-steady and unsteady (indicial) aerodynamics.")
     from indicial import __version__
 
@@ -83,9 +91,30 @@ def no_such_command(argv: Sequence[str], commands: Sequence[Command] = COMMANDS)
     return f"unknown command {first!r}{hint}"
 
 
+#: Options whose value may start with "-" ("--band -1:2", "--window -2:5"): argparse would take the value
+#: for an option and answer "expected one argument"; joined as "--band=-1:2", the option's own check answers.
+DASH_VALUES: Final = ("--band", "--window", "--fix", "--effect", "--free")
+
+
+def join_dash_values(argv: Sequence[str]) -> list[str]:
+    """``--band -1:2`` as ``--band=-1:2`` (see ``DASH_VALUES``); everything else as given."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        nxt = argv[i + 1] if i + 1 < len(argv) else ""
+        if a in DASH_VALUES and nxt.startswith("-") and not nxt.startswith("--") and nxt != "-h":
+            out.append(f"{a}={nxt}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code."""
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = join_dash_values(list(sys.argv[1:] if argv is None else argv))
     error = no_such_command(argv)
     if error:
         print(f"indicial: {error}\n{command_list()}", file=sys.stderr)
@@ -106,6 +135,8 @@ def _run(run: Any, args: argparse.Namespace) -> int:
     from indicial.ingest.errors import IngestError
     from indicial.model.aircraft import AircraftConfigError
 
+    from ..outputs import OutputError
+
     try:
         return int(run(args))
     except BrokenPipeError:  # the reader (e.g. `| head`) stopped: stop quietly, and say nothing more on stdout
@@ -114,7 +145,7 @@ def _run(run: Any, args: argparse.Namespace) -> int:
         except (OSError, ValueError):  # stdout is no file (captured in a test)
             pass
         return EXIT_OK
-    except (UsageError, IngestError, AircraftConfigError, FileNotFoundError, IsADirectoryError) as exc:
+    except (UsageError, IngestError, AircraftConfigError, OutputError, FileNotFoundError, IsADirectoryError) as exc:
         print(f"indicial {args.command}: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:
