@@ -118,7 +118,7 @@ def maneuver_figures(df: Any, batch: BatchResult, settings: Settings,
         title = (f"{r['log']} maneuver {int(r['index'])} ({r['input']}, {r['t_start_s']:.1f}-{r['t_end_s']:.1f} s "
                  f"into the log) — {fits}")
         # Said where the numbers are shown, not only in the table; one line for models flagged alike.
-        by_flags: dict[str, list[str]] = {}
+        by_flags: dict[tuple[str, str], list[str]] = {}
         for m, (f, excluded) in _flags(df, r).items():
             by_flags.setdefault(("FLAGGED" if excluded else "caution", f), []).append(m)
         marks = [f"{head} ({', '.join(ms)}): {f}" for (head, f), ms in by_flags.items()]
