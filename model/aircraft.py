@@ -13,7 +13,9 @@ README)::
                       l_t [m] (tail arm; default l),
                       x_acc [m] (the accelerometer ahead of the centre of gravity, default 0:
                       its nz output reads -x_acc q_dot more than at the c.g., ``model.response``)
-    [aero]            deps_dalpha, Cmq, Cmde, CLde, Cmadot (optional, default 0)
+    [aero]            deps_dalpha, Cmq, Cmde, CLde, Cmadot (optional, default 0),
+                      lift_to_drag (optional: the trim's L/D, which sets the phugoid's damping;
+                      default estimated, ``Aircraft.trim_lift_to_drag``)
     [flight]          airspeed [m/s], rho [kg/m^3]
     [elevator]        throw_deg (deflection at full travel), sign (+1: positive command = TE down)
 
@@ -42,6 +44,8 @@ from . import planform
 from .indicial import VortexGeometry, fit_fgh
 
 G0 = 9.80665  # [m/s^2] standard gravity, converts a weight in N to a mass
+ESTIMATED_CD0 = 0.03  # [-] zero-lift drag where the file gives no L/D (clean airframes: 0.02-0.035)
+OSWALD_E = 0.8  # [-] span efficiency of the induced drag CL^2 / (pi e A) (0.7-0.9 for most wings)
 
 
 class AircraftConfigError(ValueError):
@@ -147,6 +151,7 @@ class Aircraft:
     elevator_throw_rad: float = float(np.deg2rad(25.0))
     elevator_sign: int = 1
     x_acc: float = 0.0  # accelerometer ahead of the centre of gravity [m] (the nz output)
+    lift_to_drag: float | None = None  # the trim's L/D [-] where the file gives it (the phugoid's damping)
     description: str = ""
     estimated: tuple[str, ...] = ()  # names estimated from the planform, not given
     notes: tuple[str, ...] = ()  # choices made where the source gave nothing
@@ -167,6 +172,27 @@ class Aircraft:
             raise ValueError(f"deps_dalpha={self.deps_dalpha!r} must be in [0, 1)")
         if not np.isfinite(self.x_acc):
             raise ValueError(f"x_acc={self.x_acc!r} must be a finite distance [m]")
+        if self.lift_to_drag is not None and not (np.isfinite(self.lift_to_drag) and 1.0 < self.lift_to_drag < 100.0):
+            raise ValueError(f"lift_to_drag={self.lift_to_drag!r} must be a trim L/D in (1, 100)")
+
+    @property
+    def trim_CL(self) -> float:
+        """The trim lift coefficient CL0 = m g / (qbar S_w), lift = weight in level flight [-]."""
+        return self.mass * G0 / (0.5 * self.flight.rho * self.flight.airspeed**2 * self.wing.area)
+
+    @property
+    def trim_lift_to_drag(self) -> float:
+        """The trim's L/D: the file's ``aero.lift_to_drag``, else an estimate from the trim's CL.
+
+        The estimate is CL0 / (CD0 + CL0^2 / (pi e A)) with CD0 = ``ESTIMATED_CD0`` and e =
+        ``OSWALD_E``, typical of clean light aircraft and transports alike; it scales with the
+        aircraft's own wing loading, speed and aspect ratio, and only sets the phugoid's prior
+        damping (X_u), which a fit with ``--with phugoid`` estimates.
+        """
+        if self.lift_to_drag is not None:
+            return self.lift_to_drag
+        cl = self.trim_CL
+        return float(cl / (ESTIMATED_CD0 + cl**2 / (np.pi * OSWALD_E * self.wing.aspect_ratio)))
 
     @cached_property
     def mean_chord(self) -> float:
@@ -204,6 +230,7 @@ class Aircraft:
                                                        "area", "CLa", "y", "z", "mean_chord")}
         # x_acc only where given: a file without it describes (and hashes) as it did before the key.
         acc = {"x_acc": self.x_acc} if self.x_acc != 0.0 else {}
+        acc |= {"lift_to_drag": self.lift_to_drag} if self.lift_to_drag is not None else {}
         return {"name": self.name, "mass": self.mass, "Iy": self.Iy, "wing": surf(self.wing),
                 "tail": surf(self.tail), "l": self.l, "l_t": self.l_t, **acc, "F": self.F, "G": self.G,
                 "H": self.H, **self.nominal(), "airspeed": self.flight.airspeed, "rho": self.flight.rho,
@@ -251,7 +278,7 @@ _SECTIONS: Mapping[str, tuple[str, ...]] = {
     "wing": ("aspect_ratio", "taper", "sweep_deg", "root_chord", "area", "mean_chord", "CLa", "y", "z", "F", "G", "H"),
     "tail": ("aspect_ratio", "taper", "sweep_deg", "root_chord", "area", "mean_chord", "CLa", "y", "z"),
     "geometry": ("l", "l_t", "x_acc"),
-    "aero": ("deps_dalpha", "Cmq", "Cmde", "CLde", "Cmadot"),
+    "aero": ("deps_dalpha", "Cmq", "Cmde", "CLde", "Cmadot", "lift_to_drag"),
     "flight": ("airspeed", "rho"),
     "elevator": ("throw_deg", "sign"),
 }
@@ -510,6 +537,7 @@ def _from_mapping(data: Mapping[str, Any], source: str) -> Aircraft:
             flight=flight,
             elevator_throw_rad=float(np.deg2rad(r.num("elevator", "throw_deg", "[deg]", default=25.0))),
             elevator_sign=int(sign), x_acc=r.num("geometry", "x_acc", "[m]", default=0.0),
+            lift_to_drag=r.num("aero", "lift_to_drag", "[-]", required=False),
             estimated=tuple(r.estimated),
             notes=tuple(str(n) for n in data.get("notes", ())), source=source)
     except ValueError as exc:

@@ -55,6 +55,8 @@ def predicted_size(effect: str, aircraft: Aircraft) -> float | None:
     """The value physics predicts for the effect's parameter on this aircraft [its unit], or None."""
     if effect in ("unsteady", *INDICIAL):
         return 1.0
+    if effect == "phugoid":  # lift = weight and gravity: the coupling every aircraft has (k_phugoid = 1)
+        return 1.0
     if effect == "CLq":
         return float(aircraft.predicted_CLq)
     if effect in _ZERO:

@@ -296,7 +296,8 @@ class Diagnosis:
             "candidates": [dict(c) for c in self.candidates],
             "where_after": [{"output": d.output, "band_rad_s": list(d.band_rad_s), "kind": d.kind, "misfit": d.misfit}
                             for d in self.where_after],
-            "unphysical": [{**u, "params": dict(u["params"]), "bounds": list(u["bounds"])} for u in self.unphysical],
+            "unphysical": [{**u, "params": dict(u["params"]), "bounds": list(u["bounds"]),
+                            "limits": {k: list(v) for k, v in u["limits"].items()}} for u in self.unphysical],
             "alternatives": [{**a, "effects": list(a["effects"])} for a in self.alternatives],
             "equivalences": [{**e, "effects": list(e["effects"]), "coefficients": dict(e["coefficients"])}
                              for e in self.equivalences],
@@ -314,7 +315,7 @@ class Diagnosis:
         fits = "; ".join(
             f"{u['effect']} fits only with an unphysical value ("
             + ", ".join(_value(k, v) for k, v in u["params"].items())
-            + f", physical range [{u['bounds'][0]:g}, {u['bounds'][1]:g}]) and is not named" for u in self.unphysical)
+            + f", {_ranges(u['limits'])}) and is not named" for u in self.unphysical)
         return (f"{fits}. The remaining misfit ({self.misfit_final:.2f} x noise) is unexplained by the effects "
                 f"library{self._where()}")
 
@@ -469,10 +470,17 @@ def noise_weights(U: np.ndarray, residuals: np.ndarray) -> np.ndarray:
     return np.maximum(noise_spectrum(U, residuals) * noise_only(U)[0][None, :], 1e-300)
 
 
+def _ranges(limits: Mapping[str, tuple[float, float]]) -> str:
+    """'physical range [lo, hi]' for one parameter, each parameter's own range for several."""
+    if len({tuple(v) for v in limits.values()}) == 1:
+        lo, hi = next(iter(limits.values()))
+        return f"physical range [{lo:g}, {hi:g}]"
+    return "physical ranges " + ", ".join(f"{k} [{lo:g}, {hi:g}]" for k, (lo, hi) in limits.items())
+
+
 def _opened(effect: str) -> dict[str, tuple[float, float]]:
     """The effect's bounds opened ten widths either side: where would it go if physics allowed?"""
-    lo, hi = EFFECTS[effect].bounds
-    return {p: (lo - 10.0 * (hi - lo), hi + 10.0 * (hi - lo)) for p in EFFECTS[effect].params}
+    return {p: (lo - 10.0 * (hi - lo), hi + 10.0 * (hi - lo)) for p, (lo, hi) in EFFECTS[effect].limits.items()}
 
 
 def _at_bound(effect: str, est: Estimate) -> bool:
@@ -828,7 +836,8 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
         p_w = _f_test(chosen.cost, c_w, len(EFFECTS[name].params), len(trial.fitter.free), n_lines)
         if p_w < crit and chosen.cost - c_w >= 0.1 * max(chosen.cost - n_lines, 0.0):
             unphysical.append({"effect": name, "params": {q: est_w.params[q] for q in EFFECTS[name].params},
-                               "bounds": EFFECTS[name].bounds, "misfit": c_w / n_lines, "p_value": p_w})
+                               "bounds": EFFECTS[name].bounds, "limits": EFFECTS[name].limits,
+                               "misfit": c_w / n_lines, "p_value": p_w})
 
     path = _ordered(search, chosen.effects)
     est_fin = path[-1].estimate

@@ -29,8 +29,12 @@ class Effect:
     start : tuple of float
         Starting values of ``params`` when the effect is first fitted.
     bounds : (float, float)
-        Physical range of the value [unit], for every one of ``params``: a fit is held inside
-        it, and an effect that fits only at or beyond it is not named (``model.diagnose``).
+        Physical range of the value [unit], for every one of ``params`` that ``param_bounds``
+        does not name: a fit is held inside it, and an effect that fits only at or beyond it is
+        not named (``model.diagnose``).
+    param_bounds : tuple of (str, float, float)
+        Per-parameter ranges ``(name, low, high)`` [the parameter's unit] for an effect whose
+        parameters have different units (``phugoid``); ``limits`` merges them with ``bounds``.
     """
 
     name: str
@@ -39,14 +43,30 @@ class Effect:
     unit: str
     start: tuple[float, ...]
     bounds: tuple[float, float]
+    param_bounds: tuple[tuple[str, float, float], ...] = ()
 
     def __post_init__(self) -> None:
-        lo, hi = self.bounds
-        if not lo < hi or not all(lo <= s <= hi for s in self.start):
-            raise ValueError(f"effect {self.name}: bounds {self.bounds} must hold its start {self.start}")
+        object.__setattr__(self, "param_bounds", tuple(tuple(b) for b in self.param_bounds))
+        extra = [b[0] for b in self.param_bounds if b[0] not in self.params]
+        if extra:
+            raise ValueError(f"effect {self.name}: param_bounds name {extra}, not among its params {self.params}")
+        for (p, (lo, hi)), s in zip(self.limits.items(), self.start):
+            if not lo < hi or not lo <= s <= hi:
+                raise ValueError(f"effect {self.name}: bounds {(lo, hi)} of {p} must hold its start {s}")
+
+    @property
+    def limits(self) -> dict[str, tuple[float, float]]:
+        """Each parameter's physical range [its unit]: ``param_bounds`` where given, else ``bounds``."""
+        own = {b[0]: (float(b[1]), float(b[2])) for b in self.param_bounds}
+        return {p: own.get(p, self.bounds) for p in self.params}
 
     def truth(self, value: float) -> dict[str, float]:
-        """Parameter values that put the effect into a simulation's truth at strength ``value``."""
+        """Parameter values that put the effect into a simulation's truth at strength ``value``.
+
+        ``phugoid`` switches the coupling on (k_phugoid = value) and leaves X_u, M_u at the
+        aircraft's nominal (``model.response.phugoid_nominal``), which ``full_parameters``
+        supplies: its truth names the switch alone.
+        """
         if self.name == "unsteady":
             return {"k_lift": value, "k_downwash": value}
         return {self.params[0]: value}
@@ -81,10 +101,21 @@ EFFECTS: Final = MappingProxyType({e.name: e for e in (
            description="alpha vane ahead of the c.g.: it reads alpha + x q / U"),
     Effect(name="alpha_sensor_lag", params=("T_alpha",), unit="s", start=(0.02,), bounds=(0.0, 0.5),
            description="first-order lag of the angle-of-attack sensor"),
+    # k_phugoid in [0, 2] like the indicial factors (1 is the physics: lift = weight, gravity);
+    # X_u in [-1, 0.5] 1/s: -2 g / (U L/D) is -0.02 for a jet at 230 m/s with L/D 15 and -0.4 for
+    # a 12 m/s UAV with L/D 4; -1 is beyond any of them, and a positive X_u (thrust rising with
+    # speed faster than drag) is allowed up to an unstable speed mode of 0.5 1/s. M_u in
+    # [-0.1, 0.1] 1/(m s): a speed change of 1 m/s pitching like some 0.1-1 deg of alpha on a
+    # light aircraft (M_alpha / U ~ 0.3 1/(m s)); a jet's Mach tuck or a high thrust line is
+    # well inside. The start is the coupling on at M_u = 0 with the aircraft's own X_u supplied
+    # by ``full_parameters`` (the start of X_u below is only the bound's check).
+    Effect(name="phugoid", params=("k_phugoid", "X_u", "M_u"), unit="-", start=(1.0, -0.1, 0.0),
+           bounds=(0.0, 2.0), param_bounds=(("X_u", -1.0, 0.5), ("M_u", -0.1, 0.1)),
+           description="speed and pitch-attitude coupling (gravity, Z_u, X_u, M_u): the 4-state longitudinal model"),
 )})
 
 #: Physical bounds of every parameter an effect frees [its unit] (``model.estimate.BOUNDS`` uses them).
-PARAM_BOUNDS: Final = MappingProxyType({p: e.bounds for e in EFFECTS.values() for p in e.params})
+PARAM_BOUNDS: Final = MappingProxyType({p: b for e in EFFECTS.values() for p, b in e.limits.items()})
 
 #: The candidates the discrepancy workflow tries ("unsteady" is their union, for simulation).
 CANDIDATES: Final = tuple(n for n in EFFECTS if n != "unsteady")

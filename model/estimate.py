@@ -42,6 +42,7 @@ from .response import (
     ALL_OUTPUTS,
     OUTPUTS,
     PARAMETERS,
+    PHUGOID_OUTPUTS,
     ModelName,
     ResponseBasis,
     StackedBasis,
@@ -58,6 +59,7 @@ PAPER_FOUR: Final = ("CLa_t", "Cmq", "Cmde", "CLde")
 _BASE_BOUNDS: Final = {
     "CLa_w": (0.05, 12.0), "CLa_t": (0.05, 12.0), "deps_dalpha": (0.0, 0.95),
     "Cmq": (-200.0, 20.0), "Cmde": (-20.0, 20.0), "CLde": (-10.0, 10.0),
+    "X_alpha": (-30.0, 30.0),  # [m/s^2]: +-3 g, where g (1 - CD_alpha / CL0) lies well inside
 }
 BOUNDS: Final = MappingProxyType({p: {**_BASE_BOUNDS, **PARAM_BOUNDS}[p] for p in PARAMETERS})
 #: Bounds that are physical limits rather than the optimiser's guard rails, (low, high) with None
@@ -200,8 +202,9 @@ class OutputErrorEstimator:
         Passes of (fit, re-estimate S_jj) for Fourier-coefficient data.
     outputs : sequence of str
         The outputs to fit where the data carry them (``ManeuverData.outputs``): alpha and q
-        always, and ``"nz"`` (the accelerometer) if listed and given; each output is weighted by
-        its own noise density. Default alpha and q.
+        always, and ``"nz"`` (the accelerometer) if listed and given, and ``"airspeed"`` and
+        ``"theta"`` when the model has the phugoid coupling (``k_phugoid`` free or not 0); each
+        output is weighted by its own noise density. Default alpha and q.
     strict : bool
         Raise ``NotConverged`` instead of returning a flagged estimate.
     bounds : mapping of str to (float, float), optional
@@ -235,8 +238,12 @@ class OutputErrorEstimator:
         self.test_whiteness = whiteness
         self.bounds = MappingProxyType({**BOUNDS, **(bounds or {})})
         if any(o not in ALL_OUTPUTS for o in outputs) or not set(OUTPUTS) <= set(outputs):
-            raise ValueError(f"outputs={list(outputs)!r} must hold alpha and q, and may add nz")
-        self.outputs = tuple(o for o in ALL_OUTPUTS if o in outputs)
+            raise ValueError(f"outputs={list(outputs)!r} must hold alpha and q, and may add "
+                             f"{', '.join(o for o in ALL_OUTPUTS if o not in OUTPUTS)}")
+        # Airspeed and attitude are fitted only by the 4-state model: the 2-state one holds the
+        # speed, and its theta = q / s has no static value to fit.
+        four = "k_phugoid" in self.free or self.base["k_phugoid"] != 0.0
+        self.outputs = tuple(o for o in ALL_OUTPUTS if o in outputs and (four or o not in PHUGOID_OUTPUTS))
 
     # -- public --------------------------------------------------------------------
     def fit(self, data: ManeuverData | FrequencyResponseLike, *, basis: ResponseBasis | None = None) -> Estimate:
@@ -334,6 +341,10 @@ class OutputErrorEstimator:
     def _start(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray) -> np.ndarray:
         """Equation-error start: the parameters that enter linearly, by complex least squares."""
         theta0 = np.array([self.base[f] for f in self.free])
+        if "k_phugoid" in self.free and self.base["k_phugoid"] == 0.0:
+            # Freed from the 2-state model, the coupling starts at the physics' value 1: at 0 the
+            # speed derivatives have no gradient (u = 0), and a bound at 0 holds it there.
+            theta0[self.free.index("k_phugoid")] = 1.0
         lin = [i for i, f in enumerate(self.free) if f in _LINEAR]
         if not lin:
             return theta0

@@ -126,7 +126,10 @@ def simulate_flight(aircraft: Aircraft, plan: FlightPlan, params: Mapping[str, f
                             * (1 - aircraft.deps_dalpha)) + np.deg2rad(1.0)
     # The inertial angle (what the flight path sees) is the aerodynamic one less the gust.
     alpha_i = resp.alpha - ag
-    theta = alpha_trim + np.cumsum(resp.q) * dt
+    # The 4-state truth (k_phugoid != 0) gives the attitude and the speed change; the 2-state one
+    # holds the speed and integrates q.
+    theta = alpha_trim + (np.cumsum(resp.q) * dt if resp.theta is None else resp.theta)
+    du = np.zeros(t.size) if resp.airspeed is None else resp.airspeed
     gamma = theta - alpha_trim - alpha_i
     h0 = isa_altitude(aircraft.flight.rho)
     n = plan.noise
@@ -136,12 +139,12 @@ def simulate_flight(aircraft: Aircraft, plan: FlightPlan, params: Mapping[str, f
         "de": plan.de_trim_rad + de,
         "theta": theta + n.theta_rad * rng.standard_normal(t.size),
         "phi": np.deg2rad(1.0) * np.sin(2 * np.pi * t / 97.0 + rng.uniform(0, 2 * np.pi)),
-        "airspeed": U + n.airspeed_mps * rng.standard_normal(t.size),
-        "altitude": h0 + np.cumsum(U * np.sin(gamma)) * dt + n.altitude_m * rng.standard_normal(t.size),
+        "airspeed": U + du + n.airspeed_mps * rng.standard_normal(t.size),
+        "altitude": h0 + np.cumsum((U + du) * np.sin(gamma)) * dt + n.altitude_m * rng.standard_normal(t.size),
         "rho": np.full(t.size, aircraft.flight.rho),
         "nz": -(G0 + U * (resp.q - np.gradient(alpha_i, dt))),
         # Inertial body velocities (what a navigation filter estimates; no gust in them).
-        "u": U * np.cos(alpha_trim + alpha_i),
-        "w": U * np.sin(alpha_trim + alpha_i),
+        "u": (U + du) * np.cos(alpha_trim + alpha_i),
+        "w": (U + du) * np.sin(alpha_trim + alpha_i),
     }
     return SimulatedSeries(time_s=t, channels=channels, maneuvers=tuple(maneuvers), truth=dict(params))

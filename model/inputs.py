@@ -1,4 +1,4 @@
-"""Elevator input designs: doublet, 3-2-1-1, chirp, Schroeder-phased multisine.
+"""Elevator input designs: doublet, 3-2-1-1, a long pulse, chirp, Schroeder-phased multisine.
 
 Every design returns deviations from trim [rad] on a given time grid, zero outside the
 maneuver, so designs can be summed into one flight. ``pilot`` variation (timing jitter and
@@ -14,8 +14,8 @@ from typing import Final, Literal
 import numpy as np
 import numpy.typing as npt
 
-InputKind = Literal["doublet", "3211", "chirp", "multisine"]
-INPUT_KINDS: Final = ("doublet", "3211", "chirp", "multisine")
+InputKind = Literal["doublet", "3211", "pulse", "chirp", "multisine"]
+INPUT_KINDS: Final = ("doublet", "3211", "pulse", "chirp", "multisine")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -24,8 +24,9 @@ class InputDesign:
 
     Parameters
     ----------
-    kind : {"doublet", "3211", "chirp", "multisine"}
-        The input type.
+    kind : {"doublet", "3211", "pulse", "chirp", "multisine"}
+        The input type (``pulse``: one step held ``pulse_s`` and back, long enough to excite
+        the phugoid; its edges excite the short period).
     amplitude : float
         Peak deflection from trim [rad].
     pulse_s : float
@@ -67,6 +68,8 @@ class InputDesign:
     @property
     def length_s(self) -> float:
         """Nominal length of the input [s]."""
+        if self.kind == "pulse":
+            return self.pulse_s
         if self.kind == "doublet":
             return 2.0 * self.pulse_s
         if self.kind == "3211":
@@ -131,8 +134,8 @@ def render(design: InputDesign, t: npt.NDArray[np.float64], t0: float, *,
     """
     rng = rng or np.random.default_rng(0)
     a = design.amplitude
-    if design.kind in ("doublet", "3211"):
-        units = (1, 1) if design.kind == "doublet" else (3, 2, 1, 1)
+    if design.kind in ("doublet", "3211", "pulse"):
+        units = {"doublet": (1, 1), "3211": (3, 2, 1, 1), "pulse": (1,)}[design.kind]
         widths = np.array(units, dtype=float) * design.pulse_s
         amps = a * np.array([(-1) ** i for i in range(len(units))], dtype=float)
         if pilot:

@@ -24,6 +24,10 @@ def _frozen(a: npt.ArrayLike, dtype: Any = float) -> np.ndarray:
     return arr
 
 
+#: The optional outputs a ManeuverData may carry beside alpha and q, in ``ALL_OUTPUTS``' order.
+_EXTRA = ("nz", "airspeed", "theta")
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class ManeuverData:
     """Fourier coefficients of one maneuver on a frequency grid.
@@ -40,12 +44,17 @@ class ManeuverData:
         Transform of the accelerometer's normal specific force (trim removed) [m/s], when the
         log has it: a third output an estimator may fit (``OutputErrorEstimator(outputs=...)``).
         ``Y`` stays alpha and q, so whatever reads the first two outputs reads them unchanged.
+    airspeed, theta : (n,) complex arrays, optional
+        Transforms of the airspeed change u [m s] and the pitch attitude [rad s] (trims removed as
+        alpha's), when the log has them: outputs only the 4-state model (``phugoid``) predicts.
     """
 
     omega: npt.NDArray[np.float64]
     de: npt.NDArray[np.complex128]
     Y: npt.NDArray[np.complex128]
     nz: npt.NDArray[np.complex128] | None = None
+    airspeed: npt.NDArray[np.complex128] | None = None
+    theta: npt.NDArray[np.complex128] | None = None
 
     def __repr__(self) -> str:
         w = self.omega
@@ -59,19 +68,21 @@ class ManeuverData:
         n = self.omega.size
         if self.de.shape != (n,) or self.Y.shape != (2, n):
             raise ValueError(f"need de (n,) and Y (2, n) for n={n}; got {self.de.shape}, {self.Y.shape}")
-        if self.nz is not None:
-            object.__setattr__(self, "nz", _frozen(self.nz, complex))
-            if self.nz.shape != (n,):
-                raise ValueError(f"need nz (n,) for n={n}; got {self.nz.shape}")
+        for name in _EXTRA:
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, _frozen(value, complex))
+                if getattr(self, name).shape != (n,):
+                    raise ValueError(f"need {name} (n,) for n={n}; got {getattr(self, name).shape}")
 
     @property
     def outputs(self) -> tuple[str, ...]:
-        """The outputs the data carry: alpha and q, and nz when given."""
-        return (*OUTPUTS, "nz") if self.nz is not None else OUTPUTS
+        """The outputs the data carry: alpha and q, and nz, airspeed, theta when given."""
+        return (*OUTPUTS, *(k for k in _EXTRA if getattr(self, k) is not None))
 
     def rows(self, outputs: Sequence[str]) -> npt.NDArray[np.complex128]:
         """The transforms of ``outputs`` (those of ``self.outputs``), (len(outputs), n)."""
-        have = {"alpha": self.Y[0], "q": self.Y[1], "nz": self.nz}
+        have = {"alpha": self.Y[0], "q": self.Y[1], **{k: getattr(self, k) for k in _EXTRA}}
         missing = [o for o in outputs if have.get(o) is None]
         if missing:
             raise ValueError(f"the data carry outputs {self.outputs}; not {missing}")

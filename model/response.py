@@ -39,23 +39,26 @@ Arrays are (output, frequency) with outputs ordered ``("alpha", "q")`` (``OUTPUT
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from types import MappingProxyType
-from typing import Final, Literal
+from typing import Any, Final, Literal
 
 import numpy as np
 import numpy.typing as npt
 from scipy import special
 
-from .aircraft import Aircraft
+from .aircraft import G0, OSWALD_E, Aircraft
 
 Complex2D = npt.NDArray[np.complex128]
 ModelName = Literal["steady", "unsteady"]
 OUTPUTS: Final = ("alpha", "q")
-#: Every output the response can give: the two of the paper and the accelerometer's nz [m/s^2].
-ALL_OUTPUTS: Final = ("alpha", "q", "nz")
+#: Every output the response can give: the two of the paper, the accelerometer's nz [m/s^2], and
+#: the phugoid's airspeed change u [m/s] and pitch attitude theta [rad] (``phugoid``).
+ALL_OUTPUTS: Final = ("alpha", "q", "nz", "airspeed", "theta")
+#: The outputs only the 4-state (phugoid) model predicts: the 2-state model holds the speed.
+PHUGOID_OUTPUTS: Final = ("airspeed", "theta")
 
 #: Every parameter the response knows, with its unit and meaning.
 PARAMETERS: Final = MappingProxyType({
@@ -75,7 +78,14 @@ PARAMETERS: Final = MappingProxyType({
     "tau_q": ("s", "delay of the pitch-rate sensor"),
     "x_vane": ("m", "alpha vane ahead of the centre of gravity"),
     "T_alpha": ("s", "first-order lag of the alpha sensor"),
+    "k_phugoid": ("-", "speed and attitude coupling: 0 the 2-state short period, 1 the 4-state longitudinal model"),
+    "X_u": ("1/s", "speed damping of the u equation (drag's speed derivative; -2 g / (U L/D) at trim)"),
+    "M_u": ("1/(m s)", "pitching moment per airspeed change"),
+    "X_alpha": ("m/s^2", "u equation's alpha term qbar S (CL0 - CD_alpha) / m"),
 })
+
+#: The parameters that only the 4-state model has (the others keep their 2-state meaning).
+PHUGOID_PARAMETERS: Final = ("k_phugoid", "X_u", "M_u", "X_alpha")
 
 #: What distinguishes the two models of the paper.
 MODEL_SWITCHES: Final = MappingProxyType({
@@ -127,7 +137,8 @@ class ResponseBasis:
 
     @cached_property
     def constants(self) -> Mapping[str, float]:
-        """k1 [1/s], k2 [1/s^2], sigma, l_t/c, c/(2U) [s], U [m/s], x_acc [m]."""
+        """k1 [1/s], k2 [1/s^2], sigma, l_t/c, c/(2U) [s], U [m/s], x_acc [m], g [m/s^2] and the
+        lift's speed term Z_u = -2 g / U^2 [1/m] (lift = weight at trim, ``phugoid_nominal``)."""
         a = self.aircraft
         U, rho = a.flight.airspeed, a.flight.rho
         return MappingProxyType({
@@ -138,6 +149,8 @@ class ResponseBasis:
             "c_2U": a.mean_chord / (2.0 * U),
             "U": U,
             "x_acc": a.x_acc,
+            "g": G0,
+            "Z_u": -2.0 * G0 / U**2,
         })
 
     @cached_property
@@ -187,6 +200,20 @@ class StackedBasis:
                    P_w=cat([b.P_w for b in bases]), P_t=cat([b.P_t for b in bases]), Q=cat([b.Q for b in bases]))
 
 
+def phugoid_nominal(aircraft: Aircraft) -> dict[str, float]:
+    """The 4-state model's parameters at the aircraft's trim, switched off (k_phugoid = 0).
+
+    X_u = -2 g / (U L/D): the drag's speed derivative, -2 qbar S CD0 / (m U), with thrust taken
+    as independent of speed and lift = weight (L/D from the aircraft, ``trim_lift_to_drag``).
+    X_alpha = qbar S (CL0 - CD_alpha) / m = g (1 - CD_alpha / CL0), with CD_alpha the induced
+    drag's 2 CL0 CLa_w / (pi e A): g (1 - 2 CLa_w / (pi e A)) [m/s^2]. M_u = 0: a speed change
+    moves no pitching moment of a low-speed airframe with its thrust line through the c.g.
+    """
+    a, U = aircraft, aircraft.flight.airspeed
+    return {"k_phugoid": 0.0, "X_u": -2.0 * G0 / (U * a.trim_lift_to_drag), "M_u": 0.0,
+            "X_alpha": G0 * (1.0 - 2.0 * a.wing.CLa / (np.pi * OSWALD_E * a.wing.aspect_ratio))}
+
+
 def full_parameters(aircraft: Aircraft, model: ModelName,
                     overrides: Mapping[str, float] | None = None) -> dict[str, float]:
     """Every response parameter: the aircraft's nominal values, the model's switches, overrides."""
@@ -194,6 +221,7 @@ def full_parameters(aircraft: Aircraft, model: ModelName,
         raise ValueError(f"model={model!r}; allowed: {', '.join(MODEL_SWITCHES)}")
     p = {name: 0.0 for name in PARAMETERS}
     p.update(aircraft.nominal())
+    p.update(phugoid_nominal(aircraft))
     p.update(MODEL_SWITCHES[model])
     for k, v in (overrides or {}).items():
         if k not in PARAMETERS:
@@ -257,19 +285,30 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
     xU = p["x_vane"] / c["U"]
     U, xa = c["U"], c["x_acc"]
 
-    def rows(a: np.ndarray, q: np.ndarray, gust_nz: bool = False) -> np.ndarray:
-        """The outputs asked for from the airframe's alpha and q: nz = U (s alpha - q) - x_acc s q,
-        less U s alpha_g for the gust input (the flight path does not see the gust)."""
+    def rows(a: np.ndarray, q: np.ndarray, gust_nz: bool = False, u: np.ndarray | None = None,
+             th: np.ndarray | None = None) -> np.ndarray:
+        """The outputs asked for from the airframe's alpha and q (and u, theta): nz = U (s alpha - q)
+        - x_acc s q, less U s alpha_g for the gust input (the flight path does not see the gust);
+        the 2-state model (u, th None) holds the speed, u = 0, and its attitude is theta = q / s."""
         out = []
         for o in outputs:
             if o == "alpha":
                 out.append(Ma * (a + xU * q))
             elif o == "q":
                 out.append(Mq * q)
-            else:
+            elif o == "nz":
                 out.append(U * (s * a - q) - xa * s * q - (U * s if gust_nz else 0.0))
+            elif o == "airspeed":
+                out.append(np.zeros_like(s) if u is None else u)
+            else:
+                out.append(np.divide(q, s, out=np.zeros_like(s), where=s != 0) if th is None else th)
         return np.stack(out)
 
+    four = p["k_phugoid"] != 0.0 or any(f in PHUGOID_PARAMETERS for f in free)
+    if four:
+        # The 4-state model: solved per frequency, with its own Jacobian (``_evaluate_four``).
+        return _evaluate_four(basis, p, free, (A11, A12, A21, A22, b1, b2, delay), rows, gust,
+                              (Lw, Lt, D, Ct1, Ma), outputs)
     H = rows(Ha, Hq)
     G = None
     if gust:  # input vector [s, 0]: alpha_a = (A22 s)/det, q = -A21 s / det
@@ -278,21 +317,14 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
     if not free:
         return Response(H=H, jacobian=None, free=(), gust=G)
     zero = np.zeros_like(s)
-    # d(A11, A21, A22, b1, b2) for each structural parameter; sensor parameters come after.
-    dCt = {
-        "CLa_w": (Lw, zero), "CLa_t": (zero, Ct1), "deps_dalpha": (zero, -p["CLa_t"] * Lt * D),
-        "k_lift": (-p["CLa_w"] * basis.P_w, -p["CLa_t"] * basis.P_t * (1.0 - p["deps_dalpha"] * D)),
-        "k_downwash": (zero, p["CLa_t"] * Lt * p["deps_dalpha"] * basis.Q),
-    }
+    dCt = _dCt(basis, p, Lw, Lt, D, Ct1)
     J = np.empty((len(outputs), len(free), s.size), dtype=complex)
-    ia, iq = outputs.index("alpha") if "alpha" in outputs else -1, outputs.index("q") if "q" in outputs else -1
-
-    def sensor_row(d_alpha: np.ndarray | None, d_q: np.ndarray | None) -> np.ndarray:
-        """A sensor parameter's derivative: it moves its own sensor's output only (nz none)."""
-        d = {"alpha": zero if d_alpha is None else d_alpha, "q": zero if d_q is None else d_q}
-        return np.stack([d.get(o, zero) for o in outputs])
 
     for j, name in enumerate(free):
+        sensor = _sensor_row(name, outputs, H, Hq, Ma, p, s, c["U"])
+        if sensor is not None:
+            J[:, j] = sensor
+            continue
         dA11 = dA12 = dA21 = dA22 = db1 = db2 = zero
         if name in dCt:
             dw, dt = dCt[name]
@@ -311,24 +343,137 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
             db1 = -k1 * delay
         elif name == "tau_de":
             db1, db2 = -s * b1, -s * b2
-        elif name == "tau_alpha":
-            J[:, j] = sensor_row(-s * H[ia] if ia >= 0 else None, None)
-            continue
-        elif name == "T_alpha":
-            J[:, j] = sensor_row(-s / (1.0 + s * p["T_alpha"]) * H[ia] if ia >= 0 else None, None)
-            continue
-        elif name == "x_vane":
-            J[:, j] = sensor_row(Ma * Hq / c["U"], None)
-            continue
-        elif name == "tau_q":
-            J[:, j] = sensor_row(None, -s * H[iq] if iq >= 0 else None)
-            continue
         else:
             raise KeyError(f"cannot differentiate with respect to {name!r}; parameters are {', '.join(PARAMETERS)}")
         ddet = dA11 * A22 + A11 * dA22 + dA12 * A21 + A12 * dA21
         dHa = (dA22 * b1 + A22 * db1 + dA12 * b2 + A12 * db2 - Ha * ddet) / det
         dHq = (dA11 * b2 + A11 * db2 - dA21 * b1 - A21 * db1 - Hq * ddet) / det
         J[:, j] = rows(dHa, dHq)
+    return Response(H=H, jacobian=J, free=tuple(free), gust=G)
+
+
+def _dCt(basis: ResponseBasis | StackedBasis, p: Mapping[str, float], Lw: np.ndarray, Lt: np.ndarray,
+         D: np.ndarray, Ct1: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """d(CLw, CLt) for the parameters that move the lift curves."""
+    zero = np.zeros_like(basis.s)
+    return {
+        "CLa_w": (Lw, zero), "CLa_t": (zero, Ct1), "deps_dalpha": (zero, -p["CLa_t"] * Lt * D),
+        "k_lift": (-p["CLa_w"] * basis.P_w, -p["CLa_t"] * basis.P_t * (1.0 - p["deps_dalpha"] * D)),
+        "k_downwash": (zero, p["CLa_t"] * Lt * p["deps_dalpha"] * basis.Q),
+    }
+
+
+def _sensor_row(name: str, outputs: Sequence[str], H: np.ndarray, Hq: np.ndarray, Ma: np.ndarray,
+                p: Mapping[str, float], s: np.ndarray, U: np.ndarray | float) -> np.ndarray | None:
+    """A sensor parameter's derivative: it moves its own sensor's output only; None for any other."""
+    zero = np.zeros_like(s)
+    ia = outputs.index("alpha") if "alpha" in outputs else -1
+    iq = outputs.index("q") if "q" in outputs else -1
+    if name == "tau_alpha":
+        d = {"alpha": -s * H[ia] if ia >= 0 else zero}
+    elif name == "T_alpha":
+        d = {"alpha": -s / (1.0 + s * p["T_alpha"]) * H[ia] if ia >= 0 else zero}
+    elif name == "x_vane":
+        d = {"alpha": Ma * Hq / U}
+    elif name == "tau_q":
+        d = {"q": -s * H[iq] if iq >= 0 else zero}
+    else:
+        return None
+    return np.stack([d.get(o, zero) for o in outputs])
+
+
+#: State order of the 4-state model: airspeed change, alpha, pitch attitude, pitch rate.
+_U, _A, _TH, _Q = range(4)
+
+
+def _evaluate_four(basis: ResponseBasis | StackedBasis, p: Mapping[str, float], free: Sequence[str],
+                   two: tuple[Any, ...], rows: Callable[..., np.ndarray], gust: bool,
+                   lifts: tuple[np.ndarray, ...], outputs: Sequence[str]) -> Response:
+    """The 4-state longitudinal model (u, alpha, theta, q) solved per frequency: A(s) x = b de.
+
+    Rows (stability axes, level flight, gamma0 = 0)::
+
+        (s - X_u) u - k X_alpha alpha + k g theta            = 0
+        -k Z_u u + A11 alpha - A12 q                          = b1      (the 2-state alpha row)
+        s theta - q                                           = 0
+        -k M_u u + A21 alpha + A22 q                          = b2      (the 2-state pitch row)
+
+    with k = k_phugoid: k = 0 leaves u = 0 and alpha, q the 2-state model's. The Jacobian is
+    dx = A^{-1} (db - dA x), all frequencies and parameters in one batched solve.
+    """
+    A11, A12, A21, A22, b1, b2, delay = two
+    Lw, Lt, D, Ct1, Ma = lifts
+    c, s = basis.constants, basis.s
+    k1, k2, sig, lt_c, c2U = c["k1"], c["k2"], c["sigma"], c["lt_c"], c["c_2U"]
+    k, g, Zu = p["k_phugoid"], c["g"], c["Z_u"]
+    n = s.size
+    zero = np.zeros_like(s)
+    A = np.zeros((n, 4, 4), dtype=complex)
+    A[:, _U, _U], A[:, _U, _A], A[:, _U, _TH] = s - p["X_u"], -k * p["X_alpha"] + zero, k * g + zero
+    A[:, _A, _U], A[:, _A, _A], A[:, _A, _Q] = -k * Zu + zero, A11, -A12 + zero
+    A[:, _TH, _TH], A[:, _TH, _Q] = s, -1.0
+    A[:, _Q, _U], A[:, _Q, _A], A[:, _Q, _Q] = -k * p["M_u"] + zero, A21, A22
+    b = np.zeros((n, 4), dtype=complex)
+    b[:, _A], b[:, _Q] = b1, b2
+    rhs = [b]
+    if gust:  # the gust angle enters the alpha row as s alpha_g (the states are the air's alpha)
+        bg = np.zeros((n, 4), dtype=complex)
+        bg[:, _A] = s
+        rhs.append(bg)
+    X = np.linalg.solve(A, np.stack(rhs, axis=-1))  # (n, 4, n_rhs)
+    x = X[:, :, 0]
+
+    def out(xx: np.ndarray, gust_nz: bool = False) -> np.ndarray:
+        return rows(xx[:, _A], xx[:, _Q], gust_nz=gust_nz, u=xx[:, _U], th=xx[:, _TH])
+
+    H = out(x)
+    G = out(X[:, :, 1], gust_nz=True) if gust else None
+    if not free:
+        return Response(H=H, jacobian=None, free=(), gust=G)
+    dCt = _dCt(basis, p, Lw, Lt, D, Ct1)
+    J = np.empty((len(outputs), len(free), n), dtype=complex)
+    cols, where = [], []
+    for j, name in enumerate(free):
+        sensor = _sensor_row(name, outputs, H, x[:, _Q], Ma, p, s, c["U"])
+        if sensor is not None:
+            J[:, j] = sensor
+            continue
+        dA = np.zeros((n, 4, 4), dtype=complex)
+        db = np.zeros((n, 4), dtype=complex)
+        if name in dCt:
+            dw, dt = dCt[name]
+            dA[:, _A, _A], dA[:, _Q, _A] = k1 * (dw + sig * dt), k2 * lt_c * sig * dt
+        elif name == "Cmq":
+            dA[:, _Q, _Q] = -k2 * c2U
+        elif name == "Cmadot":
+            dA[:, _Q, _A] = -k2 * c2U * s
+        elif name == "CLq":
+            dA[:, _A, _Q] = k1 * c2U  # A's entry is -A12 = -(1 - k1 CLq c/2U)
+        elif name == "CLadot":
+            dA[:, _A, _A] = k1 * c2U * s
+        elif name == "Cmde":
+            db[:, _Q] = k2 * delay
+        elif name == "CLde":
+            db[:, _A] = -k1 * delay
+        elif name == "tau_de":
+            db = -s[:, None] * b
+        elif name == "k_phugoid":
+            dA[:, _U, _A], dA[:, _U, _TH] = -p["X_alpha"], g
+            dA[:, _A, _U], dA[:, _Q, _U] = -Zu, -p["M_u"]
+        elif name == "X_u":
+            dA[:, _U, _U] = -1.0
+        elif name == "X_alpha":
+            dA[:, _U, _A] = -k
+        elif name == "M_u":
+            dA[:, _Q, _U] = -k
+        else:
+            raise KeyError(f"cannot differentiate with respect to {name!r}; parameters are {', '.join(PARAMETERS)}")
+        cols.append(db - np.einsum("nij,nj->ni", dA, x))
+        where.append(j)
+    if cols:
+        dX = np.linalg.solve(A, np.stack(cols, axis=-1))  # (n, 4, n_structural)
+        for i, j in enumerate(where):
+            J[:, j] = out(dX[:, :, i])
     return Response(H=H, jacobian=J, free=tuple(free), gust=G)
 
 

@@ -30,10 +30,14 @@ from .response import ResponseBasis, evaluate
 
 @dataclass(frozen=True, kw_only=True, eq=False)
 class TimeResponse:
-    """alpha [rad] and q [rad/s] as the sensors measure them, on the input's time grid."""
+    """alpha [rad] and q [rad/s] as the sensors measure them, on the input's time grid; with the
+    phugoid coupling on (k_phugoid != 0) also the airspeed change u [m/s] and the pitch attitude
+    theta [rad] of the 4-state model (None for the 2-state model, which holds the speed)."""
 
     alpha: npt.NDArray[np.float64]
     q: npt.NDArray[np.float64]
+    airspeed: npt.NDArray[np.float64] | None = None
+    theta: npt.NDArray[np.float64] | None = None
 
 
 def settle_time(aircraft: Aircraft) -> float:
@@ -47,15 +51,39 @@ def settle_time(aircraft: Aircraft) -> float:
     return float(max(20.0, 10.0 * tc, 4.0 * a.l / a.flight.airspeed))
 
 
+def phugoid_settle_time(aircraft: Aircraft, params: Mapping[str, float]) -> float:
+    """Ten time constants of the 4-state model's slowest mode [s] (its phugoid, some 50-200 s).
+
+    The modes are those of the quasi-steady state space (``longitudinal_state_space``); the
+    indicial lags are an order of magnitude faster. An unstable mode has no settled response,
+    so the frequency-domain route cannot fly it: that is an error that says so.
+    """
+    lam = np.linalg.eigvals(longitudinal_state_space(aircraft, params).A)
+    if np.max(lam.real) >= 0.0:
+        raise ValueError(f"the 4-state model has an unstable mode (eigenvalues {np.round(lam, 4)}); "
+                         "time_response flies stable models only (check X_u and M_u)")
+    return float(10.0 / np.min(-lam.real))
+
+
 def time_response(aircraft: Aircraft, params: Mapping[str, float], de: npt.ArrayLike, dt: float, *,
                   gust_alpha: npt.ArrayLike | None = None, pad_s: float | None = None) -> TimeResponse:
-    """Responses to de(t) [rad] (and optionally a gust angle of attack [rad]) sampled every dt [s]."""
+    """Responses to de(t) [rad] (and optionally a gust angle of attack [rad]) sampled every dt [s].
+
+    With ``k_phugoid`` != 0 the 4-state model's airspeed and pitch attitude come too, and the
+    padding covers its phugoid (``phugoid_settle_time``).
+    """
     de = np.asarray(de, dtype=float)
     n = de.size
-    pad = int(np.ceil((pad_s if pad_s is not None else settle_time(aircraft)) / dt))
+    four = params.get("k_phugoid", 0.0) != 0.0
+    settle = settle_time(aircraft)
+    if four:
+        settle = max(settle, phugoid_settle_time(aircraft, params))
+    pad = int(np.ceil((pad_s if pad_s is not None else settle) / dt))
     N = fft.next_fast_len(n + pad, real=True)
     omega = 2.0 * np.pi * fft.rfftfreq(N, dt)
-    resp = evaluate(ResponseBasis(omega=omega, aircraft=aircraft), params, gust=gust_alpha is not None)
+    outputs = ("alpha", "q", "airspeed", "theta") if four else ("alpha", "q")
+    resp = evaluate(ResponseBasis(omega=omega, aircraft=aircraft), params, gust=gust_alpha is not None,
+                    outputs=outputs)
     X = resp.H * fft.rfft(de, N)[None, :]
     if gust_alpha is not None:
         assert resp.gust is not None
@@ -63,6 +91,8 @@ def time_response(aircraft: Aircraft, params: Mapping[str, float], de: npt.Array
     if N % 2 == 0:
         X[:, -1] = X[:, -1].real  # the Nyquist bin of a real signal is real
     y = fft.irfft(X, N, axis=-1)[:, :n]
+    if four:
+        return TimeResponse(alpha=y[0], q=y[1], airspeed=y[2], theta=y[3])
     return TimeResponse(alpha=y[0], q=y[1])
 
 
@@ -83,6 +113,29 @@ def steady_state_space(aircraft: Aircraft, params: Mapping[str, float]) -> signa
     A = np.array([[a11, a12], [k2 * Cm_a + ad * a11, k2 * p["Cmq"] * c2U + ad * a12]])
     B = np.array([[b1], [k2 * p["Cmde"] + ad * b1]])
     return signal.StateSpace(A, B, np.eye(2), np.zeros((2, 1)))
+
+
+def longitudinal_state_space(aircraft: Aircraft, params: Mapping[str, float]) -> signal.StateSpace:
+    """The quasi-steady 4-state model as x' = A x + B de, x = (u, alpha, theta, q), y = x.
+
+    The alpha and q rows are ``steady_state_space``'s with the speed terms k Z_u u (divided by
+    1 - Z_alphadot as the rest of the alpha row) and k M_u u (plus Cmadot's share of alpha-dot's);
+    u' = X_u u + k X_alpha alpha - k g theta; theta' = q. k = k_phugoid (0: u stays 0).
+    """
+    two = steady_state_space(aircraft, params)
+    c = ResponseBasis(omega=np.array([0.0]), aircraft=aircraft).constants
+    p = params
+    k = p.get("k_phugoid", 0.0)
+    f = 1.0 + c["k1"] * p.get("CLadot", 0.0) * c["c_2U"]
+    ad = c["k2"] * p["Cmadot"] * c["c_2U"]
+    zu = k * c["Z_u"] / f  # alpha' per u
+    A = np.zeros((4, 4))
+    A[0, 0], A[0, 1], A[0, 2] = p["X_u"], k * p["X_alpha"], -k * c["g"]
+    A[1, 0], A[1, 1], A[1, 3] = zu, two.A[0, 0], two.A[0, 1]
+    A[2, 3] = 1.0
+    A[3, 0], A[3, 1], A[3, 3] = k * p["M_u"] + ad * zu, two.A[1, 0], two.A[1, 1]
+    B = np.array([[0.0], [two.B[0, 0]], [0.0], [two.B[1, 0]]])
+    return signal.StateSpace(A, B, np.eye(4), np.zeros((4, 1)))
 
 
 def _interval_weights(kernel_integral, n: int, dt: float) -> np.ndarray:

@@ -6,9 +6,12 @@ import numpy as np
 import pytest
 from indicial.model import Aircraft, ManeuverData, OutputErrorEstimator, full_parameters
 from indicial.model.inputs import chirp
-from indicial.model.response import ALL_OUTPUTS, OUTPUTS, ResponseBasis, evaluate, static_gain
+from indicial.model.response import OUTPUTS, ResponseBasis, evaluate, static_gain
 from indicial.model.timesim import convolution_response, steady_state_space
 from scipy import fft, signal
+
+# The three outputs of the nz issue (``model.response.ALL_OUTPUTS`` adds the phugoid's airspeed and theta).
+ALL_OUTPUTS = (*OUTPUTS, "nz")
 
 
 @pytest.fixture(scope="module")
