@@ -80,7 +80,7 @@ from scipy import stats
 
 from .aircraft import Aircraft
 from .effects import CANDIDATES, EFFECTS
-from .estimate import PAPER_FOUR, Estimate, ManeuverData, OutputErrorEstimator
+from .estimate import PAPER_FOUR, Estimate, ManeuverData, OutputErrorEstimator, model_output
 from .noise import noise_spectrum
 from .response import OUTPUTS, PARAMETERS, ModelName, ResponseBasis, StackedBasis, evaluate, full_parameters
 
@@ -409,14 +409,33 @@ class _Fitter:
                                    whiteness=False, bounds=self.bounds)
         return est.fit_many([self.items[i] for i in idx], weights=[1.0 / self.noise[i] for i in idx])
 
+    @property
+    def four(self) -> bool:
+        """Whether the configuration is the 4-state model, which carries each record's transient."""
+        return "k_phugoid" in self.free or self.fixed.get("k_phugoid", 0.0) != 0.0
+
+    @property
+    def nuisance(self) -> int:
+        """Parameters fitted besides ``free``: the four state changes of each record's transient."""
+        return 4 * len(self.items) if self.four else 0
+
+    def predict(self, est: Estimate, i: int) -> np.ndarray:
+        """The configuration's outputs on maneuver i (alpha, q), its record transient fitted to i's own data."""
+        d, ac = self.items[i]
+        p = full_parameters(ac, self.base, {**self.fixed, **est.params})
+        return model_output(d, ac, p, weights=1.0 / self.noise[i], transient=self.four)
+
     def cost(self, est: Estimate, idx: Sequence[int]) -> tuple[float, int]:
-        """Weighted cost sum |v|^2 / S over maneuvers idx with est's parameters, and the line count."""
+        """Weighted cost sum |v|^2 / S over maneuvers idx with est's parameters, and the line count.
+
+        A record transient fitted to a held-out maneuver's own data takes E = 2 (4 real parameters,
+        each 1/2 of a line's |v|^2 / S) from noise alone: that is added back, so that held-out scores
+        stay unbiased between configurations with and without it.
+        """
         total, n = 0.0, 0
         for i in idx:
-            d, ac = self.items[i]
-            p = full_parameters(ac, self.base, {**self.fixed, **est.params})
-            v = d.Y - evaluate(ResponseBasis(omega=d.omega, aircraft=ac), p).H * d.de
-            total += float(np.sum(np.abs(v) ** 2 / self.noise[i]))
+            v = self.items[i][0].Y - self.predict(est, i)
+            total += float(np.sum(np.abs(v) ** 2 / self.noise[i])) + (2.0 if self.four else 0.0)
             n += v.size
         return total, n
 
@@ -537,17 +556,17 @@ def locate(f: _Fitter, est: Estimate, bands: Sequence[tuple[float, float]], alph
     """
     found: list[Discrepancy] = []
     table: dict[str, dict[str, float]] = {}
+    predicted = [f.predict(est, i) for i in range(len(f.items))]
     for j, out in enumerate(OUTPUTS):
         table[out] = {}
         for lo, hi in bands:
             chi2, dof, mag, ph, cnt, v2, p2, var = 0.0, 0, 0.0, 0.0, 0, 0.0, 0.0, 0.0
-            for i, (d, ac) in enumerate(f.items):
+            for i, (d, _) in enumerate(f.items):
                 sel = (d.omega >= lo) & (d.omega < hi)
                 if not sel.any():
                     continue
                 var += 4.0 * _band_variance(d.de, np.flatnonzero(sel))  # of chi2's part from here
-                p = full_parameters(ac, f.base, {**f.fixed, **est.params})
-                P = evaluate(ResponseBasis(omega=d.omega[sel], aircraft=ac), p).H[j] * d.de[sel]
+                P = predicted[i][j, sel]
                 v = d.Y[j, sel] - P
                 u = v * np.conj(P) / np.maximum(np.abs(P), 1e-300)
                 chi2 += float(np.sum(2 * np.abs(v) ** 2 / f.noise[i][j, sel]))
@@ -588,7 +607,7 @@ class _Fit:
 
     @property
     def n_params(self) -> int:
-        return len(self.fitter.free)
+        return len(self.fitter.free) + self.fitter.nuisance
 
 
 class _Search:
@@ -833,7 +852,7 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
         wide = _Fitter(items, noise, base, trial.fitter.free, {}, bounds=_opened(name))
         est_w = wide.fit(everything)
         c_w, _ = wide.cost(est_w, everything)
-        p_w = _f_test(chosen.cost, c_w, len(EFFECTS[name].params), len(trial.fitter.free), n_lines)
+        p_w = _f_test(chosen.cost, c_w, trial.n_params - chosen.n_params, trial.n_params, n_lines)
         if p_w < crit and chosen.cost - c_w >= 0.1 * max(chosen.cost - n_lines, 0.0):
             unphysical.append({"effect": name, "params": {q: est_w.params[q] for q in EFFECTS[name].params},
                                "bounds": EFFECTS[name].bounds, "limits": EFFECTS[name].limits,
@@ -892,10 +911,13 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
 
 
 def model_response(item: Item, base: ModelName, params: Mapping[str, float]) -> np.ndarray:
-    """H U of a fitted configuration on a maneuver's grid (for overlays)."""
+    """H U of a fitted configuration on a maneuver's grid (for overlays); with the phugoid fitted,
+    plus the record's transient (each output weighted by its own power, for want of its noise)."""
     d, ac = item
     p = full_parameters(ac, base, params)
-    return evaluate(ResponseBasis(omega=d.omega, aircraft=ac), p).H * d.de
+    power = np.mean(np.abs(d.Y) ** 2, axis=1, keepdims=True)
+    return model_output(d, ac, p, weights=np.broadcast_to(1.0 / np.maximum(power, 1e-300), d.Y.shape),
+                        transient="k_phugoid" in params)
 
 
 __all__ = ["Diagnosis", "Discrepancy", "MISFITS", "Step", "diagnose", "equivalences", "locate", "model_response",

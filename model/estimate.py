@@ -28,7 +28,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Final
+from typing import Any, Final, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -173,6 +173,14 @@ class Estimate:
         }
 
 
+class _Transients(NamedTuple):
+    """The records whose transients the 4-state model carries: each frequency's maneuver and its
+    ``ManeuverData.end_trim``."""
+
+    seg: np.ndarray
+    ends: np.ndarray
+
+
 class NotConverged(RuntimeError):
     """Raised only with ``strict=True``; otherwise the Estimate carries converged=False."""
 
@@ -240,10 +248,10 @@ class OutputErrorEstimator:
         if any(o not in ALL_OUTPUTS for o in outputs) or not set(OUTPUTS) <= set(outputs):
             raise ValueError(f"outputs={list(outputs)!r} must hold alpha and q, and may add "
                              f"{', '.join(o for o in ALL_OUTPUTS if o not in OUTPUTS)}")
-        # Airspeed and attitude are fitted only by the 4-state model: the 2-state one holds the
-        # speed, and its theta = q / s has no static value to fit.
-        four = "k_phugoid" in self.free or self.base["k_phugoid"] != 0.0
-        self.outputs = tuple(o for o in ALL_OUTPUTS if o in outputs and (four or o not in PHUGOID_OUTPUTS))
+        # Airspeed and attitude are fitted only by the 4-state model: the 2-state one assumes the
+        # speed constant, and its theta = q / s has no static value to fit.
+        self.four = "k_phugoid" in self.free or self.base["k_phugoid"] != 0.0
+        self.outputs = tuple(o for o in ALL_OUTPUTS if o in outputs and (self.four or o not in PHUGOID_OUTPUTS))
 
     # -- public --------------------------------------------------------------------
     def fit(self, data: ManeuverData | FrequencyResponseLike, *, basis: ResponseBasis | None = None) -> Estimate:
@@ -261,7 +269,9 @@ class OutputErrorEstimator:
                 scale = 1.0 / np.maximum(var, 1e-30)
         if basis is None or basis.omega.shape != omega.shape or not np.array_equal(basis.omega, omega):
             basis = ResponseBasis(omega=omega, aircraft=self.aircraft)
-        return self._fit_arrays(basis, Y, U, np.zeros(omega.size, dtype=int), scale, coherence, outputs=outputs)
+        ends = np.full(omega.size, data.end_trim if isinstance(data, ManeuverData) else 0.0)
+        return self._fit_arrays(basis, Y, U, np.zeros(omega.size, dtype=int), scale, coherence, outputs=outputs,
+                                ends=ends)
 
     def fit_many(self, items: Sequence[tuple[ManeuverData, Aircraft]], *,
                  weights: Sequence[npt.ArrayLike] | None = None) -> Estimate:
@@ -288,30 +298,37 @@ class OutputErrorEstimator:
             no = len(outputs)
             scale = np.concatenate([np.broadcast_to(np.asarray(w, float).reshape(no, -1), (no, d.omega.size))
                                     for w, (d, _) in zip(weights, items)], axis=1)
-        return self._fit_arrays(basis, Y, U, seg, scale, None, fixed_weights=scale is not None, outputs=outputs)
+        ends = np.concatenate([np.full(d.omega.size, d.end_trim) for d, _ in items])
+        return self._fit_arrays(basis, Y, U, seg, scale, None, fixed_weights=scale is not None, outputs=outputs,
+                                ends=ends)
 
     def _fit_arrays(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray, scale: np.ndarray | None,
                     coherence: np.ndarray | None, *, fixed_weights: bool = False,
-                    outputs: tuple[str, ...] = OUTPUTS) -> Estimate:
+                    outputs: tuple[str, ...] = OUTPUTS, ends: np.ndarray | None = None) -> Estimate:
         # The equation-error start is the alpha and q equations' (Y's first two rows); the outputs
         # after them enter from the first Levenberg-Marquardt step, each weighted by its own noise.
         theta = self._start(basis, Y[:2], U, seg)
+        # The 4-state model fitted to records' Fourier coefficients carries each record's transient
+        # (``_model``); a measured frequency response (U = 1) has none.
+        tseg = None
+        if self.four and coherence is None and not np.all(U == 1.0):
+            tseg = _Transients(seg=seg, ends=np.zeros(seg.size) if ends is None else ends)
         passes = 1 if scale is not None else self.noise_passes
         if scale is None:
             # The first pass weights each output by its own power; later passes by S_jj.
             scale = 1.0 / np.maximum(self._segment_mean(np.abs(Y) ** 2, seg), 1e-300)
         total_iter, converged, message = 0, False, ""
         for k in range(passes):
-            theta, it, converged, message = self._levenberg_marquardt(basis, Y, U, scale, theta, outputs)
+            theta, it, converged, message = self._levenberg_marquardt(basis, Y, U, scale, theta, outputs, tseg)
             total_iter += it
             if passes > 1:
-                v = Y - self._predict(basis, theta, U, outputs)
-                new_scale = 1.0 / np.maximum(self._noise_psd(v, seg), 1e-300)
+                v = Y - self._model(basis, theta, Y, U, scale, outputs, tseg, jac=False)[0]
+                new_scale = 1.0 / np.maximum(self._noise_psd(v, seg, tseg), 1e-300)
                 if k > 0 and np.allclose(new_scale, scale, rtol=1e-3):
                     break
                 scale = new_scale
         return self._result(basis, Y, U, seg, scale, theta, total_iter, converged, message, coherence,
-                            fixed_weights or coherence is not None, outputs)
+                            fixed_weights or coherence is not None, outputs, tseg)
 
     # -- pieces --------------------------------------------------------------------
     def _params(self, theta: np.ndarray) -> dict[str, float]:
@@ -319,9 +336,37 @@ class OutputErrorEstimator:
         p.update(zip(self.free, map(float, theta)))
         return p
 
-    def _predict(self, basis: Any, theta: np.ndarray, U: np.ndarray,
-                 outputs: tuple[str, ...] = OUTPUTS) -> np.ndarray:
-        return evaluate(basis, self._params(theta), outputs=outputs).H * U
+    def _model(self, basis: Any, theta: np.ndarray, Y: np.ndarray, U: np.ndarray, W: np.ndarray,
+               outputs: tuple[str, ...], tseg: _Transients | None, *, jac: bool = True) -> tuple[np.ndarray, Any]:
+        """The model's outputs (output, frequency) and their derivative (output, parameter, frequency).
+
+        With ``tseg`` (the 4-state model on records) each maneuver's transient, its four state changes
+        x(0) - x(T) (``evaluate(..., transient=)``), is solved for by weighted linear least squares at
+        these parameters (variable projection), and the derivative is projected off the transient's
+        directions (Kaufman's), so that the fit, its steps and its covariance all count them as four
+        nuisance parameters per maneuver: a phugoid still swinging at the record's end is the rule.
+        """
+        p = self._params(theta)
+        free = self.free if jac else ()
+        if tseg is None:
+            r = evaluate(basis, p, free, outputs=outputs)
+            return r.H * U, None if r.jacobian is None else r.jacobian * U[None, None, :]
+        r0 = evaluate(basis, p, (), outputs=outputs, transient=np.zeros((4, U.size)), transient_ends=tseg.ends)
+        assert r0.transient_basis is not None
+        T, sw = r0.transient_basis, np.sqrt(W)
+        dx, stacks = _solve_transients(T, Y - r0.H * U, sw, tseg.seg)
+        r = evaluate(basis, p, free, outputs=outputs, transient=dx, transient_ends=tseg.ends)
+        assert r.transient is not None
+        pred = r.H * U + r.transient
+        if not jac:
+            return pred, None
+        assert r.jacobian is not None and r.transient_jacobian is not None
+        Jm = r.jacobian * U[None, None, :] + r.transient_jacobian
+        for sel, Ar in stacks.values():
+            Jw = (sw[:, None, sel] * Jm[:, :, sel]).transpose(0, 2, 1).reshape(-1, len(self.free))
+            C = np.linalg.lstsq(Ar, np.vstack([Jw.real, Jw.imag]), rcond=None)[0]  # (4, parameters), real
+            Jm[:, :, sel] -= np.einsum("ojk,jp->opk", T[:, :, sel], C)
+        return pred, Jm
 
     @staticmethod
     def _segment_mean(x: np.ndarray, seg: np.ndarray) -> np.ndarray:
@@ -332,18 +377,19 @@ class OutputErrorEstimator:
             out[:, sel] = np.mean(x[:, sel], axis=1, keepdims=True)
         return out
 
-    def _noise_psd(self, v: np.ndarray, seg: np.ndarray) -> np.ndarray:
-        """S_jj per segment = mean |v_j|^2, with the degrees of freedom the fit used given back."""
+    def _noise_psd(self, v: np.ndarray, seg: np.ndarray, tseg: _Transients | None = None) -> np.ndarray:
+        """S_jj per segment = mean |v_j|^2, with the degrees of freedom the fit used given back
+        (the transients' four per maneuver among them)."""
         n_real = 2 * v.size
-        dof = max(n_real - len(self.free), 1)
+        dof = max(n_real - len(self.free) - (0 if tseg is None else 4 * np.unique(tseg.seg).size), 1)
         return self._segment_mean(np.abs(v) ** 2, seg) * n_real / dof
 
     def _start(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray) -> np.ndarray:
         """Equation-error start: the parameters that enter linearly, by complex least squares."""
         theta0 = np.array([self.base[f] for f in self.free])
         if "k_phugoid" in self.free and self.base["k_phugoid"] == 0.0:
-            # Freed from the 2-state model, the coupling starts at the physics' value 1: at 0 the
-            # speed derivatives have no gradient (u = 0), and a bound at 0 holds it there.
+            # Freed from the 2-state model, the coupling starts at the physics' value 1 (lift = weight,
+            # gravity): at 0, on its bound, M_u has no gradient and the active set could hold k there.
             theta0[self.free.index("k_phugoid")] = 1.0
         lin = [i for i, f in enumerate(self.free) if f in _LINEAR]
         if not lin:
@@ -387,23 +433,23 @@ class OutputErrorEstimator:
         return np.stack([e1, e2])
 
     def _residual_and_jacobian(self, basis: Any, Y: np.ndarray, U: np.ndarray, sw: np.ndarray,
-                               theta: np.ndarray, outputs: tuple[str, ...] = OUTPUTS) -> tuple[np.ndarray, np.ndarray]:
-        r = evaluate(basis, self._params(theta), self.free, outputs=outputs)
-        assert r.jacobian is not None
-        v = (Y - r.H * U) * sw
-        Jv = -(r.jacobian * U[None, None, :]) * sw[:, None, :]
+                               theta: np.ndarray, outputs: tuple[str, ...] = OUTPUTS,
+                               tseg: _Transients | None = None) -> tuple[np.ndarray, np.ndarray]:
+        pred, Jm = self._model(basis, theta, Y, U, sw**2, outputs, tseg)
+        v = (Y - pred) * sw
+        Jv = -Jm * sw[:, None, :]
         Jr = np.concatenate([Jv.real.transpose(0, 2, 1).reshape(-1, theta.size),
                              Jv.imag.transpose(0, 2, 1).reshape(-1, theta.size)])
         return np.concatenate([v.real.ravel(), v.imag.ravel()]), Jr
 
     def _levenberg_marquardt(self, basis: Any, Y: np.ndarray, U: np.ndarray, scale: np.ndarray,
-                             theta: np.ndarray,
-                             outputs: tuple[str, ...] = OUTPUTS) -> tuple[np.ndarray, int, bool, str]:
+                             theta: np.ndarray, outputs: tuple[str, ...] = OUTPUTS,
+                             tseg: _Transients | None = None) -> tuple[np.ndarray, int, bool, str]:
         sw = np.sqrt(scale)
         lo = np.array([self.bounds[f][0] for f in self.free])
         hi = np.array([self.bounds[f][1] for f in self.free])
         theta = np.clip(theta, lo, hi)
-        r, J = self._residual_and_jacobian(basis, Y, U, sw, theta, outputs)
+        r, J = self._residual_and_jacobian(basis, Y, U, sw, theta, outputs, tseg)
         cost, lam = float(r @ r), 1e-3
         for it in range(1, self.max_iter + 1):
             JtJ, g = J.T @ J, J.T @ r
@@ -422,7 +468,7 @@ class OutputErrorEstimator:
                 except np.linalg.LinAlgError:
                     pass
                 trial = np.clip(theta + step, lo, hi)
-                r_t, J_t = self._residual_and_jacobian(basis, Y, U, sw, trial, outputs)
+                r_t, J_t = self._residual_and_jacobian(basis, Y, U, sw, trial, outputs, tseg)
                 cost_t = float(r_t @ r_t)
                 if cost_t <= cost or lam > 1e12:
                     break
@@ -452,13 +498,15 @@ class OutputErrorEstimator:
 
     def _result(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray, scale: np.ndarray,
                 theta: np.ndarray, iterations: int, converged: bool, message: str,
-                coherence: np.ndarray | None, fixed_weights: bool, outputs: tuple[str, ...] = OUTPUTS) -> Estimate:
-        resp = evaluate(basis, self._params(theta), self.free, outputs=outputs)
-        assert resp.jacobian is not None
-        v = Y - resp.H * U
-        Jm = resp.jacobian * U[None, None, :]  # d(model output)/d theta, (out, par, freq)
-        S = self._noise_psd(v, seg)
+                coherence: np.ndarray | None, fixed_weights: bool, outputs: tuple[str, ...] = OUTPUTS,
+                tseg: _Transients | None = None) -> Estimate:
+        pred, Jm = self._model(basis, theta, Y, U, scale, outputs, tseg)  # Jm: d(model output)/d theta
+        v = Y - pred
+        S = self._noise_psd(v, seg, tseg)
         Wk = scale if fixed_weights else 1.0 / np.maximum(S, 1e-300)
+        if tseg is not None and not fixed_weights:  # the transients' projection in the information's metric
+            Jm = self._model(basis, theta, Y, U, Wk, outputs, tseg)[1]
+        H_model = pred / np.where(U == 0, 1.0, U)
         lo = np.array([self.bounds[f][0] for f in self.free])
         hi = np.array([self.bounds[f][1] for f in self.free])
         on_bound, at_limit = _on_bounds(self.free, theta, lo, hi)
@@ -503,10 +551,10 @@ class OutputErrorEstimator:
         # coherence otherwise; the whiteness test through the fit's own projection.
         # A measured frequency response comes as U = 1 (``fit``): its lines are not a record's.
         if coherence is None and not np.all(U == 1.0):
-            J_out = maneuver_cifer_cost(Y, U, resp.H, seg)
+            J_out = maneuver_cifer_cost(Y, U, H_model, seg)
             white = whiteness(v, U, seg, jacobian=Jm, weights=Wk) if self.test_whiteness else {}
         else:
-            J_out, white = dict(zip(OUTPUTS, map(float, cifer_cost(Y / U, resp.H, coherence)))), {}
+            J_out, white = dict(zip(OUTPUTS, map(float, cifer_cost(Y / U, H_model, coherence)))), {}
         est = Estimate(
             model=self.model, params=dict(zip(self.free, map(float, theta))), covariance=cov,
             covariance_corrected=cov_c, std=dict(zip(self.free, map(float, std))),
@@ -524,6 +572,7 @@ class OutputErrorEstimator:
                       "residual_lag1_correlation": rho1,
                       "weighting": "coherence" if coherence is not None else "residual noise density",
                       "n_maneuvers": int(seg.max()) + 1, "outputs": list(outputs),
+                      **({"record_transients": True} if tseg is not None else {}),
                       "estimated_constants": list(self.aircraft.estimated)},
             # Here, not in the pipeline: the estimator alone holds the aircraft at the flight
             # condition, the base values of what is not free and both covariances.
@@ -532,6 +581,42 @@ class OutputErrorEstimator:
         if self.strict and not converged:
             raise NotConverged(f"{self.model} fit did not converge: {message}")
         return est
+
+
+def _solve_transients(T: np.ndarray, v: np.ndarray, sw: np.ndarray,
+                      seg: np.ndarray) -> tuple[np.ndarray, dict[int, tuple[np.ndarray, np.ndarray]]]:
+    """Each maneuver's state changes x(0) - x(T) (4, n) by real least squares of the residuals v
+    (output, n) on the transient's columns T (output, 4, n), weighted by sw; and per maneuver its
+    frequencies and the weighted real design matrix (for the Jacobian's projection)."""
+    dx = np.zeros((4, v.shape[1]))
+    stacks = {}
+    for i in np.unique(seg):
+        sel = seg == i
+        Tw = (sw[:, None, sel] * T[:, :, sel]).transpose(0, 2, 1).reshape(-1, 4)
+        Ar = np.vstack([Tw.real, Tw.imag])
+        b = (sw[:, sel] * v[:, sel]).ravel()
+        dx[:, sel] = np.linalg.lstsq(Ar, np.concatenate([b.real, b.imag]), rcond=None)[0][:, None]
+        stacks[int(i)] = (sel, Ar)
+    return dx, stacks
+
+
+def model_output(data: ManeuverData, aircraft: Aircraft, params: Mapping[str, float], *,
+                 weights: npt.NDArray[np.float64], outputs: Sequence[str] = OUTPUTS,
+                 transient: bool = False) -> npt.NDArray[np.complex128]:
+    """The model's outputs H de on a maneuver's grid (output, frequency), with the 4-state model's
+    record transient where ``transient`` (fitted to the maneuver's own data, weighted by ``weights``
+    = 1 / noise density (output, frequency), as the estimator fits it): what every score of a fitted
+    configuration compares with the data (``model.diagnose``)."""
+    basis = ResponseBasis(omega=data.omega, aircraft=aircraft)
+    if not transient:
+        return evaluate(basis, params, outputs=outputs).H * data.de
+    ends = np.full(data.omega.size, data.end_trim)
+    r0 = evaluate(basis, params, outputs=outputs, transient=np.zeros((4, data.omega.size)), transient_ends=ends)
+    assert r0.transient_basis is not None
+    pred = r0.H * data.de
+    dx, _ = _solve_transients(r0.transient_basis, data.rows(outputs) - pred, np.sqrt(weights),
+                              np.zeros(data.omega.size, dtype=int))
+    return pred + np.einsum("ojn,jn->on", r0.transient_basis, dx)
 
 
 def _on_bounds(free: Sequence[str], theta: np.ndarray, lo: np.ndarray,

@@ -47,6 +47,11 @@ class ManeuverData:
     airspeed, theta : (n,) complex arrays, optional
         Transforms of the airspeed change u [m s] and the pitch attitude [rad s] (trims removed as
         alpha's), when the log has them: outputs only the 4-state model (``phugoid``) predicts.
+    end_trim : float
+        How the outputs' trim was removed, for the 4-state model's record transient
+        (``model.response.evaluate``'s ``transient_ends``): T / T' where it was the line through
+        the means of the record's ends (T' the time between their mean times), 0 where it was the
+        mean (which moves no line of the 1/T grid) or nothing [-].
     """
 
     omega: npt.NDArray[np.float64]
@@ -55,6 +60,7 @@ class ManeuverData:
     nz: npt.NDArray[np.complex128] | None = None
     airspeed: npt.NDArray[np.complex128] | None = None
     theta: npt.NDArray[np.complex128] | None = None
+    end_trim: float = 0.0
 
     def __repr__(self) -> str:
         w = self.omega
@@ -66,6 +72,8 @@ class ManeuverData:
         object.__setattr__(self, "de", _frozen(self.de, complex))
         object.__setattr__(self, "Y", _frozen(self.Y, complex))
         n = self.omega.size
+        if not (np.isfinite(self.end_trim) and (self.end_trim == 0.0 or self.end_trim >= 1.0)):
+            raise ValueError(f"end_trim={self.end_trim!r} must be 0 (mean trim) or T / T' >= 1 (the ends' line)")
         if self.de.shape != (n,) or self.Y.shape != (2, n):
             raise ValueError(f"need de (n,) and Y (2, n) for n={n}; got {self.de.shape}, {self.Y.shape}")
         for name in _EXTRA:

@@ -57,7 +57,7 @@ OUTPUTS: Final = ("alpha", "q")
 #: Every output the response can give: the two of the paper, the accelerometer's nz [m/s^2], and
 #: the phugoid's airspeed change u [m/s] and pitch attitude theta [rad] (``phugoid``).
 ALL_OUTPUTS: Final = ("alpha", "q", "nz", "airspeed", "theta")
-#: The outputs only the 4-state (phugoid) model predicts: the 2-state model holds the speed.
+#: The outputs only the 4-state (phugoid) model fits: the 2-state model assumes the speed constant.
 PHUGOID_OUTPUTS: Final = ("airspeed", "theta")
 
 #: Every parameter the response knows, with its unit and meaning.
@@ -238,10 +238,17 @@ class Response:
     jacobian: npt.NDArray[np.complex128] | None
     free: tuple[str, ...]
     gust: Complex2D | None = None  # response to a gust angle of attack, (output, frequency)
+    #: The 4-state model's record transient (``evaluate(..., transient=)``): its outputs (output,
+    #: frequency), their derivative at the given state changes (output, parameter, frequency) and the
+    #: outputs per unit change of each state (output, state, frequency; states u, alpha, theta, q).
+    transient: Complex2D | None = None
+    transient_jacobian: npt.NDArray[np.complex128] | None = None
+    transient_basis: npt.NDArray[np.complex128] | None = None
 
 
 def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[str] = (), *,
-             gust: bool = False, outputs: Sequence[str] = OUTPUTS) -> Response:
+             gust: bool = False, outputs: Sequence[str] = OUTPUTS,
+             transient: npt.ArrayLike | None = None, transient_ends: npt.ArrayLike | None = None) -> Response:
     """Frequency responses of the measured alpha and q (and nz) to de, and their Jacobian.
 
     Parameters
@@ -259,6 +266,20 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
     outputs : sequence of str
         The rows of H, the Jacobian and the gust response, in this order, among ``ALL_OUTPUTS``
         (default ``OUTPUTS``, alpha and q).
+    transient : (4, n) real array, optional
+        The 4-state model's state changes over the record, x(0) - x(T) of (u [m/s], alpha [rad],
+        theta [rad], q [rad/s]) per frequency (constant within a maneuver). A record's finite
+        Fourier transform on the multiples of 1/T is X = A(s)^{-1} (b de + M (x(0) - x(T))), with
+        M the coefficients of s in A: a phugoid still swinging when the record ends (tens of seconds
+        against its 50-200 s decay) leaves this term, which a fit must carry (``model.estimate``).
+        nz adds -U dalpha + x_acc dq (its alpha-dot and q-dot are derivatives of the record).
+        Given, the 4-state model is solved (whatever k_phugoid) and ``Response.transient*`` filled.
+    transient_ends : (n,) real array, optional
+        Where the record's outputs had the line through their end means removed (the pipeline's
+        ``endpoints`` trim), T / T' (T' the time between the ends' mean times), else 0: that line's
+        transform, (y(T) - y(0)) T / (T' s) on the 1/T grid, comes off the transient too, with the
+        output's change between the ends taken as its states' (alpha + x_vane q / U, q, u, theta;
+        nz's -U q: its alpha-dot and q-dot have settled at the ends).
     """
     bad = [o for o in outputs if o not in ALL_OUTPUTS]
     if bad or not outputs:
@@ -289,7 +310,8 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
              th: np.ndarray | None = None) -> np.ndarray:
         """The outputs asked for from the airframe's alpha and q (and u, theta): nz = U (s alpha - q)
         - x_acc s q, less U s alpha_g for the gust input (the flight path does not see the gust);
-        the 2-state model (u, th None) holds the speed, u = 0, and its attitude is theta = q / s."""
+        for the 2-state model (u, th None) theta = q / s and u is the speed the motion drives,
+        (X_alpha alpha - g theta) / (s - X_u), which it does not feed back (k_phugoid = 0)."""
         out = []
         for o in outputs:
             if o == "alpha":
@@ -299,16 +321,21 @@ def evaluate(basis: ResponseBasis, params: Mapping[str, float], free: Sequence[s
             elif o == "nz":
                 out.append(U * (s * a - q) - xa * s * q - (U * s if gust_nz else 0.0))
             elif o == "airspeed":
-                out.append(np.zeros_like(s) if u is None else u)
+                theta = np.divide(q, s, out=np.zeros_like(s), where=s != 0)
+                out.append((p["X_alpha"] * a - c["g"] * theta) / (s - p["X_u"]) if u is None else u)
             else:
                 out.append(np.divide(q, s, out=np.zeros_like(s), where=s != 0) if th is None else th)
         return np.stack(out)
 
-    four = p["k_phugoid"] != 0.0 or any(f in PHUGOID_PARAMETERS for f in free)
+    four = p["k_phugoid"] != 0.0 or any(f in PHUGOID_PARAMETERS for f in free) or transient is not None
     if four:
         # The 4-state model: solved per frequency, with its own Jacobian (``_evaluate_four``).
+        dx = None if transient is None else np.asarray(transient, dtype=float)
+        if dx is not None and dx.shape != (4, s.size):
+            raise ValueError(f"transient must be (4, {s.size}) state changes; got {dx.shape}")
+        ends = None if transient_ends is None else np.broadcast_to(np.asarray(transient_ends, dtype=float), s.shape)
         return _evaluate_four(basis, p, free, (A11, A12, A21, A22, b1, b2, delay), rows, gust,
-                              (Lw, Lt, D, Ct1, Ma), outputs)
+                              (Lw, Lt, D, Ct1, Ma), outputs, dx, ends)
     H = rows(Ha, Hq)
     G = None
     if gust:  # input vector [s, 0]: alpha_a = (A22 s)/det, q = -A21 s / det
@@ -388,18 +415,22 @@ _U, _A, _TH, _Q = range(4)
 
 def _evaluate_four(basis: ResponseBasis | StackedBasis, p: Mapping[str, float], free: Sequence[str],
                    two: tuple[Any, ...], rows: Callable[..., np.ndarray], gust: bool,
-                   lifts: tuple[np.ndarray, ...], outputs: Sequence[str]) -> Response:
+                   lifts: tuple[np.ndarray, ...], outputs: Sequence[str],
+                   transient: np.ndarray | None = None, ends: np.ndarray | None = None) -> Response:
     """The 4-state longitudinal model (u, alpha, theta, q) solved per frequency: A(s) x = b de.
 
     Rows (stability axes, level flight, gamma0 = 0)::
 
-        (s - X_u) u - k X_alpha alpha + k g theta            = 0
+        (s - X_u) u - X_alpha alpha + g theta                 = 0
         -k Z_u u + A11 alpha - A12 q                          = b1      (the 2-state alpha row)
         s theta - q                                           = 0
         -k M_u u + A21 alpha + A22 q                          = b2      (the 2-state pitch row)
 
-    with k = k_phugoid: k = 0 leaves u = 0 and alpha, q the 2-state model's. The Jacobian is
-    dx = A^{-1} (db - dA x), all frequencies and parameters in one batched solve.
+    with k = k_phugoid scaling the speed's feedback into lift and moment: k = 0 leaves alpha and q
+    the 2-state model's (the speed still follows them), and their derivative with respect to k is
+    first order there (a switch on the u row's driving terms too would enter alpha and q as k^2, and
+    no test at k = 0 could see it). The Jacobian is dx = A^{-1} (db - dA x), all frequencies and
+    parameters in one batched solve.
     """
     A11, A12, A21, A22, b1, b2, delay = two
     Lw, Lt, D, Ct1, Ma = lifts
@@ -409,7 +440,7 @@ def _evaluate_four(basis: ResponseBasis | StackedBasis, p: Mapping[str, float], 
     n = s.size
     zero = np.zeros_like(s)
     A = np.zeros((n, 4, 4), dtype=complex)
-    A[:, _U, _U], A[:, _U, _A], A[:, _U, _TH] = s - p["X_u"], -k * p["X_alpha"] + zero, k * g + zero
+    A[:, _U, _U], A[:, _U, _A], A[:, _U, _TH] = s - p["X_u"], -p["X_alpha"] + zero, g + zero
     A[:, _A, _U], A[:, _A, _A], A[:, _A, _Q] = -k * Zu + zero, A11, -A12 + zero
     A[:, _TH, _TH], A[:, _TH, _Q] = s, -1.0
     A[:, _Q, _U], A[:, _Q, _A], A[:, _Q, _Q] = -k * p["M_u"] + zero, A21, A22
@@ -420,23 +451,64 @@ def _evaluate_four(basis: ResponseBasis | StackedBasis, p: Mapping[str, float], 
         bg = np.zeros((n, 4), dtype=complex)
         bg[:, _A] = s
         rhs.append(bg)
+    # M, the coefficients of s in A (the record transient's input M (x(0) - x(T))).
+    Mm = np.zeros((n, 4, 4), dtype=complex)
+    Mm[:, _U, _U] = Mm[:, _TH, _TH] = Mm[:, _Q, _Q] = 1.0
+    Mm[:, _A, _A], Mm[:, _Q, _A] = 1.0 + k1 * p["CLadot"] * c2U, -k2 * p["Cmadot"] * c2U
+    if transient is not None:
+        rhs += [Mm[:, :, j] for j in range(4)]
     X = np.linalg.solve(A, np.stack(rhs, axis=-1))  # (n, 4, n_rhs)
     x = X[:, :, 0]
 
     def out(xx: np.ndarray, gust_nz: bool = False) -> np.ndarray:
         return rows(xx[:, _A], xx[:, _Q], gust_nz=gust_nz, u=xx[:, _U], th=xx[:, _TH])
 
+    nz_row = list(outputs).index("nz") if "nz" in outputs else -1
+    # Each output's change over the record per unit state change x(0) - x(T) (``transient_ends``).
+    xU = p["x_vane"] / c["U"]
+    ends_of = {"alpha": (_A, 1.0), "q": (_Q, 1.0), "airspeed": (_U, 1.0), "theta": (_TH, 1.0), "nz": (_Q, -c["U"])}
+    inv_s = np.divide(1.0, s, out=np.zeros_like(s), where=s != 0)
+
+    def out_transient(xx: np.ndarray, dx: np.ndarray) -> np.ndarray:
+        """The outputs of a transient; nz's alpha-dot and q-dot are the record's derivatives, which
+        carry alpha(T) - alpha(0) and q(T) - q(0) beside s X (the finite Fourier transform of a derivative)."""
+        y = out(xx)
+        if nz_row >= 0:
+            y[nz_row] = y[nz_row] - c["U"] * dx[_A] + c["x_acc"] * dx[_Q]
+        if ends is not None:
+            for i, o in enumerate(outputs):
+                k, g = ends_of[o]
+                change = g * dx[k] + (xU * dx[_Q] if o == "alpha" else 0.0)
+                y[i] = y[i] - ends * change * inv_s
+        return y
+
     H = out(x)
     G = out(X[:, :, 1], gust_nz=True) if gust else None
+    tr = tr_basis = xz = None
+    if transient is not None:
+        first = 1 + int(gust)
+        unit = np.eye(4)[:, :, None] * np.ones(n)  # (state j, state, n)
+        tr_basis = np.stack([out_transient(X[:, :, first + j], unit[j]) for j in range(4)], axis=1)
+        xz = np.einsum("nij,jn->ni", X[:, :, first:first + 4], transient)
+        tr = out_transient(xz, transient)
     if not free:
-        return Response(H=H, jacobian=None, free=(), gust=G)
+        return Response(H=H, jacobian=None, free=(), gust=G, transient=tr, transient_basis=tr_basis)
     dCt = _dCt(basis, p, Lw, Lt, D, Ct1)
     J = np.empty((len(outputs), len(free), n), dtype=complex)
-    cols, where = [], []
+    TJ = None if tr is None else np.empty_like(J)
+    cols: list[np.ndarray] = []
+    tr_cols: list[np.ndarray] = []
+    where = []
     for j, name in enumerate(free):
         sensor = _sensor_row(name, outputs, H, x[:, _Q], Ma, p, s, c["U"])
         if sensor is not None:
             J[:, j] = sensor
+            if TJ is not None and tr is not None and xz is not None:
+                # the sensors filter the transient as the response; the record terms (nz's, the ends')
+                # are the record's own and pass unfiltered
+                TJ[:, j] = _sensor_row(name, outputs, out(xz), xz[:, _Q], Ma, p, s, c["U"])
+                if name == "x_vane" and ends is not None and transient is not None and "alpha" in outputs:
+                    TJ[list(outputs).index("alpha"), j] -= ends * transient[_Q] / c["U"] * inv_s
             continue
         dA = np.zeros((n, 4, 4), dtype=complex)
         db = np.zeros((n, 4), dtype=complex)
@@ -458,23 +530,32 @@ def _evaluate_four(basis: ResponseBasis | StackedBasis, p: Mapping[str, float], 
         elif name == "tau_de":
             db = -s[:, None] * b
         elif name == "k_phugoid":
-            dA[:, _U, _A], dA[:, _U, _TH] = -p["X_alpha"], g
             dA[:, _A, _U], dA[:, _Q, _U] = -Zu, -p["M_u"]
         elif name == "X_u":
             dA[:, _U, _U] = -1.0
         elif name == "X_alpha":
-            dA[:, _U, _A] = -k
+            dA[:, _U, _A] = -1.0
         elif name == "M_u":
             dA[:, _Q, _U] = -k
         else:
             raise KeyError(f"cannot differentiate with respect to {name!r}; parameters are {', '.join(PARAMETERS)}")
         cols.append(db - np.einsum("nij,nj->ni", dA, x))
+        if xz is not None and transient is not None:
+            dM = np.zeros((n, 4), dtype=complex)  # d(M) (x(0) - x(T)): only the alpha-dot terms move M
+            if name == "CLadot":
+                dM[:, _A] = k1 * c2U * transient[_A]
+            elif name == "Cmadot":
+                dM[:, _Q] = -k2 * c2U * transient[_A]
+            tr_cols.append(dM - np.einsum("nij,nj->ni", dA, xz))
         where.append(j)
     if cols:
-        dX = np.linalg.solve(A, np.stack(cols, axis=-1))  # (n, 4, n_structural)
+        dX = np.linalg.solve(A, np.stack(cols + tr_cols, axis=-1))  # (n, 4, n_structural (x 2))
         for i, j in enumerate(where):
             J[:, j] = out(dX[:, :, i])
-    return Response(H=H, jacobian=J, free=tuple(free), gust=G)
+            if TJ is not None:
+                TJ[:, j] = out(dX[:, :, len(cols) + i])
+    return Response(H=H, jacobian=J, free=tuple(free), gust=G, transient=tr, transient_jacobian=TJ,
+                    transient_basis=tr_basis)
 
 
 def static_gain(aircraft: Aircraft, params: Mapping[str, float]) -> npt.NDArray[np.float64]:

@@ -120,7 +120,8 @@ def longitudinal_state_space(aircraft: Aircraft, params: Mapping[str, float]) ->
 
     The alpha and q rows are ``steady_state_space``'s with the speed terms k Z_u u (divided by
     1 - Z_alphadot as the rest of the alpha row) and k M_u u (plus Cmadot's share of alpha-dot's);
-    u' = X_u u + k X_alpha alpha - k g theta; theta' = q. k = k_phugoid (0: u stays 0).
+    u' = X_u u + X_alpha alpha - g theta; theta' = q. k = k_phugoid scales the speed's feedback
+    (0: alpha and q are the 2-state model's; u follows them).
     """
     two = steady_state_space(aircraft, params)
     c = ResponseBasis(omega=np.array([0.0]), aircraft=aircraft).constants
@@ -130,7 +131,7 @@ def longitudinal_state_space(aircraft: Aircraft, params: Mapping[str, float]) ->
     ad = c["k2"] * p["Cmadot"] * c["c_2U"]
     zu = k * c["Z_u"] / f  # alpha' per u
     A = np.zeros((4, 4))
-    A[0, 0], A[0, 1], A[0, 2] = p["X_u"], k * p["X_alpha"], -k * c["g"]
+    A[0, 0], A[0, 1], A[0, 2] = p["X_u"], p["X_alpha"], -c["g"]
     A[1, 0], A[1, 1], A[1, 3] = zu, two.A[0, 0], two.A[0, 1]
     A[2, 3] = 1.0
     A[3, 0], A[3, 1], A[3, 3] = k * p["M_u"] + ad * zu, two.A[1, 0], two.A[1, 1]

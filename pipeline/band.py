@@ -17,9 +17,16 @@ def maneuver_grid(duration_s: float, band_hz: tuple[float, float]) -> np.ndarray
     return k * df
 
 
-def record_band(time_s: np.ndarray, de: np.ndarray, settings: Settings) -> tuple[float, float]:
+def record_band(time_s: np.ndarray, de: np.ndarray, settings: Settings, *,
+                phugoid_hz: float | None = None) -> tuple[float, float]:
     """The band [Hz] of a record: the fixed one, or where its input has power (``auto_band``), from
-    ``min_cycles`` / T up to ``max_hz``."""
+    ``min_cycles`` / T up to ``max_hz``.
+
+    ``phugoid_hz``: the aircraft's phugoid frequency when the model has it (``--with phugoid``). The
+    floor then reaches down to half of it, or one cycle per record: the 4-state model explains the
+    slow lines and carries the record's own transient, which the 2-state model's ``min_cycles``
+    keeps out.
+    """
     opts, trim = settings.band, settings.records
     if opts.fixed_hz is not None:
         return opts.fixed_hz
@@ -28,7 +35,10 @@ def record_band(time_s: np.ndarray, de: np.ndarray, settings: Settings) -> tuple
     spec = maneuver_spectra(time_s, {"de": de}, search, detrend=trim.trim_mode, trim_end_s=trim.trim_end_s)
     lo, hi = auto_band(spec.freq_hz, spec["de"], duration_s=duration, min_power_fraction=opts.min_power_fraction,
                        min_cycles=opts.min_cycles, bridge_cells=opts.bridge_cells)
-    return max(lo, opts.min_cycles / duration), min(hi, opts.max_hz)
+    floor = opts.min_cycles / duration
+    if phugoid_hz is not None:
+        lo, floor = min(lo, 0.5 * phugoid_hz), 1.0 / duration
+    return max(lo, floor), min(hi, opts.max_hz)
 
 
 def lines_needed(settings: Settings) -> int:

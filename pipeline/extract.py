@@ -7,6 +7,7 @@ the record's samples, ready for the Fourier transforms.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -269,6 +270,27 @@ def _hand_maneuvers(t: np.ndarray, grid: Resampled, windows: Sequence[HandWindow
     return tuple(out), tuple(m for m in found if not any(m is k for k in mine))
 
 
+#: Vetting's reasons that the 4-state model explains (``--with phugoid``): a speed that moves and a
+#: pitch rate off trim before the input are the phugoid it fits, with the record's own transient.
+#: (Patterns, as ``ingest.signals.maneuvers`` words them: the pitch-rate reason holds a "; " itself.)
+PHUGOID_EXPLAINS = (re.compile(r"airspeed changed by [^;]*"),
+                    re.compile(r"pitch rate not at trim before the input \([^)]*\)"))
+
+
+def _explained(m: Maneuver, phugoid: bool) -> tuple[Maneuver, tuple[str, ...]]:
+    """With the phugoid in the model, a maneuver rejected only for what it explains is kept, the
+    reasons said as warnings; any other reason still rejects it (with all of them)."""
+    if not phugoid or m.accepted:
+        return m, ()
+    found = [hit.group(0) for pattern in PHUGOID_EXPLAINS for hit in pattern.finditer(m.reason)]
+    rest = m.reason
+    for r in found:
+        rest = rest.replace(r, "")
+    if not found or rest.replace(";", "").strip():
+        return m, ()
+    return replace(m, accepted=True, reason=""), tuple(f"{r}: kept, the phugoid model explains it" for r in found)
+
+
 def _forced(m: Maneuver, force: bool) -> tuple[Maneuver, tuple[str, ...]]:
     """A rejected maneuver kept by ``force``: accepted, its reasons as warnings."""
     if not force or m.accepted:
@@ -330,7 +352,8 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
     missing = {k: _why_missing(log, elevator, k, settings) for k in REQUIRED if k not in chans}
     t0 = _first_sample(chans)
     # nz (the accelerometer) only where the fits use it, and fast enough for the band (alpha and q's rule).
-    grid_names = [k for k in GRID_CHANNELS if k != "nz" or "nz" in settings.estimator.outputs]
+    # The attitude only where the phugoid's fit uses it (``--with phugoid``).
+    grid_names = [k for k in (*GRID_CHANNELS, "theta") if k not in ("nz", "theta") or k in settings.estimator.outputs]
     usable = usable_channels({k: chans[k] for k in grid_names if k in chans}, t0)
     checks += list(usable.warnings)
     usable, said = drop_slow_outputs(usable, settings.band)
@@ -372,7 +395,9 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
         values = MappingProxyType({k: v[sel] for k, v in grid.values.items()})
         if span.reason:  # a gap where the record needs data: rejected, as vetting rejects
             m = replace(m, accepted=False, reason="; ".join(r for r in (m.reason, span.reason) if r))
+        m, explained = _explained(m, "k_phugoid" in settings.estimator.fitted)
         kept, warned = _forced(m, settings.hand.force)
+        warned = explained + warned
         record_filled = MappingProxyType({k: v[sel] for k, v in filled.items()})
         # One clock for every output: seconds from the log's first sample, as inspect prints them and
         # --window takes them (a log whose clock starts at 600 s must not print 606 s in identify and 6 s

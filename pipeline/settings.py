@@ -41,7 +41,7 @@ from typing import Any, Literal
 from indicial.ingest.signals import DetectionOptions
 from indicial.model import EFFECTS, PAPER_FOUR, Aircraft
 from indicial.model.estimate import BOUNDS
-from indicial.model.response import PARAMETERS
+from indicial.model.response import ALL_OUTPUTS, PARAMETERS, PHUGOID_OUTPUTS
 
 from indicial import __version__
 
@@ -214,7 +214,8 @@ class EstimatorOptions:
         ``"nz"``, the accelerometer's normal specific force (``model.response``), where the log
         holds it at a rate the band allows (the rule of alpha and q). Each is weighted by its
         own noise density. ``["alpha", "q"]`` fits as before nz was added; diagnose and design
-        stay on alpha and q.
+        stay on alpha and q. ``"airspeed"`` and ``"theta"`` are fitted only by a model with the
+        phugoid coupling (``--with phugoid`` adds them).
     """
 
     models: tuple[ModelName, ...] = ("steady", "unsteady")
@@ -234,8 +235,9 @@ class EstimatorOptions:
     def __post_init__(self) -> None:
         object.__setattr__(self, "models", tuple(self.models))
         object.__setattr__(self, "outputs", tuple(self.outputs))
-        if not {"alpha", "q"} <= set(self.outputs) or not set(self.outputs) <= {"alpha", "q", "nz"}:
-            raise SettingsError(f"outputs={list(self.outputs)!r} must hold alpha and q, and may add nz")
+        if not {"alpha", "q"} <= set(self.outputs) or not set(self.outputs) <= set(ALL_OUTPUTS):
+            raise SettingsError(f"outputs={list(self.outputs)!r} must hold alpha and q, and may add "
+                                "nz, airspeed, theta")
         object.__setattr__(self, "free", tuple(self.free))
         object.__setattr__(self, "timing", tuple(self.timing))
         if any(p not in TIMING for p in self.timing):
@@ -459,7 +461,10 @@ class Settings:
         free = list(self.estimator.free)
         for n in names:
             free += [p for p in EFFECTS[n].params if p not in free]
-        return replace(self, estimator=replace(self.estimator, free=tuple(free)))
+        outputs = self.estimator.outputs
+        if "phugoid" in names:  # the 4-state model predicts the speed and the attitude: fit them too
+            outputs = (*outputs, *(o for o in PHUGOID_OUTPUTS if o not in outputs))
+        return replace(self, estimator=replace(self.estimator, free=tuple(free), outputs=outputs))
 
     def with_free(self, names: tuple[str, ...]) -> Settings:
         """These parameters free instead of the settings' (``--free``); unknown names list the allowed."""

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from indicial.ingest.signals import maneuver_spectra
 from indicial.model import Aircraft, FlightCondition, ManeuverData
+from indicial.model.aircraft import G0
 
 from .band import lines_needed, maneuver_grid, record_band
 from .extract import ManeuverRecord
@@ -67,6 +68,17 @@ def _too_few_lines(band: tuple[float, float], found: int, need: int, duration: f
             "a wider --band or fewer free parameters (--free) would help")
 
 
+def end_trim(time_s: np.ndarray, mode: str, end_s: float) -> float:
+    """``ManeuverData.end_trim``: T / T' for the ``endpoints`` trim (T' between the mean times of the
+    ends it averages, as ``ingest.signals.windows.remove_trim`` takes them), 0 for the others (the
+    mean moves no line of the 1/T grid; the least-squares line of ``linear`` is left out)."""
+    span = float(time_s[-1] - time_s[0])
+    e = min(end_s, span / 4.0)
+    head, tail = time_s <= time_s[0] + e, time_s >= time_s[-1] - e
+    between = float(time_s[tail].mean() - time_s[head].mean())
+    return span / between if mode == "endpoints" and between > 0 else 0.0
+
+
 def rejected(record: ManeuverRecord, reason: str) -> Rejected:
     return Rejected(index=record.index, t_start_s=record.t_start_s, t_end_s=record.t_end_s, input=record.input,
                     reason=reason)
@@ -80,17 +92,25 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
         return rejected(record, "too short to identify")
     ts, values, trim = record.time_s, record.values, settings.records
     duration = float(ts[-1] - ts[0])
-    band = record_band(ts, values["de"], settings)
+    phugoid = "k_phugoid" in settings.estimator.fitted
+    # Lanchester's sqrt(2) g / U at the aircraft file's speed: the band's floor only needs its size.
+    phugoid_hz = np.sqrt(2.0) * G0 / aircraft.flight.airspeed / (2 * np.pi) if phugoid else None
+    band = record_band(ts, values["de"], settings, phugoid_hz=phugoid_hz)
     f = maneuver_grid(duration, band)
     need = lines_needed(settings)
     if f.size < need:
         return rejected(record, _too_few_lines(band, f.size, need, duration, len(settings.estimator.fitted)))
     # nz's trim (the 1 g, with the accelerometer's bias) goes with the same trim removal as alpha's and q's.
-    names = ("de", "alpha", "q", *(("nz",) if "nz" in values and "nz" in settings.estimator.outputs else ()))
-    spec = maneuver_spectra(ts, {k: values[k] for k in names}, f, detrend=trim.trim_mode,
-                            trim_end_s=trim.trim_end_s)
+    # So do the phugoid's airspeed and attitude (their trims the record's, as alpha's).
+    extra = tuple(k for k in ("nz", "airspeed", "theta") if k in values and k in settings.estimator.outputs)
+    names = ("de", "alpha", "q", *extra)
+    # With the phugoid fitted the record's own transient is a model term (``model.estimate``): its trim
+    # is the mean, which moves no line of the 1/T grid, not a line through the ends that would bend
+    # a speed still swinging when the record ends.
+    detrend = "mean" if phugoid else trim.trim_mode
+    spec = maneuver_spectra(ts, {k: values[k] for k in names}, f, detrend=detrend, trim_end_s=trim.trim_end_s)
     data = ManeuverData(omega=2 * np.pi * f, de=spec["de"], Y=np.stack([spec["alpha"], spec["q"]]),
-                        nz=spec["nz"] if "nz" in names else None)
+                        end_trim=end_trim(ts, detrend, trim.trim_end_s), **{k: spec[k] for k in extra})
     airspeed, rho, altitude = record.mean("airspeed"), record.mean("rho"), record.mean("altitude")
     flight = {"airspeed_mps": aircraft.flight.airspeed if airspeed is None else airspeed,
               "rho_kgm3": aircraft.flight.rho if rho is None else rho,

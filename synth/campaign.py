@@ -20,7 +20,7 @@ from indicial.ingest.registry import FORMAT_SUFFIX, SUFFIXES
 from indicial.model import Aircraft, FlightCondition, FlightPlan, full_parameters, simulate_flight, truth_overrides
 
 from .checks import check_effect, check_relative, check_repeats, check_sigma_w, confined
-from .flights import designs_for, pwm_quantised, servo_for, to_flight
+from .flights import designs_for, phugoid_estimate, pwm_quantised, servo_for, to_flight
 from .writers import write_log
 
 
@@ -54,7 +54,11 @@ def simulate_log(aircraft: Aircraft, spec: LogSpec, out: Path) -> dict[str, Any]
     # A PWM servo executes whole microseconds (ArduPilot truncates towards trim), so the
     # aircraft flies the quantised command; ULog and MCAP carry the float command.
     actuator = (lambda de: pwm_quantised(servo, de)) if fmt in ("dataflash", "tlog") else None
-    series = simulate_flight(aircraft, FlightPlan(designs=designs, sigma_w=spec.sigma_w, quiet_s=10.0), truth,
+    # A long pulse, or any input with the phugoid in the truth, is followed by a phugoid period of
+    # quiet flight (the speed swings through it; the next record starts near trim).
+    slow = "pulse" in spec.maneuvers or bool(spec.effects.get("phugoid", 0.0))
+    quiet = max(10.0, 2.0 * np.pi / phugoid_estimate(aircraft)) if slow else 10.0
+    series = simulate_flight(aircraft, FlightPlan(designs=designs, sigma_w=spec.sigma_w, quiet_s=quiet), truth,
                              seed=spec.seed, actuator=actuator)
     flight = to_flight(aircraft, series, seed=spec.seed, sysid_chirps=(fmt == "dataflash"),
                        band_hz=designs[0].band_hz if designs else (0.1, 2.0))
@@ -66,7 +70,8 @@ def simulate_log(aircraft: Aircraft, spec: LogSpec, out: Path) -> dict[str, Any]
         "effects": dict(spec.effects), "sigma_w_mps": spec.sigma_w, "airspeed_mps": aircraft.flight.airspeed,
         "rho_kgm3": aircraft.flight.rho, "writer_options": dict(spec.options),
         "truth": {k: truth[k] for k in ("CLa_w", "CLa_t", "deps_dalpha", "Cmq", "Cmde", "CLde", "Cmadot",
-                                        "k_lift", "k_downwash", "tau_de", "tau_alpha", "tau_q", "x_vane", "T_alpha")},
+                                        "k_lift", "k_downwash", "tau_de", "tau_alpha", "tau_q", "x_vane", "T_alpha")}
+                 | ({k: truth[k] for k in ("k_phugoid", "X_u", "M_u", "X_alpha")} if truth["k_phugoid"] else {}),
         "maneuvers": [{"t_start_s": round(t0, 4), "t_end_s": round(t1, 4), "input": k}
                       for t0, t1, k in series.maneuvers],
         "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),

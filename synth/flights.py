@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 from indicial.ingest import ElevatorSetup, ServoSetup
 from indicial.model import Aircraft, InputDesign, full_parameters
+from indicial.model.aircraft import G0
 from indicial.model.inputs import INPUT_KINDS
 
 from .truth import SimulatedFlight, SysIdRun, TrueManeuver
@@ -30,6 +31,13 @@ def designs_for(aircraft: Aircraft, kind: str, rng: np.random.Generator) -> Inpu
         return InputDesign(kind="doublet", amplitude=amp, pulse_s=1.6 / w_sp * rng.uniform(0.8, 1.2))
     if kind == "3211":
         return InputDesign(kind="3211", amplitude=amp, pulse_s=0.9 / w_sp * rng.uniform(0.8, 1.2))
+    if kind == "pulse":  # held half a (Lanchester) phugoid period, sqrt(2) g / U: it swings the speed
+        w_ph = phugoid_estimate(aircraft)
+        # Sized for a static speed change of 8 % of U (the swing after it about three times
+        # that): a linear model's range, as a pilot's pulse on a real aircraft is.
+        gain = abs(_static_speed_gain(aircraft))
+        return InputDesign(kind="pulse", amplitude=float(min(amp, 0.08 * aircraft.flight.airspeed / gain)),
+                           pulse_s=np.pi / w_ph * rng.uniform(0.8, 1.2))
     if kind == "chirp":
         return InputDesign(kind="chirp", amplitude=amp, duration_s=float(rng.uniform(14, 18)),
                            band_hz=(0.1, 2.0), chirp_law="exponential", fade_s=1.5)
@@ -42,6 +50,20 @@ def short_period_estimate(aircraft: Aircraft) -> float:
 
     A = steady_state_space(aircraft, full_parameters(aircraft, "steady")).A
     return float(np.sqrt(abs(np.linalg.det(A))))
+
+
+def _static_speed_gain(aircraft: Aircraft) -> float:
+    """The 4-state model's steady airspeed change per radian of elevator [m/s per rad]."""
+    from indicial.model import ResponseBasis, evaluate
+
+    p = full_parameters(aircraft, "steady", {"k_phugoid": 1.0})
+    H = evaluate(ResponseBasis(omega=np.array([0.0]), aircraft=aircraft), p, outputs=("airspeed",)).H
+    return float(H[0, 0].real)
+
+
+def phugoid_estimate(aircraft: Aircraft) -> float:
+    """Lanchester's phugoid frequency sqrt(2) g / U [rad/s] (lift = weight, constant alpha)."""
+    return float(np.sqrt(2.0) * G0 / aircraft.flight.airspeed)
 
 
 def servo_for(aircraft: Aircraft) -> ServoSetup:

@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 
 def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--aircraft", default=DEFAULT_AIRCRAFT, help="preset name or TOML file (default paper-table3)")
-    p.add_argument("--maneuver", required=True, choices=["doublet", "3211", "chirp", "multisine"])
+    p.add_argument("--maneuver", required=True, choices=["doublet", "3211", "pulse", "chirp", "multisine"])
     p.add_argument("--format", required=True, choices=["tlog", "bin", "ulg", "mcap"])
     p.add_argument("--out", required=True, help="log file to write")
     p.add_argument("--seed", type=int, default=0)
@@ -60,7 +60,7 @@ def designed_inputs(args: argparse.Namespace, aircraft: Aircraft) -> dict[str, o
             raise UsageError(f"--amplitude {args.amplitude!r}: a peak deflection in (0, {throw:g}] deg "
                              "(the aircraft's elevator throw)")
         out["amplitude"] = math.radians(args.amplitude)
-    if out and args.maneuver in ("doublet", "3211") and set(out) - {"amplitude"}:
+    if out and args.maneuver in ("doublet", "3211", "pulse") and set(out) - {"amplitude"}:
         raise UsageError(f"--band and --duration apply to chirp and multisine maneuvers (got {args.maneuver})")
     return out
 

@@ -32,10 +32,13 @@ def test_switch_off_is_the_two_state_model_bit_for_bit(ac):
     r4 = evaluate(b, p, ["CLa_t", "Cmq", "Cmde", "CLde", "k_phugoid"], outputs=("alpha", "q", "nz"))
     np.testing.assert_allclose(r4.H, r.H, rtol=1e-11, atol=1e-14)
     np.testing.assert_allclose(r4.jacobian[:, :4], r.jacobian, rtol=1e-9, atol=1e-14)
-    # the 2-state model holds the speed: no airspeed change, attitude q / s
+    # off, the speed follows the motion without feeding back (as the 4-state path gives it), attitude q / s
     r2 = evaluate(b, p, outputs=("q", "airspeed", "theta"))
-    assert np.all(r2.H[1] == 0.0)
+    r4 = evaluate(b, p, ["k_phugoid"], outputs=("q", "airspeed", "theta"))
+    np.testing.assert_allclose(r2.H, r4.H, rtol=1e-11)
     np.testing.assert_allclose(r2.H[2], r2.H[0] / b.s, rtol=1e-12)
+    # and the switch is first order there: alpha and q move with k at k = 0 (detectability's derivative)
+    assert np.max(np.abs(evaluate(b, p, ["k_phugoid"]).jacobian)) > 1e-3 * np.max(np.abs(r.H[:2]))
 
 
 def test_jacobian_matches_finite_differences(ac):
@@ -173,3 +176,25 @@ def test_unstable_truth_is_refused():
     ac = Aircraft.preset("paper-table3")
     with pytest.raises(ValueError, match="unstable"):
         time_response(ac, _coupled(ac, X_u=0.4), np.zeros(100), 0.02)
+
+
+def test_transient_jacobian_matches_finite_differences():
+    """The record transient's derivative (the estimator's Kaufman step) against central differences."""
+    from dataclasses import replace
+
+    ac = replace(Aircraft.preset("paper-table3"), x_acc=0.3)
+    p = _coupled(ac, CLadot=1.0, Cmadot=-3.0, M_u=0.01, tau_alpha=0.01, x_vane=0.2, T_alpha=0.03, tau_q=0.01)
+    w = np.geomspace(0.05, 20.0, 30)
+    b = ResponseBasis(omega=w, aircraft=ac)
+    dx = np.array([2.0, 0.01, 0.02, 0.005])[:, None] * np.ones(w.size)
+    ends = np.where(np.arange(w.size) < 15, 1.03, 0.0)  # two records: the ends' line trimmed, the mean
+    free = ["CLa_t", "Cmq", "CLadot", "Cmadot", "k_phugoid", "X_u", "M_u", "X_alpha", "tau_alpha", "x_vane",
+            "T_alpha", "tau_q", "tau_de"]
+    r = evaluate(b, p, free, outputs=ALL_OUTPUTS, transient=dx, transient_ends=ends)
+    np.testing.assert_allclose(np.einsum("ojn,jn->on", r.transient_basis, dx), r.transient, atol=1e-12)
+    for j, name in enumerate(free):
+        h = 1e-6 * max(1.0, abs(p[name]))
+        hi = evaluate(b, {**p, name: p[name] + h}, outputs=ALL_OUTPUTS, transient=dx, transient_ends=ends).transient
+        lo = evaluate(b, {**p, name: p[name] - h}, outputs=ALL_OUTPUTS, transient=dx, transient_ends=ends).transient
+        fd = (hi - lo) / (2 * h)
+        np.testing.assert_allclose(r.transient_jacobian[:, j], fd, atol=2e-6 * (np.abs(fd).max() + 1e-9), err_msg=name)
