@@ -63,16 +63,19 @@ LEAD_S, TAIL_S = 6.0, 9.0  # quiet trim before and after each maneuver [s]
 class Maneuver:
     """One elevator input: deviation from the trim deflection [rad] as a function of time."""
 
-    kind: str  # "3211", "doublet" or "chirp"
+    kind: str  # "3211", "doublet", "chirp", "pulse" (one step held unit_s) or "3211+pulse"
     amplitude_rad: float
     unit_s: float = 0.0  # pulse unit (3211, doublet)
     f0_hz: float = 0.0  # chirp start and end frequencies, duration
     f1_hz: float = 0.0
     duration_s: float = 0.0
+    pulse_s: float = 0.0  # "3211+pulse": a step of pulse_rad held pulse_s, 5 units after the 3211 (the phugoid's)
+    pulse_rad: float = 0.0
 
     @property
     def length_s(self) -> float:
-        return {"3211": 7 * self.unit_s, "doublet": 2 * self.unit_s}.get(self.kind, self.duration_s)
+        return {"3211": 7 * self.unit_s, "doublet": 2 * self.unit_s, "pulse": self.unit_s,
+                "3211+pulse": 12 * self.unit_s + self.pulse_s}.get(self.kind, self.duration_s)
 
     def de(self, t: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Deflection from trim at times ``t`` after the input starts [rad]."""
@@ -83,12 +86,16 @@ class Maneuver:
             inside = (t >= 0) & (t < self.duration_s)
             out[inside] = a * np.sin(phase[inside])
             return out
-        steps = [(3, 1.0), (2, -1.0), (1, 1.0), (1, -1.0)] if self.kind == "3211" else [(1, 1.0), (1, -1.0)]
+        steps = {"3211": [(3, 1.0), (2, -1.0), (1, 1.0), (1, -1.0)], "pulse": [(1, 1.0)],
+                 "3211+pulse": [(3, 1.0), (2, -1.0), (1, 1.0), (1, -1.0)]}.get(self.kind, [(1, 1.0), (1, -1.0)])
         start = 0.0
         for width, sign in steps:
             end = start + width * self.unit_s
             out[(t >= start) & (t < end)] = sign * a
             start = end
+        if self.kind == "3211+pulse":
+            start += 5 * self.unit_s
+            out[(t >= start) & (t < start + self.pulse_s)] = self.pulse_rad
         return out
 
 
