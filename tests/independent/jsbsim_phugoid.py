@@ -99,8 +99,9 @@ class PulseFlight:
     band_hz: tuple[float, float]
 
 
-def make_pulse_flight(folder: Path, name: str, *, noise: float = 1.0) -> PulseFlight:
-    """Trim, the truths (from FDMs of their own), fly the pulse, write the tlog and the TOML."""
+def make_pulse_flight(folder: Path, name: str, *, noise: float = 1.0, seed: int = 0) -> PulseFlight:
+    """Trim, the truths (from FDMs of their own), fly the pulse, write the tlog and the TOML
+    (``seed``: another flight of the same aircraft, its gust-free sensor noise drawn anew)."""
     plane = fleet.BY_NAME[name]
     folder.mkdir(parents=True, exist_ok=True)
     fdm = fleet.trimmed(plane)
@@ -108,8 +109,8 @@ def make_pulse_flight(folder: Path, name: str, *, noise: float = 1.0) -> PulseFl
     truth = fleet.truth_at_trim(fdm, tr)
     lon = longitudinal(fleet.trimmed(plane))
     pulse = pulse_for(truth, lon, tr.airspeed)
-    rec = fleet.fly(plane, truth, pulse, seed=1000 * plane.seed + 29)
-    sensed = fleet.sense(plane, truth, rec, 1000 * plane.seed + 30, noise)
+    rec = fleet.fly(plane, truth, pulse, seed=1000 * plane.seed + 29 + 2 * seed)
+    sensed = fleet.sense(plane, truth, rec, 1000 * plane.seed + 30 + 2 * seed, noise)
     log = folder / f"{name}_pulse.tlog"
     fleet.write_tlog(log, plane, rec, sensed)
     aircraft = folder / f"jsbsim_{name}.toml"

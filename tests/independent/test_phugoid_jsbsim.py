@@ -63,3 +63,18 @@ def test_with_phugoid_keeps_the_short_period_within_5_percent(flights: dict[str,
     # k 1.21, X_u -0.013 for -0.041): the short period's derivatives are what this maneuver measures.
     assert 0.5 < model["params"]["k_phugoid"]["value"] < 1.5
     assert np.isfinite(model["params"]["X_u"]["value"]) and model["params"]["X_u"]["value"] < 0
+
+
+def test_diagnose_names_the_phugoid(flights: dict[str, jp.PulseFlight], tmp_path) -> None:
+    """Two c172p flights, the 2-state base over their records and band: the phugoid is among what it names
+    (measured: q_sensor_delay (the servo's hold and lag), then phugoid, then vane_offset; 12.5 -> 1.03 x noise)."""
+    from indicial.model import Aircraft
+    from indicial.pipeline.diagnose import run_diagnose
+    from indicial.pipeline.settings import Settings
+
+    fls = [flights["c172p"], jp.make_pulse_flight(tmp_path / "second", "c172p", seed=1)]
+    hand = tuple((str(f.log), f.window_s[0], f.window_s[1], "", "test") for f in fls)
+    settings = Settings().with_band(fls[0].band_hz).with_hand(windows=hand, force=True)
+    dg = run_diagnose([f.log for f in fls], Aircraft.load(fls[0].aircraft), settings=settings).diagnosis
+    assert "phugoid" in dg.named, dg.conclusion()
+    assert dg.misfit_base > 3.0 and dg.misfit_final < 1.2
