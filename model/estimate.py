@@ -43,6 +43,7 @@ from .response import (
     OUTPUTS,
     PARAMETERS,
     PHUGOID_OUTPUTS,
+    PHUGOID_PARAMETERS,
     ModelName,
     ResponseBasis,
     StackedBasis,
@@ -566,7 +567,9 @@ class OutputErrorEstimator:
             iterations=iterations, converged=converged,
             message=message, on_bound=on_bound, at_limit=at_limit, predicted=predicted_values(self.aircraft, self.free),
             settings={"model": self.model, "free": list(self.free),
-                      "fixed": {k: v for k, v in self.base.items() if k not in self.free},
+                      # the 4-state model's parameters only where it is fitted: a 2-state fit's JSON as before it
+                      "fixed": {k: v for k, v in self.base.items()
+                                if k not in self.free and (self.four or k not in PHUGOID_PARAMETERS)},
                       "omega_min": float(np.min(basis.omega)), "omega_max": float(np.max(basis.omega)),
                       "n_freq": int(basis.omega.size), "correction_lags": L,
                       "residual_lag1_correlation": rho1,
