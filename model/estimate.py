@@ -507,7 +507,9 @@ class OutputErrorEstimator:
         Wk = scale if fixed_weights else 1.0 / np.maximum(S, 1e-300)
         if tseg is not None and not fixed_weights:  # the transients' projection in the information's metric
             Jm = self._model(basis, theta, Y, U, Wk, outputs, tseg)[1]
-        H_model = pred / np.where(U == 0, 1.0, U)
+        # the response the fit-quality measures compare with the data: with a transient, the prediction per input
+        H_model = (pred / np.where(U == 0, 1.0, U) if tseg is not None
+                   else evaluate(basis, self._params(theta), outputs=outputs).H)
         lo = np.array([self.bounds[f][0] for f in self.free])
         hi = np.array([self.bounds[f][1] for f in self.free])
         on_bound, at_limit = _on_bounds(self.free, theta, lo, hi)
