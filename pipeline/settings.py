@@ -41,7 +41,7 @@ from typing import Any, Literal
 from indicial.ingest.signals import DetectionOptions
 from indicial.model import EFFECTS, PAPER_FOUR, Aircraft
 from indicial.model.estimate import BOUNDS
-from indicial.model.response import ALL_OUTPUTS, PARAMETERS, PHUGOID_OUTPUTS
+from indicial.model.response import ALL_OUTPUTS, PARAMETERS, PHUGOID_OUTPUTS, PHUGOID_PARAMETERS
 
 from indicial import __version__
 
@@ -220,7 +220,7 @@ class EstimatorOptions:
 
     models: tuple[ModelName, ...] = ("steady", "unsteady")
     free: tuple[str, ...] = PAPER_FOUR
-    bounds: BoundsItems = tuple(BOUNDS.items())
+    bounds: BoundsItems = tuple((k, v) for k, v in BOUNDS.items() if k not in PHUGOID_PARAMETERS)
     max_iter: int = 60
     tol: float = 1e-10
     correction_lags: int | None = None
@@ -250,9 +250,12 @@ class EstimatorOptions:
         unknown = [p for p in (*self.free, *dict(self.bounds)) if p not in PARAMETERS]
         if unknown:
             raise SettingsError(f"unknown parameters {unknown}; parameters are {', '.join(PARAMETERS)}")
-        # Merged into the full table, so that equal behaviour gives an equal hash.
+        # Merged into the full table, so that equal behaviour gives an equal hash. The 4-state model's
+        # parameters join it only where they are fitted, fixed or given: a 2-state tree hashes as before them.
         given = {k: (float(lo), float(hi)) for k, (lo, hi) in self.bounds}
-        object.__setattr__(self, "bounds", tuple({**BOUNDS, **given}.items()))
+        used = {*self.free, *self.timing, *(str(k) for k, _ in self.fixed), *given}
+        table = {k: v for k, v in BOUNDS.items() if k not in PHUGOID_PARAMETERS or k in used}
+        object.__setattr__(self, "bounds", tuple({**table, **given}.items()))
         for name, (lo, hi) in self.bounds:
             if not lo < hi:
                 raise SettingsError(f"bounds of {name} ({lo}, {hi}) must have low < high")
