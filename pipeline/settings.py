@@ -42,7 +42,7 @@ from typing import Any, Literal
 from indicial.ingest.signals import DetectionOptions
 from indicial.model import EFFECTS, PAPER_FOUR, Aircraft
 from indicial.model.estimate import BOUNDS
-from indicial.model.response import PARAMETERS
+from indicial.model.response import ALL_OUTPUTS, PARAMETERS, PHUGOID_OUTPUTS, PHUGOID_PARAMETERS
 
 from indicial import __version__
 
@@ -223,7 +223,8 @@ class EstimatorOptions:
         ``"nz"``, the accelerometer's normal specific force (``model.response``), where the log
         holds it at a rate the band allows (the rule of alpha and q). Each is weighted by its
         own noise density. ``["alpha", "q"]`` fits as before nz was added; diagnose and design
-        stay on alpha and q.
+        stay on alpha and q. ``"airspeed"`` and ``"theta"`` are fitted only by a model with the
+        phugoid coupling (``--with phugoid`` adds them).
     lift_terms : tuple of str
         Lift terms estimated beside ``fitted`` where the fit has nz: the accelerometer measures
         the lift itself, which pins them, where alpha alone leaves them to trade with CLde. By
@@ -236,7 +237,7 @@ class EstimatorOptions:
 
     models: tuple[ModelName, ...] = ("steady", "unsteady")
     free: tuple[str, ...] = PAPER_FOUR
-    bounds: BoundsItems = tuple(BOUNDS.items())
+    bounds: BoundsItems = tuple((k, v) for k, v in BOUNDS.items() if k not in PHUGOID_PARAMETERS)
     max_iter: int = 60
     tol: float = 1e-10
     correction_lags: int | None = None
@@ -253,8 +254,9 @@ class EstimatorOptions:
     def __post_init__(self) -> None:
         object.__setattr__(self, "models", tuple(self.models))
         object.__setattr__(self, "outputs", tuple(self.outputs))
-        if not {"alpha", "q"} <= set(self.outputs) or not set(self.outputs) <= {"alpha", "q", "nz"}:
-            raise SettingsError(f"outputs={list(self.outputs)!r} must hold alpha and q, and may add nz")
+        if not {"alpha", "q"} <= set(self.outputs) or not set(self.outputs) <= set(ALL_OUTPUTS):
+            raise SettingsError(f"outputs={list(self.outputs)!r} must hold alpha and q, and may add "
+                                "nz, airspeed, theta")
         object.__setattr__(self, "free", tuple(self.free))
         object.__setattr__(self, "timing", tuple(self.timing))
         object.__setattr__(self, "lift_terms", tuple(self.lift_terms))
@@ -270,9 +272,12 @@ class EstimatorOptions:
         unknown = [p for p in (*self.free, *dict(self.bounds)) if p not in PARAMETERS]
         if unknown:
             raise SettingsError(f"unknown parameters {unknown}; parameters are {', '.join(PARAMETERS)}")
-        # Merged into the full table, so that equal behaviour gives an equal hash.
+        # Merged into the full table, so that equal behaviour gives an equal hash. The 4-state model's
+        # parameters join it only where they are fitted, fixed or given: a 2-state tree hashes as before them.
         given = {k: (float(lo), float(hi)) for k, (lo, hi) in self.bounds}
-        object.__setattr__(self, "bounds", tuple({**BOUNDS, **given}.items()))
+        used = {*self.free, *self.timing, *(str(k) for k, _ in self.fixed), *given}
+        table = {k: v for k, v in BOUNDS.items() if k not in PHUGOID_PARAMETERS or k in used}
+        object.__setattr__(self, "bounds", tuple({**table, **given}.items()))
         for name, (lo, hi) in self.bounds:
             if not lo < hi:
                 raise SettingsError(f"bounds of {name} ({lo}, {hi}) must have low < high")
@@ -495,7 +500,10 @@ class Settings:
         free = list(self.estimator.free)
         for n in names:
             free += [p for p in EFFECTS[n].params if p not in free]
-        return replace(self, estimator=replace(self.estimator, free=tuple(free)))
+        outputs = self.estimator.outputs
+        if "phugoid" in names:  # the 4-state model predicts the speed and the attitude: fit them too
+            outputs = (*outputs, *(o for o in PHUGOID_OUTPUTS if o not in outputs))
+        return replace(self, estimator=replace(self.estimator, free=tuple(free), outputs=outputs))
 
     def with_free(self, names: tuple[str, ...]) -> Settings:
         """These parameters free instead of the settings' (``--free``); unknown names list the allowed."""
