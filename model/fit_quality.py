@@ -46,7 +46,7 @@ output is tested on its own, so a sound fit is flagged at about twice ``alpha`` 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Final
 
 import numpy as np
@@ -256,11 +256,14 @@ def sign_problems(params: Mapping[str, float], nominal: Mapping[str, float]) -> 
 ADEQUATE_WITHIN: Final = 1.5
 #: Log-spaced bands of the fit's frequencies in which the residual is weighed against the noise [-].
 ADEQUACY_BANDS: Final = 3
-#: Reference residuals behind a fit's adequacy, drawn in batches of ``ADEQUACY_BATCH`` up to
-#: ``ADEQUACY_DRAWS`` (its p-value's resolution is 1 / (draws + 1), 0.00025) and only while a band above
-#: ``ADEQUATE_WITHIN`` is undecided: the first batch gives every band's reference mean [-].
+#: Reference residuals behind a fit's adequacy: a first ``ADEQUACY_FIRST`` give every band's reference
+#: mean; then batches of ``ADEQUACY_BATCH``, up to ``ADEQUACY_DRAWS`` (the p-value's resolution is
+#: 1 / (draws + 1), 0.0004, below the 0.0011 of three outputs and 0.00067 of five), only for a band above
+#: ``ADEQUATE_WITHIN`` whose p-value is undecided: not below a third of the level yet, and still able to
+#: get below the level (2 exceedances already decide "not significant" at 0.0011) [-].
+ADEQUACY_FIRST: Final = 200
 ADEQUACY_BATCH: Final = 400
-ADEQUACY_DRAWS: Final = 4000
+ADEQUACY_DRAWS: Final = 2400
 
 
 def adequacy(v: npt.ArrayLike, U: npt.ArrayLike, omega: npt.ArrayLike, seg: npt.ArrayLike | None = None, *,
@@ -308,35 +311,42 @@ def adequacy(v: npt.ArrayLike, U: npt.ArrayLike, omega: npt.ArrayLike, seg: npt.
 
     rng = np.random.default_rng(20241224)  # fixed: the same verdict on every run
 
-    def reference(b: int) -> np.ndarray:
-        """(b, outputs, n) ratios of reference residuals: circular noise of the fit's weights, projected."""
+    def reference(b: int, rows: Sequence[int]) -> np.ndarray:
+        """(b, outputs, n) ratios of reference residuals: circular noise of the fit's weights, projected
+        (jointly: the fit couples the outputs), its ratios for the outputs ``rows`` (NaN elsewhere)."""
         eps = (rng.standard_normal((b, n_out, n)) + 1j * rng.standard_normal((b, n_out, n))) / np.sqrt(2.0)
         if basis is not None:
             flat = np.concatenate([eps.real.reshape(b, -1), eps.imag.reshape(b, -1)], axis=1)
             flat -= (flat @ basis) @ basis.T
             eps = (flat[:, :n_out * n] + 1j * flat[:, n_out * n:]).reshape(b, n_out, n)
-        return ratios((eps / sw[None]).reshape(b * n_out, n)).reshape(b, n_out, n)
+        out = np.full((b, n_out, n), np.nan)
+        rows = list(rows)
+        out[:, rows] = ratios((eps[:, rows] / sw[None, rows]).reshape(b * len(rows), n)).reshape(b, len(rows), n)
+        return out
 
     edges = np.geomspace(max(float(w.min()), 1e-9), float(w.max()) * (1 + 1e-9), ADEQUACY_BANDS + 1)
     sels = [s for s in ((w >= lo) & (w < hi) for lo, hi in zip(edges[:-1], edges[1:]))]
     level = alpha / (ADEQUACY_BANDS * n_out)
     obs = ratios(v)
     X = np.array([[np.sum(obs[j, s]) for s in sels] for j in range(n_out)])  # (outputs, bands)
-    ref = reference(ADEQUACY_BATCH)
+    ref = reference(ADEQUACY_FIRST, range(n_out))
     mean = np.array([[np.mean(np.sum(ref[:, j, s], axis=1)) if s.any() else np.nan for s in sels]
                      for j in range(n_out)])
     misfit = X / mean
     exceed = np.array([[np.sum(np.sum(ref[:, j, s], axis=1) >= X[j, b]) for b, s in enumerate(sels)]
                        for j in range(n_out)], dtype=float)
-    drawn = ADEQUACY_BATCH
-    # More draws only where a band is above the threshold and its Monte Carlo p-value is undecided:
-    # neither below the level yet nor clearly above it (20 exceedances, as ``whiteness`` stops).
+    drawn = ADEQUACY_FIRST
+    # More draws only where a band is above the threshold and its Monte Carlo p-value is undecided: able
+    # to fall below the level within the draws left, and not yet below a third of it. Stopping as soon as
+    # it dips under the level would be optimistic (600 draws without an exceedance read p = 0.0017, while
+    # the true p may be 0.005): measured, 9 of 300 exact-model fits marked instead of 5.
     while drawn < ADEQUACY_DRAWS:
         p_mc = (1.0 + exceed) / (1.0 + drawn)
-        open_ = (misfit > ADEQUATE_WITHIN) & (p_mc >= level) & (exceed < STOP_AFTER_EXCEED)
+        open_ = ((misfit > ADEQUATE_WITHIN) & (p_mc >= level / 3.0)
+                 & ((1.0 + exceed) / (1.0 + ADEQUACY_DRAWS) < level))
         if not open_.any():
             break
-        ref = reference(ADEQUACY_BATCH)
+        ref = reference(ADEQUACY_BATCH, np.flatnonzero(open_.any(axis=1)))
         drawn += ADEQUACY_BATCH
         for j, b in zip(*np.nonzero(open_)):
             exceed[j, b] += np.sum(np.sum(ref[:, j, sels[b]], axis=1) >= X[j, b])
