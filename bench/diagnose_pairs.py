@@ -20,6 +20,7 @@ from indicial.model import Aircraft, ManeuverData, full_parameters, time_respons
 from indicial.model.diagnose import Diagnosis, diagnose
 from indicial.model.effects import CANDIDATES
 from indicial.model.inputs import InputDesign, render
+from indicial.pipeline.diagnose_text import equivalence_text
 
 #: Strength of each effect when hidden (the single-effect tests' values; CLq the tail's prior,
 #: CLadot about the tail's downwash-lag share of a light aircraft's CLq + CLadot).
@@ -53,7 +54,7 @@ def row(pair: tuple[str, ...], dg: Diagnosis, seconds: float) -> str:
     # Fisher-information equivalences that involve a hidden effect.
     alike = [(f"{x['named']} named for {x['other']}" if x["swapped"] else f"{x['other']} fits nearly as {x['named']}")
              + f" ({x['misfit_other']:.3f} vs {x['misfit']:.3f})" for x in dg.equivalent_named]
-    eqs = "; ".join(alike + [e["text"].split(" on these data")[0] for e in dg.equivalences
+    eqs = "; ".join(alike + [equivalence_text(e).split(" on these data")[0] for e in dg.equivalences
                              if set(e["effects"]) & set(pair)]) or "-"
     return (f"| {' + '.join(pair)} | {', '.join(dg.named) or '-'} | {'yes' if both else '**no**'} | "
             f"{dg.misfit_final:.2f} | {'yes' if dg.adequate else 'no'} | {eqs} | {seconds:.1f} |")

@@ -41,8 +41,7 @@ from .effects import CANDIDATES, EFFECTS
 from .estimate import OutputErrorEstimator
 from .measurements import ManeuverData
 from .response import ModelName, ResponseBasis, evaluate, full_parameters
-
-Item = tuple[ManeuverData, Aircraft]
+from .sensitivities import Item, sensitivities
 
 #: The effects that are the paper's unsteady aerodynamics (their union is ``unsteady``).
 INDICIAL: tuple[str, ...] = ("unsteady_lift", "downwash_lag")
@@ -67,22 +66,6 @@ def predicted_size(effect: str, aircraft: Aircraft) -> float | None:
 def direction(effect: str) -> dict[str, float]:
     """The parameters an effect moves, per unit of its size (``unsteady`` moves both indicial factors)."""
     return EFFECTS[effect].truth(1.0)
-
-
-def sensitivities(items: Sequence[Item], noise: Sequence[np.ndarray], base: ModelName, point: Mapping[str, float],
-                  names: Sequence[str]) -> np.ndarray:
-    """Noise-weighted d(model output)/d(parameter) columns, real and imaginary parts of every line stacked.
-
-    Columns of 2 ``rows.T @ rows`` is the Fisher information 2 Re sum J^H W J.
-    """
-    rows = []
-    for (d, ac), S in zip(items, noise):
-        r = evaluate(ResponseBasis(omega=d.omega, aircraft=ac), full_parameters(ac, base, point), list(names))
-        assert r.jacobian is not None
-        J = r.jacobian * d.de[None, None, :] / np.sqrt(S)[:, None, :]  # (output, parameter, frequency)
-        J = J.transpose(0, 2, 1).reshape(-1, len(names))
-        rows += [J.real, J.imag]
-    return np.concatenate(rows)
 
 
 def information(items: Sequence[Item], noise: Sequence[np.ndarray], base: ModelName, free: Sequence[str],
@@ -212,37 +195,6 @@ class Detectability:
 
     def to_dict(self) -> dict[str, Any]:
         return {name: e.to_dict() for name, e in self.effects.items()}
-
-    def hidden_sentence(self, named: Sequence[str], base_values: Mapping[str, float]) -> str:
-        """What the conclusion says of predicted effects these data could not have seen ("" if none).
-
-        The indicial effects are said together ("unsteady aerodynamics"), with the bias their
-        union would cause in each base parameter; ``named`` effects are left out.
-        """
-        parts = []
-        indicial_named = any(n in named for n in INDICIAL)
-        hidden = {e.effect: e for e in self.predicted_hidden() if e.effect not in named}
-        u = self.effects.get("unsteady")
-        if not indicial_named and u is not None and u.detectable is False:
-            parts.append("unsteady aerodynamics predicted, not detectable with these data (smallest detectable "
-                         f"indicial factor {u.min_detectable:.2g}, predicted {u.predicted:g}): the quasi-steady "
-                         f"estimates may be biased by {_biases(u.bias, base_values)}")
-        for e in hidden.values():
-            if e.effect in (*INDICIAL, "unsteady"):
-                continue
-            parts.append(f"{EFFECTS[e.effect].description} predicted ({e.param} = {e.predicted:.3g}), not detectable "
-                         f"with these data (smallest detectable {e.min_detectable:.3g}): the estimates may be biased "
-                         f"by {_biases(e.bias, base_values)}")
-        return "; ".join(parts)
-
-
-def _biases(bias: Mapping[str, float], base_values: Mapping[str, float]) -> str:
-    out = []
-    for k, v in bias.items():
-        ref = base_values.get(k)
-        rel = f" ({100 * v / (ref - v):+.0f} %)" if ref is not None and abs(ref - v) > 1e-12 else ""
-        out.append(f"{k} {v:+.3g}{rel}")
-    return ", ".join(out)
 
 
 def assess(items: Sequence[Item], noise: Sequence[np.ndarray], *, base: ModelName, free: Sequence[str],

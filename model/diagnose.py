@@ -19,7 +19,7 @@ Given several maneuvers (Fourier coefficients with their flight conditions):
    error inflates); everything reported -- the headline, each step, the cross-validated
    misfits and the bands -- is then recomputed against the noise of the named model's
    residuals, so that the numbers chain: the first step starts at the headline's base
-   misfit and the last ends at its final misfit (``MISFITS`` says what each is computed over).
+   misfit and the last ends at its final misfit (``pipeline.diagnose_text.MISFITS`` says what each is computed over).
 2. *Locate.* After fitting the base model to all maneuvers at once, the weighted residuals
    are split by output (alpha, q) and by frequency band (three bands, log-spaced); a band
    whose chi^2 (2 |v|^2 / S, 2 dof per line, mean 2 per line by c) is significant at ``alpha``
@@ -65,94 +65,51 @@ Given several maneuvers (Fourier coefficients with their flight conditions):
    decide: a clean q record shows a 0.5 % input-sampling error at 2-3 x noise, but the
    paper's unsteady effect at full strength is only 1.6 % of the alpha response at 8 x noise,
    so no fraction of the response separates an artefact from a missing effect.
+
+Where each part lives: the search, the F test, cross-validation and ``locate`` in
+``model.diagnose_search``; the families and the Fisher equivalences in ``model.equivalences``;
+the sensitivities it shares with ``model.detectability`` in ``model.sensitivities``. This module
+is the entry ``diagnose`` and its result ``Diagnosis``: numbers only. The sentences, the verdict
+and the units of the text are ``pipeline.diagnose_text``'s.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from itertools import combinations
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
-from .aircraft import Aircraft
-from .effects import CANDIDATES, EFFECTS
-from .estimate import PAPER_FOUR, Estimate, ManeuverData, OutputErrorEstimator, model_output
-from .noise import band_p, band_variance, noise_weights
-from .response import OUTPUTS, PARAMETERS, ModelName, ResponseBasis, StackedBasis, evaluate, full_parameters
-
-Item = tuple[ManeuverData, Aircraft]
-
-#: What each misfit of a diagnosis is computed over (the JSON's ``misfits`` and the text's legend).
-MISFITS: Mapping[str, str] = {
-    "misfit_base, misfit_final": (
-        "headline: mean |v|^2 / S_noise over every line of every maneuver (both outputs, all frequencies), "
-        "parameters fitted to all maneuvers at once; 1 = noise only"),
-    "steps misfit_before, misfit_after": (
-        "the headline's quantity for the model before and after each step: the first step starts at "
-        "misfit_base and the last ends at misfit_final"),
-    "steps cv_misfit_before, cv_misfit_after": (
-        "the same mean, each maneuver scored with the effects' parameters fitted to the other maneuvers and its "
-        "own base parameters refitted to it alone (cross-validation over maneuvers that does not punish base "
-        "parameters that differ from input to input): it rises when an effect only fits noise"),
-    "band misfit (where, where_after, band_misfit)": (
-        "the same mean over the lines of one output in one frequency band"),
-    "noise": (
-        "S_noise is the named model's residual noise density (local polynomial method, per maneuver and "
-        "output) times c, its simulated noise-only E[|v|^2 / S_hat] (1.01-1.06), so that 1 = noise only; the "
-        "search itself ranked against the base model's, which a gross model error inflates"),
-}
-
-
-#: Effects that fit alike on elevator-only data (docs/DIAGNOSE_PAIRS.md): the delays, and the
-#: alpha-dot family (q and alpha-dot nearly collinear; a small phase lead or lag of alpha).
-FAMILIES: tuple[frozenset[str], ...] = (
-    frozenset({"input_delay", "q_sensor_delay", "alpha_sensor_delay"}),
-    frozenset({"Cmadot", "CLq", "CLadot", "unsteady_lift", "downwash_lag", "vane_offset", "alpha_sensor_delay",
-               "alpha_sensor_lag"}),
+from .diagnose_search import (
+    Discrepancy,
+    Fit,
+    Fitter,
+    Named,
+    Rule,
+    Search,
+    bands_of,
+    beam_search,
+    cross_validated,
+    f_test,
+    fold_indices,
+    locate,
+    ordered,
+    supported_first,
+    unphysical,
 )
-
-#: Physical support of an effect, said when it is named before an equivalent one.
-SUPPORT: Mapping[str, str] = {
-    "input_delay": "an input delay is what autopilot logging produces (a held servo output, the surface behind it)",
-    "CLq": "CL_q has a geometric prior (the tail's 2 (S_t/S)(l_t/c) CLa_t)",
-    "unsteady_lift": "indicial theory predicts it (factor 1)",
-    "downwash_lag": "indicial theory predicts it (factor 1)",
-}
-
-
-def _family(effect: str) -> list[str]:
-    """The effects that fit alike with ``effect`` on elevator-only data, supported ones first."""
-    out = sorted({a for f in FAMILIES if effect in f for a in f}, key=lambda a: (a not in SUPPORT, a))
-    return out
-
-
-def hz(label: str) -> str:
-    """A band label ``lo-hi`` [rad/s] as ``lo-hi rad/s (lo-hi Hz)``: both units, as ``--band`` is in Hz."""
-    try:
-        lo, hi = (float(x) for x in label.split("-"))
-    except ValueError:
-        return f"{label} rad/s"
-    return f"{label} rad/s ({lo / (2 * np.pi):.2f}-{hi / (2 * np.pi):.2f} Hz)"
+from .effects import CANDIDATES, EFFECTS
+from .equivalences import equivalences
+from .estimate import PAPER_FOUR, Estimate, OutputErrorEstimator, model_output
+from .noise import noise_weights
+from .response import PARAMETERS, ModelName, StackedBasis, full_parameters
+from .sensitivities import Item
 
 
 def hz_range(label: str) -> list[float]:
     """A band label ``lo-hi`` [rad/s] as [lo, hi] in Hz."""
     lo, hi = (float(x) for x in label.split("-"))
     return [lo / (2 * np.pi), hi / (2 * np.pi)]
-
-
-@dataclass(frozen=True, kw_only=True)
-class Discrepancy:
-    """A band of one output where the model misses by more than the noise."""
-
-    output: str
-    band_rad_s: tuple[float, float]
-    kind: str  # "magnitude" or "phase"
-    misfit: float  # mean |v|^2 / S_noise in the band (1 = noise)
-    p_value: float
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -172,12 +129,6 @@ class Step:
 
 def _units(names: Sequence[str]) -> dict[str, str]:
     return {n: PARAMETERS[n][0] for n in names if n in PARAMETERS}
-
-
-def _value(name: str, v: float) -> str:
-    """``name = value unit`` (the unit left out for dimensionless ones)."""
-    unit = PARAMETERS[name][0] if name in PARAMETERS else "-"
-    return f"{name} = {v:.3g}" + ("" if unit == "-" else f" {unit}")
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -213,7 +164,7 @@ class Diagnosis:
     #: output -> band label -> the named model's RMS residual / RMS response, sqrt(sum |v|^2 / sum |H U|^2)
     band_relative_after: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     #: named effects with an alternative that fits (nearly) alike: named, other, swapped (the other
-    #: was found first and the named one has physical support), misfit, misfit_other, params_other, support
+    #: was found first and the named one has physical support), misfit, misfit_other, params_other
     equivalent_named: tuple[Mapping[str, Any], ...] = ()
 
     @property
@@ -268,7 +219,8 @@ class Diagnosis:
         return _units(list(PARAMETERS))  # every parameter: detectability and equivalences name the unfitted ones too
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON document of ``indicial diagnose --json``."""
+        """The numbers of ``indicial diagnose --json``'s document, in its key order; the words (``misfits``,
+        ``verdict``, ``conclusion``, each equivalence's ``text``) are put in by ``pipeline.diagnose_text``."""
         where = [{"output": d.output, "band_rad_s": list(d.band_rad_s),
                   "band_hz": [d.band_rad_s[0] / (2 * np.pi), d.band_rad_s[1] / (2 * np.pi)], "kind": d.kind,
                   "misfit": d.misfit, "p_value": d.p_value} for d in self.where]
@@ -303,378 +255,8 @@ class Diagnosis:
             "equivalent_named": [{**x, "params_other": dict(x["params_other"])} for x in self.equivalent_named],
             "searched_pairs": bool(self.extra.get("searched_pairs", False)),
             "bands_hz": {b: hz_range(b) for row in self.band_misfit.values() for b in row},
-            "units": self.units, "misfits": dict(MISFITS),
-            "alpha": self.alpha, "verdict": self.verdict(), "conclusion": self.conclusion(),
+            "units": self.units, "alpha": self.alpha,
         }
-
-    def _unexplained(self) -> str:
-        """What the library could not explain: the unphysical surrogates and where the misfit sits."""
-        if not self.unphysical:
-            return ""
-        fits = "; ".join(
-            f"{u['effect']} fits only with an unphysical value ("
-            + ", ".join(_value(k, v) for k, v in u["params"].items())
-            + f", {_ranges(u['limits'])}) and is not named" for u in self.unphysical)
-        return (f"{fits}. The remaining misfit ({self.misfit_final:.2f} x noise) is unexplained by the effects "
-                f"library{self._where()}")
-
-    def _where(self) -> str:
-        bands = ", ".join(f"{d.output} {hz(f'{d.band_rad_s[0]:.2f}-{d.band_rad_s[1]:.2f}')} ({d.misfit:.1f} x noise)"
-                          for d in self.where_after)
-        return f"; it sits in {bands}" if bands else ""
-
-    def _band(self, out: str, band: str, misfit: float) -> str:
-        """``q 0.71-1.93 rad/s (0.11-0.31 Hz) at 2.60 x noise (p = 0.0011, residual 6.5 % of the response)``."""
-        p = self.band_p_after.get(out, {}).get(band)
-        rel = self.band_relative_after.get(out, {}).get(band)
-        notes = ([f"p = {p:.2g}"] if p is not None else []) + (
-            [f"residual {100 * rel:.2g} % of the response"] if rel is not None and np.isfinite(rel) else [])
-        return f"{out} {hz(band)} at {misfit:.2f} x noise" + (f" ({', '.join(notes)})" if notes else "")
-
-    def verdict(self) -> str:
-        """The last sentence of every diagnosis: the misfit left against the noise, and adequacy with its reason
-        (the bands the model misses, worst first; or, adequate, the worst band and why it does not count)."""
-        out, band, worst = self.worst_band
-        model = f"{self.base} + {' + '.join(self.named)}" if self.steps else self.base
-        head = f"Misfit left: {self.misfit_final:.2f} x noise overall; the model {model} is"
-        if not np.isfinite(worst):
-            return f"{head} not adequate: no band has lines to judge it on"
-        bad = sorted(self.inadequate_bands, key=lambda c: -c[2])
-        if bad:
-            shown = "; ".join(self._band(o, b, m) for o, b, m, _ in bad[:3])
-            more = f"; and {len(bad) - 3} more bands (JSON inadequate_bands)" if len(bad) > 3 else ""
-            return f"{head} not adequate: {shown}{more}"
-        return (f"{head} adequate: no band both above {self.adequate_within:g} x the noise and significant at "
-                f"{self.alpha:g}, the worst {self._band(out, band, worst)}")
-
-    def _equivalent(self) -> str:
-        """One line per named effect that another fits (nearly) alike, the physically supported one first."""
-        lines = []
-        for x in self.equivalent_named:
-            other = ", ".join(_value(k, v) for k, v in x["params_other"].items())
-            if x["swapped"]:
-                lines.append(f"{x['named']} is named before {x['other']} ({other}), which fits alike (misfit "
-                             f"{x['misfit_other']:.2f} against {x['misfit']:.2f}): {x['support']}")
-            else:
-                why = f"; {SUPPORT[x['other']]}" if x["other"] in SUPPORT else ""
-                lines.append(f"{x['other']} ({other}) fits nearly as well as {x['named']} (misfit "
-                             f"{x['misfit_other']:.2f} against {x['misfit']:.2f}): these data cannot rule it out{why}")
-        return "".join(f" Equivalent: {line}." for line in lines)
-
-    def conclusion(self, not_seen: str = "") -> str:
-        """The diagnosis in words; NOT_SEEN (what physics predicts and these data could not have seen)
-        goes before the verdict, which is always the last sentence."""
-        rest = self._unexplained()
-        tail = (f" {rest}." if rest else "") + (f" Not seen: {not_seen}." if not_seen else "")
-        tail += " " + self.verdict() + "."
-        if not self.steps:
-            pairs = " or pair of effects" if self.extra.get("searched_pairs") else ""
-            if not self.adequate and not rest and self.misfit_base > self.adequate_within:  # far above the noise
-                return (f"unexplained by the effects library: misfit {self.misfit_base:.2f} x noise, and no effect"
-                        f"{pairs} of the library closes a significant, useful part of it at the {self.alpha:g} level"
-                        f"{self._where()}.{tail}")
-            return (f"no significant missing effect at the {self.alpha:g} level (misfit {self.misfit_base:.2f} x "
-                    f"noise).{tail}")
-        parts = []
-        for s in self.steps:
-            ties = f" (indistinguishable from {', '.join(s.indistinguishable_from)} with these data)"
-            parts.append(s.effect + (ties if s.indistinguishable_from else ""))
-        if self.misfit_base <= 1.0:
-            shrink = "the base model was already within the noise; the effect is significant but small"
-        elif self.misfit_final <= 1.05:
-            shrink = "what remains is noise"
-        else:
-            shrink = f"{100 * self.gap_shrink:.0f} % of the gap above the noise removed"
-        named = (f"missing: {'; then '.join(parts)}; misfit {self.misfit_base:.2f} -> {self.misfit_final:.2f} x noise "
-                 f"({shrink})")
-        alts = "".join(f" As well explained by {' + '.join(a['effects'])} (misfit {a['misfit']:.2f})."
-                       for a in self.alternatives)
-        eqs = "".join(f" {e['text']}." for e in self.equivalences[:3])
-        if len(self.equivalences) > 3:
-            eqs += f" ({len(self.equivalences) - 3} more near-equivalences in the JSON.)"
-        return f"{named}.{self._equivalent()}{alts}{eqs}{tail}"
-
-
-class _Fitter:
-    """Joint fits over maneuvers with fixed noise weights, for one model configuration."""
-
-    def __init__(self, items: Sequence[Item], noise: Sequence[np.ndarray], base: ModelName, free: Sequence[str],
-                 fixed: Mapping[str, float], bounds: Mapping[str, tuple[float, float]] | None = None) -> None:
-        self.items, self.noise, self.base = list(items), list(noise), base
-        self.free, self.fixed, self.bounds = tuple(free), dict(fixed), dict(bounds or {})
-
-    def fit(self, idx: Sequence[int]) -> Estimate:
-        est = OutputErrorEstimator(self.items[0][1], model=self.base, free=self.free, fixed=self.fixed, noise_passes=1,
-                                   whiteness=False, bounds=self.bounds)
-        return est.fit_many([self.items[i] for i in idx], weights=[1.0 / self.noise[i] for i in idx])
-
-    @property
-    def four(self) -> bool:
-        """Whether the configuration is the 4-state model, which carries each record's transient."""
-        return "k_phugoid" in self.free or self.fixed.get("k_phugoid", 0.0) != 0.0
-
-    @property
-    def nuisance(self) -> int:
-        """Parameters fitted besides ``free``: the four state changes of each record's transient."""
-        return 4 * len(self.items) if self.four else 0
-
-    def predict(self, est: Estimate, i: int) -> np.ndarray:
-        """The configuration's outputs on maneuver i (alpha, q), its record transient fitted to i's own data."""
-        d, ac = self.items[i]
-        p = full_parameters(ac, self.base, {**self.fixed, **est.params})
-        return model_output(d, ac, p, weights=1.0 / self.noise[i], transient=self.four)
-
-    def cost(self, est: Estimate, idx: Sequence[int]) -> tuple[float, int]:
-        """Weighted cost sum |v|^2 / S over maneuvers idx with est's parameters, and the line count.
-
-        A record transient fitted to a held-out maneuver's own data takes E = 2 (4 real parameters,
-        each 1/2 of a line's |v|^2 / S) from noise alone: that is added back, so that held-out scores
-        stay unbiased between configurations with and without it.
-        """
-        total, n = 0.0, 0
-        for i in idx:
-            v = self.items[i][0].Y - self.predict(est, i)
-            total += float(np.sum(np.abs(v) ** 2 / self.noise[i])) + (2.0 if self.four else 0.0)
-            n += v.size
-        return total, n
-
-
-
-def _ranges(limits: Mapping[str, tuple[float, float]]) -> str:
-    """'physical range [lo, hi]' for one parameter, each parameter's own range for several."""
-    if len({tuple(v) for v in limits.values()}) == 1:
-        lo, hi = next(iter(limits.values()))
-        return f"physical range [{lo:g}, {hi:g}]"
-    return "physical ranges " + ", ".join(f"{k} [{lo:g}, {hi:g}]" for k, (lo, hi) in limits.items())
-
-
-def _opened(effect: str) -> dict[str, tuple[float, float]]:
-    """The effect's bounds opened ten widths either side: where would it go if physics allowed?"""
-    return {p: (lo - 10.0 * (hi - lo), hi + 10.0 * (hi - lo)) for p, (lo, hi) in EFFECTS[effect].limits.items()}
-
-
-def _at_bound(effect: str, est: Estimate) -> bool:
-    return any(p in est.on_bound or p in est.at_limit for p in EFFECTS[effect].params)
-
-
-def _folds(n: int, k: int) -> list[list[int]]:
-    k = max(2, min(k, n))
-    return [list(range(i, n, k)) for i in range(k)]
-
-
-def _cv(f: _Fitter, folds: list[list[int]]) -> float:
-    """Cross-validated misfit: each fold scored with the parameters fitted to the others.
-
-    (Scoring held-out maneuvers with only the effects' parameters carried over and the base
-    refitted per maneuver was tried for issue 24: it lowered the power of effects the base
-    parameters partly absorb below what ``model.detectability`` claims, q_sensor_delay named in
-    57 % of 40 seeds at its 80 % size, and it named the indicial effects on three logs at 0.95 x
-    noise; docs/DIAGNOSE_SEARCH.md.)
-    """
-    total, n = 0.0, 0
-    all_idx = set(range(len(f.items)))
-    for held in folds:
-        est = f.fit(sorted(all_idx - set(held)))
-        c, m = f.cost(est, held)
-        total, n = total + c, n + m
-    return total / n
-
-
-def _bands(items: Sequence[Item], n_bands: int = 3) -> tuple[tuple[float, float], ...]:
-    w = np.concatenate([d.omega for d, _ in items])
-    edges = np.geomspace(w.min(), w.max() * (1 + 1e-9), n_bands + 1)
-    return tuple((float(a), float(b)) for a, b in zip(edges[:-1], edges[1:]))
-
-
-def locate(f: _Fitter, est: Estimate, bands: Sequence[tuple[float, float]], alpha: float,
-           pvalues: dict[str, dict[str, float]] | None = None, relative: dict[str, dict[str, float]] | None = None,
-           ) -> tuple[list[Discrepancy], dict[str, dict[str, float]]]:
-    """Per output and band: misfit against the noise, its significance, and its kind.
-
-    ``pvalues``, when given, is filled with each band's chi-square p-value under "noise only";
-    ``relative`` with its RMS residual over the RMS model response, sqrt(sum |v|^2 / sum |H U|^2).
-    """
-    found: list[Discrepancy] = []
-    table: dict[str, dict[str, float]] = {}
-    predicted = [f.predict(est, i) for i in range(len(f.items))]
-    for j, out in enumerate(OUTPUTS):
-        table[out] = {}
-        for lo, hi in bands:
-            chi2, dof, mag, ph, cnt, v2, p2, var = 0.0, 0, 0.0, 0.0, 0, 0.0, 0.0, 0.0
-            for i, (d, _) in enumerate(f.items):
-                sel = (d.omega >= lo) & (d.omega < hi)
-                if not sel.any():
-                    continue
-                var += 4.0 * band_variance(d.de, np.flatnonzero(sel))  # of chi2's part from here
-                P = predicted[i][j, sel]
-                v = d.Y[j, sel] - P
-                u = v * np.conj(P) / np.maximum(np.abs(P), 1e-300)
-                chi2 += float(np.sum(2 * np.abs(v) ** 2 / f.noise[i][j, sel]))
-                mag += float(np.sum(u.real**2))
-                ph += float(np.sum(u.imag**2))
-                dof += 2 * int(sel.sum())
-                cnt += int(sel.sum())
-                v2 += float(np.sum(np.abs(v) ** 2))
-                p2 += float(np.sum(np.abs(P) ** 2))
-            if dof == 0:
-                continue
-            misfit = chi2 / dof
-            pval = band_p(chi2, dof, var)
-            table[out][f"{lo:.2f}-{hi:.2f}"] = misfit
-            if pvalues is not None:
-                pvalues.setdefault(out, {})[f"{lo:.2f}-{hi:.2f}"] = pval
-            if relative is not None:
-                relative.setdefault(out, {})[f"{lo:.2f}-{hi:.2f}"] = float(np.sqrt(v2 / p2)) if p2 > 0 else float("inf")
-            if pval < alpha and misfit > 2.0:  # the noise estimate itself is good to some 20 %
-                found.append(Discrepancy(output=out, band_rad_s=(lo, hi), kind="magnitude" if mag >= ph else "phase",
-                                         misfit=misfit, p_value=pval))
-    return found, table
-
-
-@dataclass(frozen=True, kw_only=True, eq=False)
-class _Fit:
-    """One set of effects fitted on top of the base model, with every fit held in its bounds."""
-
-    effects: tuple[str, ...]  # in the order they were added
-    fitter: _Fitter
-    estimate: Estimate
-    cost: float  # sum |v|^2 / S over all maneuvers
-    admissible: bool  # no effect's parameter on its physical bound
-
-    @property
-    def key(self) -> frozenset[str]:
-        return frozenset(self.effects)
-
-    @property
-    def n_params(self) -> int:
-        return len(self.fitter.free) + self.fitter.nuisance
-
-
-class _Search:
-    """Fits of sets of effects over all maneuvers, cached by set."""
-
-    def __init__(self, items: Sequence[Item], noise: Sequence[np.ndarray], base: ModelName, free: Sequence[str],
-                 fixed: Mapping[str, float]) -> None:
-        self.items, self.noise, self.base, self.free, self.fixed = items, noise, base, tuple(free), fixed
-        self.everything = list(range(len(items)))
-        self.cache: dict[frozenset[str], _Fit] = {}
-
-    def fit(self, effects: Sequence[str]) -> _Fit:
-        key = frozenset(effects)
-        if key not in self.cache:
-            free = list(self.free)
-            for e in effects:
-                free += [p for p in EFFECTS[e].params if p not in free]
-            f = _Fitter(self.items, self.noise, self.base, free, self.fixed)
-            est = f.fit(self.everything)
-            self.cache[key] = _Fit(effects=tuple(effects), fitter=f, estimate=est, cost=f.cost(est, self.everything)[0],
-                                   admissible=not any(_at_bound(e, est) for e in effects))
-        return self.cache[key]
-
-
-def _f_test(c_before: float, c_after: float, k: int, n_free: int, n_lines: int) -> float:
-    """p of the cost reduction c_before -> c_after for k extra parameters (2 n_lines real residuals)."""
-    dof2 = 2 * n_lines - n_free
-    F = max((c_before - c_after) / max(k, 1), 0.0) / max(c_after / dof2, 1e-300)
-    return float(stats.f.sf(F, max(k, 1), dof2))
-
-
-def _ordered(search: _Search, chosen: Sequence[str]) -> list[_Fit]:
-    """The nested path to ``chosen``: each prefix adds the effect of ``chosen`` that lowers the cost most."""
-    path: list[_Fit] = [search.fit(())]
-    left = list(chosen)
-    while left:
-        # The effect added is tracked by name: the cache is keyed by set, so a fit made earlier in
-        # another order (the pair search) lists its effects in that order.
-        added = min(left, key=lambda e: search.fit((*path[-1].effects, e)).cost)
-        path.append(search.fit((*path[-1].effects, added)))
-        left.remove(added)
-    return path
-
-
-def _sensitivities(items: Sequence[Item], noise: Sequence[np.ndarray], base: ModelName, point: Mapping[str, float],
-                   names: Sequence[str]) -> np.ndarray:
-    """Noise-weighted d(residual)/d(parameter) columns over all maneuvers, real and imaginary parts stacked."""
-    rows = []
-    for (d, ac), S in zip(items, noise):
-        r = evaluate(ResponseBasis(omega=d.omega, aircraft=ac), full_parameters(ac, base, point), list(names))
-        assert r.jacobian is not None
-        J = r.jacobian * d.de[None, None, :] / np.sqrt(S)[:, None, :]  # (output, parameter, frequency)
-        J = J.transpose(0, 2, 1).reshape(-1, len(names))
-        rows += [J.real, J.imag]
-    return np.concatenate(rows)
-
-
-def equivalences(items: Sequence[Item], noise: Sequence[np.ndarray], base: ModelName, free: Sequence[str],
-                 point: Mapping[str, float], candidates: Sequence[str], named: Sequence[str], *,
-                 collinear: float = 0.97) -> list[dict[str, Any]]:
-    """Candidates these data cannot tell apart, from the Fisher information at ``point``.
-
-    Each candidate with one parameter gives a sensitivity column; the base model's free
-    parameters (always fitted) are projected out. Two candidates fitted together would have
-    estimates correlated by -cos(angle) between their columns: ``|corr| >= collinear`` is
-    "nearly collinear". A candidate whose column two others reproduce with
-    ``R^2 >= 1 - (1 - collinear) / 30`` (0.999) is their sum in disguise (tau_de's column is exactly tau_alpha's plus
-    tau_q's). Only relations with a named effect in them are returned.
-    """
-    cands = [c for c in candidates if len(EFFECTS[c].params) == 1 and EFFECTS[c].params[0] not in free]
-    if len(cands) < 2:
-        return []
-    pars = [EFFECTS[c].params[0] for c in cands]
-    Jb = _sensitivities(items, noise, base, point, list(free))
-    Jc = _sensitivities(items, noise, base, point, pars)
-    Jc = Jc - Jb @ np.linalg.lstsq(Jb, Jc, rcond=None)[0]
-    norm = np.linalg.norm(Jc, axis=0)
-    ok = norm > 1e-12 * max(norm.max(), 1e-300)
-    found: list[dict[str, Any]] = []
-    involved = set(named)
-    collinear_pairs: set[frozenset[str]] = set()
-    for i, j in combinations(range(len(cands)), 2):
-        if not (ok[i] and ok[j]):
-            continue
-        corr = -float(Jc[:, i] @ Jc[:, j] / (norm[i] * norm[j]))
-        if abs(corr) < collinear:
-            continue
-        collinear_pairs.add(frozenset((cands[i], cands[j])))
-        if {cands[i], cands[j]} & involved:
-            ratio = float(Jc[:, i] @ Jc[:, j] / norm[j] ** 2)
-            found.append({"kind": "collinear", "effects": (cands[i], cands[j]), "correlation": corr,
-                          "coefficients": {pars[j]: ratio},
-                          "text": (f"{cands[i]} and {cands[j]} are nearly collinear on these data (fitted together "
-                                   f"their estimates would be correlated {corr:+.3f}; a change d in {pars[i]} "
-                                   f"looks like a change of {ratio:.3g} d in {pars[j]})")})
-    # Collinear candidates stand for each other (a first-order lag is a delay to first order):
-    # the sums are sought among one representative of each group, the named one if any.
-    rep = list(range(len(cands)))
-    for pair in collinear_pairs:
-        i, j = sorted(cands.index(e) for e in pair)
-        ri, rj = rep[i], rep[j]
-        keep = rj if cands[rj] in involved and cands[ri] not in involved else ri
-        rep = [keep if r in (ri, rj) else r for r in rep]
-    reps = sorted({r for k, r in enumerate(rep) if ok[k]})
-    r2_min = 1.0 - (1.0 - collinear) / 30.0  # a sum must be all but exact (0.999 at the default)
-    for trio in combinations(reps, 3):
-        if not {cands[k] for k in trio} & involved:
-            continue
-        forms = []
-        for c in trio:
-            a, b = (k for k in trio if k != c)
-            A = Jc[:, [a, b]]
-            beta, *_ = np.linalg.lstsq(A, Jc[:, c], rcond=None)
-            r2 = 1.0 - float(np.sum((Jc[:, c] - A @ beta) ** 2)) / norm[c] ** 2
-            # Said once per trio, in the form with the most positive terms ("a + b ≈ c").
-            forms.append((-int(np.sum(beta > 0)), cands[c] not in involved, a, b, c, beta, r2))
-        _, _, a, b, c, beta, r2 = min(forms, key=lambda f: f[:2])
-        if r2 >= r2_min:
-            sign = "+" if beta[1] > 0 else "-"
-            found.append({"kind": "sum", "effects": (cands[a], cands[b], cands[c]), "r2": r2,
-                          "coefficients": {pars[a]: float(beta[0]), pars[b]: float(beta[1])},
-                          "text": (f"{cands[a]} {sign} {cands[b]} ≈ {cands[c]} on these data (a change d in "
-                                   f"{pars[c]} looks like changes of {beta[0]:.3g} d in {pars[a]} and "
-                                   f"{beta[1]:.3g} d in {pars[b]} together; R² = {r2:.4f})")})
-    # Exact ones first (the delays' identity), then by strength.
-    found.sort(key=lambda e: -(e.get("r2") or abs(e.get("correlation", 0.0))))
-    return found
 
 
 def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequence[str] = PAPER_FOUR,
@@ -687,167 +269,103 @@ def diagnose(items: Sequence[Item], *, base: ModelName = "steady", free: Sequenc
     unknown = [c for c in candidates if c not in EFFECTS]
     if unknown:
         raise ValueError(f"unknown candidates {unknown}; effects are {', '.join(EFFECTS)}")
-    # Noise from each maneuver's own base-model residuals (see model.noise for why residuals).
-    noise = [noise_weights(d.de, OutputErrorEstimator(ac, model=base, free=free, whiteness=False).fit(d).residuals)
-             for d, ac in items]
-    fold_idx = _folds(len(items), folds)
-    everything = list(range(len(items)))
-    search = _Search(items, noise, base, free, {})
+    search = Search(items, _base_noise(items, base, free), base, free, {}, folds=fold_indices(len(items), folds))
     root = search.fit(())
-    est0 = root.estimate
-    n_lines = root.fitter.cost(est0, everything)[1]
-    bands = _bands(items)
+    n_lines = root.fitter.cost(root.estimate, search.everything)[1]
     # --with effects are already in the model: not candidates.
     pool = [c for c in candidates if not all(q in free for q in EFFECTS[c].params)]
-    crit = alpha / max(len(candidates), 1)
+    rule = Rule(n_lines=n_lines, level=alpha / max(len(candidates), 1), alpha=alpha, min_gain=min_gain, beam=beam,
+                max_steps=max_steps)
+    found = beam_search(search, pool, rule)
+    named = supported_first(search, found, pool, n_lines=n_lines, tie_fraction=tie_fraction)
+    surrogates = unphysical(search, named.chosen, pool, n_lines=n_lines, level=rule.level)
+    report = _report(search, named, n_lines, cv_root=search.cv(root))
+    bands = bands_of(items)
+    where, table0 = locate(report.fitters[0], root.estimate, bands, alpha)
+    p_after: dict[str, dict[str, float]] = {}
+    rel_after: dict[str, dict[str, float]] = {}
+    est_fin = report.path[-1].estimate
+    where_after, table1 = locate(report.fitters[-1], est_fin, bands, alpha, p_after, rel_after)
+    band_misfit = {o: {b: (table0[o][b], table1[o].get(b, float("nan"))) for b in table0[o]} for o in table0}
+    eqs = equivalences(items, report.noise, base, free, {**est_fin.params}, pool, named.chosen.effects,
+                       collinear=collinear)
+    return Diagnosis(base=base, where=tuple(where), where_after=tuple(where_after), steps=report.steps,
+                     candidates=found.first_round, misfit_base=report.costs[0], misfit_final=report.costs[-1],
+                     band_misfit=band_misfit, base_estimate=root.estimate, final_estimate=est_fin, final_fixed={},
+                     alpha=alpha, bands_rad_s=bands, noise=report.noise, unphysical=tuple(surrogates),
+                     alternatives=report.alternatives, equivalences=tuple(eqs), adequate_within=adequate_within,
+                     band_p_after=p_after, band_relative_after=rel_after, equivalent_named=report.equivalent_named,
+                     extra={"searched_pairs": found.searched_pairs})
 
-    # Beam search, size by size; the explanation grows only while the F test and the
-    # cross-validated gain both say the larger set is worth its extra parameters.
-    cv_memo: dict[frozenset[str], float] = {}
 
-    def cv_of(f: _Fit) -> float:
-        if f.key not in cv_memo:
-            cv_memo[f.key] = _cv(f.fitter, fold_idx)
-        return cv_memo[f.key]
+def _base_noise(items: Sequence[Item], base: ModelName, free: Sequence[str]) -> list[np.ndarray]:
+    """Each maneuver's noise density from its own base-model residuals (see model.noise for why residuals)."""
+    return [noise_weights(d.de, OutputErrorEstimator(ac, model=base, free=free, whiteness=False).fit(d).residuals)
+            for d, ac in items]
 
-    def passes(f: _Fit, against: _Fit, cv_against: float, level: float) -> bool:
-        # Significant is not enough with thousands of lines: the set must also close a useful
-        # part of the gap (a tenth of it) or one per cent of the misfit, on held-out maneuvers.
-        p = _f_test(against.cost, f.cost, f.n_params - against.n_params, f.n_params, n_lines)
-        if p >= level:
-            return False
-        return cv_against - cv_of(f) >= max(min_gain * cv_against, 0.1 * max(cv_against - 1.0, 0.0))
 
-    chosen, cv_chosen = root, cv_of(root)
-    level = [root]
-    first_round: list[dict[str, Any]] = []
-    best_level: list[_Fit] = []
-    searched_pairs = False
-    while len(chosen.effects) < max_steps:
-        tried = {search.fit((*f.effects, c)) for f in level for c in pool if c not in f.effects}
-        fits = sorted((f for f in tried if f.admissible), key=lambda f: f.cost)
-        if not first_round and fits:
-            first_round = [{"effect": f.effects[0], "cv_misfit": cv_of(f), "misfit": f.cost / n_lines,
-                            "p_value": _f_test(root.cost, f.cost, f.n_params - root.n_params, f.n_params, n_lines)}
-                           for f in fits]
-            first_round.sort(key=lambda r: r["cv_misfit"])
-        # The best-fitting few of this size, in order of fit: the first that passes is taken.
-        ok = next((f for f in fits[:beam] if passes(f, chosen, cv_chosen, crit)), None)
-        if ok is None and not chosen.effects and max_steps >= 2:
-            # No single effect passes. Two effects can hide each other (an input delay that
-            # alone fits only as a lead, with a CL_q that alone is too small to see): every
-            # pair of the library, not only those built on the best singles, at alpha over
-            # the number of pairs.
-            pairs = list(combinations(pool, 2))
-            fits = sorted((f for f in (search.fit(q) for q in pairs) if f.admissible), key=lambda f: f.cost)
-            searched_pairs = True
-            ok = next((f for f in fits[:beam] if passes(f, root, cv_chosen, alpha / max(len(pairs), 1))), None)
-        if ok is None:
-            break
-        chosen, cv_chosen, best_level = ok, cv_of(ok), fits
-        level = fits[:beam]
+@dataclass(frozen=True, kw_only=True, eq=False)
+class _Report:
+    """The named model's path and what the diagnosis reports of it, against the named model's noise."""
 
-    # Ties: other admissible sets of the chosen size that leave about the same gap.
-    m_best = chosen.cost / n_lines
-    tie_gap = tie_fraction * max(m_best - 1.0, 0.0) + 0.02 * m_best
+    path: list[Fit]  # the base model, then one effect more per step
+    fitters: list[Fitter]  # the path's configurations weighted by ``noise``
+    noise: tuple[np.ndarray, ...]  # per maneuver, (output, frequency) c S_hat
+    costs: list[float]  # the path's misfits
+    steps: tuple[Step, ...]
+    alternatives: tuple[Mapping[str, Any], ...]
+    equivalent_named: tuple[Mapping[str, Any], ...]
 
-    # Equivalent explanations said, the physically supported one named first: a family member
-    # that, swapped for a named effect, fits alike (within the tie) is named in its place when it
-    # has physical support and the named one has none; one that closes most of what the named
-    # effect closes is said beside it.
-    alike: list[dict[str, Any]] = []
-    for e in list(chosen.effects):
-        rest = tuple(x for x in chosen.effects if x != e)
-        without = search.fit(rest).cost
-        closes = without - chosen.cost
-        for a in _family(e):
-            if a == e or a not in pool or a in chosen.effects:
-                continue
-            swap = search.fit((*rest, a))
-            if not swap.admissible or closes <= 0:
-                continue
-            share = (without - swap.cost) / closes
-            tied = swap.cost / n_lines - m_best <= tie_gap
-            if tied and a in SUPPORT and e not in SUPPORT:
-                alike.append({"named": a, "other": e, "fit_other": chosen, "swapped": True})
-                chosen = swap
-                m_best = chosen.cost / n_lines
-                break
-            if share >= 0.9 and swap.cost / n_lines - m_best <= 0.1 * m_best:  # nearly alike: within 10 % of it
-                alike.append({"named": e, "other": a, "fit_other": swap, "swapped": False})
-    if any(x["swapped"] for x in alike):
-        cv_chosen = cv_of(chosen)
-        alike = [x for x in alike if x["named"] in chosen.effects and x["other"] not in chosen.effects]
-    ties = ([f for f in best_level if f.key != chosen.key and f.cost / n_lines - m_best <= tie_gap]
-            if chosen.effects else [])
 
-    # Unphysical surrogates, judged on top of the named model.
-    unphysical: list[dict[str, Any]] = []
-    for name in pool:
-        if name in chosen.effects:
-            continue
-        trial = search.fit((*chosen.effects, name))
-        if not _at_bound(name, trial.estimate):
-            continue
-        wide = _Fitter(items, noise, base, trial.fitter.free, {}, bounds=_opened(name))
-        est_w = wide.fit(everything)
-        c_w, _ = wide.cost(est_w, everything)
-        p_w = _f_test(chosen.cost, c_w, trial.n_params - chosen.n_params, trial.n_params, n_lines)
-        if p_w < crit and chosen.cost - c_w >= 0.1 * max(chosen.cost - n_lines, 0.0):
-            unphysical.append({"effect": name, "params": {q: est_w.params[q] for q in EFFECTS[name].params},
-                               "bounds": EFFECTS[name].bounds, "limits": EFFECTS[name].limits,
-                               "misfit": c_w / n_lines, "p_value": p_w})
-
-    path = _ordered(search, chosen.effects)
-    est_fin = path[-1].estimate
+def _report(search: Search, named: Named, n_lines: int, *, cv_root: float) -> _Report:
+    """Every number reported, recomputed against the noise of the named model's residuals so that they
+    chain: the first step starts at the base misfit and the last ends at the final one."""
+    chosen, items, base, everything = named.chosen, search.items, search.base, search.everything
+    path = ordered(search, chosen.effects)
+    noise = list(search.noise)
     if chosen.effects:
         # The first noise estimate came from base-model residuals, which a gross model error
         # inflates; the named model's residuals give the better one. Report against it.
+        est_fin = path[-1].estimate
         noise = [noise_weights(d.de, d.Y - model_response((d, ac), base, est_fin.params)) for d, ac in items]
-    report = [_Fitter(items, noise, base, f.fitter.free, {}) for f in path]
-    costs = [r.cost(f.estimate, everything)[0] / n_lines for r, f in zip(report, path)]
-    cvs = [_cv(r, fold_idx) for r in report] if chosen.effects else [cv_chosen]
+    fitters = [Fitter(items, noise, base, f.fitter.free, {}) for f in path]
+    costs = [r.cost(f.estimate, everything)[0] / n_lines for r, f in zip(fitters, path)]
+    cvs = [cross_validated(r, search.folds) for r in fitters] if chosen.effects else [cv_root]
+
+    def misfit(f: Fit) -> float:
+        return Fitter(items, noise, base, f.fitter.free, {}).cost(f.estimate, everything)[0] / n_lines
+
+    equivalent_named = tuple(
+        {"named": x["named"], "other": x["other"], "swapped": x["swapped"], "misfit": costs[-1],
+         "misfit_other": misfit(x["fit_other"]),
+         "params_other": {q: x["fit_other"].estimate.params[q] for q in EFFECTS[x["other"]].params}}
+        for x in named.alike)
+    alternatives = tuple({"effects": t.effects, "misfit": misfit(t)} for t in named.ties if len(t.key ^ chosen.key) > 2)
+    return _Report(path=path, fitters=fitters, noise=tuple(noise), costs=costs,
+                   steps=_steps(path, costs, cvs, named, n_lines), alternatives=alternatives,
+                   equivalent_named=equivalent_named)
+
+
+def _steps(path: list[Fit], costs: list[float], cvs: list[float], named: Named, n_lines: int) -> tuple[Step, ...]:
+    """One Step per effect on the path, with its parameters, misfits and F test."""
+    chosen = named.chosen
     steps: list[Step] = []
     for k in range(1, len(path)):
         f = path[k]
         eff = EFFECTS[next(iter(set(f.effects) - set(path[k - 1].effects)))]  # the one this step added
         est_k = f.estimate
         # A tie that swaps this one effect for another: the step's effect is indistinguishable from it.
-        swaps = tuple(next(iter(t.key - chosen.key)) for t in ties
+        swaps = tuple(next(iter(t.key - chosen.key)) for t in named.ties
                       if len(t.key - chosen.key) == 1 and chosen.key - t.key == {eff.name})
         steps.append(Step(effect=eff.name, description=eff.description,
                           params={p: {"value": est_k.params[p], "std": est_k.std_corrected[p],
                                       **({"predicted": est_k.predicted[p]} if p in est_k.predicted else {})}
                                   for p in eff.params},
                           misfit_before=costs[k - 1], misfit_after=costs[k], cv_before=cvs[k - 1], cv_after=cvs[k],
-                          p_value=_f_test(costs[k - 1], costs[k], f.n_params - path[k - 1].n_params, f.n_params,
-                                          n_lines),
+                          p_value=f_test(costs[k - 1], costs[k], f.n_params - path[k - 1].n_params, f.n_params,
+                                         n_lines),
                           indistinguishable_from=swaps))
-    equivalent_named = []
-    for x in alike:
-        fo = x["fit_other"]
-        m_other = _Fitter(items, noise, base, fo.fitter.free, {}).cost(fo.estimate, everything)[0] / n_lines
-        equivalent_named.append({"named": x["named"], "other": x["other"], "swapped": x["swapped"],
-                                 "misfit": costs[-1], "misfit_other": m_other,
-                                 "params_other": {q: fo.estimate.params[q] for q in EFFECTS[x["other"]].params},
-                                 "support": SUPPORT.get(x["named"], "")})
-    alternatives = [{"effects": t.effects,
-                     "misfit": _Fitter(items, noise, base, t.fitter.free, {}).cost(t.estimate, everything)[0] / n_lines}
-                    for t in ties if len(t.key ^ chosen.key) > 2]
-    where, table0 = locate(report[0], est0, bands, alpha)
-    p_after: dict[str, dict[str, float]] = {}
-    rel_after: dict[str, dict[str, float]] = {}
-    where_after, table1 = locate(report[-1], est_fin, bands, alpha, p_after, rel_after)
-    band_misfit = {o: {b: (table0[o][b], table1[o].get(b, float("nan"))) for b in table0[o]} for o in table0}
-    point = {**est_fin.params}
-    eqs = equivalences(items, noise, base, free, point, pool, chosen.effects, collinear=collinear)
-    return Diagnosis(base=base, where=tuple(where), where_after=tuple(where_after), steps=tuple(steps),
-                     candidates=tuple(first_round), misfit_base=costs[0], misfit_final=costs[-1],
-                     band_misfit=band_misfit, base_estimate=est0, final_estimate=est_fin, final_fixed={},
-                     alpha=alpha, bands_rad_s=bands, noise=tuple(noise), unphysical=tuple(unphysical),
-                     alternatives=tuple(alternatives), equivalences=tuple(eqs), adequate_within=adequate_within,
-                     band_p_after=p_after, band_relative_after=rel_after, equivalent_named=tuple(equivalent_named),
-                     extra={"searched_pairs": searched_pairs})
+    return tuple(steps)
 
 
 def model_response(item: Item, base: ModelName, params: Mapping[str, float]) -> np.ndarray:
@@ -860,5 +378,5 @@ def model_response(item: Item, base: ModelName, params: Mapping[str, float]) -> 
                         transient="k_phugoid" in params)
 
 
-__all__ = ["Diagnosis", "Discrepancy", "MISFITS", "Step", "diagnose", "equivalences", "locate", "model_response",
-           "StackedBasis"]
+__all__ = ["Diagnosis", "Discrepancy", "Step", "diagnose", "equivalences", "hz_range", "locate", "model_response",
+           "noise_weights", "StackedBasis"]

@@ -19,7 +19,7 @@ from indicial.model.detectability import Detectability, assess
 from indicial.model.diagnose import Diagnosis, diagnose, model_response
 from indicial.model.effects import CANDIDATES
 
-from . import plots, plots_detect, report_html
+from . import diagnose_text, plots, plots_detect, report_html
 from .batch import atomic_write_set, find_logs
 from .extract import extract_log
 from .json_strict import dumps
@@ -61,16 +61,12 @@ class DiagnoseResult:
 
     def conclusion(self) -> str:
         """The diagnosis's conclusion, with what physics predicts and these data could not have seen."""
-        dg = self.diagnosis
-        if self.detectability is None:
-            return dg.conclusion()
-        return dg.conclusion(self.detectability.hidden_sentence(dg.named, dg.base_estimate.params))
+        dg, det = self.diagnosis, self.detectability
+        return diagnose_text.conclusion(dg, diagnose_text.not_seen(det, dg.named, dg.base_estimate.params)
+                                        if det is not None else "")
 
     def to_dict(self) -> dict[str, Any]:
-        doc = self.diagnosis.to_dict()
-        if self.detectability is not None:
-            doc["detectability"] = self.detectability.to_dict()
-            doc["conclusion"] = self.conclusion()
+        doc = diagnose_text.document(self.diagnosis, self.detectability)
         doc["maneuvers"] = [m.to_dict() for m in self.maneuvers]
         doc["logs"] = list(self.logs)
         return doc

@@ -22,6 +22,7 @@ from typing import Any
 
 from indicial.model.response import PARAMETERS
 
+from . import diagnose_text
 from .glossary import GLOSSARY
 
 _TEMPLATES = files(f"{__package__}.templates")
@@ -196,13 +197,8 @@ def _log_notes(summary: Mapping[str, Any]) -> str:
 def diagnose_page(doc: Mapping[str, Any], *, figs: Mapping[str, bytes]) -> str:
     """The diagnose report from a Diagnosis document (as in diagnose.json) and its figures by file name."""
     units = doc.get("units", {})
-
-    def unit(name: str) -> str:
-        u = units.get(name, "")
-        return "" if u in ("", "-") else f" {u}"
-
     steps = [row(st["effect"], st["description"],
-                 ", ".join(f"{k} = {v['value']:.4g} ± {v['std']:.2g}{unit(k)}"
+                 ", ".join(diagnose_text.estimate_text(k, v, units)
                            + (f" (geometry predicts {v['predicted']:.3g})" if "predicted" in v else "")
                            for k, v in st["params"].items()),
                  f"{st['misfit_before']:.2f} → {st['misfit_after']:.2f}", f"{st['p_value']:.2g}",
@@ -210,16 +206,8 @@ def diagnose_page(doc: Mapping[str, Any], *, figs: Mapping[str, bytes]) -> str:
              for st in doc["steps"]]
     cands = [row(c["effect"], f"{c['cv_misfit']:.3f}", f"{c['misfit']:.3f}", f"{c['p_value']:.2g}")
              for c in doc["candidates"]]
-    where = (f"{w['output']}: {w['band_rad_s'][0]:.2f}-{w['band_rad_s'][1]:.2f} rad/s"
-             + (f" ({w['band_hz'][0]:.2f}-{w['band_hz'][1]:.2f} Hz)" if "band_hz" in w else "") + f", {w['kind']} "
-             f"(misfit {w['misfit']:.2f} x noise, p = {w['p_value']:.1g})" for w in doc["where"])
-    adequacy = ""
-    if "misfit_final" in doc:
-        # The verdict with its reason (the bands missed, worst first, rad/s and Hz), as the conclusion ends.
-        reason = str(doc.get("verdict", "")).split(" is ", 1)[-1]
-        adequacy = (f"Misfit left {doc['misfit_final']:.2f} x noise (base model {doc['misfit_base']:.2f}); the named "
-                    f"model is {reason}. The test: no output and band has a misfit both above "
-                    f"{doc['adequate_within']:g} x the noise and significant (chi-square over the bands).")
+    where = (diagnose_text.html_where(w) for w in doc["where"])
+    adequacy = diagnose_text.adequacy_text(doc)
     return render(
         "diagnose.html", conclusion=esc(doc["conclusion"]), adequacy=esc(adequacy),
         equivalences=bullets((e["text"] for e in doc.get("equivalences", ())), "none found"),

@@ -46,6 +46,7 @@ def with_fixed(ac: Aircraft, fixed: dict[str, float]) -> Aircraft:
 
 
 def run(args: argparse.Namespace) -> int:
+    from .. import diagnose_text
     from ..diagnose import run_diagnose
 
     paths, skipped = found_logs("diagnose", args.log)
@@ -61,36 +62,11 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json({**doc, "skipped": skipped})
         return EXIT_OK
-    print(result.conclusion())  # the diagnosis's, with what physics predicts and these data could not see
-    for w in doc["where"]:
-        print(f"  misses: {w['output']} {w['band_rad_s'][0]:.2f}-{w['band_rad_s'][1]:.2f} rad/s "
-              f"({w['band_hz'][0]:.2f}-{w['band_hz'][1]:.2f} Hz; {w['kind']}, "
-              f"{w['misfit']:.2f} x noise)")
-    units = doc["units"]
-    for s in doc["steps"]:
-        vals = ", ".join(f"{k} = {v['value']:.4g} ± {v['std']:.2g}{_unit(units, k)}" for k, v in s["params"].items())
-        print(f"  added {s['effect']}: {vals}; misfit {s['misfit_before']:.2f} -> {s['misfit_after']:.2f} x noise, "
-              f"cross-validated {s['cv_misfit_before']:.2f} -> {s['cv_misfit_after']:.2f} (p = {s['p_value']:.2g})")
-    print("  (misfit: mean |residual|^2 / noise density over every maneuver, output and frequency, 1 = noise only; "
-          "the steps run from the headline's base misfit to its final one; cross-validated: each maneuver scored "
-          "with the effects' parameters fitted to the others and its own base parameters; ± is the standard "
-          "deviation corrected for coloured residuals)")
-    for name, e in doc.get("detectability", {}).items():  # smallest size named with 80 % power
-        pred = "no prediction" if e["predicted"] is None else f"predicted {e['predicted']:.3g}"
-        seen = {True: "detectable", False: "NOT detectable", None: ""}[e["detectable"]]
-        print(f"  detectability {name}: {e['param']} >= {e['min_detectable']:.3g}{_unit(units, e['param'])} "
-              f"({pred}{', ' + seen if seen else ''})")
-    # The verdict with its reason: the bands the model misses, worst first, in rad/s and Hz.
-    print(doc["verdict"][:1].lower() + doc["verdict"][1:])
+    # The one renderer of a diagnosis's words (the HTML report uses it too); the verdict is last.
+    print("\n".join(diagnose_text.text_lines(doc)))
     if args.out:
         print(f"report: {Path(args.out) / 'diagnose.html'}", file=sys.stderr)
     return EXIT_OK
-
-
-def _unit(units: dict[str, str], name: str) -> str:
-    """" UNIT" for a parameter with a unit, "" for a dimensionless one."""
-    u = units.get(name, "-")
-    return "" if u == "-" else f" {u}"
 
 
 COMMAND = Command(name="diagnose", help="find where model and data disagree and name the missing effect",

@@ -70,11 +70,12 @@ def test_diagnose_names_the_phugoid(flights: dict[str, jp.PulseFlight], tmp_path
     (measured: q_sensor_delay (the servo's hold and lag), then phugoid, then vane_offset; 12.5 -> 1.03 x noise)."""
     from indicial.model import Aircraft
     from indicial.pipeline.diagnose import run_diagnose
+    from indicial.pipeline.diagnose_text import conclusion
     from indicial.pipeline.settings import Settings
 
     fls = [flights["c172p"], jp.make_pulse_flight(tmp_path / "second", "c172p", seed=1)]
     hand = tuple((str(f.log), f.window_s[0], f.window_s[1], "", "test") for f in fls)
     settings = Settings().with_band(fls[0].band_hz).with_hand(windows=hand, force=True)
     dg = run_diagnose([f.log for f in fls], Aircraft.load(fls[0].aircraft), settings=settings).diagnosis
-    assert "phugoid" in dg.named, dg.conclusion()
+    assert "phugoid" in dg.named, conclusion(dg)
     assert dg.misfit_base > 3.0 and dg.misfit_final < 1.2

@@ -6,6 +6,7 @@ from indicial.model import Aircraft, ManeuverData, full_parameters, time_respons
 from indicial.model.diagnose import diagnose
 from indicial.model.effects import CANDIDATES, EFFECTS
 from indicial.model.inputs import InputDesign, render
+from indicial.pipeline.diagnose_text import document
 
 KINDS = ("3211", "doublet", "chirp", "3211", "doublet", "chirp")
 
@@ -57,7 +58,7 @@ def test_a_surrogate_that_needs_an_unphysical_value_is_not_named(ac):
     truth = full_parameters(ac, "steady", {"k_lift": -0.7})
     library = tuple(c for c in CANDIDATES if c not in ("CLq", "CLadot"))
     dg = diagnose(maneuvers(ac, truth, seed=3), candidates=library)
-    doc = dg.to_dict()
+    doc = document(dg)  # the numbers with their words (pipeline.diagnose_text)
     assert "unsteady_lift" not in dg.named
     wanted = {u["effect"]: u for u in doc["unphysical"]}
     assert wanted["unsteady_lift"]["params"]["k_lift"] == pytest.approx(-0.7, abs=0.1)

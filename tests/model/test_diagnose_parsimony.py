@@ -11,6 +11,7 @@ from indicial.model import Aircraft, ManeuverData, full_parameters, time_respons
 from indicial.model.diagnose import diagnose
 from indicial.model.inputs import InputDesign, render
 from indicial.pipeline.diagnose import run_diagnose
+from indicial.pipeline.diagnose_text import conclusion
 from indicial.synth.campaign import LogSpec, simulate_log
 
 #: Strengths as bench/diagnose_pairs.py hides them (the single-effect tests' values).
@@ -87,4 +88,4 @@ def test_equal_sensor_delays_are_an_input_delay_and_the_shorter_explanation_wins
     identity = next(e for e in sums if set(e["effects"]) == {"alpha_sensor_delay", "q_sensor_delay", "input_delay"})
     assert identity["r2"] > 0.9999  # exact: d/dtau of e^{-s tau} on both outputs is the sum of the two
     assert all(c == pytest.approx(1.0, abs=1e-6) for c in identity["coefficients"].values())
-    assert "alpha_sensor_delay + q_sensor_delay ≈ input_delay" in dg.conclusion()
+    assert "alpha_sensor_delay + q_sensor_delay ≈ input_delay" in conclusion(dg)

@@ -13,6 +13,7 @@ import pytest
 from indicial.model import Aircraft, ManeuverData, full_parameters, time_response
 from indicial.model.diagnose import diagnose, model_response
 from indicial.model.inputs import InputDesign, render
+from indicial.pipeline.diagnose_text import conclusion, verdict
 
 #: The relative size of the error put into q below, per line (a random phase: no parameter absorbs it).
 EPS = 0.01
@@ -79,8 +80,9 @@ def test_the_verdict_says_how_large_the_worst_band_is(runs: dict) -> None:
     _, dg = runs[EPS]
     out, band, _ = dg.worst_band
     rel = dg.band_relative_after[out][band]
-    assert f"residual {100 * rel:.2g} % of the response" in dg.verdict()
-    assert dg.conclusion().endswith(dg.verdict() + ".")
-    assert f"{out} {band} rad/s (" in dg.verdict() and " Hz) at " in dg.verdict()  # the band, in both units
+    said = verdict(dg)  # the words are pipeline.diagnose_text's
+    assert f"residual {100 * rel:.2g} % of the response" in said
+    assert conclusion(dg).endswith(said + ".")
+    assert f"{out} {band} rad/s (" in said and " Hz) at " in said  # the band, in both units
     # Reported, not decided on: adequacy is still the misfit and its significance alone.
     assert dg.adequate == (not dg.inadequate_bands)
