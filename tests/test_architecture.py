@@ -175,3 +175,62 @@ def test_no_import_cycles_between_modules():
         if m not in state:
             visit(m, [m])
     assert not cycles
+
+
+#: The modules of model that hold a diagnosis: numbers and frozen results only (issue 26).
+DIAGNOSIS_MODULES = ("diagnose.py", "diagnose_search.py", "equivalences.py", "detectability.py", "sensitivities.py")
+
+
+def _prose(path: Path, *, fstring_words: int = 4, string_words: int = 6) -> list[str]:
+    """Strings in ``path`` that read as sentences: an f-string with more than ``fstring_words`` words of
+    text, or a constant with more than ``string_words``, outside docstrings and ``raise`` (an error
+    message names the value and what is allowed, and belongs where the check is)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    skip: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Raise):
+            skip |= {id(n) for n in ast.walk(node)}
+        body = getattr(node, "body", None)
+        first = body[0] if isinstance(body, list) and body else None
+        if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+            skip.add(id(first.value))  # a docstring
+    found = []
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
+        if isinstance(node, ast.JoinedStr):
+            skip |= {id(n) for n in node.values}
+            words = sum(len(v.value.split()) for v in node.values if isinstance(v, ast.Constant))
+            if words > fstring_words:
+                found.append(f"{path.name}:{node.lineno} f-string of {words} words")
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and len(node.value.split()) > string_words:
+            found.append(f"{path.name}:{node.lineno} {node.value[:40]!r}...")
+    return found
+
+
+def test_model_builds_no_sentences():
+    """A diagnosis in model is numbers and result objects; its words (verdict, conclusion, the misfits'
+    legend, each equivalence in a sentence, the units of the text) are pipeline.diagnose_text's, the one
+    renderer of the text output, diagnose.json's prose keys and the HTML report."""
+    from indicial.model.diagnose import Diagnosis
+
+    prose = [p for name in DIAGNOSIS_MODULES for p in _prose(ROOT / "model" / name)]
+    assert not prose, prose
+    assert not {"verdict", "conclusion", "headline"} & set(dir(Diagnosis))
+
+
+def _longest_function(path: Path) -> tuple[int, str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    spans = [(n.end_lineno - n.lineno + 1, n.name) for n in ast.walk(tree)
+             if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and n.end_lineno is not None]
+    return max(spans, default=(0, ""))
+
+
+@pytest.mark.parametrize("path", [*(f"model/{n}" for n in DIAGNOSIS_MODULES), "pipeline/diagnose_text.py",
+                                  "pipeline/diagnose.py", "pipeline/cli/diagnose.py"])
+def test_diagnosis_modules_are_small(path):
+    """No module over 500 lines and no function over 80 (issue 26's limits), for the diagnosis's modules."""
+    lines = (ROOT / path).read_text(encoding="utf-8").count("\n")
+    assert lines <= 500, (path, lines)
+    longest = _longest_function(ROOT / path)
+    assert longest[0] <= 80, (path, longest)
