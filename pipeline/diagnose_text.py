@@ -78,9 +78,11 @@ def value_text(name: str, v: float) -> str:
     return f"{name} = {v:.3g}" + ("" if unit == "-" else f" {unit}")
 
 
-def estimate_text(name: str, v: Mapping[str, float], units: Mapping[str, str]) -> str:
-    """``name = value ± std unit``: one fitted parameter of a step, as the text and the HTML show it."""
-    return f"{name} = {v['value']:.4g} ± {v['std']:.2g}{unit_suffix(units, name)}"
+def estimate_text(name: str, v: Mapping[str, float], units: Mapping[str, str], *, predicted: bool = False) -> str:
+    """``name = value ± std unit``: one fitted parameter of a step, as the text and the HTML show it
+    (the HTML with the geometry's prediction where there is one)."""
+    said = f"{name} = {v['value']:.4g} ± {v['std']:.2g}{unit_suffix(units, name)}"
+    return said + (f" (geometry predicts {v['predicted']:.3g})" if predicted and "predicted" in v else "")
 
 
 def _ranges(limits: Mapping[str, Sequence[float]]) -> str:

@@ -198,9 +198,7 @@ def diagnose_page(doc: Mapping[str, Any], *, figs: Mapping[str, bytes]) -> str:
     """The diagnose report from a Diagnosis document (as in diagnose.json) and its figures by file name."""
     units = doc.get("units", {})
     steps = [row(st["effect"], st["description"],
-                 ", ".join(diagnose_text.estimate_text(k, v, units)
-                           + (f" (geometry predicts {v['predicted']:.3g})" if "predicted" in v else "")
-                           for k, v in st["params"].items()),
+                 ", ".join(diagnose_text.estimate_text(k, v, units, predicted=True) for k, v in st["params"].items()),
                  f"{st['misfit_before']:.2f} → {st['misfit_after']:.2f}", f"{st['p_value']:.2g}",
                  ", ".join(st["indistinguishable_from"]) or "-")
              for st in doc["steps"]]
