@@ -159,7 +159,11 @@ class ExtractedLog:
         Each required channel (alpha, q, de) that did not resolve, and why; only ever
         non-empty from ``extract_log(..., require=False)``.
     t0_s : float
-        First usable sample of any channel [s, log clock]: inspect's time origin.
+        First usable sample of any channel [s, grid clock]: inspect's time origin.
+    clock_origin_s : float
+        Whole seconds the grid's clock lags the log's (``grid, records, t0_s`` are on the log's clock
+        less this; ``channels`` on the log's own): 0 unless the log's stamps are far from zero
+        (``clock_origin``: an epoch, 2^63 ns), where float64 could not hold a uniform grid.
     streams : mapping of str to (float, int)
         Each topic of the log: the rate it was sent at [Hz] (0 with fewer than two samples) and
         sample count.
@@ -176,6 +180,7 @@ class ExtractedLog:
     checks: tuple[str, ...] = ()
     missing: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
     t0_s: float = 0.0
+    clock_origin_s: float = 0.0
     streams: Mapping[str, tuple[float, int]] = field(default_factory=lambda: MappingProxyType({}))
 
     def __repr__(self) -> str:
@@ -237,13 +242,29 @@ def detection_for(aircraft: Aircraft, settings: Settings) -> tuple[DetectionOpti
                                  f"{period:.2g} s short period ([detection] scale_to_aircraft)")
 
 
+#: Below this many seconds a clock is used as it is: float64 spaces its stamps at most 2.3e-10 s
+#: apart there, under 1e-6 of a step of any grid up to 4 kHz (the uniformity the detector checks).
+CLOCK_AS_IS_S = 2.0**20
+
+
+def clock_origin(t: float) -> float:
+    """Whole seconds to subtract from a clock reading ``t`` [s] so that a grid starting there stays
+    uniform: 0 for a clock near zero (``CLOCK_AS_IS_S``), else ``floor(t)``. The subtraction is exact
+    for every stamp within a factor two of ``t`` (Sterbenz), so the samples keep every bit they had."""
+    return float(np.floor(t)) if np.isfinite(t) and abs(t) >= CLOCK_AS_IS_S else 0.0
+
+
+def _shifted(ch: Channel, origin: float) -> Channel:
+    return ch if origin == 0.0 else replace(ch, time_s=np.asarray(ch.time_s, dtype=np.float64) - origin)
+
+
 def _first_sample(chans: Mapping[str, Channel]) -> float:
     firsts = [float(t[0]) for t in (usable_samples(c)[0] for c in chans.values()) if t.size]
     return min(firsts) if firsts else 0.0
 
 
 def _hand_maneuvers(t: np.ndarray, grid: Resampled, windows: Sequence[HandWindow], t0: float,
-                    settings: Settings) -> tuple[tuple[Maneuver, ...], tuple[Maneuver, ...]]:
+                    settings: Settings, *, origin: float = 0.0) -> tuple[tuple[Maneuver, ...], tuple[Maneuver, ...]]:
     """The hand windows as detection vets them: each given to ``detect_maneuvers`` as a marked input
     window (the way a log's SYSID markers are), the activity it finds elsewhere dropped.
 
@@ -253,7 +274,7 @@ def _hand_maneuvers(t: np.ndarray, grid: Resampled, windows: Sequence[HandWindow
     running median is; the median of an input alone is not its trim, e.g. for a 3-2-1-1).
     Returns the windows' maneuvers and the activity found elsewhere, which no record may reach into.
     """
-    marks = [w.on_log_clock(t0) for w in windows]
+    marks = [(a - origin, b - origin) for a, b in (w.on_log_clock(t0) for w in windows)]  # on the grid's clock
     found = detect_maneuvers(t, grid["de"], grid["q"], airspeed=grid.values.get("airspeed"),
                              phi=grid.values.get("phi"), sysid_windows=tuple(marks), options=settings.detection)
     dt = float(t[1] - t[0])
@@ -367,8 +388,13 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
     if slow and require:
         raise IngestError(path, f"cannot be identified: {slow}")
     checks += [slow] if slow else []
+    # The grid's clock: the log's, less whole seconds where its stamps are far from zero (an epoch, 2^63 ns),
+    # so that the grid, built there as start + k / rate, is uniform to float precision (issue 27).
+    origin = clock_origin(usable.span_s[0]) if usable.span_s is not None else 0.0
     grid = _empty_grid(opts.rate_hz) if usable.span_s is None else resample(
-        dict(usable.channels), opts.rate_hz, max_gap_s=opts.max_gap_s, interpolation=opts.interpolation)
+        {k: _shifted(c, origin) for k, c in usable.channels.items()}, opts.rate_hz, max_gap_s=opts.max_gap_s,
+        interpolation=opts.interpolation)
+    t0_log, t0 = t0, t0 - origin  # the log's first sample on its own clock, and on the grid's
     t = grid.time_s
     detection, stretched = detection_for(aircraft, settings)
     settings = replace(settings, detection=detection)
@@ -377,13 +403,14 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
     others: tuple[Maneuver, ...] = ()  # activity that is no record (outside hand windows): records stop short of it
     hand = windows_for(path, settings.hand.windows)
     if hand and t.size:
-        check_inside(hand, (float(t[0]) - t0, float(t[-1]) - t0), path, t0)
+        check_inside(hand, (float(t[0]) - t0, float(t[-1]) - t0), path, t0_log)
     if "de" in grid.values and "q" in grid.values and t.size < MIN_DETECT_SAMPLES:
         checks.append(f"only {t.size} samples of de and q on the grid; too short to look for maneuvers")
     elif hand and "de" in grid.values and "q" in grid.values:
-        found, others = _hand_maneuvers(t, grid, hand, t0, settings)
+        found, others = _hand_maneuvers(t, grid, hand, t0_log, settings, origin=origin)
     elif "de" in grid.values and "q" in grid.values:
-        windows, said = usable_windows(sysid_windows(log), (float(t[0]), float(t[-1])), t0)
+        windows, said = usable_windows([(a - origin, b - origin) for a, b in sysid_windows(log)],
+                                       (float(t[0]), float(t[-1])), t0)
         checks += said
         found = detect_maneuvers(t, grid["de"], grid["q"], airspeed=grid.values.get("airspeed"),
                                  phi=grid.values.get("phi"), sysid_windows=tuple(windows),
@@ -413,7 +440,7 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
     return ExtractedLog(path=str(path), sha256=file_sha256(path), format=log.format, partial=log.partial,
                         channels=MappingProxyType(dict(chans)), grid=grid, records=tuple(records),
                         issues=tuple(f"{i.kind}: {i.message}" for i in log.issues), checks=tuple(checks),
-                        missing=MappingProxyType(missing), t0_s=t0,
+                        missing=MappingProxyType(missing), t0_s=t0, clock_origin_s=origin,
                         streams=MappingProxyType(stream_rates(log)))
 
 

@@ -93,8 +93,12 @@ def _sample(t_fine: np.ndarray, x: np.ndarray, rate_hz: float, span_s: float,
 
 
 def write_tlog(path: Path, span_s: float, de_dev: np.ndarray, *, seed: int,
-               gaps: Sequence[tuple[float, float, frozenset[str] | None]] = ()) -> Path:
+               gaps: Sequence[tuple[float, float, frozenset[str] | None]] = (),
+               boot_offset_s: float = BOOT_OFFSET_S) -> Path:
     """A tlog of ``span_s`` seconds flying the elevator programme ``de_dev`` (on ``fine_grid``).
+
+    ``boot_offset_s``: vehicle time of the first sample [s since boot]; past 4294.967 s the 32-bit
+    ``time_usec`` of SERVO_OUTPUT_RAW wraps (a vehicle up 72 minutes), past 49.7 days ``time_boot_ms``.
 
     ``gaps``: (from, to, kinds) [s from the first sample] in which the vehicle sent nothing of
     ``kinds`` ("AOA", "ATT", "SRV", "HUD", "BARO"; None: nothing at all, a link or logging outage).
@@ -135,7 +139,8 @@ def write_tlog(path: Path, span_s: float, de_dev: np.ndarray, *, seed: int,
     records += [(tk + 0.03, ("BARO",)) for tk in ts]
 
     def message(tk: float, rec: object) -> object:
-        boot_ms, boot_us = int(round((BOOT_OFFSET_S + tk) * 1e3)), int(round((BOOT_OFFSET_S + tk) * 1e6))
+        boot_ms = int(round((boot_offset_s + tk) * 1e3)) & 0xFFFFFFFF  # 32-bit fields wrap, as the vehicle's do
+        boot_us = int(round((boot_offset_s + tk) * 1e6))
         if not isinstance(rec, tuple):
             return rec
         kind = rec[0]
@@ -160,7 +165,7 @@ def write_tlog(path: Path, span_s: float, de_dev: np.ndarray, *, seed: int,
     with path.open("wb") as fh:
         mav = mavlink.MAVLink(fh, srcSystem=1, srcComponent=1)
         for tk, rec in records:
-            fh.write(struct.pack(">Q", UNIX_START_US + int(round((BOOT_OFFSET_S + tk + 0.004) * 1e6))))
+            fh.write(struct.pack(">Q", UNIX_START_US + int(round((boot_offset_s + tk + 0.004) * 1e6))))
             mav.send(message(tk, rec))  # the encoder writes the packet to the file itself
     return path
 
@@ -221,3 +226,48 @@ def back_to_back() -> ForeignFlight:
 
 
 FLIGHTS = {f.name: f for f in (late_start(), long_chirp(), long_multisine(), back_to_back())}
+
+
+# ---- a JSON MCAP written by the mcap library's own writer ----------------------------------------
+
+#: The topic map (TOML) for ``write_json_mcap``'s topics.
+JSON_MCAP_TOPIC_MAP = ('[q]\ntopic = "/imu"\nfield = "q"\n[alpha]\ntopic = "/vane"\nfield = "aoa"\n'
+                       '[de]\ntopic = "/servo"\nfield = "de"\n[airspeed]\ntopic = "/air"\nfield = "v"\n')
+
+
+def write_json_mcap(path: Path, span_s: float, de_dev: np.ndarray, *, seed: int, start_ns: int) -> Path:
+    """A JSON MCAP of ``span_s`` seconds flying ``de_dev`` (on ``fine_grid``), written by ``mcap.writer``.
+
+    Topics (no ``timestamp`` in the payload, so the recording time ``log_time`` [ns] is the clock,
+    starting at ``start_ns``): ``/imu`` q 50 Hz, ``/vane`` aoa 20 Hz, ``/servo`` de [rad] 50 Hz,
+    ``/air`` v 10 Hz, each with its own phase; ``JSON_MCAP_TOPIC_MAP`` maps them.
+    """
+    import json
+
+    from mcap.writer import Writer
+
+    rng = np.random.default_rng(seed)
+    aircraft = Aircraft.preset(AIRCRAFT)
+    t = fine_grid(span_s)
+    resp = time_response(aircraft, full_parameters(aircraft, "unsteady"), de_dev, 1.0 / FINE_HZ)
+    streams = {"/imu": (50.0, 0.004, "q", resp.q, 0.15 * DEG), "/vane": (20.0, 0.013, "aoa", TRIM_ALPHA + resp.alpha,
+                                                                         0.1 * DEG),
+               "/servo": (50.0, 0.009, "de", TRIM_DE + de_dev, 0.0),
+               "/air": (10.0, 0.02, "v", np.full(t.size, aircraft.flight.airspeed), 0.1)}
+    records = []
+    for topic, (hz, phase, field, x, sigma) in streams.items():
+        ts, v = _sample(t, x, hz, span_s, phase)
+        v = v + rng.normal(0, sigma, ts.size) if sigma else v
+        records += [(int(round(tk * 1e9)), topic, field, float(vk)) for tk, vk in zip(ts, v)]
+    records.sort(key=lambda r: r[0])
+    with path.open("wb") as fh:
+        writer = Writer(fh)
+        writer.start()
+        schema = writer.register_schema(name="sample", encoding="jsonschema", data=b"{}")
+        ids = {topic: writer.register_channel(topic=topic, message_encoding="json", schema_id=schema)
+               for topic in streams}
+        for ns, topic, field, value in records:
+            writer.add_message(ids[topic], log_time=start_ns + ns, publish_time=start_ns + ns,
+                               data=json.dumps({field: value}).encode())
+        writer.finish()
+    return path
