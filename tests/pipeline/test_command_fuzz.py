@@ -11,6 +11,12 @@ command; with ``--json`` stdout is one JSON document. The ops are drawn by ``ran
 from a fixed seed, so every run checks the same cases, and a failure prints the ops that
 rebuild the file. ``python -m bench command_fuzz`` runs a longer campaign (3,000 inspect and
 600 identify mutants per format, other cases than these).
+
+Long logs on clocks far from zero (issue 27), written by other code (``tests.ingest.foreign_logs``:
+pymavlink's encoder, the mcap library's writer), a doublet a minute: tlogs whose 32-bit
+``time_usec`` wraps mid-log (booted 2^32 us - 150 s before) and whose ``time_boot_ms`` does
+(2^32 ms - 150 s), JSON MCAPs whose ``log_time`` starts at an epoch (1.7e18 ns) and at 2^63 ns.
+Each is run whole through inspect and identify, then ``LONG_CASES`` mutants of it through inspect.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ import warnings
 from functools import cache
 from pathlib import Path
 
+import numpy as np
 import pytest
 from indicial.pipeline.cli import main
 
@@ -38,6 +45,13 @@ INSPECT_CASES = 500  # per format
 IDENTIFY_CASES = 60  # per format (identify also fits every accepted maneuver; the 500 of issue 12 are inspect's)
 ENSEMBLE_CASES = 2  # per format
 SUBPROCESS_CASES = 1  # per format, inspect --json as a real process
+LONG_SPAN_S = 300.0  # the long logs' length in the tests [s] (the bench's are an hour)
+LONG_CASES = 3  # inspect mutants per long log
+#: The long logs: their format (hostile's name) and clock (tlog: boot time of the first sample [s];
+#: JSON MCAP: log_time of the first message [ns]).
+LONG: dict[str, tuple[str, float | int]] = {
+    "tlog-2^32us": ("tlog", 2**32 / 1e6 - 150.0), "tlog-2^32ms": ("tlog", 2**32 / 1e3 - 150.0),
+    "mcap-json-epoch": ("mcap-json", 1_700_000_000_000_000_000), "mcap-json-2^63": ("mcap-json", 2**63)}
 
 
 @cache
@@ -48,6 +62,33 @@ def command_seed(name: str) -> tuple[bytes, tuple[int, ...]]:
     cut = min(starts, key=lambda s: abs(s - SEED_FRACTION * len(data)))
     kept = tuple(s for s in starts if s < cut)
     return data[:cut], kept
+
+
+def write_long(name: str, folder: Path, span_s: float = LONG_SPAN_S) -> Path:
+    """The long log ``name`` of ``LONG``, ``span_s`` seconds with a doublet every minute, in ``folder``."""
+    from tests.ingest.foreign_logs import DEG, fine_grid, pulses, write_json_mcap, write_tlog
+
+    fmt, clock = LONG[name]
+    t = fine_grid(span_s)
+    de = sum((pulses(t, t0, (0.5, 0.5), (3.0 * DEG, -3.0 * DEG)) for t0 in np.arange(20.0, span_s - 20.0, 60.0)),
+             np.zeros_like(t))
+    if fmt == "tlog":
+        return write_tlog(folder / f"{name}.tlog", span_s, de, seed=5, boot_offset_s=float(clock))
+    return write_json_mcap(folder / f"{name}.mcap", span_s, de, seed=5, start_ns=int(clock))
+
+
+def json_topic_map(folder: Path) -> Path:
+    from tests.ingest.foreign_logs import JSON_MCAP_TOPIC_MAP
+
+    path = folder / "json_topics.toml"
+    path.write_text(JSON_MCAP_TOPIC_MAP)
+    return path
+
+
+def long_argv(command: str, name: str, path: Path, folder: Path) -> list[str]:
+    """``command --json`` of a long log (a JSON MCAP with its topic map)."""
+    extra = ["--topic-map", str(json_topic_map(folder))] if LONG[name][0] == "mcap-json" else []
+    return [command, "--json", str(path), *extra]
 
 
 def cases(name: str, n: int, salt: int) -> list[list[Op]]:
@@ -120,3 +161,20 @@ def test_inspect_subprocess_survives_mutants(name: str, tmp_path: Path) -> None:
         proc = subprocess.run([sys.executable, "-m", "indicial.pipeline.cli", "inspect", "--json", str(path)],
                               capture_output=True, text=True, timeout=120)
         check(proc.returncode, proc.stdout, proc.stderr, command="inspect", json_out=True, what=f"{name} {ops}")
+
+
+@pytest.mark.parametrize("name", LONG)
+def test_long_logs_far_from_zero(name: str, tmp_path: Path) -> None:
+    """A long log on a far clock, whole and mutated: the CLI contract holds (no exit 1)."""
+    path = write_long(name, tmp_path)
+    for command in ("inspect", "identify"):
+        check(*run_cli(long_argv(command, name, path, tmp_path)), command=command, json_out=True,
+              what=f"{name} whole")
+    data = path.read_bytes()
+    fmt = LONG[name][0]
+    starts = starts_of(fmt, data)
+    mutant = tmp_path / f"mutant{path.suffix}"
+    for ops in cases(name, LONG_CASES, 4):
+        mutant.write_bytes(mutate(fmt, data, ops, starts))
+        check(*run_cli(long_argv("inspect", name, mutant, tmp_path)), command="inspect", json_out=True,
+              what=f"{name} {ops}")
