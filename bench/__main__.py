@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-SUITES = ("estimator", "ingest", "identify", "batch", "campaign", "fuzz", "command_fuzz", "kill", "fleet")
+SUITES = ("estimator", "ingest", "identify", "batch", "campaign", "fuzz", "command_fuzz", "kill", "fleet", "startup")
 
 
 def main(argv: list[str]) -> int:

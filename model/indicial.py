@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy import optimize
 
 ArrayLike = npt.ArrayLike
 FloatArray = npt.NDArray[np.float64]
@@ -185,6 +184,8 @@ def fit_fgh(geom: VortexGeometry, y: float, z: float, *, tau_max: float = TAU_MA
         r = basis @ coef - (target - 1.0)
         return coef, float(np.sqrt(np.mean(r**2)))
 
+    from scipy import optimize  # here, not at import: an aircraft file with F, G, H never needs it
+
     res = optimize.minimize_scalar(lambda h: solve(h)[1], bounds=(1e-3, 5.0), method="bounded",
                                    options={"xatol": 1e-8})
     (F, G), rms = solve(float(res.x))
@@ -216,6 +217,8 @@ def solve_l(aspect_ratio: float, taper: float, sweep_rad: float, root_chord_m: f
     grid = np.linspace(*L_bounds, 45)
     i = int(np.argmin([misfit(L) for L in grid]))
     lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    from scipy import optimize
+
     res = optimize.minimize_scalar(misfit, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6})
     best = fit_at(float(res.x))
     rel = ((best.F - F) / F, (best.G - G) / G, (best.H - H) / H)

@@ -28,7 +28,6 @@ from typing import Final, Literal
 import numpy as np
 import numpy.typing as npt
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy import stats
 
 from .runs import true_runs
 
@@ -122,13 +121,31 @@ def _pulse_kind(widths: Sequence[float]) -> InputKind:
     return "other"
 
 
+def _ranks(x: Float1D) -> Float1D:
+    """Ranks from 1, ties given their average rank (``scipy.stats.rankdata``'s default, exactly)."""
+    order = np.argsort(x, kind="mergesort")
+    xs = x[order]
+    new = np.r_[True, xs[1:] != xs[:-1]]
+    dense = np.cumsum(new)[np.argsort(order, kind="mergesort")]
+    edges = np.r_[np.nonzero(new)[0], new.size]
+    return 0.5 * (edges[dense] + edges[dense - 1] + 1)
+
+
+def spearman_rho(a: Float1D, b: Float1D) -> float:
+    """Spearman's rank correlation of two finite, non-constant series: ``scipy.stats.spearmanr``'s
+    statistic computed as it computes it (Pearson's r of the ranks by ``np.corrcoef``), without
+    importing scipy.stats (0.5 s of every command's start-up, for this one number)."""
+    r = np.asarray(np.corrcoef(np.column_stack((_ranks(a), _ranks(b))), rowvar=False))
+    return float(r[1, 0])
+
+
 def _sweeps(lobes: Sequence[tuple[int, int, int]], dt: float) -> bool:
     """Whether the half-cycle durations (the instantaneous frequency) trend monotonically."""
     centres = np.array([(a + b) / 2.0 for _, a, b in lobes]) * dt
     half = np.diff(centres)
     if half.size < MIN_HALF_CYCLES - 1 or not np.ptp(half) > 0:
         return False
-    rho = float(stats.spearmanr(np.arange(half.size), half).statistic)
+    rho = spearman_rho(np.arange(half.size, dtype=np.float64), half)
     return abs(rho) >= CHIRP_MIN_TREND and half.max() >= CHIRP_MIN_SPAN * half.min()
 
 

@@ -230,3 +230,18 @@ def test_detection_types_them_in_a_flight(unit_s: float, trim_window_s: float | 
         # within 1 s: a faded chirp's first and last 0.7 s lie below the activity threshold
         assert abs(m.input_start_s - start) < 1.0 and abs(m.input_end_s - start - SHAPES[name][0][1]) < 1.0, (m, name)
         assert m.accepted, (m, name)
+
+
+def test_spearman_rho_is_scipys_bit_for_bit() -> None:
+    """classify's rank correlation (no scipy.stats at start-up) equals scipy.stats.spearmanr's statistic
+    exactly, ties included (quantised half-cycle durations)."""
+    from indicial.ingest.signals.classify import spearman_rho
+    from scipy import stats
+
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        n = int(rng.integers(3, 60))
+        b = np.round(rng.normal(size=n), int(rng.integers(0, 3)))
+        if np.ptp(b) == 0:
+            continue
+        assert spearman_rho(np.arange(n, dtype=np.float64), b) == float(stats.spearmanr(np.arange(n), b).statistic)

@@ -43,3 +43,36 @@ def test_the_probe_sees_a_command_that_runs():
     code, _, loaded = _loaded("inspect", "--json", str(ROOT / "sample_logs" / "cruise_b.tlog"))
     assert code == 0
     assert {"numpy", "scipy", "pymavlink"} <= set(loaded), loaded
+
+
+#: What `inspect` has no use for (issue 27): the diagnosis (and scipy.stats at its import), the
+#: simulators, the plots and the tables. scipy.stats and scipy.optimize themselves still load, as
+#: scipy.signal (the anti-alias filter) and scipy.interpolate (makima) import them.
+NOT_FOR_INSPECT = ("indicial.model.diagnose", "indicial.model.timesim", "indicial.model.flight",
+                   "matplotlib", "pandas")
+
+
+@pytest.mark.parametrize("log", ["cruise_c.ulg", "cruise_b.tlog"])
+def test_inspect_imports_only_what_it_uses(log):
+    probe = ("import sys\nfrom indicial.pipeline.cli import main\ncode = main(sys.argv[2:])\n"
+             "print('LOADED:' + ','.join(m for m in sys.argv[1].split(',') if m in sys.modules), file=sys.stderr)\n"
+             "sys.exit(code)\n")
+    proc = subprocess.run([sys.executable, "-c", probe, ",".join(NOT_FOR_INSPECT), "inspect", "--json",
+                           str(ROOT / "sample_logs" / log)], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-400:]
+    line = next(ln for ln in proc.stderr.splitlines() if ln.startswith("LOADED:"))
+    assert line == "LOADED:", f"`indicial inspect {log}` imported {line.removeprefix('LOADED:')}"
+
+
+def test_model_names_still_import_from_the_package():
+    """The package's names load on first use and are the modules' own (diagnose: the function)."""
+    import indicial.model as model
+    from indicial.model import Aircraft, OutputErrorEstimator, diagnose
+    from indicial.model.aircraft import Aircraft as A
+    from indicial.model.diagnose import diagnose as d
+
+    assert Aircraft is A and diagnose is d and callable(OutputErrorEstimator)
+    assert all(hasattr(model, name) for name in model.__all__)
+    assert set(model.__all__) <= set(dir(model))
+    with pytest.raises(AttributeError, match="no_such_name"):
+        model.no_such_name  # noqa: B018
