@@ -1,8 +1,11 @@
 """`python -m bench.ulog_speed`: `inspect` of a ~20 MB ULog against pyulog's plain parse of the same topics.
 
-The log is one long flight written by the project's ULog writer (``synth.writers.ulog``) with
+The log is one long flight made by the project's ULog writer (``synth.writers.ulog``) with
 every topic it can write (``vehicle_angular_velocity`` and ``sensor_combined`` at 200 Hz,
-``vehicle_odometry`` at 100 Hz, ...), made on first use and cached in ``bench/_data/``
+``vehicle_odometry`` at 100 Hz, ...), then, by default (``--writer pyulog``, issue 27: a log
+written by other code), parsed whole by pyulog and written again by pyulog's own writer
+(``ULog.write_ulog``: its own definitions, padding and record order); ``--writer indicial``
+times the project's file itself. Both are made on first use and cached in ``bench/_data/``
 (git-ignored). In one run, alternating, best of ``--repeat`` (default 3) for each side:
 
 * baseline: ``pyulog.ULog(path, message_name_filter_list=WANTED)``, the topics canonical
@@ -62,6 +65,20 @@ def make_log(maneuvers: int = 28, seed: int = 3) -> Path:
     return path
 
 
+def pyulog_written(path: Path) -> Path:
+    """``path`` parsed whole by pyulog and written again by ``ULog.write_ulog`` (cached beside it)."""
+    from pyulog import ULog
+
+    out = path.with_name(f"{path.stem}-pyulog.ulg")
+    if out.exists():
+        return out
+    print(f"(making {out.name}: {path.name} through pyulog's ULog.write_ulog ...)", flush=True)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}")
+    ULog(str(path)).write_ulog(str(tmp))
+    os.replace(tmp, out)
+    return out
+
+
 def _best(fn: Callable[[], Any], times: list[float]) -> None:
     t = time.perf_counter()
     fn()
@@ -82,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.ulog_speed", description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="runs of each side; the best counts (default 3)")
     ap.add_argument("--maneuvers", type=int, default=28, help="flight length (default 28: about 20 MB)")
+    ap.add_argument("--writer", choices=("pyulog", "indicial"), default="pyulog",
+                    help="whose writer wrote the timed file (default pyulog: rewritten by ULog.write_ulog)")
     ap.add_argument("--no-process", action="store_true", help="skip the timings as separate processes")
     ap.add_argument("--no-profile", action="store_true", help="skip the cProfile of inspect")
     args = ap.parse_args(argv)
@@ -95,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     from pyulog import ULog
 
     path = make_log(args.maneuvers)
+    path = pyulog_written(path) if args.writer == "pyulog" else path
     mb = path.stat().st_size / 1e6
     aircraft = Aircraft.preset("paper-table3")
     load_before = _uptime()
@@ -122,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     load_after = _uptime()
 
     base = min(times["pyulog parse (baseline)"])
-    print(f"ulog_speed: {path.name} ({mb:.1f} MB), topics {len(WANTED)} (ingest.px4.WANTED); "
+    print(f"ulog_speed: {path.name} ({mb:.1f} MB, written by {args.writer}), topics {len(WANTED)} (ingest.px4.WANTED); "
           f"best of {args.repeat}; Python {sys.version.split()[0]}, {os.cpu_count()} cores")
     print(f"  load before: {load_before}")
     print(f"  {'side':40s} {'best s':>8s} {'MB/s':>8s} {'pyulog/side':>12s}   all runs [s]")
