@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from types import MappingProxyType
 from typing import Final, Literal
 
@@ -62,9 +63,10 @@ class Topic:
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
 
-    @property
+    @cached_property
     def rate_hz(self) -> float:
-        """Sample rate [Hz]; 0 for fewer than two samples (``sample_rate_hz``)."""
+        """Sample rate [Hz]; 0 for fewer than two samples (``sample_rate_hz``). Computed once: the
+        arrays are read-only, and a command asks a topic or channel for it several times."""
         return sample_rate_hz(self.time_s)
 
 
@@ -193,7 +195,7 @@ class Channel:
         object.__setattr__(self, "time_s", t)
         object.__setattr__(self, "values", v)
 
-    @property
+    @cached_property
     def rate_hz(self) -> float:
-        """Median sample rate [Hz]."""
-        return Topic(time_s=self.time_s, columns={}).rate_hz
+        """Sample rate [Hz], as ``Topic.rate_hz`` (computed once)."""
+        return sample_rate_hz(self.time_s)
