@@ -57,3 +57,14 @@ def test_inspect_and_identify_a_json_mcap_far_from_zero(start_ns: int, tmp_path:
         for model, fit in b["models"].items():
             for name, p in fit["params"].items():
                 assert abs(a["models"][model]["params"][name]["value"] - p["value"]) <= 0.1 * p["std"] + 1e-9, name
+
+
+def test_hand_windows_on_either_clock_of_a_far_log(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--window in seconds from the first sample and on the log's own (epoch) clock: both reach the grid."""
+    start_ns = 1_700_000_000_000_000_000
+    path, tm = _log(tmp_path, start_ns)
+    first_s = start_ns / 1e9 + 0.004  # the first message (/imu, phase 4 ms)
+    for window in (["--window", "78:86"], ["--window", f"{first_s + 78:.3f}:{first_s + 86:.3f}", "--clock", "log"]):
+        assert main(["identify", str(path), "--topic-map", str(tm), "--json", *window]) == 0
+        (m,) = json.loads(capsys.readouterr().out)["maneuvers"]
+        assert m["by_hand"] and 70.0 < m["t_start_s"] < 80.0, m["t_start_s"]
