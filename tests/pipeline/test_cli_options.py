@@ -187,8 +187,11 @@ def test_simulate_mcap_encoding(tmp_path, capsys):
 def test_progress_on_stderr_once_work_takes_a_while(tmp_path, capsys, monkeypatch):
     from indicial.pipeline.cli import progress
 
+    # work quicker than AFTER_S prints no progress (a long AFTER_S here: the test must not depend on
+    # how loaded the machine is)
+    monkeypatch.setattr(progress, "AFTER_S", 600.0)
     assert main(["identify", str(LOG), "--model", "steady"]) == 0
-    assert "indicial: 1/1" not in capsys.readouterr().err  # quick: no progress
+    assert "indicial: 1/1" not in capsys.readouterr().err
     monkeypatch.setattr(progress, "AFTER_S", 0.0)
     assert main(["identify", str(LOG), "--model", "steady"]) == 0
     assert "indicial: 1/1 cruise_b.tlog: ok" in capsys.readouterr().err
