@@ -346,7 +346,7 @@ def adequacy(v: npt.ArrayLike, U: npt.ArrayLike, omega: npt.ArrayLike, seg: npt.
                  & ((1.0 + exceed) / (1.0 + ADEQUACY_DRAWS) < level))
         if not open_.any():
             break
-        ref = reference(ADEQUACY_BATCH, np.flatnonzero(open_.any(axis=1)))
+        ref = reference(ADEQUACY_BATCH, [int(j) for j in np.flatnonzero(open_.any(axis=1))])
         drawn += ADEQUACY_BATCH
         for j, b in zip(*np.nonzero(open_)):
             exceed[j, b] += np.sum(np.sum(ref[:, j, sels[b]], axis=1) >= X[j, b])
