@@ -54,7 +54,7 @@ def one_batch(paths: Sequence[Path], ac: Any, **kw: Any) -> tuple[float, int, in
 
     with tempfile.TemporaryDirectory(prefix="indicial-bench-") as out:
         t0 = time.perf_counter()
-        res = run_batch(list(paths), ac, Path(out), progress=False, **kw)
+        res = run_batch(list(paths), ac, Path(out), **kw)
         wall = time.perf_counter() - t0
     if any(o.skipped for o in res.outcomes):
         raise RuntimeError("run_batch skipped logs in a fresh folder")

@@ -140,14 +140,6 @@ class Derived:
         out["notes"] = [*self.notes, *self.alerts]
         return out
 
-    def columns(self) -> dict[str, Any]:
-        """Flat columns for a results table: ``<name>_value``, ``_std``, ``_std_corrected``, and the notes."""
-        out: dict[str, Any] = {}
-        for k in QUANTITIES:
-            out[f"{k}_value"], out[f"{k}_std"], out[f"{k}_std_corrected"] = (
-                self.values[k], self.std[k], self.std_corrected[k])
-        out["derived_notes"] = "; ".join([*self.notes, *self.alerts])
-        return out
 
 
 def _json(x: float) -> float | None:

@@ -2,37 +2,31 @@
 
 Locally each task runs on one of ``jobs`` long-lived worker processes, with a time limit; a
 crash or hang in one log kills only its worker, is recorded, and a fresh worker goes on.
-Finished work is kept as one Parquet part per log, keyed by the log's content hash and the
-settings' hash and written atomically, so a rerun skips what is done and an interrupted run
-loses at most the logs in flight. A log that fails
-``QUARANTINE_AFTER`` times is quarantined and skipped.
+Finished work is kept in the results store (``store``: one part per log, written atomically),
+so a rerun skips what is done and an interrupted run loses at most the logs in flight.
+Progress reaches the caller through a callback (``OnProgress``); the CLI draws it.
 """
 
 from __future__ import annotations
 
-import io
-import json
 import multiprocessing as mp
 import os
-import shutil
 import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from multiprocessing.connection import wait as mp_wait
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from indicial.model import Aircraft
 
 from .extract import file_sha256
 from .identify import identify_log
-from .results import FitTrace, Rejected
 from .settings import Settings, SettingsLogError
+from .store import BatchResult, PartBytes, Store, TaskOutcome, part_bytes, sweep_stale_temps
 
-QUARANTINE_AFTER = 3
 DEFAULT_TIMEOUT_S = 600.0
 #: A local worker is replaced by a fresh fork after this many logs, to bound what a library leaks.
 RECYCLE_AFTER = 200
@@ -41,45 +35,6 @@ LOG_SUFFIXES = (".bin", ".tlog", ".ulg", ".mcap", ".log")
 
 class SchedulerError(RuntimeError):
     """``--scheduler`` cannot be used: Dask is not installed, or no scheduler answers at the address."""
-
-
-@dataclass(frozen=True, kw_only=True)
-class TaskOutcome:
-    """What one log gave: rows for the results table, or the reason it failed."""
-
-    path: str
-    sha256: str
-    ok: bool
-    reason: str = ""
-    rows: tuple[dict[str, Any], ...] = field(default=(), repr=False)
-    maneuvers: tuple[dict[str, Any], ...] = field(default=(), repr=False)  # the JSON records of the CLI contract
-    rejected: tuple[Rejected, ...] = field(default=(), repr=False)
-    warnings: tuple[str, ...] = field(default=(), repr=False)
-    # Empty when skipped: they stay in the part until a report asks for one.
-    traces: tuple[FitTrace, ...] = field(default=(), repr=False)
-    skipped: bool = False  # done in an earlier run
-    partial: bool = False  # the log was truncated or damaged: read up to the damage
-    usage_error: bool = False  # a setting this log cannot honour (SettingsLogError): the run's usage is wrong
-
-
-@dataclass(frozen=True, kw_only=True)
-class BatchResult:
-    outcomes: tuple[TaskOutcome, ...]
-    settings_sha: str
-    parts_dir: Path
-    elapsed_s: float = 0.0
-    extra: dict[str, Any] = field(default_factory=dict)
-    #: (path, path of the first log with the same content): identified once, under the first path.
-    duplicates: tuple[tuple[str, str], ...] = ()
-
-    def __repr__(self) -> str:
-        skipped = sum(o.skipped for o in self.outcomes)
-        return (f"BatchResult({len(self.outcomes)} logs, {len(self.failed)} failed, {skipped} done earlier, "
-                f"settings {self.settings_sha}, {self.elapsed_s:.1f} s)")
-
-    @property
-    def failed(self) -> list[TaskOutcome]:
-        return [o for o in self.outcomes if not o.ok]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -158,86 +113,6 @@ def skipped_lines(groups: Sequence[dict[str, Any]], most: int = 10) -> list[str]
     return lines
 
 
-def _writer_gone(pid_text: str) -> bool:
-    """True when the process that named a temporary file after its id no longer runs."""
-    if not pid_text.isdigit():
-        return False
-    try:
-        os.kill(int(pid_text), 0)
-    except ProcessLookupError:
-        return True
-    except OSError:  # alive, another user's
-        return False
-    return False
-
-
-def sweep_stale_temps(out_dir: Path) -> None:
-    """Remove what a killed run left half-written: ``.NAME.PID.tmp`` files under ``out_dir`` and
-    its ``parts/``, and ``.staging-PID`` folders, whose PID is gone (a live run's are kept)."""
-    for folder in (out_dir, out_dir / "parts"):
-        for tmp in folder.glob(".*.tmp"):
-            if _writer_gone(tmp.name.rsplit(".", 2)[-2]):
-                tmp.unlink(missing_ok=True)
-    for stage in out_dir.glob(".staging-*"):
-        if stage.is_dir() and _writer_gone(stage.name.removeprefix(".staging-")):
-            shutil.rmtree(stage, ignore_errors=True)
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write via a temporary file in the same folder and rename: never a half-written file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with tmp.open("wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        if exc.filename is None:  # say which file, e.g. for a full disk
-            exc.filename = str(path)
-        raise
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode("utf-8"))
-
-
-def atomic_write_set(folder: Path, files: dict[str, bytes | None]) -> None:
-    """Swap a set of outputs into ``folder`` together: the previous set or the new one, never a mix.
-
-    Each file is written and synced under a staging folder first; the renames that swap them
-    in (and the removal of a member the new set lacks, ``None``) then run with SIGINT and
-    SIGTERM blocked, so Ctrl-C at any moment leaves one set whole. Only a power cut between
-    two renames could mix them.
-    """
-    import signal
-
-    stage = folder / f".staging-{os.getpid()}"
-    stage.mkdir(parents=True, exist_ok=True)
-    try:
-        for name, data in files.items():
-            if data is not None:
-                atomic_write_bytes(stage / name, data)
-        blocked = {signal.SIGINT, signal.SIGTERM}
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
-        try:
-            for name, data in files.items():
-                if data is None:
-                    (folder / name).unlink(missing_ok=True)
-                else:
-                    os.replace(stage / name, folder / name)
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a Ctrl-C held back is raised here
-    finally:
-        for leftover in stage.glob("*"):
-            leftover.unlink()
-        stage.rmdir()
-
-
 def _run_task(path: str, sha: str, aircraft: Aircraft, settings: Settings, digest: str) -> TaskOutcome:
     """Identify one log; every failure becomes a one-line reason."""
     from indicial.ingest.errors import IngestError
@@ -276,7 +151,7 @@ def _worker(conn: Any, parent: int, inherited: Sequence[Any]) -> None:
                 return
             outcome = _run_task(*args)
             try:
-                encoded = _part_bytes(outcome)
+                encoded = part_bytes(outcome)
             except Exception:  # noqa: BLE001 - the parent encodes it again and says what is wrong
                 encoded = None
             conn.send((outcome, encoded))
@@ -288,33 +163,10 @@ def _worker(conn: Any, parent: int, inherited: Sequence[Any]) -> None:
         conn.close()
 
 
-class Progress:
-    """A progress line on stderr: redrawn on a terminal, one line per log otherwise."""
-
-    def __init__(self, total: int, *, enabled: bool = True, quiet_s: float = 0.0) -> None:
-        self.total, self.done, self.failed, self.t0 = total, 0, 0, time.monotonic()
-        self.enabled = enabled
-        self.quiet_s = quiet_s  # say nothing until the work has taken this long [s]
-        self.tty = sys.stderr.isatty()
-
-    def update(self, outcome: TaskOutcome) -> None:
-        self.done += 1
-        self.failed += not outcome.ok
-        el = time.monotonic() - self.t0
-        if not self.enabled or el < self.quiet_s or outcome.usage_error:  # the command says a usage error once
-            return
-        eta = el / self.done * (self.total - self.done)
-        state = "done earlier" if outcome.skipped else ("ok" if outcome.ok else f"FAILED: {outcome.reason}")
-        if self.tty:
-            bar = "#" * int(30 * self.done / max(self.total, 1))
-            logs = f"log{'s' * (self.total != 1)}"
-            sys.stderr.write(f"\r[{bar:<30}] {self.done}/{self.total} {logs}, {self.failed} failed, "
-                             f"{el:.0f}s elapsed, ~{eta:.0f}s left ")
-            if self.done == self.total:
-                sys.stderr.write("\n")
-        else:
-            sys.stderr.write(f"indicial: {self.done}/{self.total} {Path(outcome.path).name}: {state}\n")
-        sys.stderr.flush()
+OnDone = Callable[[TaskOutcome, PartBytes], None]
+#: Told of each log as it finishes (done earlier, failed or identified), with the number of logs the run
+#: counts so far (distinct contents: a duplicate found lowers it).
+OnProgress = Callable[[TaskOutcome, int], None]
 
 
 @dataclass(slots=True)
@@ -326,21 +178,6 @@ class _Slot:
     served: int = 0
     task: tuple | None = None
     t0: float = 0.0
-
-
-#: A finished log's Parquet part and fit traces, encoded (``None``: the parent encodes them).
-PartBytes = tuple[bytes, bytes] | None
-OnDone = Callable[[TaskOutcome, PartBytes], None]
-
-
-def _part_bytes(o: TaskOutcome) -> PartBytes:
-    """Encode a finished log's part where it was identified, so that with several workers the
-    parent, which writes every part, does not do the encoding of all of them in turn."""
-    if not o.ok:
-        return None
-    import pandas as pd
-
-    return _parquet_bytes(pd.DataFrame(list(o.rows))), _npz_bytes(o.traces)
 
 
 def _local(tasks: Sequence[tuple], jobs: int, timeout_s: float, on_done: OnDone) -> None:
@@ -456,77 +293,51 @@ def _dask(tasks: Sequence[tuple], address: str, on_done: OnDone) -> None:
 
 def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, settings: Settings | None = None,
               jobs: int = 1, scheduler: str | None = None, timeout_s: float = DEFAULT_TIMEOUT_S,
-              progress: bool = True) -> BatchResult:
-    """Identify every log, keeping one part per finished log under ``out_dir/parts``.
+              progress: OnProgress | None = None) -> BatchResult:
+    """Identify every log, keeping one part per finished log under ``out_dir/parts`` (``store.Store``).
 
     A part is keyed by the log's content hash and the digest of the whole settings tree
-    with the aircraft and tool version: any change of an option recomputes.
+    with the aircraft and tool version: any change of an option recomputes. ``progress`` is
+    called once per log as it finishes (``OnProgress``).
     """
-    import pandas as pd
-
     settings = settings or Settings()
     digest = settings.digest(aircraft)
     parts = out_dir / "parts"
     parts.mkdir(parents=True, exist_ok=True)
+    store = Store(parts, digest)
     sweep_stale_temps(out_dir)  # a run SIGKILLed mid-write leaves its temporary files behind
     t0 = time.monotonic()
     outcomes: list[TaskOutcome] = []
     todo: list[tuple] = []
-    bar = Progress(len(paths), enabled=progress)
+    total = len(paths)
+
+    def done(o: TaskOutcome) -> None:
+        outcomes.append(o)
+        if progress is not None:
+            progress(o, total)
+
     first_with: dict[str, str] = {}  # content hash -> first path with it
     duplicates: list[tuple[str, str]] = []
     for p in paths:
         try:
             sha = file_sha256(p)
         except OSError as exc:
-            o = TaskOutcome(path=str(p), sha256="", ok=False, reason=f"cannot be read ({exc.strerror or exc})")
-            outcomes.append(o)
-            bar.update(o)
+            done(TaskOutcome(path=str(p), sha256="", ok=False, reason=f"cannot be read ({exc.strerror or exc})"))
             continue
         if sha in first_with:  # the same log under another name: counted once, under its first path
             duplicates.append((str(p), first_with[sha]))
-            bar.total -= 1
+            total -= 1
             continue
         first_with[sha] = str(p)
-        key = f"{sha[:20]}-{digest}"
-        done = parts / f"{key}.json"
-        fail = parts / f"{key}.failed.json"
-        if done.exists():
-            rec = json.loads(done.read_text())
-            o = TaskOutcome(path=str(p), sha256=sha, ok=True, maneuvers=tuple(rec["maneuvers"]),
-                            rejected=tuple(map(Rejected.from_dict, rec.get("rejected", ()))),
-                            warnings=tuple(rec.get("warnings", ())), skipped=True,
-                            partial=bool(rec.get("partial", False)))
-            outcomes.append(o)
-            bar.update(o)
-            continue
-        if fail.exists() and json.loads(fail.read_text()).get("attempts", 0) >= QUARANTINE_AFTER:
-            reason = json.loads(fail.read_text())["reason"]
-            o = TaskOutcome(path=str(p), sha256=sha, ok=False,
-                            reason=f"quarantined after {QUARANTINE_AFTER} failures: {reason}")
-            outcomes.append(o)
-            bar.update(o)
+        earlier = store.earlier(str(p), sha)
+        if earlier is not None:
+            done(earlier)
             continue
         todo.append((str(p), sha, aircraft, settings, digest))
 
     def on_done(o: TaskOutcome, encoded: PartBytes) -> None:
-        key = f"{o.sha256[:20]}-{digest}"
-        if o.ok:
-            # The Parquet part and the fit traces first, then the JSON record that marks the log as done.
-            table, traces = encoded or (_parquet_bytes(pd.DataFrame(list(o.rows))), _npz_bytes(o.traces))
-            atomic_write_bytes(parts / f"{key}.parquet", table)
-            atomic_write_bytes(parts / f"{key}.traces.npz", traces)
-            atomic_write_text(parts / f"{key}.json", json.dumps(
-                {"log": o.path, "sha256": o.sha256, "maneuvers": list(o.maneuvers),
-                 "rejected": [r.to_dict() for r in o.rejected], "warnings": list(o.warnings),
-                 "partial": o.partial}, default=float))
-            (parts / f"{key}.failed.json").unlink(missing_ok=True)
-        elif o.sha256 and not o.usage_error:  # a usage error is the command's, not the log's: no quarantine
-            fail = parts / f"{key}.failed.json"
-            attempts = json.loads(fail.read_text()).get("attempts", 0) + 1 if fail.exists() else 1
-            atomic_write_text(fail, json.dumps({"log": o.path, "reason": o.reason, "attempts": attempts}))
-        outcomes.append(o)
-        bar.update(o)
+        store.record(o, encoded)
+        done(o)
 
     if scheduler:
         _dask(todo, scheduler, on_done)
@@ -536,44 +347,3 @@ def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, setti
     outcomes.sort(key=lambda o: order.get(o.path, 0))
     return BatchResult(outcomes=tuple(outcomes), settings_sha=digest, parts_dir=parts, elapsed_s=time.monotonic() - t0,
                        duplicates=tuple(duplicates))
-
-
-def _parquet_bytes(df: Any) -> bytes:
-    buf = io.BytesIO()
-    df.to_parquet(buf, index=False)
-    return buf.getvalue()
-
-
-def _npz_bytes(traces: Sequence[FitTrace]) -> bytes:
-    buf = io.BytesIO()
-    arrays: dict[str, Any] = {k: v for t in traces for k, v in t.arrays().items()}
-    np.savez(buf, **arrays)
-    return buf.getvalue()
-
-
-def part_path(result: BatchResult, outcome: TaskOutcome, suffix: str) -> Path:
-    """A finished log's part file: ``.parquet`` (its rows), ``.json`` (its records), ``.traces.npz``."""
-    return result.parts_dir / f"{outcome.sha256[:20]}-{result.settings_sha}{suffix}"
-
-
-def load_trace(result: BatchResult, outcome: TaskOutcome, index: int) -> FitTrace:
-    """One maneuver's fit trace, from the outcome or, for a log done in an earlier run, from its part."""
-    for t in outcome.traces:
-        if t.index == index:
-            return t
-    with np.load(part_path(result, outcome, ".traces.npz")) as arrays:
-        return FitTrace.from_arrays({k: arrays[k] for k in arrays.files}, index)
-
-
-def collect_rows(result: BatchResult) -> Any:
-    """The results table of every successful log of the batch (from their parts)."""
-    import pandas as pd
-
-    frames = []
-    for o in result.outcomes:
-        if o.ok:
-            df = pd.read_parquet(part_path(result, o, ".parquet"))
-            if len(df):
-                df["log"] = Path(o.path).name
-                frames.append(df)
-    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()

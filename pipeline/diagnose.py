@@ -20,11 +20,12 @@ from indicial.model.diagnose import Diagnosis, diagnose, model_response
 from indicial.model.effects import CANDIDATES
 
 from . import plots, plots_detect, report_html
-from .batch import atomic_write_set, find_logs
+from .batch import find_logs
 from .extract import extract_log
 from .json_strict import dumps
 from .outputs import hold
 from .settings import Settings
+from .store import atomic_write_set
 from .transform import TransformedRecord, transform_record
 
 

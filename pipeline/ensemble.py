@@ -1,6 +1,6 @@
 """`indicial ensemble`: batch identification, ensemble statistics, report.
 
-Writes, as one set swapped in together (``batch.atomic_write_set``):
+Writes, as one set swapped in together (``store.atomic_write_set``):
 ``DIR/results.parquet`` (one row per maneuver and model, with the log's content hash, the
 tool version and the settings hash), ``DIR/summary.json`` and ``DIR/report.html``
 (self-contained, figures embedded).
@@ -19,22 +19,14 @@ from typing import Any
 
 from indicial.model import Aircraft, FlightCondition, ResponseBasis, evaluate, full_parameters
 
-from . import plots, report_html, report_logs
-from .batch import (
-    BatchResult,
-    Skipped,
-    atomic_write_set,
-    collect_rows,
-    find_logs,
-    load_trace,
-    run_batch,
-    skipped_by_folder,
-)
+from . import plots, report_html, report_logs, schema
+from .batch import OnProgress, Skipped, find_logs, run_batch, skipped_by_folder
 from .ensemble_stats import flagged_fits, flagged_mask, summarise
 from .json_strict import dumps
 from .outputs import hold
 from .results import Rejected
 from .settings import TOOL_VERSION, Settings, SettingsLogError
+from .store import BatchResult, atomic_write_set, collect_rows, load_trace
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -121,7 +113,7 @@ def manifest_truth(paths: Sequence[Path], params: Sequence[str]) -> dict[str, fl
 
 def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path, *, jobs: int = 1,
                  scheduler: str | None = None, settings: Settings | None = None,
-                 progress: bool = True, skipped: Sequence[Mapping[str, Any]] = ()) -> EnsembleResult:
+                 progress: OnProgress | None = None, skipped: Sequence[Mapping[str, Any]] = ()) -> EnsembleResult:
     """Identify every log found, then write results.parquet, summary.json and report.html.
 
     ``out_dir`` is checked for writing before any work and held for this run (``outputs.hold``):
@@ -134,7 +126,7 @@ def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path
 
 
 def _run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path, *, jobs: int,
-                  scheduler: str | None, settings: Settings | None, progress: bool,
+                  scheduler: str | None, settings: Settings | None, progress: OnProgress | None,
                   skipped: Sequence[Mapping[str, Any]]) -> EnsembleResult:
     settings = settings or Settings()
     found: list[Skipped] = []
@@ -166,14 +158,14 @@ def _run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Pat
     typ = typical_row(df, settings)
     result = EnsembleResult(
         n_logs=len(paths) - len(batch.duplicates),  # distinct contents
-        n_maneuvers=int(df[df["model"] == first_model].shape[0]) if len(df) else 0,
+        n_maneuvers=int(df[df[schema.MODEL] == first_model].shape[0]) if len(df) else 0,
         failed=tuple(Failure(log=o.path, reason=o.reason) for o in batch.failed),
         parameters=stats["parameters"], verdicts=stats["verdicts"],
         aircraft=aircraft.name, estimated_constants=tuple(aircraft.estimated),
         tool_version=TOOL_VERSION, settings_sha=batch.settings_sha, alpha_level=ens.alpha,
         rejected_maneuvers=tuple((o.path, r) for o in batch.outcomes for r in o.rejected), batch=batch,
         duplicates=batch.duplicates, partial_logs=tuple(o.path for o in batch.outcomes if o.ok and o.partial),
-        typical_maneuver=None if typ is None else {"log": str(typ["log"]), "index": int(typ["index"])},
+        typical_maneuver=None if typ is None else {"log": str(typ[schema.LOG]), "index": int(typ[schema.INDEX])},
         flagged=flagged, skipped=tuple(skipped))
     summary = result.to_dict()
     truth = manifest_truth(paths, params)
@@ -189,12 +181,12 @@ def typical_row(df: Any, settings: Settings) -> Any:
     """The results row of the median-cost maneuver (last model) among whole logs; None if there is none."""
     if not len(df):
         return None
-    uns = df[df["model"] == settings.estimator.models[-1]]
-    if "partial" in uns:  # a truncated or damaged log is never the typical one
-        uns = uns[~uns["partial"].astype(bool)]
+    uns = df[df[schema.MODEL] == settings.estimator.models[-1]]
+    if schema.PARTIAL in uns:  # a truncated or damaged log is never the typical one
+        uns = uns[~uns[schema.PARTIAL].astype(bool)]
     if len(uns):  # nor a flagged fit
         uns = uns[~flagged_mask(uns)]
-    uns = uns.sort_values("cost")
+    uns = uns.sort_values(schema.COST)
     return uns.iloc[len(uns) // 2] if len(uns) else None
 
 
@@ -208,19 +200,21 @@ def typical_maneuver_figures(df: Any, batch: BatchResult, aircraft: Aircraft,
     row = typical_row(df, settings)
     if row is None:
         return []
-    outcome = next(o for o in batch.outcomes if o.ok and Path(o.path).name == row["log"])
-    m = load_trace(batch, outcome, int(row["index"]))
-    rows = df[(df["log"] == row["log"]) & (df["index"] == row["index"])]
-    ac = aircraft.with_flight(FlightCondition(airspeed=float(row["airspeed_mps"]), rho=float(row["rho_kgm3"])))
+    outcome = next(o for o in batch.outcomes if o.ok and Path(o.path).name == row[schema.LOG])
+    m = load_trace(batch, outcome, int(row[schema.INDEX]))
+    rows = df[(df[schema.LOG] == row[schema.LOG]) & (df[schema.INDEX] == row[schema.INDEX])]
+    ac = aircraft.with_flight(FlightCondition(airspeed=float(row[schema.AIRSPEED_MPS]),
+                                              rho=float(row[schema.RHO_KGM3])))
     basis = ResponseBasis(omega=m.omega, aircraft=ac)
     fixed = dict(settings.estimator.fixed)  # the values --fix held, as the fit used them
     est = settings.estimator
     estimated = (*est.fitted, *est.lift_terms)  # the lift terms where the fit had nz (their columns)
-    params = {r["model"]: {**fixed, **{k: float(r[f"{k}_value"]) for k in estimated
-                                       if f"{k}_value" in r and math.isfinite(float(r[f"{k}_value"]))}}
+    params = {r[schema.MODEL]: {**fixed, **{k: float(r[schema.value_col(k)]) for k in estimated
+                                       if schema.value_col(k) in r and math.isfinite(float(r[schema.value_col(k)]))}}
               for _, r in rows.iterrows()}
     fitted = {k: evaluate(basis, full_parameters(ac, k, params[k])).H for k in m.residuals}  # type: ignore[arg-type]
-    title = f"{row['log']} maneuver {m.index} ({row['input']}, {row['t_start_s']:.1f}-{row['t_end_s']:.1f} s)"
+    title = (f"{row[schema.LOG]} maneuver {m.index} ({row[schema.INPUT]}, "
+             f"{row[schema.T_START_S]:.1f}-{row[schema.T_END_S]:.1f} s)")
     figs = [("frf", plots.frf_overlay(m.omega, m.Y / m.de, fitted, "Typical maneuver: " + title)),
             ("residuals", plots.residual_spectra(m.omega, dict(m.residuals), "Residual spectra, " + title,
                                                  dict(m.noise_psd)))]

@@ -37,6 +37,8 @@ import pandas as pd
 from indicial.ingest.signals.maneuvers import split_reasons
 from scipy import stats
 
+from . import schema
+
 ALPHA: Final = 0.01
 SPEED_BIN: Final = 3.0  # [m/s] flight-condition groups
 
@@ -90,19 +92,19 @@ def welch_anova(values: np.ndarray, stds: np.ndarray, labels: np.ndarray) -> tup
 def parameter_stats(df: pd.DataFrame, param: str, *, ratio_level: float = 0.95,
                     speed_bin_mps: float = SPEED_BIN) -> dict[str, Any]:
     """All figures for one parameter and one model's rows (airspeed groups ``speed_bin_mps`` wide [m/s])."""
-    v = df[f"{param}_value"].to_numpy(float)
-    s = df[f"{param}_std"].to_numpy(float)
-    sc = df[f"{param}_std_corrected"].to_numpy(float)
+    v = df[schema.value_col(param)].to_numpy(float)
+    s = df[schema.std_col(param)].to_numpy(float)
+    sc = df[schema.std_corrected_col(param)].to_numpy(float)
     n = v.size
     sd = float(np.std(v, ddof=1)) if n > 1 else float("nan")
     rep, rep_c = float(np.sqrt(np.mean(s**2))), float(np.sqrt(np.mean(sc**2)))
     ratio, ratio_c = sd / rep, sd / rep_c
-    groups = np.round(df["airspeed_mps"].to_numpy(float) / speed_bin_mps).astype(int)
+    groups = np.round(df[schema.AIRSPEED_MPS].to_numpy(float) / speed_bin_mps).astype(int)
     Q, dof, p_hom = homogeneity(v, sc, groups)
-    F, p_in = welch_anova(v, sc, df["input"].to_numpy(str))
+    F, p_in = welch_anova(v, sc, df[schema.INPUT].to_numpy(str))
     by_input = {k: {"n": int(g.size), "mean": float(g.mean()),
                     "std": float(g.std(ddof=1)) if g.size > 1 else float("nan")}
-                for k, g in df.groupby("input")[f"{param}_value"]}
+                for k, g in df.groupby(schema.INPUT)[schema.value_col(param)]}
     by_condition = {f"{cast(int, b) * speed_bin_mps:.0f} m/s": {
                         "n": int(g.size), "mean": float(g.mean()),
                         "std": float(g.std(ddof=1)) if g.size > 1 else float("nan")}
@@ -142,10 +144,10 @@ def _untested(n: int, stds: np.ndarray, by_condition: Mapping[Any, Any], by_inpu
 
 def flagged_mask(df: pd.DataFrame) -> pd.Series:
     """Which rows are flagged fits; rows from before the ``flagged`` column: not converged or on a bound."""
-    if "flagged" in df:
-        return df["flagged"].astype(bool)
-    bound = df["on_bound"].fillna("").astype(str) != "" if "on_bound" in df else False
-    return ~df["converged"].astype(bool) | bound
+    if schema.FLAGGED in df:
+        return df[schema.FLAGGED].astype(bool)
+    bound = df[schema.ON_BOUND].fillna("").astype(str) != "" if schema.ON_BOUND in df else False
+    return ~df[schema.CONVERGED].astype(bool) | bound
 
 
 def flagged_fits(df: pd.DataFrame, *, keep: bool, min_fit_percent: float, max_cifer_cost: float = 100.0,
@@ -161,21 +163,22 @@ def flagged_fits(df: pd.DataFrame, *, keep: bool, min_fit_percent: float, max_ci
     reasons: dict[str, int] = {}
     fits = []
     for _, r in bad.iterrows():
-        flags = split_reasons(str(r.get("flags", "") or "")) or ["not converged or on a bound"]
+        flags = split_reasons(str(r.get(schema.FLAGS, "") or "")) or ["not converged or on a bound"]
         for f in flags:
             kind = f.split(":")[0]  # "on a bound", "not converged", "fit below 50%"
             reasons[kind] = reasons.get(kind, 0) + 1
-        fits.append({"log": str(r["log"]), "index": int(r["index"]), "model": str(r["model"]), "flags": flags})
-    by_model = {str(m): int(n) for m, n in bad.groupby("model").size().items()} if len(bad) else {}
+        fits.append({"log": str(r[schema.LOG]), "index": int(r[schema.INDEX]), "model": str(r[schema.MODEL]),
+                     "flags": flags})
+    by_model = {str(m): int(n) for m, n in bad.groupby(schema.MODEL).size().items()} if len(bad) else {}
     inadequate: dict[str, int] = {}
-    if len(df) and "model_inadequate" in df:
+    if len(df) and schema.MODEL_INADEQUATE in df:
         kept = df[~mask]  # of the fits the statistics use
-        inadequate = {str(m): int(g["model_inadequate"].astype(bool).sum()) for m, g in kept.groupby("model")}
+        inadequate = {str(m): int(g[schema.MODEL_INADEQUATE].astype(bool).sum()) for m, g in kept.groupby(schema.MODEL)}
     return {"excluded": not keep, "min_fit_percent": min_fit_percent, "max_cifer_cost": max_cifer_cost,
             "whiteness_alpha": whiteness_alpha, "adequacy_alpha": adequacy_alpha, "n": len(fits),
             "by_model": by_model, "by_reason": reasons, "fits": fits,
             "inadequate": {m: n for m, n in inadequate.items() if n},
-            "used": {str(m): int(n) for m, n in df[~mask].groupby("model").size().items()} if len(df) else {}}
+            "used": {str(m): int(n) for m, n in df[~mask].groupby(schema.MODEL).size().items()} if len(df) else {}}
 
 
 def summarise(df: pd.DataFrame, params: Sequence[str], *, alpha: float = ALPHA, ratio_level: float = 0.95,
@@ -186,9 +189,9 @@ def summarise(df: pd.DataFrame, params: Sequence[str], *, alpha: float = ALPHA, 
     used = df if keep_flagged else df[~flagged_mask(df)]
     for p in params:
         out[p] = {m: parameter_stats(g, p, ratio_level=ratio_level, speed_bin_mps=speed_bin_mps)
-                  for m, g in used.groupby("model") if len(g) >= 2}
-    n_used = used.groupby("model").size()
-    too_few = {str(m): (int(n_used.get(m, 0)), int(n)) for m, n in df.groupby("model").size().items()
+                  for m, g in used.groupby(schema.MODEL) if len(g) >= 2}
+    n_used = used.groupby(schema.MODEL).size()
+    too_few = {str(m): (int(n_used.get(m, 0)), int(n)) for m, n in df.groupby(schema.MODEL).size().items()
                if n_used.get(m, 0) < 2}
     return {"parameters": out, "verdicts": verdicts(out, alpha=alpha, too_few=too_few)}
 

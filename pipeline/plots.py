@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 from indicial.model.response import PARAMETERS
 
+from . import schema
+
 MODEL_COLORS = {"steady": "tab:red", "unsteady": "tab:blue"}
 MODEL_LABELS = {"steady": "quasi-steady", "unsteady": "unsteady (indicial)"}
 
@@ -64,44 +66,44 @@ def estimates_by_input(df: Any, params: Sequence[str], truth: Mapping[str, float
     plt = _plt()
     fig, axes = plt.subplots(len(params), 1, figsize=(11, 2.6 * len(params)), sharex=True)
     axes = np.atleast_1d(axes)
-    order = df[df["model"] == df["model"].iloc[0]].sort_values(["input", "log", "index"])
-    keys = list(zip(order["log"], order["index"]))
+    order = df[df[schema.MODEL] == df[schema.MODEL].iloc[0]].sort_values([schema.INPUT, schema.LOG, schema.INDEX])
+    keys = list(zip(order[schema.LOG], order[schema.INDEX]))
     xpos = {k: i for i, k in enumerate(keys)}
-    all_bad = df["flagged"].astype(bool).to_numpy() if "flagged" in df else np.zeros(len(df), bool)
+    all_bad = df[schema.FLAGGED].astype(bool).to_numpy() if schema.FLAGGED in df else np.zeros(len(df), bool)
     for ax, p in zip(axes, params):
         # The scale is set by the sound fits: a flagged fit far off (on a bound) would flatten them.
         good = df[~all_bad] if (~all_bad).any() else df
-        lo = float((good[f"{p}_value"] - good[f"{p}_std_corrected"]).min())
-        hi = float((good[f"{p}_value"] + good[f"{p}_std_corrected"]).max())
+        lo = float((good[schema.value_col(p)] - good[schema.std_corrected_col(p)]).min())
+        hi = float((good[schema.value_col(p)] + good[schema.std_corrected_col(p)]).max())
         if truth and p in truth:
             lo, hi = min(lo, truth[p]), max(hi, truth[p])
         pad = 0.15 * (hi - lo) if hi > lo else 0.1 * abs(hi) + 1e-9
         lo, hi = lo - pad, hi + pad
-        for j, (model, g) in enumerate(df.groupby("model")):
-            x = np.array([xpos.get(k, np.nan) for k in zip(g["log"], g["index"])]) + (j - 0.5) * 0.3
-            bad = g["flagged"].astype(bool).to_numpy() if "flagged" in g else np.zeros(len(g), bool)
+        for j, (model, g) in enumerate(df.groupby(schema.MODEL)):
+            x = np.array([xpos.get(k, np.nan) for k in zip(g[schema.LOG], g[schema.INDEX])]) + (j - 0.5) * 0.3
+            bad = g[schema.FLAGGED].astype(bool).to_numpy() if schema.FLAGGED in g else np.zeros(len(g), bool)
             color = MODEL_COLORS.get(model)
-            ax.errorbar(x[~bad], g[f"{p}_value"][~bad], yerr=g[f"{p}_std_corrected"][~bad], fmt="o", ms=3,
+            ax.errorbar(x[~bad], g[schema.value_col(p)][~bad], yerr=g[schema.std_corrected_col(p)][~bad], fmt="o", ms=3,
                         capsize=2, color=color, label=MODEL_LABELS.get(model, model))
             if bad.any():  # flagged fits: open markers, no error bar; off the scale: a triangle at the edge
-                v = g[f"{p}_value"].to_numpy()[bad]
+                v = g[schema.value_col(p)].to_numpy()[bad]
                 inside = (v >= lo) & (v <= hi)
                 ax.plot(x[bad][inside], v[inside], "o", ms=5, mfc="none", color=color,
                         label=f"{MODEL_LABELS.get(model, model)}, flagged")
                 inset = 0.03 * (hi - lo)  # just inside the frame, so that the whole triangle shows
                 for edge, marker, off in ((hi - inset, "^", v > hi), (lo + inset, "v", v < lo)):
                     ax.plot(x[bad][off], np.full(off.sum(), edge), marker, ms=6, mfc="none", color=color)
-            used = g[f"{p}_value"] if keep_flagged else g[f"{p}_value"][~bad]
+            used = g[schema.value_col(p)] if keep_flagged else g[schema.value_col(p)][~bad]
             ax.axhline(used.mean(), color=color, lw=0.8, ls=":")
         if truth and p in truth:
             ax.axhline(truth[p], color="k", lw=1.2, label="truth (manifest)")
         ax.set_ylim(lo, hi)
         ax.set_ylabel(f"{p} [{PARAMETERS[p][0]}]" if p in PARAMETERS else p)
         ax.grid(alpha=0.3)
-        bounds = order.groupby("input").size().cumsum().to_numpy()
+        bounds = order.groupby(schema.INPUT).size().cumsum().to_numpy()
         for b in bounds[:-1]:
             ax.axvline(b - 0.5, color="0.6", lw=0.8)
-    labels = order.groupby("input").size()
+    labels = order.groupby(schema.INPUT).size()
     starts = np.concatenate([[0], labels.cumsum().to_numpy()[:-1]])
     axes[-1].set_xticks(starts + labels.to_numpy() / 2 - 0.5, [f"{k} (n={n})" for k, n in labels.items()])
     axes[0].legend(loc="upper right", fontsize=8, ncol=3)

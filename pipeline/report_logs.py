@@ -1,7 +1,7 @@
 """The report's per-log table and per-maneuver figures, drawn from a batch's own results.
 
 Nothing here identifies a log again: the rows come from the results table and the figures
-from the fit traces stored with the batch's parts (``batch.load_trace``). A maneuver whose
+from the fit traces stored with the batch's parts (``store.load_trace``). A maneuver whose
 trace holds no time history (parts of an older run) gets no figure, and the report says so.
 """
 
@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from . import plots
-from .batch import BatchResult, load_trace
+from . import plots, schema
 from .results import filled_text, percent
 from .settings import Settings
+from .store import BatchResult, load_trace
 
 #: Per-maneuver figures drawn at most; beyond it the report names how many it left out.
 MAX_MANEUVER_FIGURES = 60
@@ -50,36 +50,36 @@ class LogRow:
 def log_rows(df: Any, batch: BatchResult, settings: Settings) -> list[LogRow]:
     """Every log of the batch, failed ones included, in the batch's order."""
     last = settings.estimator.models[-1]
-    rows = df[df["model"] == last] if len(df) else df
+    rows = df[df[schema.MODEL] == last] if len(df) else df
     dup_of = {Path(p).name: Path(first).name for p, first in batch.duplicates}
     out = []
     for o in batch.outcomes:
         name = Path(o.path).name
-        mine = rows[rows["log"] == name] if len(rows) else rows
+        mine = rows[rows[schema.LOG] == name] if len(rows) else rows
         notes = []
         if not o.ok:
             notes.append(f"failed: {o.reason}")
         if o.partial:
             notes.append("partial (read up to the damage)")
-        every = df[df["log"] == name] if len(df) and "flagged" in df else df.iloc[0:0]
-        flagged = every[every["flagged"].astype(bool)] if len(every) else every
+        every = df[df[schema.LOG] == name] if len(df) and schema.FLAGGED in df else df.iloc[0:0]
+        flagged = every[every[schema.FLAGGED].astype(bool)] if len(every) else every
         if len(flagged):  # every model's, not only the table's
-            by_model = ", ".join(f"{m} {n}" for m, n in flagged.groupby("model", sort=False).size().items())
+            by_model = ", ".join(f"{m} {n}" for m, n in flagged.groupby(schema.MODEL, sort=False).size().items())
             notes.append(f"{len(flagged)} flagged fit{'s' * (len(flagged) != 1)} ({by_model})")
-        if len(every) and "model_inadequate" in every:  # a caution, counted apart: kept in the statistics
-            bad = every[every["model_inadequate"].astype(bool) & ~every["flagged"].astype(bool)]
+        if len(every) and schema.MODEL_INADEQUATE in every:  # a caution, counted apart: kept in the statistics
+            bad = every[every[schema.MODEL_INADEQUATE].astype(bool) & ~every[schema.FLAGGED].astype(bool)]
             if len(bad):
-                by_model = ", ".join(f"{m} {n}" for m, n in bad.groupby("model", sort=False).size().items())
+                by_model = ", ".join(f"{m} {n}" for m, n in bad.groupby(schema.MODEL, sort=False).size().items())
                 notes.append(f"{len(bad)} model-inadequate fit{'s' * (len(bad) != 1)} ({by_model}; kept in the "
                              "statistics)")
         notes += [f"warning: {w}" for w in o.warnings]  # said, not only counted
         out.append(LogRow(
-            log=name, format=str(mine["format"].iloc[0]) if len(mine) else "-", identified=int(len(mine)),
+            log=name, format=str(mine[schema.FORMAT].iloc[0]) if len(mine) else "-", identified=int(len(mine)),
             rejected=len(o.rejected),
-            airspeed_mps=float(mine["airspeed_mps"].mean()) if len(mine) else float("nan"),
-            fit_alpha_pct=float(mine["fit_alpha_pct"].median()) if len(mine) else float("nan"),
-            fit_q_pct=float(mine["fit_q_pct"].median()) if len(mine) else float("nan"),
-            filled_fraction=float(mine["filled_fraction"].max()) if len(mine) and "filled_fraction" in mine
+            airspeed_mps=float(mine[schema.AIRSPEED_MPS].mean()) if len(mine) else float("nan"),
+            fit_alpha_pct=float(mine[schema.FIT_ALPHA_PCT].median()) if len(mine) else float("nan"),
+            fit_q_pct=float(mine[schema.FIT_Q_PCT].median()) if len(mine) else float("nan"),
+            filled_fraction=float(mine[schema.FILLED_FRACTION].max()) if len(mine) and schema.FILLED_FRACTION in mine
             else float("nan"),
             notes="; ".join(notes)))
     out += [LogRow(log=d, format="-", identified=0, rejected=0, airspeed_mps=float("nan"),
@@ -98,38 +98,38 @@ def maneuver_figures(df: Any, batch: BatchResult, settings: Settings,
     if not len(df):
         return [], 0
     last = settings.estimator.models[-1]
-    rows = df[df["model"] == last]
+    rows = df[df[schema.MODEL] == last]
     by_name = {Path(o.path).name: o for o in batch.outcomes if o.ok}
     figs: list[tuple[str, bytes]] = []
     left = 0
     for _, r in rows.iterrows():
-        outcome = by_name.get(str(r["log"]))
+        outcome = by_name.get(str(r[schema.LOG]))
         if outcome is None:
             continue
         if len(figs) >= limit:
             left += 1
             continue
-        trace = load_trace(batch, outcome, int(r["index"]))
+        trace = load_trace(batch, outcome, int(r[schema.INDEX]))
         if trace.history is None:
             left += 1
             continue
         fitted = {m: (trace.Y - v) / trace.de for m, v in trace.residuals.items()}
         fits = ", ".join(f"{m}: fit alpha {_pct(df, r, m, 'alpha')} q {_pct(df, r, m, 'q')}" for m in fitted)
-        title = (f"{r['log']} maneuver {int(r['index'])} ({r['input']}, {r['t_start_s']:.1f}-{r['t_end_s']:.1f} s "
-                 f"into the log) — {fits}")
+        title = (f"{r[schema.LOG]} maneuver {int(r[schema.INDEX])} ({r[schema.INPUT]}, "
+                 f"{r[schema.T_START_S]:.1f}-{r[schema.T_END_S]:.1f} s into the log) — {fits}")
         # Said where the numbers are shown, not only in the table; one line for models flagged alike.
         by_flags: dict[tuple[str, str], list[str]] = {}
         for m, (f, excluded) in _flags(df, r).items():
             by_flags.setdefault(("FLAGGED" if excluded else "caution", f), []).append(m)
         marks = [f"{head} ({', '.join(ms)}): {f}" for (head, f), ms in by_flags.items()]
-        if "warnings" in r and str(r["warnings"] or ""):
-            marks.append(f"warnings: {r['warnings']}")
-        filled = float(r["filled_fraction"]) if "filled_fraction" in r else 0.0
+        if schema.WARNINGS in r and str(r[schema.WARNINGS] or ""):
+            marks.append(f"warnings: {r[schema.WARNINGS]}")
+        filled = float(r[schema.FILLED_FRACTION]) if schema.FILLED_FRACTION in r else 0.0
         if filled > 0:  # NaN (an older run's parts) says nothing
             marks.append(filled_text(filled))
-        figs.append((f"maneuver {r['log']} #{int(r['index'])}",
+        figs.append((f"maneuver {r[schema.LOG]} #{int(r[schema.INDEX])}",
                      plots.maneuver_figure(trace.history, trace.omega, trace.Y / trace.de, fitted, title,
-                                           (float(r["band_lo_hz"]), float(r["band_hi_hz"])),
+                                           (float(r[schema.BAND_LO_HZ]), float(r[schema.BAND_HI_HZ])),
                                            flags="; ".join(marks))))
     return figs, left
 
@@ -137,18 +137,19 @@ def maneuver_figures(df: Any, batch: BatchResult, settings: Settings,
 def _flags(df: Any, r: Any) -> dict[str, tuple[str, bool]]:
     """model -> (its fit's flags, whether the statistics leave it out) for the maneuver of row R, for the
     models whose fit is flagged or carries a caution (model inadequate)."""
-    if "flagged" not in df:
+    if schema.FLAGGED not in df:
         return {}
-    marked = df["flagged"].astype(bool)
-    if "model_inadequate" in df:
-        marked = marked | df["model_inadequate"].astype(bool)
-    m = df[(df["log"] == r["log"]) & (df["index"] == r["index"]) & marked]
-    return {str(x["model"]): (str(x.get("flags", "") or "flagged"), bool(x["flagged"])) for _, x in m.iterrows()}
+    marked = df[schema.FLAGGED].astype(bool)
+    if schema.MODEL_INADEQUATE in df:
+        marked = marked | df[schema.MODEL_INADEQUATE].astype(bool)
+    m = df[(df[schema.LOG] == r[schema.LOG]) & (df[schema.INDEX] == r[schema.INDEX]) & marked]
+    return {str(x[schema.MODEL]): (str(x.get(schema.FLAGS, "") or "flagged"), bool(x[schema.FLAGGED]))
+            for _, x in m.iterrows()}
 
 
 def _pct(df: Any, r: Any, model: str, out: str) -> str:
-    m = df[(df["log"] == r["log"]) & (df["index"] == r["index"]) & (df["model"] == model)]
-    return f"{float(m[f'fit_{out}_pct'].iloc[0]):.0f} %" if len(m) else "-"
+    m = df[(df[schema.LOG] == r[schema.LOG]) & (df[schema.INDEX] == r[schema.INDEX]) & (df[schema.MODEL] == model)]
+    return f"{float(m[schema.fit_pct_col(out)].iloc[0]):.0f} %" if len(m) else "-"
 
 
 def columns() -> Sequence[str]:

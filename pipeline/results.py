@@ -14,8 +14,10 @@ from typing import Any
 
 import numpy as np
 from indicial.model import Estimate, ManeuverData
+from indicial.model.derived import QUANTITIES
 from indicial.model.fit_quality import ADEQUACY_BANDS, ADEQUATE_WITHIN
 
+from . import schema
 from .history import TimeHistory
 from .settings import TOOL_VERSION, Settings
 
@@ -132,16 +134,16 @@ def flags_for(e: Estimate, settings: Settings) -> tuple[str, ...]:
 
 
 def quality_columns(e: Estimate) -> dict[str, float]:
-    """The fit-quality numbers of one fit as flat columns: ``cifer_cost_alpha``/``_q``,
-    ``whiteness_p_alpha``/``_q`` and ``noise_misfit_alpha``/``_q``/``_nz`` (the worst band's residual
-    over the noise, ``Estimate.adequacy``) with its ``adequacy_p_...`` (NaN where not computed)."""
+    """The fit-quality numbers of one fit as flat columns (``schema.QUALITY``): CIFER's cost and the
+    whiteness p of alpha and q, and the worst band's residual over the noise of alpha, q and nz
+    (``Estimate.adequacy``) with its p (NaN where not computed)."""
     out: dict[str, float] = {}
-    for k in ("alpha", "q"):
-        out[f"cifer_cost_{k}"] = float(e.cifer_cost_outputs.get(k, float("nan")))
-        out[f"whiteness_p_{k}"] = float(e.whiteness.get(k, {}).get("p", float("nan")))
-    for k in ("alpha", "q", "nz"):
-        out[f"noise_misfit_{k}"] = float(e.adequacy.get(k, {}).get("band_misfit", float("nan")))
-        out[f"adequacy_p_{k}"] = float(e.adequacy.get(k, {}).get("p", float("nan")))
+    for k in schema.QUALITY_OUTPUTS:
+        out[schema.cifer_cost_col(k)] = float(e.cifer_cost_outputs.get(k, float("nan")))
+        out[schema.whiteness_p_col(k)] = float(e.whiteness.get(k, {}).get("p", float("nan")))
+    for k in schema.ADEQUACY_OUTPUTS:
+        out[schema.noise_misfit_col(k)] = float(e.adequacy.get(k, {}).get("band_misfit", float("nan")))
+        out[schema.adequacy_p_col(k)] = float(e.adequacy.get(k, {}).get("p", float("nan")))
     return out
 
 
@@ -286,32 +288,35 @@ class LogResult:
                 f"{len(self.rejected)} rejected)")
 
     def rows(self, settings_digest: str) -> list[dict[str, Any]]:
-        """One row per maneuver and model, flat, for Parquet."""
-        rows = []
-        for m in self.maneuvers:
-            for model, e in m.estimates.items():
-                row: dict[str, Any] = {
-                    "log": Path(self.path).name, "log_sha256": self.sha256, "format": self.format, "index": m.index,
-                    "t_start_s": m.t_start_s, "t_end_s": m.t_end_s, "input": m.input, "amplitude_rad": m.amplitude_rad,
-                    "airspeed_mps": m.flight["airspeed_mps"], "rho_kgm3": m.flight["rho_kgm3"],
-                    "altitude_m": m.flight["altitude_m"], "band_lo_hz": m.band_hz[0], "band_hi_hz": m.band_hz[1],
-                    "partial": self.partial, "by_hand": m.by_hand, "filled_fraction": m.filled_fraction,
-                    "warnings": "; ".join(m.warnings),
-                    "model": model, "converged": e.converged, "on_bound": ",".join(e.on_bound),
-                    "at_limit": ",".join(e.at_limit),
-                    "flagged": any(not is_caution(f) for f in m.flags[model]), "flags": "; ".join(m.flags[model]),
-                    "model_inadequate": any(is_caution(f) for f in m.flags[model]),
-                    "cost": e.cost, "cifer_cost": e.cifer_cost, **quality_columns(e),
-                    "fit_alpha_pct": e.fit_percent["alpha"], "fit_q_pct": e.fit_percent["q"],
-                    "fit_nz_pct": e.fit_percent.get("nz", float("nan")), "outputs": ",".join(e.outputs),
-                    "tool_version": TOOL_VERSION, "settings_sha": settings_digest,
-                }
-                for k in e.params:
-                    row[f"{k}_value"], row[f"{k}_std"], row[f"{k}_std_corrected"] = (
-                        e.params[k], e.std[k], e.std_corrected[k])
-                    if k in e.predicted:  # the geometry's value beside the fitted one (CLq)
-                        row[f"{k}_predicted"] = e.predicted[k]
-                if e.derived is not None:  # Z_alpha_value ... zeta_sp_std_corrected, derived_notes
-                    row.update(e.derived.columns())
-                rows.append(row)
-        return rows
+        """One row per maneuver and model, flat, for Parquet (the columns of ``schema``)."""
+        return [self._row(m, model, e, settings_digest) for m in self.maneuvers for model, e in m.estimates.items()]
+
+    def _row(self, m: ManeuverResult, model: str, e: Estimate, settings_digest: str) -> dict[str, Any]:
+        c = schema
+        flags = m.flags[model]
+        row: dict[str, Any] = {
+            c.LOG: Path(self.path).name, c.LOG_SHA256: self.sha256, c.FORMAT: self.format, c.INDEX: m.index,
+            c.T_START_S: m.t_start_s, c.T_END_S: m.t_end_s, c.INPUT: m.input, c.AMPLITUDE_RAD: m.amplitude_rad,
+            c.AIRSPEED_MPS: m.flight["airspeed_mps"], c.RHO_KGM3: m.flight["rho_kgm3"],
+            c.ALTITUDE_M: m.flight["altitude_m"], c.BAND_LO_HZ: m.band_hz[0], c.BAND_HI_HZ: m.band_hz[1],
+            c.PARTIAL: self.partial, c.BY_HAND: m.by_hand, c.FILLED_FRACTION: m.filled_fraction,
+            c.WARNINGS: "; ".join(m.warnings),
+            c.MODEL: model, c.CONVERGED: e.converged, c.ON_BOUND: ",".join(e.on_bound),
+            c.AT_LIMIT: ",".join(e.at_limit),
+            c.FLAGGED: any(not is_caution(f) for f in flags), c.FLAGS: "; ".join(flags),
+            c.MODEL_INADEQUATE: any(is_caution(f) for f in flags),
+            c.COST: e.cost, c.CIFER_COST: e.cifer_cost, **quality_columns(e),
+            c.FIT_ALPHA_PCT: e.fit_percent["alpha"], c.FIT_Q_PCT: e.fit_percent["q"],
+            c.FIT_NZ_PCT: e.fit_percent.get("nz", float("nan")), c.OUTPUTS: ",".join(e.outputs),
+            c.TOOL_VERSION: TOOL_VERSION, c.SETTINGS_SHA: settings_digest,
+        }
+        for k in e.params:
+            row.update(c.estimate_columns(k, e.params[k], e.std[k], e.std_corrected[k]))
+            if k in e.predicted:  # the geometry's value beside the fitted one (CLq)
+                row[c.predicted_col(k)] = e.predicted[k]
+        d = e.derived
+        if d is not None:  # Z_alpha_value ... zeta_sp_std_corrected, derived_notes
+            for q in QUANTITIES:
+                row.update(c.estimate_columns(q, d.values[q], d.std[q], d.std_corrected[q]))
+            row[c.DERIVED_NOTES] = "; ".join([*d.notes, *d.alerts])
+        return row

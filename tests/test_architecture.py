@@ -175,3 +175,22 @@ def test_no_import_cycles_between_modules():
         if m not in state:
             visit(m, [m])
     assert not cycles
+
+
+def test_the_row_schema_is_declared_once():
+    """Column names of the results table are built in ``pipeline/schema.py`` only: every writer and reader
+    in the library and the benchmarks takes them from there (``schema.value_col`` ...)."""
+    import re
+
+    built = re.compile(r"""_(value|std|std_corrected|predicted)["']|f["']fit_\{|["'](flagged|model_inadequate)["'] in """)
+    offenders = [str(p.relative_to(ROOT)) for folder in ("pipeline", "bench") for p in (ROOT / folder).rglob("*.py")
+                 if p.name != "schema.py" and built.search(p.read_text())]
+    assert not offenders
+
+
+def test_no_library_module_imports_the_batch_runner_for_file_helpers():
+    """The results store (``pipeline.store``) holds the writes and the loaders; only the commands that run a
+    batch import ``pipeline.batch``."""
+    graph = _module_graph()
+    users = {m for m, deps in graph.items() if "indicial.pipeline.batch" in deps and ".cli" not in m}
+    assert users <= {"indicial.pipeline.ensemble", "indicial.pipeline.diagnose"}, users

@@ -37,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from ..batch import SchedulerError
     from ..ensemble import run_ensemble
     from ..settings import SettingsError
+    from .progress import Progress
 
     if not 1 <= args.jobs <= MAX_JOBS:
         raise UsageError(f"--jobs {args.jobs}: allowed 1-{MAX_JOBS} local worker processes")
@@ -46,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     paths, skipped = found_logs("ensemble", args.path)
     try:
         result = run_ensemble(paths or args.path, aircraft(args), out, jobs=args.jobs, scheduler=args.scheduler,
-                              settings=settings(args, paths), skipped=skipped)
+                              settings=settings(args, paths), skipped=skipped, progress=Progress())
     except (SettingsError, SchedulerError) as exc:  # a hand window outside its log, a band above a log's
         raise UsageError(str(exc)) from None  # Nyquist frequency, no Dask or no scheduler at --scheduler
     made = (f"report: {out / 'report.html'}" if result.n_maneuvers else

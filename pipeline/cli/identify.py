@@ -48,9 +48,9 @@ def run(args: argparse.Namespace) -> int:
     import pandas as pd
     from indicial.ingest.errors import IngestError
 
-    from ..batch import Progress, TaskOutcome, atomic_write_bytes
     from ..extract import file_sha256
     from ..settings import SettingsError
+    from ..store import TaskOutcome, atomic_write_bytes
 
     out = check_out(args.out)
     ac = aircraft(args)
@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         print(aircraft_line(ac, args.aircraft))
     maneuvers, rows, failed, duplicates, logs = [], [], [], [], []
     first_with: dict[str, str] = {}  # content hash -> first path with it
-    bar = Progress(len(paths), quiet_s=progress.AFTER_S)  # one line per log, once the run has taken a while
+    bar = progress.Progress(len(paths), quiet_s=progress.AFTER_S)  # one line per log, once the run has taken a while
     for path in paths:
         try:
             sha = file_sha256(path)

@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 from indicial.model import Aircraft
-from indicial.pipeline import batch
+from indicial.pipeline import batch, store
 from indicial.pipeline.cli import main
 from indicial.pipeline.ensemble import run_ensemble
 
@@ -37,7 +37,7 @@ def _rows(out: Path) -> pd.DataFrame:
 
 def test_ensemble_writes_results_summary_and_report(two_logs, tmp_path, aircraft):
     out = tmp_path / "ens"
-    result = run_ensemble([two_logs], aircraft, out, progress=False)
+    result = run_ensemble([two_logs], aircraft, out)
     assert result.n_logs == 2 and result.n_maneuvers == 11 and result.failed == ()
     doc = json.loads((out / "summary.json").read_text())
     s = doc["parameters"]["Cmq"]["unsteady"]
@@ -56,17 +56,17 @@ def test_ensemble_writes_results_summary_and_report(two_logs, tmp_path, aircraft
 
 def test_rerun_skips_finished_logs(two_logs, tmp_path, aircraft):
     out = tmp_path / "ens"
-    run_ensemble([two_logs], aircraft, out, progress=False)
+    run_ensemble([two_logs], aircraft, out)
     first = _rows(out)
-    res = batch.run_batch(batch.find_logs([two_logs]), aircraft, out, progress=False)
+    res = batch.run_batch(batch.find_logs([two_logs]), aircraft, out)
     assert all(o.skipped for o in res.outcomes)
-    run_ensemble([two_logs], aircraft, out, progress=False)
+    run_ensemble([two_logs], aircraft, out)
     pd.testing.assert_frame_equal(_rows(out), first)
 
 
 def test_bad_logs_are_listed_and_good_ones_unchanged(two_logs, tmp_path, aircraft, capsys):
     clean = tmp_path / "clean"
-    run_ensemble([two_logs], aircraft, clean, progress=False)
+    run_ensemble([two_logs], aircraft, clean)
     (two_logs / "garbage.bin").write_bytes(b"\xa3\x95" + os.urandom(300))
     (two_logs / "empty.tlog").write_bytes(b"")
     data = (two_logs / "cruise_b.tlog").read_bytes()
@@ -94,11 +94,11 @@ def test_a_crashing_or_hanging_worker_is_isolated_and_quarantined(two_logs, tmp_
     monkeypatch.setattr(batch, "identify_log", flaky)
     logs = batch.find_logs([two_logs])
     out = tmp_path / "ens"
-    for _attempt in range(batch.QUARANTINE_AFTER):
-        res = batch.run_batch(logs, aircraft, out, timeout_s=3, progress=False)
+    for _attempt in range(store.QUARANTINE_AFTER):
+        res = batch.run_batch(logs, aircraft, out, timeout_s=3)
         reasons = {Path(o.path).name: o.reason for o in res.outcomes}
         assert "exit code 9" in reasons["cruise_b.tlog"] and "timed out" in reasons["cruise_d.mcap"]
-    res = batch.run_batch(logs, aircraft, out, timeout_s=3, progress=False)
+    res = batch.run_batch(logs, aircraft, out, timeout_s=3)
     assert all("quarantined" in o.reason for o in res.outcomes)
 
 
@@ -107,10 +107,10 @@ def test_dask_cluster_gives_the_same_results(two_logs, tmp_path, aircraft):
     from distributed import LocalCluster
 
     local = tmp_path / "local"
-    run_ensemble([two_logs], aircraft, local, progress=False)
+    run_ensemble([two_logs], aircraft, local)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         remote = tmp_path / "dask"
-        run_ensemble([two_logs], aircraft, remote, scheduler=cluster.scheduler_address, progress=False)
+        run_ensemble([two_logs], aircraft, remote, scheduler=cluster.scheduler_address)
     pd.testing.assert_frame_equal(_rows(remote), _rows(local))
 
 

@@ -363,7 +363,7 @@ def test_inspect_says_one_sample(capsys):
 def test_progress_of_one_log_says_log(capsys):
     from types import SimpleNamespace
 
-    from indicial.pipeline.batch import Progress
+    from indicial.pipeline.cli.progress import Progress
 
     p = Progress(1)
     p.tty = True

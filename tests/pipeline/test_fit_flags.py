@@ -1,5 +1,6 @@
 """The fit-quality flags: CIFER's cost, whiteness and sign rules in the text, JSON, rows and ensemble counts."""
 
+import io
 from dataclasses import replace
 from pathlib import Path
 
@@ -106,3 +107,24 @@ def test_model_inadequate_is_a_caution_kept_in_the_statistics():
     f = flagged_fits(df, keep=False, min_fit_percent=50.0, adequacy_alpha=0.01)
     assert f["inadequate"]["steady"] == len(steady) and f["used"]["steady"] == len(res.maneuvers)
     assert "model inadequate" not in f["by_reason"]
+
+
+def test_rows_follow_the_schema(chirp_log):
+    """Every column of a row is the schema's; the fixed ones come first, in ``schema.FIXED``'s order; a part
+    written with ``schema.arrow_schema`` reads back as the rows."""
+    from indicial.pipeline import schema
+    from indicial.pipeline.store import _parquet_bytes
+
+    rows = chirp_log.rows("x")
+    fixed = [c.name for c in schema.FIXED]
+    for row in rows:
+        assert list(row)[:len(fixed)] == fixed
+        assert {schema.column(k).dtype for k in list(row)[len(fixed):]} <= {"float64", "string"}
+    steady = next(r for r in rows if r[schema.MODEL] == "steady")
+    for k in ("CLa_t", "Cmq", "Z_alpha", "omega_sp_rad_s"):
+        assert {schema.value_col(k), schema.std_col(k), schema.std_corrected_col(k)} <= set(steady)
+    with pytest.raises(KeyError, match="not in the results schema"):
+        schema.column("no_such_column")
+    df = pd.DataFrame(rows)
+    back = pd.read_parquet(io.BytesIO(_parquet_bytes(df)))
+    pd.testing.assert_frame_equal(back, pd.read_parquet(io.BytesIO(df.to_parquet(index=False))))

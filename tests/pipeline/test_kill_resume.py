@@ -64,5 +64,5 @@ def test_a_rerun_removes_what_a_killed_writer_left(campaign, tmp_path):
     (out / f".staging-{dead}" / "summary.json").write_text("{")
     live = out / "parts" / f".abc-456.json.{os.getpid()}.tmp"  # a run still writing: not ours to remove
     live.write_bytes(b"in progress")
-    run_batch(find_logs([campaign])[:1], Aircraft.preset("paper-table3"), out, progress=False)
+    run_batch(find_logs([campaign])[:1], Aircraft.preset("paper-table3"), out)
     assert kp.leftovers(out) == [str(live.relative_to(out))]

@@ -66,14 +66,14 @@ def test_a_resumed_ensemble_draws_its_report_without_reading_a_log(tmp_path, air
     logs = tmp_path / "logs"
     logs.mkdir()
     shutil.copy(SAMPLES / "cruise_b.tlog", logs)
-    first = run_ensemble([logs], aircraft, tmp_path / "out", progress=False)
+    first = run_ensemble([logs], aircraft, tmp_path / "out")
     report = (tmp_path / "out" / "report.html").read_text()
 
     def no_second_look(*a, **k):
         raise AssertionError("a log was read again")
 
     monkeypatch.setattr(extract_module, "open_log", no_second_look)
-    again = run_ensemble([logs], aircraft, tmp_path / "out", progress=False)
+    again = run_ensemble([logs], aircraft, tmp_path / "out")
     assert all(o.skipped for o in again.batch.outcomes)
     assert json.dumps(again.to_dict(), default=float) == json.dumps(first.to_dict(), default=float)
     assert (tmp_path / "out" / "report.html").read_text() == report

@@ -11,7 +11,7 @@ from indicial.model import Aircraft, FlightCondition
 from indicial.model.inputs import InputDesign, render
 from indicial.model.response import ResponseBasis, evaluate, full_parameters
 from indicial.model.timesim import steady_state_space
-from indicial.pipeline import batch
+from indicial.pipeline import batch, store
 from indicial.pipeline.ensemble import run_ensemble
 from indicial.pipeline.history import TimeHistory, fitted_history
 from indicial.pipeline.identify import estimator
@@ -53,7 +53,7 @@ def test_report_draws_every_maneuver_and_a_row_per_log(tmp_path, sample_paths, a
     shutil.copy(sample_paths[1], logs / sample_paths[1].name)  # the tlog: 6 maneuvers
     shutil.copy(sample_paths[1], logs / "z_copy.tlog")  # a duplicate gets a row, no figures
     out = tmp_path / "ens"
-    result = run_ensemble([logs], aircraft, out, progress=False)
+    result = run_ensemble([logs], aircraft, out)
     html = (out / "report.html").read_text()
     drawn = re.findall(r'alt="maneuver ([^"]+)"', html)
     assert len(drawn) == result.n_maneuvers == 6
@@ -65,10 +65,10 @@ def test_report_draws_every_maneuver_and_a_row_per_log(tmp_path, sample_paths, a
 def test_stored_fit_curves_are_the_fitted_models(tmp_path, sample_paths, aircraft):
     """Y - v (what the figures draw) equals the model evaluated with the estimates (a second route)."""
     settings = Settings()
-    res = batch.run_batch([sample_paths[1]], aircraft, tmp_path / "b", settings=settings, progress=False)
+    res = batch.run_batch([sample_paths[1]], aircraft, tmp_path / "b", settings=settings)
     outcome = res.outcomes[0]
     row = outcome.maneuvers[0]
-    trace = batch.load_trace(res, outcome, int(row["index"]))
+    trace = store.load_trace(res, outcome, int(row["index"]))
     ac = aircraft.with_flight(FlightCondition(airspeed=row["flight"]["airspeed_mps"], rho=row["flight"]["rho_kgm3"]))
     for model, v in trace.residuals.items():
         est = estimator(ac, model, settings)
@@ -89,7 +89,7 @@ def test_flagged_fits_are_named_in_the_report(tmp_path, sample_paths, aircraft):
     shutil.copy(sample_paths[1], logs / "good.tlog")
     simulate_log(aircraft, LogSpec(file="rough.tlog", maneuvers=("doublet", "doublet"), sigma_w=8.0, seed=3), logs)
     out = tmp_path / "ens"
-    result = run_ensemble([logs], aircraft, out, progress=False)
+    result = run_ensemble([logs], aircraft, out)
     flagged = result.to_dict()["flagged_fits"]
     assert flagged["n"] > 0 and flagged["excluded"]
     html = (out / "report.html").read_text()

@@ -112,13 +112,13 @@ def test_a_changed_option_recomputes_and_an_unchanged_rerun_skips(tmp_path, airc
     logs.mkdir()
     shutil.copy(SAMPLES / "cruise_b.tlog", logs)
     paths, out = batch.find_logs([logs]), tmp_path / "out"
-    first = batch.run_batch(paths, aircraft, out, progress=False)
+    first = batch.run_batch(paths, aircraft, out)
     assert not any(o.skipped for o in first.outcomes)
-    assert all(o.skipped for o in batch.run_batch(paths, aircraft, out, progress=False).outcomes)
-    again = batch.run_batch(paths, aircraft, out, settings=changed, progress=False)
+    assert all(o.skipped for o in batch.run_batch(paths, aircraft, out).outcomes)
+    again = batch.run_batch(paths, aircraft, out, settings=changed)
     assert again.settings_sha != first.settings_sha and not any(o.skipped for o in again.outcomes)
     assert all(o.ok for o in again.outcomes)
-    assert all(o.skipped for o in batch.run_batch(paths, aircraft, out, settings=changed, progress=False).outcomes)
+    assert all(o.skipped for o in batch.run_batch(paths, aircraft, out, settings=changed).outcomes)
 
 
 def test_options_reach_the_code_that_uses_them(aircraft):

@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 from indicial.model import Aircraft
-from indicial.pipeline import batch
+from indicial.pipeline import batch, store
 from indicial.pipeline.settings import Settings
 
 from . import kill_points as kp
@@ -60,7 +60,7 @@ def _alone(path: str, aircraft: Aircraft, digest: str) -> pd.DataFrame:
 def test_one_worker_serves_many_logs_and_is_recycled(logs, aircraft, tmp_path, monkeypatch):
     record = tmp_path / "pids"
     _record_pids(monkeypatch, record)
-    res = batch.run_batch(logs, aircraft, tmp_path / "one", jobs=1, progress=False)
+    res = batch.run_batch(logs, aircraft, tmp_path / "one", jobs=1)
     assert all(o.ok for o in res.outcomes)
     served = _pids(record)
     assert len(served) == N_LOGS and len(set(served.values())) == 1  # one fork for all six logs
@@ -68,7 +68,7 @@ def test_one_worker_serves_many_logs_and_is_recycled(logs, aircraft, tmp_path, m
 
     record.unlink()
     monkeypatch.setattr(batch, "RECYCLE_AFTER", 2)
-    res = batch.run_batch(logs, aircraft, tmp_path / "recycled", jobs=1, progress=False)
+    res = batch.run_batch(logs, aircraft, tmp_path / "recycled", jobs=1)
     assert all(o.ok for o in res.outcomes)
     served = _pids(record)
     by_order = [served[Path(p).name] for p in logs]
@@ -77,7 +77,7 @@ def test_one_worker_serves_many_logs_and_is_recycled(logs, aircraft, tmp_path, m
 
     record.unlink()
     monkeypatch.setattr(batch, "RECYCLE_AFTER", 200)
-    res = batch.run_batch(logs, aircraft, tmp_path / "two", jobs=2, progress=False)
+    res = batch.run_batch(logs, aircraft, tmp_path / "two", jobs=2)
     assert all(o.ok for o in res.outcomes) and len(set(_pids(record).values())) == 2
 
 
@@ -85,7 +85,7 @@ def test_a_crash_or_hang_costs_only_its_log_and_a_fresh_worker_goes_on(logs, air
     names = [p.name for p in logs]
     record = tmp_path / "pids"
     _record_pids(monkeypatch, record, crash=names[1])
-    res = batch.run_batch(logs, aircraft, tmp_path / "crash", jobs=1, progress=False)
+    res = batch.run_batch(logs, aircraft, tmp_path / "crash", jobs=1)
     reasons = {Path(o.path).name: o.reason for o in res.outcomes}
     assert reasons[names[1]] == "worker died (exit code 9)"
     assert all(o.ok for o in res.outcomes if Path(o.path).name != names[1])
@@ -93,12 +93,12 @@ def test_a_crash_or_hang_costs_only_its_log_and_a_fresh_worker_goes_on(logs, air
     assert served[names[0]] != served[names[2]] == served[names[-1]]  # replaced once, then kept
     for o in res.outcomes:
         if o.ok:  # the logs after the crash give what they give identified alone
-            got = pd.read_parquet(batch.part_path(res, o, ".parquet"))
+            got = pd.read_parquet(store.part_path(res, o, ".parquet"))
             pd.testing.assert_frame_equal(got, _alone(o.path, aircraft, res.settings_sha))
 
     record.unlink()
     _record_pids(monkeypatch, record, hang=names[2])
-    res = batch.run_batch(logs, aircraft, tmp_path / "hang", jobs=1, timeout_s=3, progress=False)
+    res = batch.run_batch(logs, aircraft, tmp_path / "hang", jobs=1, timeout_s=3)
     reasons = {Path(o.path).name: o.reason for o in res.outcomes}
     assert reasons[names[2]] == "timed out after 3 s"
     assert [Path(o.path).name for o in res.outcomes] == names  # in the order given, as before
@@ -121,6 +121,6 @@ def test_the_time_limit_is_per_log_not_per_worker(logs, aircraft, tmp_path, monk
         return real(path, *a, **k)
 
     monkeypatch.setattr(batch, "identify_log", slow)
-    res = batch.run_batch(logs[:4], aircraft, tmp_path / "slow", jobs=1, timeout_s=2, progress=False)
+    res = batch.run_batch(logs[:4], aircraft, tmp_path / "slow", jobs=1, timeout_s=2)
     assert [o.reason for o in res.outcomes] == [""] * 4
     assert len(set(_pids(record).values())) == 1
