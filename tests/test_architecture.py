@@ -182,7 +182,8 @@ def test_the_row_schema_is_declared_once():
     in the library and the benchmarks takes them from there (``schema.value_col`` ...)."""
     import re
 
-    built = re.compile(r"""_(value|std|std_corrected|predicted)["']|f["']fit_\{|["'](flagged|model_inadequate)["'] in """)
+    built = re.compile(r"""\}_(value|std|std_corrected|predicted)["']|f["']fit_\{|\bf["'](cifer_cost|whiteness_p|"""
+                       r"""noise_misfit|adequacy_p)_\{|["'](flagged|model_inadequate)["'] in """)
     offenders = [str(p.relative_to(ROOT)) for folder in ("pipeline", "bench") for p in (ROOT / folder).rglob("*.py")
                  if p.name != "schema.py" and built.search(p.read_text())]
     assert not offenders
