@@ -4,14 +4,20 @@ The format is found from the content (magic bytes), never from the file name; th
 only breaks a tie in the error message. Every format is a package of ``ingest/formats/``
 whose ``ADAPTER`` satisfies ``LogAdapter`` (``ingest.adapter``), so nothing here knows one
 format from another. Adapters (and their upstream libraries) are imported lazily.
+
+``find_logs`` finds the logs below folders given (by suffix, or by content for a file without
+one) and says which files it did not read (``Skipped``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import importlib
+import os
+from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Final
+from typing import Any, Final
 
 from .adapter import LogAdapter, ReadOptions, TopicMap
 from .elevator import ElevatorSetup
@@ -24,6 +30,8 @@ ADAPTERS: Final[tuple[FormatName, ...]] = ("mcap", "ulog", "dataflash", "tlog")
 SUFFIXES: Final[dict[str, FormatName]] = {".mcap": "mcap", ".ulg": "ulog", ".bin": "dataflash", ".tlog": "tlog"}
 FORMAT_SUFFIX: Final[dict[str, str]] = {"mcap": ".mcap", "ulog": ".ulg", "dataflash": ".bin", "tlog": ".tlog"}
 HEAD_BYTES: Final = 64
+#: The suffixes a log in a folder is known by (``find_logs``); a file without one is read by its content.
+LOG_SUFFIXES: Final = (".bin", ".tlog", ".ulg", ".mcap", ".log")
 
 
 def adapter(fmt: str) -> LogAdapter:
@@ -81,3 +89,59 @@ def canonical_channels(log: FlightLog, elevator: ElevatorSetup, *, topic_map: To
 def sysid_windows(log: FlightLog) -> list[tuple[float, float]]:
     """System-identification intervals [s] marked in the log (ArduPilot SIDS/SIDD)."""
     return list(adapter(log.format).sysid_windows(log))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Skipped:
+    """A file in a folder given that is not read as a log, and why."""
+
+    folder: str  # the folder given
+    file: str  # the file, as found below it
+    reason: str
+
+
+#: why a file in a folder with another suffix is not read (a file named by itself is read by its content)
+NOT_A_LOG_NAME = (f"not a log format indicial reads by name: {', '.join(LOG_SUFFIXES)}; "
+                  "name the file itself to have it read by its content")
+
+
+def find_logs(paths: Iterable[str | Path], skipped: list[Skipped] | None = None) -> list[Path]:
+    """Files given, and log files found below folders given, sorted, unique.
+
+    In a folder a log is known by its suffix or, for a file without one, by its content
+    (``sniff``); every other file (hidden ones aside) is appended to ``skipped``
+    with the reason, so that the command can say so rather than skip it silently.
+    """
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            for q in sorted(q for q in p.rglob("*") if q.is_file() and not q.name.startswith(".")):
+                if q.suffix.lower() in LOG_SUFFIXES:
+                    found.append(q)
+                elif not q.suffix:
+                    try:
+                        sniff(q)
+                        found.append(q)
+                    except IngestError as exc:
+                        if skipped is not None:
+                            skipped.append(Skipped(folder=str(p), file=str(q), reason=exc.reason))
+                elif skipped is not None:
+                    skipped.append(Skipped(folder=str(p), file=str(q), reason=NOT_A_LOG_NAME))
+        else:
+            found.append(p)
+    seen, out = set(), []
+    for p in found:
+        key = p.resolve()
+        if key not in seen:
+            seen.add(key)
+            out.append(p)
+    return out
+
+
+def skipped_by_folder(skipped: Iterable[Skipped]) -> list[dict[str, Any]]:
+    """The skipped files grouped per folder and reason: [{"folder", "reason", "files" (below the folder)}]."""
+    groups: dict[tuple[str, str], list[str]] = {}
+    for s in skipped:
+        rel = os.path.relpath(s.file, s.folder)
+        groups.setdefault((s.folder, s.reason), []).append(rel)
+    return [{"folder": f, "reason": r, "files": files} for (f, r), files in groups.items()]

@@ -14,7 +14,7 @@ import os
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import wait as mp_wait
 from pathlib import Path
@@ -30,87 +30,10 @@ from .store import BatchResult, PartBytes, Store, TaskOutcome, part_bytes, sweep
 DEFAULT_TIMEOUT_S = 600.0
 #: A local worker is replaced by a fresh fork after this many logs, to bound what a library leaks.
 RECYCLE_AFTER = 200
-LOG_SUFFIXES = (".bin", ".tlog", ".ulg", ".mcap", ".log")
 
 
 class SchedulerError(RuntimeError):
     """``--scheduler`` cannot be used: Dask is not installed, or no scheduler answers at the address."""
-
-
-@dataclass(frozen=True, kw_only=True)
-class Skipped:
-    """A file in a folder given that is not read as a log, and why."""
-
-    folder: str  # the folder given
-    file: str  # the file, as found below it
-    reason: str
-
-
-#: why a file in a folder with another suffix is not read (a file named by itself is read by its content)
-NOT_A_LOG_NAME = (f"not a log format indicial reads by name: {', '.join(LOG_SUFFIXES)}; "
-                  "name the file itself to have it read by its content")
-
-
-def find_logs(paths: Iterable[str | Path], skipped: list[Skipped] | None = None) -> list[Path]:
-    """Files given, and log files found below folders given, sorted, unique.
-
-    In a folder a log is known by its suffix or, for a file without one, by its content
-    (``ingest.registry.sniff``); every other file (hidden ones aside) is appended to ``skipped``
-    with the reason, so that the command can say so rather than skip it silently.
-    """
-    from indicial.ingest.errors import IngestError
-    from indicial.ingest.registry import sniff
-
-    found: list[Path] = []
-    for p in map(Path, paths):
-        if p.is_dir():
-            for q in sorted(q for q in p.rglob("*") if q.is_file() and not q.name.startswith(".")):
-                if q.suffix.lower() in LOG_SUFFIXES:
-                    found.append(q)
-                elif not q.suffix:
-                    try:
-                        sniff(q)
-                        found.append(q)
-                    except IngestError as exc:
-                        if skipped is not None:
-                            skipped.append(Skipped(folder=str(p), file=str(q), reason=exc.reason))
-                elif skipped is not None:
-                    skipped.append(Skipped(folder=str(p), file=str(q), reason=NOT_A_LOG_NAME))
-        else:
-            found.append(p)
-    seen, out = set(), []
-    for p in found:
-        key = p.resolve()
-        if key not in seen:
-            seen.add(key)
-            out.append(p)
-    return out
-
-
-def skipped_by_folder(skipped: Iterable[Skipped]) -> list[dict[str, Any]]:
-    """The skipped files grouped per folder and reason: [{"folder", "reason", "files" (below the folder)}]."""
-    groups: dict[tuple[str, str], list[str]] = {}
-    for s in skipped:
-        rel = os.path.relpath(s.file, s.folder)
-        groups.setdefault((s.folder, s.reason), []).append(rel)
-    return [{"folder": f, "reason": r, "files": files} for (f, r), files in groups.items()]
-
-
-def skipped_lines(groups: Sequence[dict[str, Any]], most: int = 10) -> list[str]:
-    """One line per folder: "skipped 3 files in DIR: a.txt, b.tlog.bak, notes.md (REASON)"."""
-    by_folder: dict[str, list[dict[str, Any]]] = {}
-    for g in groups:
-        by_folder.setdefault(g["folder"], []).append(g)
-    lines = []
-    for folder, gs in by_folder.items():
-        n = sum(len(g["files"]) for g in gs)
-        parts = []
-        for g in gs:
-            names = ", ".join(g["files"][:most])
-            more = len(g["files"]) - most
-            parts.append(f"{names}{f' and {more} more' if more > 0 else ''} ({g['reason']})")
-        lines.append(f"skipped {n} file{'s' * (n != 1)} in {folder}: " + "; ".join(parts))
-    return lines
 
 
 def _run_task(path: str, sha: str, aircraft: Aircraft, settings: Settings, digest: str) -> TaskOutcome:

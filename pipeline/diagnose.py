@@ -14,13 +14,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from indicial.ingest.registry import find_logs
 from indicial.model import Aircraft
 from indicial.model.detectability import Detectability, assess
 from indicial.model.diagnose import Diagnosis, diagnose, model_response
 from indicial.model.effects import CANDIDATES
 
 from . import plots, plots_detect, report_html
-from .batch import find_logs
 from .extract import extract_log
 from .json_strict import dumps
 from .outputs import hold

@@ -17,10 +17,11 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from indicial.ingest.registry import Skipped, find_logs, skipped_by_folder
 from indicial.model import Aircraft, FlightCondition, ResponseBasis, evaluate, full_parameters
 
 from . import plots, report_html, report_logs, schema
-from .batch import OnProgress, Skipped, find_logs, run_batch, skipped_by_folder
+from .batch import OnProgress, run_batch
 from .ensemble_stats import flagged_fits, flagged_mask, summarise
 from .json_strict import dumps
 from .outputs import hold
@@ -69,7 +70,7 @@ class EnsembleResult:
     typical_maneuver: Mapping[str, Any] | None = None
     #: ``ensemble_stats.flagged_fits``: how many fits were flagged, why, and whether the statistics left them out.
     flagged: Mapping[str, Any] = field(default_factory=dict, repr=False)
-    #: the files in the folders given that were not read, per folder and reason (``batch.skipped_by_folder``)
+    #: the files in the folders given that were not read, per folder and reason (``ingest.registry.skipped_by_folder``)
     skipped: tuple[Mapping[str, Any], ...] = ()
 
     def __repr__(self) -> str:

@@ -190,8 +190,8 @@ def test_the_row_schema_is_declared_once():
 
 
 def test_no_library_module_imports_the_batch_runner_for_file_helpers():
-    """The results store (``pipeline.store``) holds the writes and the loaders; only the commands that run a
-    batch import ``pipeline.batch``."""
+    """The results store (``pipeline.store``) holds the writes and the loaders, the ingest registry finds the
+    logs (``find_logs``); only the ensemble runs a batch and imports ``pipeline.batch``."""
     graph = _module_graph()
     users = {m for m, deps in graph.items() if "indicial.pipeline.batch" in deps and ".cli" not in m}
-    assert users <= {"indicial.pipeline.ensemble", "indicial.pipeline.diagnose"}, users
+    assert users <= {"indicial.pipeline.ensemble"}, users

@@ -75,9 +75,9 @@ def log_paths(command: str, inputs: Sequence[str]) -> list[str]:
 
 
 def found_logs(command: str, inputs: Sequence[str]) -> tuple[list[str], list[dict[str, Any]]]:
-    """The logs the inputs name, and the files skipped in their folders (``batch.skipped_by_folder``),
+    """The logs the inputs name, and the files skipped in their folders (``ingest.registry.skipped_by_folder``),
     each folder's said in one line on stderr."""
-    from ..batch import Skipped, find_logs, skipped_by_folder, skipped_lines
+    from indicial.ingest.registry import Skipped, find_logs, skipped_by_folder
 
     skipped: list[Skipped] = []
     paths = [str(p) for p in find_logs(inputs, skipped)]
@@ -180,3 +180,20 @@ def hand_windows(args: argparse.Namespace, logs: Sequence[str]) -> tuple[HandWin
     except SettingsError as exc:
         raise UsageError(str(exc)) from None
     return ()
+
+
+def skipped_lines(groups: Sequence[dict[str, Any]], most: int = 10) -> list[str]:
+    """One line per folder: "skipped 3 files in DIR: a.txt, b.tlog.bak, notes.md (REASON)"."""
+    by_folder: dict[str, list[dict[str, Any]]] = {}
+    for g in groups:
+        by_folder.setdefault(g["folder"], []).append(g)
+    lines = []
+    for folder, gs in by_folder.items():
+        n = sum(len(g["files"]) for g in gs)
+        parts = []
+        for g in gs:
+            names = ", ".join(g["files"][:most])
+            more = len(g["files"]) - most
+            parts.append(f"{names}{f' and {more} more' if more > 0 else ''} ({g['reason']})")
+        lines.append(f"skipped {n} file{'s' * (n != 1)} in {folder}: " + "; ".join(parts))
+    return lines

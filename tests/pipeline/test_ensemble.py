@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from indicial.ingest.registry import find_logs
 from indicial.model import Aircraft
 from indicial.pipeline import batch, store
 from indicial.pipeline.cli import main
@@ -58,7 +59,7 @@ def test_rerun_skips_finished_logs(two_logs, tmp_path, aircraft):
     out = tmp_path / "ens"
     run_ensemble([two_logs], aircraft, out)
     first = _rows(out)
-    res = batch.run_batch(batch.find_logs([two_logs]), aircraft, out)
+    res = batch.run_batch(find_logs([two_logs]), aircraft, out)
     assert all(o.skipped for o in res.outcomes)
     run_ensemble([two_logs], aircraft, out)
     pd.testing.assert_frame_equal(_rows(out), first)
@@ -92,7 +93,7 @@ def test_a_crashing_or_hanging_worker_is_isolated_and_quarantined(two_logs, tmp_
         return real(path, *a, **k)
 
     monkeypatch.setattr(batch, "identify_log", flaky)
-    logs = batch.find_logs([two_logs])
+    logs = find_logs([two_logs])
     out = tmp_path / "ens"
     for _attempt in range(store.QUARANTINE_AFTER):
         res = batch.run_batch(logs, aircraft, out, timeout_s=3)

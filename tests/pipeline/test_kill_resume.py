@@ -50,8 +50,9 @@ def test_a_rerun_removes_what_a_killed_writer_left(campaign, tmp_path):
     import subprocess
     import sys
 
+    from indicial.ingest.registry import find_logs
     from indicial.model import Aircraft
-    from indicial.pipeline.batch import find_logs, run_batch
+    from indicial.pipeline.batch import run_batch
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
                           text=True, check=True).stdout.strip()

@@ -8,6 +8,7 @@ import shutil
 import typing
 
 import pytest
+from indicial.ingest.registry import find_logs
 from indicial.model import Aircraft
 from indicial.pipeline import batch, settings
 from indicial.pipeline.cli import main
@@ -111,7 +112,7 @@ def test_a_changed_option_recomputes_and_an_unchanged_rerun_skips(tmp_path, airc
     logs = tmp_path / "logs"
     logs.mkdir()
     shutil.copy(SAMPLES / "cruise_b.tlog", logs)
-    paths, out = batch.find_logs([logs]), tmp_path / "out"
+    paths, out = find_logs([logs]), tmp_path / "out"
     first = batch.run_batch(paths, aircraft, out)
     assert not any(o.skipped for o in first.outcomes)
     assert all(o.skipped for o in batch.run_batch(paths, aircraft, out).outcomes)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from indicial.ingest.registry import find_logs
 from indicial.model import Aircraft
 from indicial.pipeline import batch, store
 from indicial.pipeline.settings import Settings
@@ -20,7 +21,7 @@ N_LOGS = 6
 
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory) -> list[Path]:
-    return batch.find_logs([kp.write_campaign(tmp_path_factory.mktemp("pool"), N_LOGS, seed=700)])
+    return find_logs([kp.write_campaign(tmp_path_factory.mktemp("pool"), N_LOGS, seed=700)])
 
 
 @pytest.fixture(scope="module")
