@@ -14,17 +14,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from indicial.ingest.registry import find_logs
 from indicial.model import Aircraft
 from indicial.model.detectability import Detectability, assess
 from indicial.model.diagnose import Diagnosis, diagnose, model_response
 from indicial.model.effects import CANDIDATES
 
 from . import diagnose_text, plots, plots_detect, report_html
-from .batch import atomic_write_set, find_logs
 from .extract import extract_log
 from .json_strict import dumps
 from .outputs import hold
 from .settings import Settings
+from .store import atomic_write_set
 from .transform import TransformedRecord, transform_record
 
 

@@ -234,3 +234,23 @@ def test_diagnosis_modules_are_small(path):
     assert lines <= 500, (path, lines)
     longest = _longest_function(ROOT / path)
     assert longest[0] <= 80, (path, longest)
+
+
+def test_the_row_schema_is_declared_once():
+    """Column names of the results table are built in ``pipeline/schema.py`` only: every writer and reader
+    in the library and the benchmarks takes them from there (``schema.value_col`` ...)."""
+    import re
+
+    built = re.compile(r"""\}_(value|std|std_corrected|predicted)["']|f["']fit_\{|\bf["'](cifer_cost|whiteness_p|"""
+                       r"""noise_misfit|adequacy_p)_\{|["'](flagged|model_inadequate)["'] in """)
+    offenders = [str(p.relative_to(ROOT)) for folder in ("pipeline", "bench") for p in (ROOT / folder).rglob("*.py")
+                 if p.name != "schema.py" and built.search(p.read_text())]
+    assert not offenders
+
+
+def test_no_library_module_imports_the_batch_runner_for_file_helpers():
+    """The results store (``pipeline.store``) holds the writes and the loaders, the ingest registry finds the
+    logs (``find_logs``); only the ensemble runs a batch and imports ``pipeline.batch``."""
+    graph = _module_graph()
+    users = {m for m, deps in graph.items() if "indicial.pipeline.batch" in deps and ".cli" not in m}
+    assert users <= {"indicial.pipeline.ensemble"}, users
