@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from indicial.ingest.channels import REQUIRED
 from indicial.ingest.errors import IngestError
 from indicial.model import Aircraft, Estimate, OutputErrorEstimator
 
@@ -17,9 +18,6 @@ from .history import fitted_history
 from .results import LogResult, ManeuverResult, Rejected, flags_for
 from .settings import ModelName, Settings
 from .transform import TransformedRecord, transform_record
-
-#: The channels every fit needs on the grid [rad], [rad/s], [rad].
-FIT_CHANNELS = ("alpha", "q", "de")
 
 
 def estimator(aircraft: Aircraft, model: ModelName, settings: Settings,
@@ -59,7 +57,8 @@ def identify_log(path: str | Path, aircraft: Aircraft, settings: Settings | None
     """Identify every accepted maneuver of one log with the settings' models."""
     settings = settings or Settings()
     ext = extract_log(path, aircraft, settings)
-    for name in FIT_CHANNELS:  # resolved but unusable (e.g. alpha all NaN): nothing to fit, say so
+    # Every fit needs alpha, q and de on the grid: one resolved but unusable (alpha all NaN) is said.
+    for name in REQUIRED:
         if name not in ext.grid.values:
             said = next((c for c in ext.checks if c.startswith(name)), "no usable samples")
             raise IngestError(path, f"cannot be identified: {said}")

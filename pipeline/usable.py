@@ -27,7 +27,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from indicial.ingest import Channel
+from indicial.ingest import REQUIRED, Channel
 from indicial.ingest.signals.resample import usable_samples
 
 from .settings import BandOptions
@@ -37,8 +37,6 @@ from .settings import BandOptions
 CLOCK_JUMP_S = 60.0
 #: A non-core channel must cover this share of the core channels' common span to be used [-].
 MIN_COVER = 0.9
-#: The channels the grid is built around (those the log has).
-CORE = ("alpha", "q", "de")
 #: Outputs a fit adds where the log has them fast enough (the accelerometer's nz).
 OPTIONAL_OUTPUTS = ("nz",)
 #: Samples per second a core channel needs per hertz of the identification band's top [-]:
@@ -83,7 +81,7 @@ def usable_channels(channels: Mapping[str, Channel], t0_s: float) -> UsableChann
             warnings.append(f"{k} ({ch.source}) has {t.size} usable samples; not used")
             continue
         kept[k] = dataclasses.replace(ch, time_s=t, values=v)
-    core = [k for k in CORE if k in kept] or list(kept)
+    core: list[str] = [k for k in REQUIRED if k in kept] or list(kept)  # the grid is built around alpha, q, de
     if not core:
         return UsableChannels(channels={}, span_s=None, warnings=tuple(warnings))
     stamps = np.sort(np.concatenate([kept[k].time_s for k in core]))
@@ -152,7 +150,7 @@ def slow_streams(channels: Mapping[str, Channel], band: BandOptions) -> str | No
     """Why the core channels are too slow for the band (see ``RATE_PER_BAND_TOP``), or None."""
     top = band_top_hz(band)
     need = RATE_PER_BAND_TOP * top
-    slow = [(k, channels[k].rate_hz) for k in CORE if k in channels and channels[k].time_s.size >= 2]
+    slow = [(k, channels[k].rate_hz) for k in REQUIRED if k in channels and channels[k].time_s.size >= 2]
     slow = [(k, r) for k, r in slow if r < need * (1.0 - RATE_SLACK)]
     if not slow:
         return None

@@ -56,7 +56,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
-from ..channels import DEG
+from ..channels import RAD_PER_DEG
 from .classify import InputKind, classify_input
 from .runs import true_runs
 
@@ -124,8 +124,8 @@ class DetectionOptions:
     """
 
     activity_k: float = 5.0
-    min_amplitude_rad: float = 0.5 * DEG
-    q_floor_rad_s: float = 0.5 * DEG
+    min_amplitude_rad: float = 0.5 * RAD_PER_DEG
+    q_floor_rad_s: float = 0.5 * RAD_PER_DEG
     trim_window_s: float = 10.0
     merge_gap_s: float = 1.5
     min_input_s: float = 0.3
@@ -137,10 +137,10 @@ class DetectionOptions:
     min_quiet_before_s: float = 1.0
     rest_s: float = 0.4
     rest_fraction: float = 0.4
-    max_bank_rad: float = 15.0 * DEG
+    max_bank_rad: float = 15.0 * RAD_PER_DEG
     max_airspeed_change: float = 0.10
     de_limits: tuple[float, float] | None = None
-    saturation_tol_rad: float = 0.2 * DEG
+    saturation_tol_rad: float = 0.2 * RAD_PER_DEG
     max_saturated_fraction: float = 0.05
     scale_to_aircraft: bool = True
 
@@ -433,7 +433,7 @@ def _quiet_before(fl: _Flight, a: int, opts: DetectionOptions) -> tuple[list[str
         return [f"elevator not at trim in the {opts.min_quiet_before_s:g} s before the input "
                 f"(quiet trim only the last {seconds_short_of(quiet * fl.dt, opts.min_quiet_before_s)} s)"], []
     worst = float(np.max(np.abs(fl.q_dev[recent])))
-    return [f"pitch rate not at trim before the input (|q - trim| up to {worst / DEG:.1f} deg/s; "
+    return [f"pitch rate not at trim before the input (|q - trim| up to {worst / RAD_PER_DEG:.1f} deg/s; "
             f"quiet trim only the last {seconds_short_of(quiet * fl.dt, opts.min_quiet_before_s)} s)"], []
 
 
@@ -446,7 +446,8 @@ def _conditions(fl: _Flight, first: int, last: int, opts: DetectionOptions) -> l
     if phi.size:
         bank = float(np.max(np.abs(phi)))
         if bank > opts.max_bank_rad:
-            reasons.append(f"in a turn: bank up to {bank / DEG:.0f} deg (limit {opts.max_bank_rad / DEG:.0f} deg)")
+            reasons.append(f"in a turn: bank up to {bank / RAD_PER_DEG:.0f} deg "
+                           f"(limit {opts.max_bank_rad / RAD_PER_DEG:.0f} deg)")
     v = fl.airspeed[window] if fl.airspeed is not None else np.empty(0)
     v = v[np.isfinite(v)]
     if v.size:
@@ -504,7 +505,7 @@ def _maneuver(fl: _Flight, a: int, b: int, sysid: bool, bounds: tuple[int, int],
     quiet = sysid and not amplitude > fl.threshold
     # a marked window over quiet trim holds no input to type or fit; the caller prints its times
     reasons = [f"no elevator input above the noise in the marked window (largest |de - trim| "
-               f"{amplitude / DEG:.2f} deg, threshold {fl.threshold / DEG:.2f} deg)"] if quiet else []
+               f"{amplitude / RAD_PER_DEG:.2f} deg, threshold {fl.threshold / RAD_PER_DEG:.2f} deg)"] if quiet else []
     quiet_reasons, warnings = _quiet_before(fl, a, opts)
     reasons += quiet_reasons
     if settle < opts.settle_min_s - fl.dt / 2:

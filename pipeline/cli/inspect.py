@@ -7,6 +7,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from indicial.ingest.channels import DEG_PER_RAD
+
 from .command import Command
 from .errors import EXIT_OK, EXIT_PARTIAL, EXIT_USAGE, UsageError
 from .options import add_aircraft, add_settings, add_topic_map, aircraft, found_logs, settings
@@ -16,7 +18,6 @@ from .output import print_json
 if TYPE_CHECKING:
     from ..inspection import Inspection
 
-DEG = 57.29578  # [deg/rad] for the listing only
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -125,7 +126,7 @@ def print_listing(found: Inspection) -> None:
             cond.append(f"rho {fl['rho_kgm3']:.3f}")
         status = "" if m.accepted else f"  REJECTED: {m.reason}"
         print(f"  {i:2d} {m.t_start_s:8.2f}-{m.t_end_s:8.2f} s  {m.input:<9} "
-              f"{m.amplitude_rad * DEG:5.2f} deg  {', '.join(cond)}{status}")
+              f"{m.amplitude_rad * DEG_PER_RAD:5.2f} deg  {', '.join(cond)}{status}")
     for w in found.warnings:
         print(f"warning: {w}")
 

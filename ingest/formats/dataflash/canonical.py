@@ -10,16 +10,16 @@ import numpy.typing as npt
 
 from ... import ardupilot as ap
 from ...atmosphere import KELVIN
-from ...channels import DEG, REQUIRED
+from ...channels import RAD_PER_DEG, REQUIRED
 from ...derived import quaternion_from_euler
 from ...elevator import ElevatorSetup
 from ...flightlog import Channel, FlightLog, Topic
 
 _SOURCES: Final = {
     "q": (ap.Source(name="q", topic="IMU", column="GyrY", unit="rad/s"),),
-    "theta": (ap.Source(name="theta", topic="ATT", column="Pitch", scale=DEG, unit="rad"),),
-    "phi": (ap.Source(name="phi", topic="ATT", column="Roll", scale=DEG, unit="rad"),),
-    "alpha": (ap.Source(name="alpha", topic="AOA", column="AOA", scale=DEG, unit="rad", estimated=True,
+    "theta": (ap.Source(name="theta", topic="ATT", column="Pitch", scale=RAD_PER_DEG, unit="rad"),),
+    "phi": (ap.Source(name="phi", topic="ATT", column="Roll", scale=RAD_PER_DEG, unit="rad"),),
+    "alpha": (ap.Source(name="alpha", topic="AOA", column="AOA", scale=RAD_PER_DEG, unit="rad", estimated=True,
                         note="(autopilot estimate from EKF velocity and wind)"),),
     "altitude": (ap.Source(name="altitude", topic="BARO", column="Alt", unit="m"),
                  ap.Source(name="altitude", topic="POS", column="Alt", unit="m", note="(EKF, above mean sea level)")),
@@ -58,7 +58,7 @@ def _alpha_derived(log: FlightLog) -> Channel | None:
             continue
         name, k1 = found
         c = {k: np.asarray(k1.columns[k], dtype=float) for k in ("VN", "VE", "VD", "Roll", "Pitch", "Yaw")}
-        q = quaternion_from_euler(c["Roll"] * DEG, c["Pitch"] * DEG, c["Yaw"] * DEG)
+        q = quaternion_from_euler(c["Roll"] * RAD_PER_DEG, c["Pitch"] * RAD_PER_DEG, c["Yaw"] * RAD_PER_DEG)
         velocity = ap.Stamped(time_s=k1.time_s, values=np.stack([c["VN"], c["VE"], c["VD"]], -1),
                               source=f"{name}.VN/VE/VD")
         attitude = ap.Stamped(time_s=k1.time_s, values=q, source=f"{name}.Roll/Pitch/Yaw")

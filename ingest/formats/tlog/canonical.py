@@ -10,7 +10,7 @@ import numpy.typing as npt
 
 from ... import ardupilot as ap
 from ...atmosphere import KELVIN
-from ...channels import DEG, REQUIRED
+from ...channels import RAD_PER_DEG, REQUIRED
 from ...derived import quaternion_from_euler
 from ...elevator import ElevatorSetup
 from ...flightlog import Channel, FlightLog
@@ -22,7 +22,7 @@ _SOURCES: Final = {
                     note="(fallback: no HIGHRES_IMU; the AHRS body rate)")),
     "theta": (ap.Source(name="theta", topic="ATTITUDE", column="pitch", unit="rad"),),
     "phi": (ap.Source(name="phi", topic="ATTITUDE", column="roll", unit="rad"),),
-    "alpha": (ap.Source(name="alpha", topic="AOA_SSA", column="AOA", scale=DEG, unit="rad", estimated=True,
+    "alpha": (ap.Source(name="alpha", topic="AOA_SSA", column="AOA", scale=RAD_PER_DEG, unit="rad", estimated=True,
                         note="(autopilot estimate from EKF velocity and wind)"),),
     "altitude": (ap.Source(name="altitude", topic="VFR_HUD", column="alt", unit="m",
                            note=f"(above mean sea level; {PLACED})"),),
