@@ -26,12 +26,13 @@ from .flightlog import Channel, FlightLog, FormatName
 
 #: the formats (each ``formats/<name>/``), in sniffing order: strongest magic first
 ADAPTERS: Final[tuple[FormatName, ...]] = ("mcap", "ulog", "dataflash", "tlog")
-#: suffix -> format, for `simulate --format` and for messages.
-SUFFIXES: Final[dict[str, FormatName]] = {".mcap": "mcap", ".ulg": "ulog", ".bin": "dataflash", ".tlog": "tlog"}
-FORMAT_SUFFIX: Final[dict[str, str]] = {"mcap": ".mcap", "ulog": ".ulg", "dataflash": ".bin", "tlog": ".tlog"}
+#: suffix -> format, for `simulate --format` and for messages (the one home of the suffixes).
+SUFFIXES: Final[dict[str, FormatName]] = {".bin": "dataflash", ".tlog": "tlog", ".ulg": "ulog", ".mcap": "mcap"}
+FORMAT_SUFFIX: Final[dict[str, str]] = {fmt: suffix for suffix, fmt in SUFFIXES.items()}
 HEAD_BYTES: Final = 64
-#: The suffixes a log in a folder is known by (``find_logs``); a file without one is read by its content.
-LOG_SUFFIXES: Final = (".bin", ".tlog", ".ulg", ".mcap", ".log")
+#: The suffixes a log in a folder is known by (``find_logs``): the formats' own and ".log", a name
+#: ArduPilot's DataFlash logs also carry; a file without one is read by its content.
+LOG_SUFFIXES: Final = (*SUFFIXES, ".log")
 
 
 def adapter(fmt: str) -> LogAdapter:
