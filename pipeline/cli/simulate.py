@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 from . import progress
 from .command import Command
 from .errors import EXIT_OK, UsageError
-from .options import DEFAULT_AIRCRAFT
+from .options import DEFAULT_AIRCRAFT, parse_band
 from .output import count
 
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
@@ -46,12 +46,9 @@ def designed_inputs(args: argparse.Namespace, aircraft: Aircraft) -> dict[str, o
 
     out: dict[str, object] = {}
     if args.band is not None:
-        try:
-            lo, hi = (float(x) for x in args.band.replace(",", ":").split(":"))
-        except ValueError:
-            raise UsageError(f"--band {args.band!r}: expected LO:HI in Hz, e.g. 0.3:1.2") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi <= 50):
-            raise UsageError(f"--band {args.band!r}: need 0 < LO < HI <= 50 Hz")
+        lo, hi = parse_band(args.band)  # the one --band parser (identify's, ensemble's, diagnose's)
+        if hi > 50:  # simulate's own ceiling on a designed input's band, as before
+            raise UsageError(f"--band {args.band}: HI at most 50 Hz for simulate")
         out["band_hz"] = (lo, hi)
     if args.duration is not None:
         if not (math.isfinite(args.duration) and 2.0 <= args.duration <= 600.0):
