@@ -35,6 +35,7 @@ from indicial.model.noise import noise_spectrum
 from indicial.model.timesim import time_response
 from scipy import stats
 
+from .band import maneuver_grid
 from .extract import detection_for
 from .settings import Settings
 
@@ -229,12 +230,12 @@ def vetted(aircraft: Aircraft, design: InputDesign, detection: Any) -> bool:
 
 
 def _transform(design: InputDesign) -> tuple[np.ndarray, np.ndarray, float]:
-    """omega [rad/s] on the 1/T grid inside the band and the input's finite Fourier transform [rad s]."""
+    """omega [rad/s] on the 1/T grid inside the band (the analysis's own, ``band.maneuver_grid``) and the
+    input's finite Fourier transform [rad s]."""
     T = design.length_s
     t = np.arange(0.0, T, _DT)
     x, _ = render(design, t, 0.0)
-    k = np.arange(np.ceil(design.band_hz[0] * T), np.floor(design.band_hz[1] * T) + 1)
-    w = 2 * np.pi * k / T
+    w = 2 * np.pi * maneuver_grid(T, design.band_hz)
     return w, _DT * np.exp(-1j * w[:, None] * t[None, :]) @ x, T
 
 
