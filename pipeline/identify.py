@@ -75,7 +75,3 @@ def identify_log(path: str | Path, aircraft: Aircraft, settings: Settings | None
                      rejected=tuple(rejected), warnings=ext.warnings,
                      channel_sources={k: c.source for k, c in ext.channels.items()}, partial=ext.partial)
 
-
-def identify_many(paths: Sequence[str | Path], aircraft: Aircraft, settings: Settings | None = None) -> list[LogResult]:
-    """Identify several logs in this process (the batch runner parallelises)."""
-    return [identify_log(p, aircraft, settings) for p in paths]
