@@ -209,6 +209,8 @@ def test_the_campaign_toml_shown_writes_its_log(scratch):
 def test_the_python_example_runs(scratch, monkeypatch, capsys):
     """The 'From Python' block, with the settings file the README shows saved as my_settings.toml."""
     (code,) = fenced(TEXT, "python")
+    imports = re.findall(r"^(?:from|import) (\S+)", code, flags=re.M)
+    assert set(imports) <= {"pathlib", "indicial.pipeline"}, imports  # the front door only (issue 26)
     (scratch / "my_settings.toml").write_text(indented_toml(TEXT)[0])
     monkeypatch.chdir(scratch)
     exec(compile(code, "README.md", "exec"), {"__name__": "readme"})
