@@ -278,10 +278,12 @@ def adequacy(v: npt.ArrayLike, U: npt.ArrayLike, omega: npt.ArrayLike, seg: npt.
     reference residuals: independent circular noise of the fit's own weights, passed through the fit's
     projection (``jacobian``, as ``whiteness`` does, for the parameters take noise out where they are
     informed, which lowers S_hat around those lines) and through the same S_hat. ``band_misfit`` is X
-    over its reference mean (1 = noise only); ``p`` matches g chi^2(h) to the reference mean and variance
-    (Satterthwaite); ``adequate`` is 0 where a band is above ``ADEQUATE_WITHIN`` x the noise and
-    significant at ``alpha`` / (bands x outputs). Reported per output: the most significant band above
-    the threshold, else the highest, and ``misfit`` over the whole fit.
+    over its reference mean (1 = noise only); ``p`` the Monte Carlo p-value (1 + exceedances) / (1 +
+    draws) of the band's own draws (a chi-square matched to the reference's mean and variance is too
+    light in the tail: |v|^2 / S_hat is a ratio); ``adequate`` is 0 where a band is above
+    ``ADEQUATE_WITHIN`` x the noise and significant at ``alpha`` / (bands x outputs). Reported per
+    output: the most significant band above the threshold, else the highest, and ``misfit`` over the
+    whole fit.
 
     Returns ``{output: {"misfit", "band_lo_hz", "band_hi_hz", "band_misfit", "p", "adequate"}}``; empty when
     a maneuver has too few lines for a local noise estimate.
@@ -335,21 +337,21 @@ def adequacy(v: npt.ArrayLike, U: npt.ArrayLike, omega: npt.ArrayLike, seg: npt.
     misfit = X / mean
     exceed = np.array([[np.sum(np.sum(ref[:, j, s], axis=1) >= X[j, b]) for b, s in enumerate(sels)]
                        for j in range(n_out)], dtype=float)
-    drawn = ADEQUACY_FIRST
+    drawn = np.full(exceed.shape, float(ADEQUACY_FIRST))  # per band: a band's p counts its own draws
     # More draws only where a band is above the threshold and its Monte Carlo p-value is undecided: able
     # to fall below the level within the draws left, and not yet below a third of it. Stopping as soon as
     # it dips under the level would be optimistic (600 draws without an exceedance read p = 0.0017, while
     # the true p may be 0.005): measured, 9 of 300 exact-model fits marked instead of 5.
-    while drawn < ADEQUACY_DRAWS:
+    while True:
         p_mc = (1.0 + exceed) / (1.0 + drawn)
-        open_ = ((misfit > ADEQUATE_WITHIN) & (p_mc >= level / 3.0)
+        open_ = ((misfit > ADEQUATE_WITHIN) & (p_mc >= level / 3.0) & (drawn < ADEQUACY_DRAWS)
                  & ((1.0 + exceed) / (1.0 + ADEQUACY_DRAWS) < level))
         if not open_.any():
             break
         ref = reference(ADEQUACY_BATCH, [int(j) for j in np.flatnonzero(open_.any(axis=1))])
-        drawn += ADEQUACY_BATCH
         for j, b in zip(*np.nonzero(open_)):
             exceed[j, b] += np.sum(np.sum(ref[:, j, sels[b]], axis=1) >= X[j, b])
+            drawn[j, b] += ADEQUACY_BATCH
     p = (1.0 + exceed) / (1.0 + drawn)
     out: dict[str, dict[str, float]] = {}
     for j, name in enumerate(outputs):

@@ -160,3 +160,22 @@ def test_adequacy_is_left_out_where_the_fit_quality_tests_are(ac):
     (flag,) = [f for f in fit_flags(e, 50.0) if f.startswith("model inadequate")]
     assert "x the noise" in flag and "Hz" in flag
     assert not [f for f in fit_flags(e, 50.0, adequacy_alpha=0.0) if f.startswith("model inadequate")]
+
+
+def test_adequacy_p_counts_each_bands_own_draws():
+    """One output far above the noise draws up to 2400 references; the other, pure noise, keeps the p of
+    its own 200 draws (a p over every draw made would read its exceedances as 12 times rarer, and could
+    flag a band its own draws call ordinary)."""
+    from indicial.model.fit_quality import ADEQUACY_FIRST, adequacy
+
+    rng = np.random.default_rng(3)
+    n = 60
+    w = np.linspace(0.5, 12.0, n)
+    U = np.exp(1j * rng.uniform(0, 2 * np.pi, n))
+    noise = (rng.standard_normal((2, n)) + 1j * rng.standard_normal((2, n))) / np.sqrt(2)
+    v = noise.copy()
+    v[0, n // 2:] += 4.0 * U[n // 2:]  # a smooth model error in alpha's upper half, 4 x the noise
+    a = adequacy(v, U, w)
+    assert not a["alpha"]["adequate"] and a["alpha"]["p"] < 0.01 / 6
+    k = a["q"]["p"] * (1 + ADEQUACY_FIRST) - 1  # its exceedances, a whole number of its own 200 draws
+    assert a["q"]["adequate"] and abs(k - round(k)) < 1e-6, a["q"]
