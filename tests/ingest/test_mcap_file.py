@@ -19,7 +19,7 @@ from indicial.ingest import (
     ServoSetup,
     UnknownFormat,
 )
-from indicial.ingest.channels import DEG
+from indicial.ingest.channels import RAD_PER_DEG
 from indicial.ingest.formats.mcap import ADAPTER as mcap_file
 from indicial.ingest.formats.mcap import read as mcap_read
 from indicial.ingest.formats.mcap.decode import JsonDecoderFactory
@@ -322,7 +322,7 @@ def test_user_mapping_json(flight: SimulatedFlight, tmp_path: Path) -> None:
                           data=json.dumps({"timestamp": us,
                                            "aoa_deg": float(np.rad2deg(flight.sample("alpha", ti)))}).encode())
         w.finish()
-    mapping = {"alpha": {"topic": "/sensors/vane", "field": "aoa_deg", "scale": DEG}}
+    mapping = {"alpha": {"topic": "/sensors/vane", "field": "aoa_deg", "scale": RAD_PER_DEG}}
     assert "/sensors/vane" not in mcap_file.read(path).topics  # only read when mapped
     log = mcap_file.read(path, options=ReadOptions(topic_map=mapping))
     options = ReadOptions(topic_map=mapping, required=("alpha",))
