@@ -32,8 +32,6 @@ REQUIRED: Final = ("alpha", "q", "de")
 #: [rad/deg], pi / 180: ingest's one degree conversion (the adapters' logged degrees, the thresholds
 #: of signals/); model and pipeline convert with numpy's deg2rad/rad2deg.
 RAD_PER_DEG: Final = 0.017453292519943295
-#: [deg/rad], 180 / pi: the other way, for what ingest and the listings print.
-DEG_PER_RAD: Final = 57.29577951308232
 
 
 def unit_of(name: str) -> str:

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
-
-from indicial.ingest.channels import DEG_PER_RAD
 
 from .command import Command
 from .errors import EXIT_OK, EXIT_PARTIAL, EXIT_USAGE, UsageError
@@ -126,7 +125,7 @@ def print_listing(found: Inspection) -> None:
             cond.append(f"rho {fl['rho_kgm3']:.3f}")
         status = "" if m.accepted else f"  REJECTED: {m.reason}"
         print(f"  {i:2d} {m.t_start_s:8.2f}-{m.t_end_s:8.2f} s  {m.input:<9} "
-              f"{m.amplitude_rad * DEG_PER_RAD:5.2f} deg  {', '.join(cond)}{status}")
+              f"{math.degrees(m.amplitude_rad):5.2f} deg  {', '.join(cond)}{status}")
     for w in found.warnings:
         print(f"warning: {w}")
 

@@ -63,7 +63,7 @@ def test_campaign_file_through_a_symlink_out_of_out_is_refused(tmp_path, capsys)
      ("options.encodng", "mcap writer", "encoding")),
     ('[[log]]\nfile = "a.tlog"\nmaneuvers = ["doublet"]\noptions = { aoa = 1 }\n',
      ("options.aoa = 1", "true or false")),
-    ('[[log]]\nfile = "a.txt"\nmaneuvers = ["doublet"]\n', ("file = 'a.txt'", ".mcap, .ulg")),
+    ('[[log]]\nfile = "a.txt"\nmaneuvers = ["doublet"]\n', ("file = 'a.txt'", ".bin, .tlog, .ulg, .mcap")),
 ])
 def test_bad_campaign_file(body, needles, tmp_path, capsys):
     camp = tmp_path / "c.toml"
