@@ -257,8 +257,9 @@ ADEQUATE_WITHIN: Final = 1.5
 #: Log-spaced bands of the fit's frequencies in which the residual is weighed against the noise [-].
 ADEQUACY_BANDS: Final = 3
 #: Reference residuals behind a fit's adequacy: a first ``ADEQUACY_FIRST`` give every band's reference
-#: mean; then batches of ``ADEQUACY_BATCH``, up to ``ADEQUACY_DRAWS`` (the p-value's resolution is
-#: 1 / (draws + 1), 0.0004, below the 0.0011 of three outputs and 0.00067 of five), only for a band above
+#: mean; then batches of ``ADEQUACY_BATCH`` while a band has fewer than ``ADEQUACY_DRAWS`` (so at most
+#: 2600: the p-value's resolution 1 / (draws + 1) is 0.00038, below the 0.0011 of three outputs and the
+#: 0.00067 of five), only for a band above
 #: ``ADEQUATE_WITHIN`` whose p-value is undecided: not below a third of the level yet, and still able to
 #: get below the level (2 exceedances already decide "not significant" at 0.0011) [-].
 ADEQUACY_FIRST: Final = 200
