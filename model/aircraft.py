@@ -346,7 +346,8 @@ def _surface(r: _Reader, sec: str) -> Surface:
         if z is None:
             z = ez
             r.estimated.append(f"{sec}.z")
-    # For rectangular wings the paper's c-bar is the root chord (MODEL_NOTES); otherwise S/b.
+    # For rectangular wings the paper's c-bar is the root chord (../shared/MODEL_NOTES.md: the paper
+    # measures lengths in root chords); otherwise S/b.
     mean = r.num(sec, "mean_chord", "[m]", required=False)
     if mean is None:
         mean = cr if abs(taper - 1.0) < 1e-12 else S / np.sqrt(A * S)

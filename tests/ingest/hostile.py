@@ -9,8 +9,8 @@
   (a lying header field, a forged record that still passes the format's own checks).
   Every operation is a pure function of its integers, so a hypothesis test and a random
   campaign (``bench.fuzz``) drive the same code and any case can be replayed.
-* ``VECTORS``: one fixture per hostile input named in ``LOG_FORMATS.md`` (and those the
-  fuzzing found), each with the outcome the readers must give: a named error, a flagged
+* ``VECTORS``: one fixture per hostile input named in ``../shared/LOG_FORMATS.md`` ("Bad input",
+  and those the fuzzing found), each with the outcome the readers must give: a named error, a flagged
   partial log, or a log read by content.
 """
 

@@ -13,7 +13,7 @@ from indicial.synth import SimulatedFlight
 from indicial.synth.writers.mcap import write
 
 from tests.ingest.flights import small_flight
-from tests.ingest.test_mcap_file import BRIDGE, ENCODINGS, _library_messages
+from tests.ingest.test_mcap_adapter import BRIDGE, ENCODINGS, _library_messages
 
 pytest.importorskip("mcap")
 pytest.importorskip("mcap_ros2")
