@@ -170,15 +170,22 @@ def flagged_fits(df: pd.DataFrame, *, keep: bool, min_fit_percent: float, max_ci
         fits.append({"log": str(r[schema.LOG]), "index": int(r[schema.INDEX]), "model": str(r[schema.MODEL]),
                      "flags": flags})
     by_model = {str(m): int(n) for m, n in bad.groupby(schema.MODEL).size().items()} if len(bad) else {}
-    inadequate: dict[str, int] = {}
-    if len(df) and schema.MODEL_INADEQUATE in df:
-        kept = df[~mask]  # of the fits the statistics use
-        inadequate = {str(m): int(g[schema.MODEL_INADEQUATE].astype(bool).sum()) for m, g in kept.groupby(schema.MODEL)}
+    used = (df if keep else df[~mask]) if len(df) else df  # the fits the statistics use
+    by_used = used.groupby(schema.MODEL) if len(used) else ()
+    inadequate = ({str(m): int(g[schema.MODEL_INADEQUATE].astype(bool).sum()) for m, g in by_used}
+                  if schema.MODEL_INADEQUATE in used else {})
     return {"excluded": not keep, "min_fit_percent": min_fit_percent, "max_cifer_cost": max_cifer_cost,
             "whiteness_alpha": whiteness_alpha, "adequacy_alpha": adequacy_alpha, "n": len(fits),
             "by_model": by_model, "by_reason": reasons, "fits": fits,
             "inadequate": {m: n for m, n in inadequate.items() if n},
-            "used": {str(m): int(n) for m, n in df[~mask].groupby(schema.MODEL).size().items()} if len(df) else {}}
+            "used": {str(m): len(g) for m, g in by_used}}
+
+
+def inadequate_counts(flagged: Mapping[str, Any]) -> str:
+    """"steady 11 of 24" per model: the model-inadequate fits among those the statistics use
+    (``flagged_fits``'s ``inadequate`` and ``used``); empty when there is none."""
+    used = flagged.get("used") or {}
+    return ", ".join(f"{m} {n} of {used.get(m, n)}" for m, n in (flagged.get("inadequate") or {}).items())
 
 
 def summarise(df: pd.DataFrame, params: Sequence[str], *, alpha: float = ALPHA, ratio_level: float = 0.95,

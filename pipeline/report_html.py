@@ -169,11 +169,11 @@ def _flagged_intro(flagged: Mapping[str, Any]) -> str:
                  + "; or when a fitted Cmq is positive, a lift slope not positive or Cmde of the other sign "
                    "than the aircraft file's")
     rule += "."
-    inadequate = flagged.get("inadequate") or {}
-    if inadequate:
-        used = flagged.get("used") or {}
-        rule += (" Model inadequate (kept in the statistics, not a failed fit): "
-                 + ", ".join(f"{m} {n} of {used.get(m, n)}" for m, n in inadequate.items())
+    from .ensemble_stats import inadequate_counts  # pandas and scipy.stats: the ensemble report's only
+
+    each = inadequate_counts(flagged)
+    if each:
+        rule += (" Model inadequate (kept in the statistics, not a failed fit): " + each
                  + " fits used have a residual above the noise the data hold ([estimator] adequacy_alpha), so their"
                  " own error bars do not hold; problem 2 above measures by how much.")
     n = int(flagged.get("n", 0))

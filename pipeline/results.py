@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from indicial.model import Estimate, ManeuverData
 from indicial.model.derived import QUANTITIES
-from indicial.model.fit_quality import ADEQUACY_BANDS, ADEQUATE_WITHIN
+from indicial.model.fit_quality import adequacy_level, misses
 
 from . import schema
 from .history import TimeHistory
@@ -113,10 +113,10 @@ def fit_flags(e: Estimate, min_fit_percent: float, *, max_cifer_cost: float = 10
                 if w["p"] < whiteness_alpha]  # NaN (too few lines to test) is not a flag
     if coloured:
         flags.append(f"residuals not white: {', '.join(coloured)} (structure the model misses)")
-    level = adequacy_alpha / (ADEQUACY_BANDS * max(len(e.adequacy), 1))
+    level = adequacy_level(adequacy_alpha, len(e.adequacy))
     above = [f"{k} {a['band_lo_hz']:.2f}-{a['band_hi_hz']:.2f} Hz at {a['band_misfit']:.3g} x the noise "
              f"(p {a['p']:.2g} < {level:.2g})" for k, a in e.adequacy.items()
-             if a["band_misfit"] > ADEQUATE_WITHIN and a["p"] < level]
+             if misses(a["band_misfit"], a["p"], level)]
     if above:
         flags.append(f"model inadequate: {', '.join(above)}: the model misses what the data hold, so its "
                      "error bars do not hold")

@@ -309,16 +309,20 @@ class EstimatorOptions:
     def fitted(self) -> tuple[str, ...]:
         """What identify and ensemble estimate: ``free``, then the ``timing`` parameters that are
         neither free already nor fixed."""
+        return self.free + self._beside(self.free, self.timing)
+
+    def _beside(self, taken: tuple[str, ...], extra: tuple[str, ...]) -> tuple[str, ...]:
+        """``extra``'s parameters that are neither in ``taken`` nor fixed: those estimated beside them."""
         fixed = dict(self.fixed)
-        return self.free + tuple(p for p in self.timing if p not in self.free and p not in fixed)
+        return tuple(p for p in extra if p not in taken and p not in fixed)
 
     def fitted_for(self, outputs: Sequence[str]) -> tuple[str, ...]:
         """What a fit to these outputs estimates: ``fitted``, and the ``lift_terms`` (neither free nor
         fixed) where nz is among them and among the settings' outputs."""
+        fitted = self.fitted
         if "nz" not in outputs or "nz" not in self.outputs:
-            return self.fitted
-        fixed = dict(self.fixed)
-        return self.fitted + tuple(p for p in self.lift_terms if p not in self.fitted and p not in fixed)
+            return fitted
+        return fitted + self._beside(fitted, self.lift_terms)
 
     @property
     def bounds_dict(self) -> dict[str, tuple[float, float]]:

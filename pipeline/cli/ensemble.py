@@ -71,10 +71,10 @@ def run(args: argparse.Namespace) -> int:
 def print_flagged(flagged: Mapping[str, Any]) -> None:
     """On stderr: how many fits were flagged, why, and whether the statistics left them out; then how many
     of those the statistics use are model-inadequate (kept: problem 2 measures their error bars)."""
-    inadequate = flagged.get("inadequate") or {}
-    if inadequate:
-        used = flagged.get("used") or {}
-        each = ", ".join(f"{m} {n} of {used.get(m, n)}" for m, n in inadequate.items())
+    from ..ensemble_stats import inadequate_counts
+
+    each = inadequate_counts(flagged)
+    if each:
         print(f"model inadequate: {each} fits used (their residual is above the noise the data hold, so their "
               "error bars do not hold; kept in the statistics, where problem 2 measures by how much)", file=sys.stderr)
     if not flagged.get("n"):

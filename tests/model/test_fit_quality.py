@@ -120,7 +120,7 @@ def test_the_sign_rule():
 def test_adequacy_holds_its_level_on_fits_of_the_exact_model(ac):
     """200 seeds, unsteady truth fitted with the unsteady model, white noise: the residual sits at the
     noise (misfit about 1) and the rule (a band above 1.5 x the noise at p < 0.01 / 6) flags about 1 %
-    of the fits (2 expected; 6 or more has probability 0.5 % at 1 %). Seen: 6 of 300 seeds. A
+    of the fits (2 expected; 6 or more has probability 0.5 % at 1 %). Seen: 4 of these 200. A
     chi-square matched to the reference's mean and variance (the diagnosis's band p-value) flagged 7
     of 100: |v|^2 / S_hat has a heavier tail than any chi-square."""
     truth = full_parameters(ac, "unsteady")
