@@ -24,8 +24,9 @@ install-test: $(VENV)/.installed-test
 demo: install
 	$(BIN)/indicial ensemble sample_logs --aircraft paper-table3 --out out/demo --jobs 2
 
+# the suite spread over the machine's cores (pytest-xdist): on a 2-core machine pytest took 285 s with two workers, 406 s in one
 test: lint
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto
 
 # mypy cannot follow the package-dir mapping, so it reads the rooms through links laid
 # out as they install (build/typecheck/indicial/ingest -> ingest/, ...).
