@@ -86,6 +86,13 @@ class DetectionOptions:
         Smallest deflection from trim that counts as an input [rad]; default 0.5 deg.
     q_floor_rad_s : float
         Smallest half-width of the pitch-rate trim band [rad/s]; default 0.5 deg/s.
+    q_trim_fraction : float
+        Before an input with no other input in the ``settle_max_s + quiet_before_s`` before it,
+        pitch motion within this fraction of the maneuver's own peak |q - trim| (input and
+        settling) counts as trim [-]; default 0.2. That motion is the air's (turbulence), not a
+        transient of an input, and that small it is noise to the fit; a fixed band alone rejects
+        every maneuver of a lightly damped transport in light turbulence (its response is a few
+        deg/s). After a recent input its ringing is what the check is for: the flight's band holds.
     trim_window_s : float
         Length of the running median that follows the trim [s]; default 10.
     merge_gap_s : float
@@ -126,6 +133,7 @@ class DetectionOptions:
     activity_k: float = 5.0
     min_amplitude_rad: float = 0.5 * RAD_PER_DEG
     q_floor_rad_s: float = 0.5 * RAD_PER_DEG
+    q_trim_fraction: float = 0.2
     trim_window_s: float = 10.0
     merge_gap_s: float = 1.5
     min_input_s: float = 0.3
@@ -157,6 +165,8 @@ class DetectionOptions:
             raise ValueError(f"{self.settle_min_s=} must not exceed {self.settle_max_s=}")
         if self.min_quiet_before_s > self.quiet_before_s:
             raise ValueError(f"{self.min_quiet_before_s=} must not exceed {self.quiet_before_s=}")
+        if not 0 <= self.q_trim_fraction < 1:
+            raise ValueError(f"{self.q_trim_fraction=} must be in [0, 1) (a fraction of the maneuver's response)")
         if self.rest_fraction >= 1:
             raise ValueError(f"{self.rest_fraction=} must be below 1 (a rest lies inside the threshold)")
         if self.de_limits is not None and not self.de_limits[0] < self.de_limits[1]:
@@ -405,18 +415,25 @@ def seconds_short_of(x: float, need: float) -> str:
     return f"{x:.3f}"
 
 
-def _quiet_before(fl: _Flight, a: int, opts: DetectionOptions) -> tuple[list[str], list[str]]:
-    """(reasons, warnings) from the quiet trim before the input starting at ``a``.
+def _quiet_before(fl: _Flight, a: int, last: int, opts: DetectionOptions) -> tuple[list[str], list[str]]:
+    """(reasons, warnings) from the quiet trim before the input starting at ``a`` (its window ends
+    at ``last``).
 
     The quiet trim is the stretch just before ``a`` with the elevator and the pitch rate both
     in their trim bands, looked for back to ``quiet_before_s``; less than that but at least
-    ``min_quiet_before_s`` is used with a warning, less still rejects.
+    ``min_quiet_before_s`` is used with a warning, less still rejects. The pitch rate's band is the
+    flight's (its noise), or with no input shortly before, ``q_trim_fraction`` of this maneuver's own
+    peak response where that is wider.
     """
     need, least = round(opts.quiet_before_s / fl.dt), round(opts.min_quiet_before_s / fl.dt)
     look = min(a, need)
     before = slice(a - look, a)
+    earlier = [b for _, b in fl.spans if b < a]
+    after_input = bool(earlier) and a - earlier[-1] <= round((opts.settle_max_s + opts.quiet_before_s) / fl.dt)
+    response = float(np.max(np.abs(fl.q_dev[a:last + 1])))
+    q_band = fl.q_band if after_input else max(fl.q_band, opts.q_trim_fraction * response)
     de_off = np.abs(fl.x[before]) > fl.threshold
-    q_off = np.abs(fl.q_dev[before]) > fl.q_band
+    q_off = np.abs(fl.q_dev[before]) > q_band
     off = np.flatnonzero(de_off | q_off)
     quiet = look - (int(off[-1]) + 1 if off.size else 0)  # samples of quiet trim just before a
     if quiet >= need:
@@ -433,7 +450,8 @@ def _quiet_before(fl: _Flight, a: int, opts: DetectionOptions) -> tuple[list[str
         return [f"elevator not at trim in the {opts.min_quiet_before_s:g} s before the input "
                 f"(quiet trim only the last {seconds_short_of(quiet * fl.dt, opts.min_quiet_before_s)} s)"], []
     worst = float(np.max(np.abs(fl.q_dev[recent])))
-    return [f"pitch rate not at trim before the input (|q - trim| up to {worst / RAD_PER_DEG:.1f} deg/s; "
+    return [f"pitch rate not at trim before the input (|q - trim| up to {worst / RAD_PER_DEG:.1f} deg/s, "
+            f"band {q_band / RAD_PER_DEG:.2g} deg/s; "
             f"quiet trim only the last {seconds_short_of(quiet * fl.dt, opts.min_quiet_before_s)} s)"], []
 
 
@@ -506,7 +524,7 @@ def _maneuver(fl: _Flight, a: int, b: int, sysid: bool, bounds: tuple[int, int],
     # a marked window over quiet trim holds no input to type or fit; the caller prints its times
     reasons = [f"no elevator input above the noise in the marked window (largest |de - trim| "
                f"{amplitude / RAD_PER_DEG:.2f} deg, threshold {fl.threshold / RAD_PER_DEG:.2f} deg)"] if quiet else []
-    quiet_reasons, warnings = _quiet_before(fl, a, opts)
+    quiet_reasons, warnings = _quiet_before(fl, a, last, opts)
     reasons += quiet_reasons
     if settle < opts.settle_min_s - fl.dt / 2:
         reasons.append(f"only {settle:.1f} s after the input to settle (need {opts.settle_min_s:g} s)")

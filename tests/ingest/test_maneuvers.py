@@ -192,6 +192,38 @@ def test_no_quiet_trim_before_is_rejected() -> None:
     assert all(m.accepted for m in found[1:])
 
 
+def transport_in_turbulence(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A lightly damped transport (wn 2.4 rad/s, zeta 0.2, its 3211 with 0.8 s units) meeting a patch of
+    light turbulence just before its input: the gust rocks q by up to 0.6 deg/s there, the 3211 by about
+    +-3 deg/s; elsewhere only the rate gyro's noise (so the flight's own band stays near 0.5 deg/s)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, 40.0, DT)
+    dev = pulses(t, 8.0, [2.4, 1.6, 0.8, 0.8], [2.0 * DEG, -2.0 * DEG, 2.0 * DEG, -2.0 * DEG], ramp=0.1)
+    plant = [1.0, 0.96, 5.76]  # s^2 + 2 zeta wn s + wn^2
+    _, q_de, _ = signal.lsim(signal.lti([-1.9, -1.1], plant), dev, t)
+    patch = rng.normal(0.0, 1.0, t.size) * ((t > 5.0) & (t < 8.0))
+    _, q_gust, _ = signal.lsim(signal.lti([1.0, 0.0], plant), patch, t)
+    q = q_de + q_gust * 0.6 * DEG / float(np.max(np.abs(q_gust[(t > 6.0) & (t < 8.0)])))
+    return t, TRIM + dev + rng.normal(0.0, 0.03 * DEG, t.size), q + rng.normal(0.0, 0.1 * DEG, t.size)
+
+
+def test_turbulence_before_an_input_is_trim_but_a_recent_input_is_not() -> None:
+    """Pitch motion before an input counts as trim when it is small against the maneuver's own
+    response and no input came shortly before (the air's, not a transient); a fixed 0.5 deg/s band
+    rejected a lightly damped transport's every maneuver in light turbulence."""
+    t, de, q = transport_in_turbulence(4)
+    before = (t > 6.0) & (t < 8.0)
+    assert np.max(np.abs(q[before])) > 0.5 * DEG  # above the fixed band: the case the fraction is for
+    [m] = detect_maneuvers(t, de, q)
+    assert m.accepted and m.input == "3211", m.reason
+    [fixed] = detect_maneuvers(t, de, q, options=DetectionOptions(q_trim_fraction=0.0))
+    assert not fixed.accepted and "pitch rate not at trim" in fixed.reason
+    # the same motion right after another input is that input's ringing: rejected whatever the fraction
+    de2 = de + pulses(t, 4.0, [0.8, 0.8], [1.0 * DEG, -1.0 * DEG], ramp=0.1)
+    found = detect_maneuvers(t, de2, q)
+    assert found[-1].input == "3211" and not found[-1].accepted and "pitch rate not at trim" in found[-1].reason
+
+
 def test_classify_input_on_clean_shapes() -> None:
     t = np.arange(0.0, 20.0, DT)
     assert classify_input(pulses(t, 1.0, [0.5, 0.5], [1.0, -1.0]), DT) == "doublet"
