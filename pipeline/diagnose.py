@@ -9,24 +9,58 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from indicial.ingest.registry import find_logs
 from indicial.model import Aircraft
+from indicial.model.aircraft import G0
 from indicial.model.detectability import Detectability, assess
 from indicial.model.diagnose import Diagnosis, diagnose, model_response
 from indicial.model.effects import CANDIDATES
 
 from . import diagnose_text, plots, plots_detect, report_html
-from .extract import extract_log
+from .extract import ManeuverRecord, extract_log, short_period_hz
 from .json_strict import dumps
 from .outputs import hold
 from .settings import Settings
 from .store import atomic_write_set
 from .transform import TransformedRecord, transform_record
+
+
+def speed_share(record: ManeuverRecord, aircraft: Aircraft) -> float | None:
+    """The share of the maneuver's lift change that its slow speed change carries: 2 (dU/U) CL0 against
+    CLa dalpha, the two terms of dL/L = 2 dU/U + (CLa/CL0) dalpha [-] (None without airspeed).
+
+    dU is the range of the airspeed averaged over one short period (the sensor's noise and the
+    short period's own speed ripple are not the phugoid); dalpha the alpha's range over the record.
+    """
+    u, a = record.values.get("airspeed"), record.values.get("alpha")
+    if u is None or a is None or u.size < 2:
+        return None
+    dt = float(record.time_s[1] - record.time_s[0])
+    width = max(1, min(u.size, round(1.0 / (short_period_hz(aircraft) * dt))))
+    slow = np.convolve(u, np.ones(width) / width, mode="valid")
+    U, rho = float(np.mean(u)), record.mean("rho") or aircraft.flight.rho
+    cl0 = aircraft.mass * G0 / (0.5 * rho * U**2 * aircraft.wing.area)
+    cla = aircraft.wing.CLa + aircraft.tail.CLa * aircraft.tail.area / aircraft.wing.area * (1 - aircraft.deps_dalpha)
+    lift_alpha = cla * float(np.ptp(a))
+    return float(2.0 * np.ptp(slow) / U * cl0 / lift_alpha) if lift_alpha > 0 and U > 0 else None
+
+
+@dataclass(frozen=True, kw_only=True)
+class SlowLines:
+    """Why the diagnosis reached down to the phugoid's lines: the largest speed share and where."""
+
+    share: float
+    maneuver: str
+    floor_hz: float
+
+    def sentence(self) -> str:
+        return (f"The speed moved (in {self.maneuver} it carries {self.share:.0%} of the lift change): the band "
+                f"reaches down to {self.floor_hz:.3g} Hz, where a missing coupling to speed shows.")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -54,6 +88,8 @@ class DiagnoseResult:
     items: tuple[tuple[Any, Aircraft], ...] = field(repr=False)  # (ManeuverData, Aircraft at its condition)
     #: each candidate's smallest detectable size and physics' prediction (``model.detectability``)
     detectability: Detectability | None = field(default=None, repr=False)
+    #: why the band reached down to the phugoid's lines (``collect_items``); None where it did not
+    slow_lines: SlowLines | None = None
 
     def __repr__(self) -> str:
         dg = self.diagnosis
@@ -64,33 +100,51 @@ class DiagnoseResult:
         """The diagnosis's conclusion, with what physics predicts and these data could not have seen."""
         dg, det = self.diagnosis, self.detectability
         return diagnose_text.conclusion(dg, diagnose_text.not_seen(det, dg.named, dg.base_estimate.params)
-                                        if det is not None else "")
+                                        if det is not None else "", self._context())
+
+    def _context(self) -> str:
+        return "" if self.slow_lines is None else self.slow_lines.sentence()
 
     def to_dict(self) -> dict[str, Any]:
-        doc = diagnose_text.document(self.diagnosis, self.detectability)
+        doc = diagnose_text.document(self.diagnosis, self.detectability, self._context())
+        if self.slow_lines is not None:
+            doc["slow_lines"] = {"speed_share": self.slow_lines.share, "maneuver": self.slow_lines.maneuver,
+                                 "floor_hz": self.slow_lines.floor_hz}
         doc["maneuvers"] = [m.to_dict() for m in self.maneuvers]
         doc["logs"] = list(self.logs)
         return doc
 
 
-def collect_items(paths: Sequence[Path], aircraft: Aircraft, settings: Settings | None = None
-                  ) -> tuple[list[tuple[Any, Aircraft]], list[ManeuverLabel]]:
-    """(ManeuverData, Aircraft at its flight condition) for every accepted maneuver, and their labels.
+def collect_items(paths: Sequence[Path], aircraft: Aircraft, settings: Settings | None = None, *,
+                  base: str = "steady") -> tuple[list[tuple[Any, Aircraft]], list[ManeuverLabel], SlowLines | None]:
+    """(ManeuverData, Aircraft at its flight condition) for every accepted maneuver, their labels, and
+    whether the band reached down to the phugoid (``SlowLines``: some maneuver's speed moved by
+    ``[diagnose] speed_share`` of its lift change or more, and the base has no phugoid).
 
-    The maneuvers are the ones identify finds, transformed as identify does; the fits are
-    left to the workflow, which makes its own (jointly over maneuvers).
+    The maneuvers are the ones identify finds, transformed as identify does (but for those slow
+    lines); the fits are left to the workflow, which makes its own (jointly over maneuvers).
     """
     settings = settings or Settings()
-    items, labels = [], []
-    for p in paths:
-        for record in extract_log(p, aircraft, settings).records:
-            rec = transform_record(record, aircraft, settings)
-            if not isinstance(rec, TransformedRecord):
-                continue
-            items.append((rec.data, rec.aircraft_at(aircraft)))
-            labels.append(ManeuverLabel(log=Path(p).name, index=record.index, input=record.input,
-                                        t_start_s=record.t_start_s, t_end_s=record.t_end_s))
-    return items, labels
+    records = [(p, r) for p in paths for r in extract_log(p, aircraft, settings).records]
+    slow = None
+    if "phugoid" not in base.split("+") and "k_phugoid" not in settings.estimator.fitted:
+        shares = [(speed_share(r, aircraft), f"{Path(p).name} #{r.index}") for p, r in records if r.accepted]
+        known = [(v, where) for v, where in shares if v is not None]
+        if known and max(known)[0] >= settings.diagnose.speed_share:
+            v, where = max(known)
+            slow = SlowLines(share=v, maneuver=where, floor_hz=0.0)
+    items, labels, floors = [], [], []
+    for p, record in records:
+        rec = transform_record(record, aircraft, settings, slow_lines=slow is not None)
+        if not isinstance(rec, TransformedRecord):
+            continue
+        items.append((rec.data, rec.aircraft_at(aircraft)))
+        floors.append(rec.band_hz[0])
+        labels.append(ManeuverLabel(log=Path(p).name, index=record.index, input=record.input,
+                                    t_start_s=record.t_start_s, t_end_s=record.t_end_s))
+    if slow is not None:
+        slow = replace(slow, floor_hz=min(floors)) if floors else None
+    return items, labels, slow
 
 
 def run_diagnose(inputs: Sequence[str | Path], aircraft: Aircraft, *, base: str = "steady",
@@ -107,7 +161,7 @@ def _run_diagnose(inputs: Sequence[str | Path], aircraft: Aircraft, *, base: str
     paths = find_logs(inputs)
     if not paths:
         raise FileNotFoundError(f"no log files found in {', '.join(map(str, inputs))}")
-    items, labels = collect_items(paths, aircraft, settings)
+    items, labels, slow = collect_items(paths, aircraft, settings, base=base)
     if len(items) < 2:
         raise ValueError(f"diagnose needs at least 2 identified maneuvers; the logs gave {len(items)}")
     dg = diagnose(items, base=base, free=settings.estimator.free, alpha=settings.diagnose.alpha,  # type: ignore[arg-type]
@@ -117,7 +171,7 @@ def _run_diagnose(inputs: Sequence[str | Path], aircraft: Aircraft, *, base: str
                  point=dict(dg.base_estimate.params), alpha=dg.alpha, misfit=dg.misfit_base,
                  n_candidates=len(CANDIDATES))
     result = DiagnoseResult(diagnosis=dg, maneuvers=tuple(labels), logs=tuple(map(str, paths)), items=tuple(items),
-                            detectability=det)
+                            detectability=det, slow_lines=slow)
     if out_dir is not None:
         write_outputs(dg, result.to_dict(), items, [m.to_dict() for m in labels], out_dir)
     return result

@@ -180,11 +180,13 @@ def _nothing_named(dg: Diagnosis, rest: str, tail: str) -> str:
     return f"no significant missing effect at the {dg.alpha:g} level (misfit {dg.misfit_base:.2f} x noise).{tail}"
 
 
-def conclusion(dg: Diagnosis, not_seen: str = "") -> str:
-    """The diagnosis in words; NOT_SEEN (what physics predicts and these data could not have seen)
-    goes before the verdict, which is always the last sentence."""
+def conclusion(dg: Diagnosis, not_seen: str = "", context: str = "") -> str:
+    """The diagnosis in words; CONTEXT (a sentence on the lines it was judged on), then NOT_SEEN (what
+    physics predicts and these data could not have seen) go before the verdict, which is always the
+    last sentence."""
     rest = _unexplained(dg)
-    tail = (f" {rest}." if rest else "") + (f" Not seen: {not_seen}." if not_seen else "")
+    tail = (f" {context}" if context else "") + (f" {rest}." if rest else "")
+    tail += f" Not seen: {not_seen}." if not_seen else ""
     tail += " " + verdict(dg) + "."
     if not dg.steps:
         return _nothing_named(dg, rest, tail)
@@ -242,7 +244,7 @@ def _biases(bias: Mapping[str, float], base_values: Mapping[str, float]) -> str:
 
 # --- the documents ---------------------------------------------------------------------------------------
 
-def document(dg: Diagnosis, det: Detectability | None = None) -> dict[str, Any]:
+def document(dg: Diagnosis, det: Detectability | None = None, context: str = "") -> dict[str, Any]:
     """The diagnosis's JSON document: ``Diagnosis.to_dict``'s numbers with the words put in their places
     (``misfits`` after ``units``, each equivalence's ``text`` and each equivalent's ``support`` last in
     it, then ``verdict``, ``conclusion`` and, with ``det``, ``detectability``)."""
@@ -255,7 +257,7 @@ def document(dg: Diagnosis, det: Detectability | None = None) -> dict[str, Any]:
     doc["equivalent_named"] = [{**x, "support": SUPPORT.get(x["named"], "")} for x in doc["equivalent_named"]]
     doc["verdict"] = verdict(dg)
     doc["conclusion"] = conclusion(dg, not_seen(det, dg.named, dg.base_estimate.params)
-                                                if det is not None else "")
+                                                if det is not None else "", context)
     if det is not None:
         doc["detectability"] = det.to_dict()
     return doc

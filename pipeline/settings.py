@@ -370,16 +370,24 @@ class DiagnoseOptions:
     adequate_within : float
         The named model is adequate when its misfit is within this many times the noise in
         every output and band [-] (1 is noise only; the noise estimate is good to some 20 %).
+    speed_share : float
+        A maneuver whose slow airspeed change carries this share of its lift change or more
+        (2 dU/U CL0 against CLa dalpha, the lift equation's two terms) brings the lines down to the
+        phugoid into the diagnosis [-]; default 0.05. The 2-state model's band floor keeps them out,
+        so the coupling to speed, which biases the short-period fit, would never be seen there.
     """
 
     alpha: float = 0.01
     adequate_within: float = 1.5
+    speed_share: float = 0.05
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha < 1:
             raise SettingsError(f"alpha={self.alpha!r} must lie in (0, 1)")
         if not 1 <= self.adequate_within < 100:  # below 1 would ask a model to beat the noise
             raise SettingsError(f"adequate_within={self.adequate_within!r} must lie in [1, 100)")
+        if not self.speed_share > 0:
+            raise SettingsError(f"speed_share={self.speed_share!r} must be positive")
 
 
 #: A hand window as the settings keep it: (log path, start, end [s], input label or "", where it was

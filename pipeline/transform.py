@@ -84,15 +84,19 @@ def rejected(record: ManeuverRecord, reason: str) -> Rejected:
                     reason=reason)
 
 
-def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Settings) -> TransformedRecord | Rejected:
-    """The record's band, flight condition and transforms, or why it cannot be identified."""
+def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Settings, *,
+                     slow_lines: bool = False) -> TransformedRecord | Rejected:
+    """The record's band, flight condition and transforms, or why it cannot be identified.
+
+    ``slow_lines``: the band reaches down to the phugoid as when the model fits it (diagnose, where
+    the speed moved: the lines on which a missing coupling to speed shows)."""
     if not record.accepted:
         return rejected(record, record.reason)
     if record.time_s.size < settings.records.min_samples:
         return rejected(record, "too short to identify")
     ts, values, trim = record.time_s, record.values, settings.records
     duration = float(ts[-1] - ts[0])
-    phugoid = "k_phugoid" in settings.estimator.fitted
+    phugoid = "k_phugoid" in settings.estimator.fitted or slow_lines
     # Lanchester's sqrt(2) g / U at the aircraft file's speed: the band's floor only needs its size.
     phugoid_hz = np.sqrt(2.0) * G0 / aircraft.flight.airspeed / (2 * np.pi) if phugoid else None
     band = record_band(ts, values["de"], settings, phugoid_hz=phugoid_hz)

@@ -1,6 +1,7 @@
 """``--with phugoid`` through the pipeline on the project's own 4-state truth: identify, diagnose, vetting."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ from indicial.pipeline.cli import main
 from indicial.pipeline.diagnose import run_diagnose
 from indicial.pipeline.extract import _explained
 from indicial.pipeline.settings import Settings
+from indicial.pipeline.transform import transform_record
 from indicial.synth.campaign import LogSpec, simulate_log
 
 BAND = "0.03:2.0"  # down to the phugoid (0.046 Hz at 47.5 m/s) for both models
@@ -65,6 +67,29 @@ def test_diagnose_names_the_phugoid(log):
                       settings=Settings().with_band((0.03, 2.0))).diagnosis
     assert dg.named[:1] == ("phugoid",)
     assert dg.misfit_base > 1.3 and dg.misfit_final < 1.1
+
+
+def test_diagnose_reaches_the_phugoid_by_itself_where_the_speed_moved(log):
+    """No --band: the speed moved (a 3211 followed by a phugoid period), so the diagnosis takes the lines
+    down to the phugoid, says why, and names it; on a sample log (speed held) the band stays identify's."""
+    from indicial.pipeline.diagnose import speed_share
+    from indicial.pipeline.extract import extract_log
+
+    path, _ = log
+    ac = Aircraft.preset("paper-table3")
+    res = run_diagnose([path], ac)
+    assert res.slow_lines is not None and res.slow_lines.share >= 0.05
+    records = [r for r in extract_log(path, ac).records if r.accepted]
+    plain = [transform_record(r, ac, Settings()).band_hz[0] for r in records]  # identify's floors
+    durations = [r.time_s[-1] - r.time_s[0] for r in records]
+    # down to half the Lanchester frequency (0.023 Hz at 47.5 m/s) or one cycle per record
+    assert res.slow_lines.floor_hz <= max(0.5 * 0.046, 1.0 / max(durations)) + 1e-9 < 0.5 * min(plain)
+    assert res.diagnosis.named[:1] == ("phugoid",)
+    assert "The speed moved" in res.conclusion() and res.conclusion().endswith(res.to_dict()["verdict"] + ".")
+    assert res.to_dict()["slow_lines"]["maneuver"].startswith("phugoid.ulg #")
+    sample = Path(__file__).parents[2] / "sample_logs" / "cruise_b.tlog"
+    shares = [speed_share(r, ac) for r in extract_log(sample, ac).records if r.accepted]
+    assert shares and max(s for s in shares if s is not None) < 0.05
 
 
 def test_with_phugoid_fits_speed_and_attitude_and_keeps_defaults_without():
