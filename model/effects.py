@@ -102,15 +102,17 @@ EFFECTS: Final = MappingProxyType({e.name: e for e in (
     Effect(name="alpha_sensor_lag", params=("T_alpha",), unit="s", start=(0.02,), bounds=(0.0, 0.5),
            description="first-order lag of the angle-of-attack sensor"),
     # k_phugoid in [0, 2] like the indicial factors (1 is the physics: lift = weight, gravity);
-    # X_u in [-1, 0.5] 1/s: -2 g / (U L/D) is -0.02 for a jet at 230 m/s with L/D 15 and -0.4 for
-    # a 12 m/s UAV with L/D 4; -1 is beyond any of them, and a positive X_u (thrust rising with
-    # speed faster than drag) is allowed up to an unstable speed mode of 0.5 1/s. M_u in
+    # X_u in [-1, 0.1] 1/s: -2 g / (U L/D) is -0.02 for a jet at 230 m/s with L/D 15 and -0.4 for
+    # a 12 m/s UAV with L/D 4; -1 is beyond any of them. A positive X_u (thrust rising with speed
+    # faster than drag: no propeller or jet does) is allowed only to 0.1 1/s, room for a jet's
+    # -0.02 and its scatter: the hidden-unsteady logs (2-state truth, indicial lift and downwash)
+    # were once explained as a phugoid with X_u = +0.48 +- 0.36, an unstable speed mode. M_u in
     # [-0.1, 0.1] 1/(m s): a speed change of 1 m/s pitching like some 0.1-1 deg of alpha on a
     # light aircraft (M_alpha / U ~ 0.3 1/(m s)); a jet's Mach tuck or a high thrust line is
     # well inside. The start is the coupling on at M_u = 0 with the aircraft's own X_u supplied
     # by ``full_parameters`` (the start of X_u below is only the bound's check).
     Effect(name="phugoid", params=("k_phugoid", "X_u", "M_u"), unit="-", start=(1.0, -0.1, 0.0),
-           bounds=(0.0, 2.0), param_bounds=(("X_u", -1.0, 0.5), ("M_u", -0.1, 0.1)),
+           bounds=(0.0, 2.0), param_bounds=(("X_u", -1.0, 0.1), ("M_u", -0.1, 0.1)),
            description="speed and pitch-attitude coupling (gravity, Z_u, X_u, M_u): the 4-state longitudinal model"),
 )})
 

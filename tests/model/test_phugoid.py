@@ -132,7 +132,7 @@ def test_nominal_values_scale_with_the_aircraft(ac):
 
 def test_effect_bounds_per_parameter():
     e = EFFECTS["phugoid"]
-    assert e.limits == {"k_phugoid": (0.0, 2.0), "X_u": (-1.0, 0.5), "M_u": (-0.1, 0.1)}
+    assert e.limits == {"k_phugoid": (0.0, 2.0), "X_u": (-1.0, 0.1), "M_u": (-0.1, 0.1)}
     for p, b in e.limits.items():
         assert PARAM_BOUNDS[p] == b and BOUNDS[p] == b
     # every other effect keeps its one range for all its parameters

@@ -92,6 +92,21 @@ def test_diagnose_reaches_the_phugoid_by_itself_where_the_speed_moved(log):
     assert shares and max(s for s in shares if s is not None) < 0.05
 
 
+def test_diagnose_does_not_call_the_indicial_lag_a_phugoid(tmp_path):
+    """The hidden-unsteady logs of the design loop's seed 21 (2-state truth with indicial lift and
+    downwash, speed held): the phugoid once explained them with X_u = +0.48 +- 0.36 1/s, an unstable
+    speed mode no aircraft has; with X_u's physical range it is not named, and the truth's effects are."""
+    logs = []
+    for i, kind in enumerate(("3211", "chirp", "doublet")):
+        out = tmp_path / f"{kind}.tlog"
+        assert main(["simulate", "--maneuver", kind, "--format", "tlog", "--out", str(out), "--seed", str(2100 + i),
+                     "--effect", "unsteady=1"]) == 0
+        logs.append(out)
+    dg = run_diagnose(logs, Aircraft.preset("paper-table3")).diagnosis
+    assert "phugoid" not in dg.named
+    assert dg.named and set(dg.named) <= {"downwash_lag", "unsteady_lift", "unsteady"}
+
+
 def test_with_phugoid_fits_speed_and_attitude_and_keeps_defaults_without():
     s = Settings().with_effects(("phugoid",))
     assert s.estimator.free[-3:] == ("k_phugoid", "X_u", "M_u")
