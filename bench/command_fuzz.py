@@ -21,8 +21,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from tests.ingest.hostile import mutate, starts_of
-from tests.pipeline.test_command_fuzz import FILES, LONG, cases, check, long_argv, run_cli, write_case, write_long
+from testbed.command_fuzz import FILES, LONG, cases, check, long_argv, run_cli, write_case, write_long
+from testbed.hostile import mutate, starts_of
 
 SALT = 1000  # the test uses salts 0-3
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from indicial.model.detectability import INDICIAL
 
-from tests.pipeline.test_design_loop import closed_loop, succeeded
+from testbed.design_loop import closed_loop, succeeded
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:

@@ -1,4 +1,4 @@
-"""The JSBSim fleet: every aircraft of tests/independent/jsbsim_fleet.py, three maneuvers, tlog and
+"""The JSBSim fleet: every aircraft of testbed/jsbsim_fleet.py, three maneuvers, tlog and
 DataFlash .bin, clean and noisy, through ``indicial identify LOG --aircraft FILE --json --model steady``
 (no windows, no settings), against JSBSim's linearisation at trim (issue 22 item 7).
 
@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from tests.independent import jsbsim_fleet as fleet
+from testbed import jsbsim_fleet as fleet
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "FLEET.md"
 #: The default fit (the elevator's delay estimated beside the parameters) and the one before issue 23
@@ -208,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
 DOC_HEAD = """# The JSBSim fleet (issue 22 item 7)
 
 Aircraft nobody here designed: the ones shipped in JSBSim's wheel, each trimmed straight and level
-at a cruise condition of its own (`tests/independent/jsbsim_fleet.py`). The truth is JSBSim's
+at a cruise condition of its own (`testbed/jsbsim_fleet.py`). The truth is JSBSim's
 linearisation at trim (`jsbsim.FGLinearization`): its alpha and q rows in the alpha, q and
 elevator columns (per radian of surface: DeCmd's column over the elevator channel's slope at trim,
 measured by running the FCS alone) are the 2-state model's alpha' = Z_alpha alpha + (1 + Z_q) q +

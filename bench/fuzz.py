@@ -7,7 +7,7 @@
    is any other exception, a partial log without issues, a warning other than the one
    UserWarning, or a case slower than ``CASE_BOUND_S``; a case still running after
    ``CASE_LIMIT_S`` is interrupted and reported as a hang.
-2. The known hostile vectors (``tests/ingest/hostile.VECTORS``): what the tool does with each,
+2. The known hostile vectors (``testbed/hostile.VECTORS``): what the tool does with each,
    the table for the README.
 
 Run from the repository root: ``python -m bench fuzz`` (20,000 cases per format, at most
@@ -28,7 +28,7 @@ from types import FrameType
 
 from indicial.ingest import FlightLog, IngestError, open_log
 
-from tests.ingest.hostile import SEEDS, SUFFIX, VECTORS, Op, Vector, mutate, random_ops, seed
+from testbed.hostile import SEEDS, SUFFIX, VECTORS, Op, Vector, mutate, random_ops, seed
 
 CASE_BOUND_S = 2.0  # slower than this is a failure
 CASE_LIMIT_S = 20.0  # a case still running then is interrupted: a hang

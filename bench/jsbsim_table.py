@@ -4,7 +4,7 @@
     python -m bench.jsbsim_table table      # only the table of docs/JSBSIM_VALIDATION.md
     python -m bench.jsbsim_table nz         # alpha + q against alpha + q + nz (~1 min)
 
-``table``: tests.independent.jsbsim_flights' logs (seeded noise) through ``indicial identify``
+``table``: testbed.jsbsim_flights' logs (seeded noise) through ``indicial identify``
 with the steady model, the steady model + CLq and the unsteady model; per maneuver and pooled
 (inverse-variance weighted) against JSBSim's linearisation.
 
@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from tests.independent import jsbsim_flights as jf
+from testbed import jsbsim_flights as jf
 
 PARAMS = ("Cmq", "Cmde", "CLde", "CLq")
 

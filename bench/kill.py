@@ -1,7 +1,7 @@
 """Kill and resume (issue 17): twenty SIGKILLs of an ``indicial ensemble`` batch of 32 logs.
 
 The campaign: 32 small logs (one doublet each, the four formats in turn; the last three
-maneuvers long) written by the campaign code (``tests/pipeline/kill_points.write_campaign``)
+maneuvers long) written by the campaign code (``testbed/kill_points.write_campaign``)
 into ``bench/_data/kill/`` once. One run never killed gives the reference outputs. Then, for
 twenty kill points ``k`` spread from 1 to 31 finished logs, a fresh batch (``--jobs 2``) is
 SIGKILLed, process group and workers, once ``k`` logs are finished, and rerun. Each row: the
@@ -23,7 +23,7 @@ import subprocess
 import time
 
 from bench import _data
-from tests.pipeline import kill_points as kp
+from testbed import kill_points as kp
 
 JOBS = 2
 

@@ -7,6 +7,10 @@ from pathlib import Path
 
 import pytest
 
+# testbed's comparisons (testbed.reference, testbed.command_fuzz ...) assert like test code: pytest rewrites
+# their asserts to show the values, as it did when they lived in test modules.
+pytest.register_assert_rewrite("testbed")
+
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "sample_logs"
 

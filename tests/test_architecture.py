@@ -57,13 +57,53 @@ def test_ingest_never_writes_logs():
     assert not writers
 
 
-@pytest.mark.parametrize("folder", ["ingest", "model", "pipeline", "synth", "tests", "bench"])
+@pytest.mark.parametrize("folder", ["ingest", "model", "pipeline", "synth", "tests", "bench", "testbed"])
 def test_no_bare_room_imports(folder):
     """Every import goes through the one namespace: a bare `import model` would load the
     checkout's folder a second time under another name (or someone else's `model`)."""
     bare = {f"{path.relative_to(ROOT)}: {name}" for path in (ROOT / folder).rglob("*.py")
             for name in _absolute_imports(path) if name.split(".")[0] in ROOMS}
     assert not bare
+
+
+def _top_imports(folder: str) -> dict[str, set[str]]:
+    """file -> the top-level names it imports (absolute imports)."""
+    return {str(path.relative_to(ROOT)): {name.split(".")[0] for name in _absolute_imports(path)}
+            for path in (ROOT / folder).rglob("*.py")}
+
+
+def test_bench_stands_on_the_library_and_the_testbed():
+    """bench imports no tests (issue 26): what bench and the tests share (the JSBSim flights, hostile logs,
+    kill points, the command fuzz, the design loop) lives in testbed/, which imports neither of them."""
+    offenders = {f: names & {"tests"} for f, names in _top_imports("bench").items() if "tests" in names}
+    offenders |= {f: names & {"tests", "bench"} for f, names in _top_imports("testbed").items()
+                  if names & {"tests", "bench"}}
+    assert not offenders, offenders
+
+
+def test_no_test_module_imports_another():
+    """A helper two test modules share is in testbed/ (or a conftest fixture), never in a test module
+    another one imports: tests/ holds test modules and conftests only, and imports none of them."""
+    found = {}
+    for path in (ROOT / "tests").rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        names |= {("." * n.level) + (n.module or "") for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+        bad = {n for n in names if (n == "tests" or n.startswith(("tests.", "."))) and not n.endswith("conftest")
+               and n not in ("tests.conftest",)}
+        if bad:
+            found[str(path.relative_to(ROOT))] = bad
+    helpers = [str(p.relative_to(ROOT)) for p in (ROOT / "tests").rglob("*.py")
+               if not p.name.startswith("test_") and p.name not in ("conftest.py", "__init__.py")]
+    assert not found and not helpers, (found, helpers)
+
+
+def test_the_library_imports_no_test_code():
+    """The installed rooms never import the checkout's tests, benchmarks or test bed (jsbsim and hypothesis
+    are the test extra's, and testbed/ is not installed)."""
+    offenders = {f: names & {"tests", "bench", "testbed"} for room in ROOMS for f, names in _top_imports(room).items()
+                 if names & {"tests", "bench", "testbed"}}
+    assert not offenders, offenders
 
 
 def test_installed_under_one_namespace(tmp_path):

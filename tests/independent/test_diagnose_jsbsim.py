@@ -1,6 +1,6 @@
 """diagnose on logs of an independent simulator: JSBSim's c172p flown as an autopilot logs it (issue 24 item 1).
 
-tests/independent/jsbsim_fleet.py holds the elevator servo's output (integer PWM) and moves the
+testbed/jsbsim_fleet.py holds the elevator servo's output (integer PWM) and moves the
 surface ``plane.lag_s`` (15 ms) behind it; the aerodynamics are JSBSim's, with the tail's CL_q
 (truth.CLq, 5.5). So the model's true missing terms are the lag (an input delay: the held output
 adds some of a logging period to it) and CL_q. Three maneuvers of different inputs (3211,
@@ -18,8 +18,8 @@ import re
 
 import pytest
 
-from tests.independent import jsbsim_fleet as fleet
-from tests.independent.jsbsim_flights import cli_json
+from testbed import jsbsim_fleet as fleet
+from testbed.jsbsim_flights import cli_json
 
 DELAYS = ("input_delay", "q_sensor_delay")
 

@@ -1,6 +1,6 @@
 """indicial on aircraft nobody here designed: a fast subset of JSBSim's fleet (issue 22 item 7).
 
-tests/independent/jsbsim_fleet.py trims JSBSim's own aircraft, takes the truth from its
+testbed/jsbsim_fleet.py trims JSBSim's own aircraft, takes the truth from its
 linearisation, flies maneuvers sized to each short period and logs them as an autopilot would
 (held servo output in integer PWM, the surface 10-40 ms behind it), as tlogs (pymavlink's encoder)
 and DataFlash .bin files (the module's own writer). Here: one light and one heavy aircraft, the
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.independent import jsbsim_fleet as fleet
+from testbed import jsbsim_fleet as fleet
 
 LIGHT, MIDDLE, HEAVY = "J3Cub", "737", "B747"
 CASES = {LIGHT: ("3211", "chirp"), MIDDLE: ("3211",), HEAVY: ("3211",)}
@@ -134,7 +134,7 @@ def test_bin_reads_with_pymavlink(flights: dict[str, fleet.Flights]) -> None:
 def test_logs_hold_the_servo_output(flights: dict[str, fleet.Flights], tmp_path: Path) -> None:
     """The elevator PWM changes only on the autopilot's loop ticks and is an integer; the maneuver
     is where the generator put it (inspect, on the light aircraft's clean 3211)."""
-    from tests.independent.jsbsim_flights import cli_json
+    from testbed.jsbsim_flights import cli_json
 
     fl = flights[LIGHT]
     rc, doc = cli_json(["inspect", "--json", str(fl.logs[("3211", "clean", "tlog")])])

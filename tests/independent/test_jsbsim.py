@@ -1,6 +1,6 @@
 """indicial on logs it did not write: JSBSim's c172p, logged as ArduPlane tlogs by pymavlink.
 
-The logs are flown once per module (tests/independent/jsbsim_flights.py, ~5 s of CPU); the
+The logs are flown once per module (testbed/jsbsim_flights.py, ~5 s of CPU); the
 truth is JSBSim's own linearisation at trim, reduced to the quasi-steady equivalents of the
 model's parameters (docs/JSBSIM_VALIDATION.md). Tolerances are the issues' (#12, #13):
 steady Cmq and Cmde within 10 % per maneuver; with CLq, Cmq and Cmde within 5 % per
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.independent.jsbsim_flights import (
+from testbed.jsbsim_flights import (
     FITS,
     LEAD_S,
     MANEUVERS,

@@ -4,7 +4,7 @@ JSBSim's c172p has a CL_q of 5.5 (its linearisation's Z_q), which the paper's mo
 alpha, q and nz, the missing lift of q lands on CLde (40-60 % low, 7-9 of its std off); with CLq freed
 beside the paper's four, CLde lands within 2 corrected std of the linearisation and CLq within 25 %
 (the chirp's 6.57 +- 0.37 against 5.53: its own error bar does not cover it). The logs:
-tests/independent/jsbsim_fleet.py's c172p, noisy, as DataFlash .bin with the IMU's AccZ.
+testbed/jsbsim_fleet.py's c172p, noisy, as DataFlash .bin with the IMU's AccZ.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from indicial.model import Aircraft
 from indicial.pipeline.identify import identify_log
 from indicial.pipeline.settings import EstimatorOptions, Settings
 
-from tests.independent import jsbsim_fleet as fleet
+from testbed import jsbsim_fleet as fleet
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 """The phugoid on aircraft nobody here designed: JSBSim flies a 3211 and a long elevator pulse (issue 29).
 
-tests/independent/jsbsim_phugoid.py trims a JSBSim aircraft, takes its full longitudinal
+testbed/jsbsim_phugoid.py trims a JSBSim aircraft, takes its full longitudinal
 linearisation at trim (FGLinearization: u, alpha, theta, q), flies the fleet's 3211 followed by a
 step held half a Lanchester phugoid period (10-20 s) that changes the speed by some 8 % in the
 steady state, and logs it as the fleet does (a tlog, sensor noise, the servo held and lagged).
@@ -16,8 +16,8 @@ import math
 import numpy as np
 import pytest
 
-from tests.independent import jsbsim_fleet as fleet
-from tests.independent import jsbsim_phugoid as jp
+from testbed import jsbsim_fleet as fleet
+from testbed import jsbsim_phugoid as jp
 
 pytest.importorskip("jsbsim")
 

@@ -1,6 +1,6 @@
 """Every log format satisfies one ``LogAdapter`` with the same signatures, sniffs its own logs
 and no other format's, reads its sample logs into the canonical channels identification needs,
-and its fast ``read`` equals its ``read_reference`` (field by field, ``test_fast_paths``' helpers)."""
+and its fast ``read`` equals its ``read_reference`` (field by field, ``testbed.reference``' comparisons)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from indicial.ingest import ElevatorSetup, FlightLog, LogAdapter, ReadOptions, registry
 
-from tests.ingest.test_fast_paths import SAMPLES, assert_identical, assert_same_channels, both
+from testbed.reference import SAMPLES, assert_identical, assert_same_channels, both
 
 ROOT = Path(__file__).resolve().parents[2]
 MANIFEST = json.loads((ROOT / "sample_logs" / "manifest.json").read_text())

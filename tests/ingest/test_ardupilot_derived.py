@@ -18,7 +18,7 @@ from indicial.synth.writers import dataflash as write_bin
 from indicial.synth.writers import tlog as write_tlog
 from scipy.spatial.transform import Rotation
 
-from .flights import small_flight
+from testbed.flights import small_flight
 
 ELEVATOR = ElevatorSetup(throw_rad=np.deg2rad(20.0))
 #: Steady wind [m/s] (north, east: where the air moves to): mostly a headwind, the writers fly east.

@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import subprocess
 import sys
-import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -18,7 +17,8 @@ from indicial.ingest.formats.dataflash.walk import index_records, walk_records
 from indicial.synth import SimulatedFlight, SysIdRun
 from indicial.synth.writers.dataflash import write as write_bin
 
-from tests.ingest.flights import small_flight
+from testbed.flights import minimal_flight, small_flight
+from testbed.reference import with_timeout
 
 from ..conftest import assert_same_topics
 
@@ -41,23 +41,6 @@ def path(flight: SimulatedFlight, tmp_path_factory: pytest.TempPathFactory) -> P
 @pytest.fixture(scope="module")
 def fast(path: Path) -> Any:
     return dataflash.read(path)
-
-
-def with_timeout(fn: Callable[..., Any], *args: Any, timeout: float = 20.0) -> BaseException | None:
-    """Run ``fn`` in a thread; fail if it is still running after ``timeout`` [s]; return what it raised."""
-    raised: list[BaseException] = []
-
-    def target() -> None:
-        try:
-            fn(*args)
-        except BaseException as err:  # noqa: BLE001 - handed back to the test
-            raised.append(err)
-
-    worker = threading.Thread(target=target, daemon=True)
-    worker.start()
-    worker.join(timeout)
-    assert not worker.is_alive(), f"{fn.__name__} still running after {timeout} s"
-    return raised[0] if raised else None
 
 
 def fmt_offset(buf: bytes, name: str) -> int:
@@ -303,14 +286,6 @@ def test_import_ingest_does_not_load_pymavlink() -> None:
     code = ("import sys, indicial.ingest, indicial.ingest.formats.dataflash, indicial.ingest.formats.tlog; "
             "sys.exit('pymavlink' in sys.modules)")
     assert subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).parents[2]).returncode == 0
-
-
-def minimal_flight() -> SimulatedFlight:
-    """Only the required channels, no system-ID run, one mode."""
-    t = np.arange(0.0, 5.0, 0.002)
-    chans = {"alpha": 0.05 + 0.01 * np.sin(t), "q": 0.02 * np.cos(t), "de": -0.02 + 0.01 * np.sin(2 * t),
-             "theta": 0.04 + 0.0 * t, "airspeed": 30.0 + 0.0 * t, "altitude": 300.0 + t, "rho": 1.19 + 0.0 * t}
-    return SimulatedFlight(time_s=t, channels=chans, modes=((0.0, "MANUAL"),), seed=7)
 
 
 def test_minimal_flight(tmp_path: Path) -> None:

@@ -12,7 +12,7 @@ from indicial.synth.writers.mcap import write as write_mcap
 from indicial.synth.writers.ulog import write as write_ulg
 from scipy.spatial.transform import Rotation
 
-from .flights import small_flight
+from testbed.flights import small_flight
 
 NO_VANE = ("vehicle_angular_velocity", "vehicle_attitude", "airspeed_validated", "actuator_servos",
            "vehicle_air_data", "vehicle_odometry")

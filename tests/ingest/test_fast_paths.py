@@ -1,4 +1,4 @@
-"""Every adapter's ``read`` equals its ``read_reference`` field by field (``assert_identical``,
+"""Every adapter's ``read`` equals its ``read_reference`` field by field (``testbed.reference.assert_identical``,
 ``assert_same_channels``), on logs whose topics come in several instances or from several sources.
 
 The adapter tests compare the two readers on small analytic flights, and ``test_adapters`` on
@@ -11,45 +11,14 @@ of one PX4 topic, one topic on two channels, and a schema that changes mid-file.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
-from indicial.ingest import ElevatorSetup, FlightLog, registry
+from indicial.ingest import registry
+
+from testbed.reference import SAMPLES, assert_identical, assert_same_channels, both
 
 ROOT = Path(__file__).resolve().parents[2]
-SAMPLES = sorted(p for p in (ROOT / "sample_logs").iterdir() if p.suffix in (".bin", ".tlog", ".ulg", ".mcap"))
-ELEVATOR = ElevatorSetup(throw_rad=float(np.deg2rad(25.0)), sign=1)
-
-
-def assert_identical(fast: FlightLog, ref: FlightLog) -> None:
-    """Same topics in the same order, same columns in the same order, equal values and dtypes."""
-    assert (fast.format, fast.source) == (ref.format, ref.source)
-    assert list(fast.topics) == list(ref.topics)
-    for name, a in fast.topics.items():
-        b = ref.topics[name]
-        assert list(a.columns) == list(b.columns), name
-        for col, x, y in [("time_s", a.time_s, b.time_s)] + [(c, a.columns[c], b.columns[c]) for c in a.columns]:
-            assert x.dtype == y.dtype, f"{name}.{col}: {x.dtype} != {y.dtype}"
-            np.testing.assert_array_equal(x, y, err_msg=f"{name}.{col}")
-    assert dict(fast.params) == dict(ref.params)
-    assert fast.messages == ref.messages
-    assert (fast.issues, fast.partial) == (ref.issues, ref.partial)
-
-
-def assert_same_channels(fast: FlightLog, ref: FlightLog, **kw: Any) -> None:
-    ad = registry.adapter(fast.format)
-    a, b = ad.canonical(fast, ELEVATOR, **kw), ad.canonical(ref, ELEVATOR, **kw)
-    assert list(a) == list(b)
-    for name in a:
-        assert (a[name].unit, a[name].source, a[name].estimated) == (b[name].unit, b[name].source, b[name].estimated)
-        np.testing.assert_array_equal(a[name].time_s, b[name].time_s, err_msg=name)
-        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
-
-
-def both(path: Path) -> tuple[FlightLog, FlightLog]:
-    ad = registry.adapter(registry.sniff(path))
-    return ad.read(path), ad.read_reference(path)
 
 
 def test_every_format_is_sampled() -> None:

@@ -21,7 +21,7 @@ import pytest
 from indicial.ingest.signals import DetectionOptions
 from indicial.pipeline.cli import main
 
-from .foreign_logs import FLIGHTS, ForeignFlight, write_tlog
+from testbed.foreign_logs import FLIGHTS, ForeignFlight, write_tlog
 
 LEAD_S = DetectionOptions().lead_s
 TOL_S = 0.3

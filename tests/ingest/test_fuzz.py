@@ -1,6 +1,6 @@
 """Mutation fuzzing of every reader: a damaged log is read, flagged or refused, never anything else.
 
-For each seed (``tests.ingest.hostile.SEEDS``, logs written by the project's own writers) hypothesis
+For each seed (``testbed.hostile.SEEDS``, logs written by the project's own writers) hypothesis
 draws 1 to 4 mutations: format-blind ones (bit flips, cuts, inserted garbage, duplicated and
 swapped chunks, deletions, interesting integers) and crafted ones (a lying header field, a
 forged record that passes the format's own checks). The property, for each of
@@ -32,7 +32,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from indicial.ingest import IngestError, open_log
 
-from tests.ingest.hostile import CRAFTED, GENERIC, SEEDS, SUFFIX, Op, mutate, seed
+from testbed.hostile import CRAFTED, GENERIC, SEEDS, SUFFIX, Op, mutate, seed
 
 GENERIC_EXAMPLES = 1100
 CRAFTED_EXAMPLES = 900  # together 2,000 cases per format

@@ -17,7 +17,7 @@ from indicial.ingest import DamagedLog, FlightLog, IngestError, ReadOptions, ope
 from indicial.ingest.bounded import open_log_bounded
 from indicial.ingest.formats.mcap import ADAPTER as mcap_file
 
-from tests.ingest.hostile import (
+from testbed.hostile import (
     SEEDS,
     SUFFIX,
     VECTORS,
@@ -27,7 +27,7 @@ from tests.ingest.hostile import (
     seed,
     tlog_swallowing_length,
 )
-from tests.ingest.test_ulog import assert_same_log
+from testbed.reference import assert_same_log
 
 HANG_S = 30.0  # only a reader that was not stopped gets near this: no speed is asserted
 INGEST = Path(__file__).parents[2] / "ingest"

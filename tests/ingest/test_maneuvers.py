@@ -17,7 +17,7 @@ from indicial.ingest.signals.maneuvers import DetectionOptions, Maneuver, classi
 from indicial.ingest.signals.resample import resample
 from scipy import signal
 
-from .flights import small_flight
+from testbed.flights import small_flight
 
 DEG = np.pi / 180
 DT = 0.02  # [s] the common grid, 50 Hz

@@ -6,7 +6,6 @@ import json
 import struct
 import tracemalloc
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
@@ -22,13 +21,11 @@ from indicial.ingest import (
 from indicial.ingest.channels import RAD_PER_DEG
 from indicial.ingest.formats.mcap import ADAPTER as mcap_file
 from indicial.ingest.formats.mcap import read as mcap_read
-from indicial.ingest.formats.mcap.decode import JsonDecoderFactory
 from indicial.ingest.formats.mcap.topics import (
     MAGIC,
     MAVROS_IMU,
     MAVROS_RC_OUT,
     PARAMS_TOPIC,
-    bridge_topic,
     parse_mapping,
 )
 from indicial.ingest.formats.ulog import ADAPTER as ulog
@@ -38,14 +35,12 @@ from indicial.synth.px4 import DEFAULT_WRITE, px4_samples
 from indicial.synth.writers.mcap import write as write_mcap
 from indicial.synth.writers.ulog import write as write_ulg
 
-from tests.ingest.flights import small_flight
-from tests.ingest.test_ulog import TOL, assert_same_log
+from testbed.flights import small_flight
+from testbed.reference import MCAP_ENCODINGS, TOL, assert_same_log
 
 pytest.importorskip("mcap")
 pytest.importorskip("mcap_ros2")
 
-ENCODINGS = ("ros2", "json")
-BRIDGE = {bridge_topic(t) for t in DEFAULT_WRITE}
 
 IMU_MSGDEF = """\
 std_msgs/Header header
@@ -86,7 +81,7 @@ def flight() -> SimulatedFlight:
     return small_flight()
 
 
-@pytest.fixture(scope="module", params=ENCODINGS)
+@pytest.fixture(scope="module", params=MCAP_ENCODINGS)
 def written(request: pytest.FixtureRequest, flight: SimulatedFlight, tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("mcap") / f"flight_{request.param}.mcap"
     write_mcap(flight, path, encoding=request.param)
@@ -99,15 +94,6 @@ def chunked(flight: SimulatedFlight, tmp_path_factory: pytest.TempPathFactory) -
     path = tmp_path_factory.mktemp("mcap") / "chunked.mcap"
     write_mcap(flight, path, chunk_size=1 << 16)
     return path
-
-
-def _library_messages(path: Path) -> list[tuple[Any, Any, Any, Any]]:
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
-    with open(path, "rb") as f:
-        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory(), JsonDecoderFactory()])
-        return list(reader.iter_decoded_messages())
 
 
 def test_read_equals_reference(written: Path) -> None:
@@ -377,12 +363,12 @@ def test_sysid_windows_empty(written: Path) -> None:
     assert mcap_file.sysid_windows(mcap_file.read(written)) == []
 
 
-@pytest.mark.parametrize("encoding", ENCODINGS)
+@pytest.mark.parametrize("encoding", MCAP_ENCODINGS)
 def test_damage_never_escapes_as_a_library_exception(tmp_path: Path, encoding: str,
                                                      capfd: pytest.CaptureFixture[str]) -> None:
     import warnings
 
-    from tests.ingest.test_ulog import damaged_copies
+    from testbed.hostile import damaged_copies
 
     flight = small_flight(duration_s=8.0)
     good = tmp_path / "good.mcap"

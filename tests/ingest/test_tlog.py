@@ -15,12 +15,10 @@ from indicial.ingest.formats.tlog import ADAPTER as tlog
 from indicial.synth import SimulatedFlight
 from indicial.synth.writers.tlog import write as write_tlog
 
-from tests.ingest.flights import small_flight
-from tests.ingest.test_dataflash import minimal_flight, with_timeout
+from testbed.flights import minimal_flight, small_flight
+from testbed.reference import TLOG_MESSAGES, tlog_records, with_timeout
 
 from ..conftest import assert_same_topics
-
-WANTED_COUNTS = ("ATTITUDE", "AOA_SSA", "SERVO_OUTPUT_RAW", "VFR_HUD", "HIGHRES_IMU", "SCALED_PRESSURE", "HEARTBEAT")
 
 
 @pytest.fixture(scope="module")
@@ -40,16 +38,6 @@ def fast(path: Path) -> Any:
     return tlog.read(path)
 
 
-def records(buf: bytes) -> list[tuple[int, int]]:
-    """(offset, length) of each record, walked independently of the adapter."""
-    out, pos = [], 0
-    while pos < len(buf):
-        length = 8 + (12 + buf[pos + 9] if buf[pos + 8] == 0xFD else 8 + buf[pos + 9])
-        out.append((pos, length))
-        pos += length
-    return out
-
-
 # --- (1) the upstream library reads what we write -----------------------------------------------
 
 
@@ -58,7 +46,7 @@ def records(buf: bytes) -> list[tuple[int, int]]:
 
 def test_fast_read_equals_reference(path: Path, fast: Any) -> None:
     ref = tlog.read_reference(path)
-    assert sorted(fast.topics) == sorted(ref.topics) == sorted(WANTED_COUNTS)
+    assert sorted(fast.topics) == sorted(ref.topics) == sorted(TLOG_MESSAGES)
     assert_same_topics(fast, ref)
     assert dict(fast.params) == dict(ref.params) and fast.params["SERVO2_FUNCTION"] == 19
     assert fast.messages == ref.messages
@@ -160,7 +148,7 @@ def test_sniff(path: Path) -> None:
 
 def test_truncated_file_gives_what_was_read(path: Path, fast: Any, tmp_path: Path) -> None:
     buf = path.read_bytes()
-    pos, length = records(buf)[len(records(buf)) // 2]
+    pos, length = tlog_records(buf)[len(tlog_records(buf)) // 2]
     (tmp_path / "cut.tlog").write_bytes(buf[:pos + length // 2])
     with pytest.warns(UserWarning, match="cut after"):
         log = tlog.read(tmp_path / "cut.tlog")
@@ -172,7 +160,7 @@ def test_truncated_file_gives_what_was_read(path: Path, fast: Any, tmp_path: Pat
 
 def test_bad_crc_drops_only_that_packet(path: Path, fast: Any, tmp_path: Path) -> None:
     buf = bytearray(path.read_bytes())
-    att = [p for p, _ in records(bytes(buf)) if buf[p + 8] == 0xFD and buf[p + 15] == 30]  # ATTITUDE
+    att = [p for p, _ in tlog_records(bytes(buf)) if buf[p + 8] == 0xFD and buf[p + 15] == 30]  # ATTITUDE
     buf[att[10] + 8 + 10 + 6] ^= 0x40  # a payload byte of the 11th ATTITUDE
     (tmp_path / "crc.tlog").write_bytes(bytes(buf))
     with pytest.warns(UserWarning, match="bad CRC"):
@@ -183,12 +171,12 @@ def test_bad_crc_drops_only_that_packet(path: Path, fast: Any, tmp_path: Path) -
 
 def test_garbage_in_the_middle_is_skipped(path: Path, fast: Any, tmp_path: Path) -> None:
     buf = path.read_bytes()
-    pos, _ = records(buf)[len(records(buf)) // 2]
+    pos, _ = tlog_records(buf)[len(tlog_records(buf)) // 2]
     (tmp_path / "hole.tlog").write_bytes(buf[:pos] + bytes(range(256)) * 2 + buf[pos:])
     with pytest.warns(UserWarning, match="not records"):
         log = tlog.read(tmp_path / "hole.tlog")
     assert [i.kind for i in log.issues] == ["corrupt"] and log.issues[0].offset == pos
-    for name in WANTED_COUNTS:
+    for name in TLOG_MESSAGES:
         assert len(log.topics[name]) == len(fast.topics[name]), name
 
 
@@ -205,7 +193,7 @@ def test_garbage_is_a_damaged_log(tmp_path: Path, content: bytes, reader: Callab
 
 def test_wrong_length_byte_is_resynchronised(path: Path, fast: Any, tmp_path: Path) -> None:
     buf = bytearray(path.read_bytes())
-    pos, _ = records(bytes(buf))[len(records(bytes(buf))) // 3]
+    pos, _ = tlog_records(bytes(buf))[len(tlog_records(bytes(buf))) // 3]
     buf[pos + 9] = 255  # the walk now lands inside later packets
     (tmp_path / "len.tlog").write_bytes(bytes(buf))
     with pytest.warns(UserWarning):

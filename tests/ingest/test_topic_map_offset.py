@@ -13,7 +13,7 @@ from indicial.ingest.formats.mcap.topics import parse_mapping
 from indicial.pipeline.cli import main
 from indicial.pipeline.topic_map import load_topic_map
 
-from .flights import small_flight
+from testbed.flights import small_flight
 
 ROOT = Path(__file__).resolve().parents[2]
 THROW = np.deg2rad(20.0)  # [rad] at 500 us from trim

@@ -26,14 +26,11 @@ from indicial.synth import SimulatedFlight
 from indicial.synth.px4 import DEFAULT_WRITE
 from indicial.synth.writers.ulog import write as write_ulg
 
-from tests.ingest.flights import small_flight
+from testbed.flights import small_flight
+from testbed.hostile import damaged_copies
+from testbed.reference import TOL, assert_same_log
 
 pytest.importorskip("pyulog")
-
-#: channel -> absolute tolerance of float32 storage: half an ulp of the largest value, or for
-#: angles from a float32 quaternion a few ulp of its unit components
-TOL = {"q": 1e-7, "alpha": 1e-7, "de": 1e-7, "theta": 1e-6, "phi": 1e-6, "airspeed": 4e-6,
-       "altitude": 1.3e-4, "rho": 1e-7}
 
 
 @pytest.fixture(scope="module")
@@ -46,25 +43,6 @@ def ulg(flight: SimulatedFlight, tmp_path_factory: pytest.TempPathFactory) -> Pa
     path = tmp_path_factory.mktemp("ulog") / "flight.ulg"
     write_ulg(flight, path)
     return path
-
-
-def _pyulog(path: Path):  # noqa: ANN202 - pyulog has no types
-    from pyulog import ULog
-
-    return ULog(str(path))
-
-
-def assert_same_log(a: FlightLog, b: FlightLog) -> None:
-    assert list(a.topics) == list(b.topics)
-    for name in a.topics:
-        ta, tb = a.topics[name], b.topics[name]
-        assert list(ta.columns) == list(tb.columns), name
-        np.testing.assert_array_equal(ta.time_s, tb.time_s)
-        for col in ta.columns:
-            np.testing.assert_array_equal(ta.columns[col], tb.columns[col], err_msg=f"{name}.{col}")
-    assert dict(a.params) == dict(b.params)
-    assert a.messages == b.messages
-    assert (a.issues, a.partial) == (b.issues, b.partial)
 
 
 def test_read_equals_reference(ulg: Path) -> None:
@@ -222,27 +200,6 @@ def test_import_ingest_loads_no_format_library() -> None:
 def test_unreadable_path_is_an_ingest_error(tmp_path: Path) -> None:
     with pytest.raises(IngestError, match="missing.ulg"):
         ulog.read(tmp_path / "missing.ulg")
-
-
-def damaged_copies(data: bytes, n: int, seed: int) -> list[bytes]:
-    """Reproducible random damage: cuts, single bit flips, bursts of random bytes, zeroed runs."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        d = bytearray(data)
-        i = int(rng.integers(len(d)))
-        kind = rng.integers(4)
-        if kind == 0:
-            d = d[:i]
-        elif kind == 1:
-            d[i] ^= 1 << int(rng.integers(8))
-        elif kind == 2:
-            for j in rng.integers(len(d), size=20):
-                d[j] = int(rng.integers(256))
-        else:
-            d[i:i + 64] = bytes(len(d[i:i + 64]))
-        out.append(bytes(d))
-    return out
 
 
 def test_damage_never_escapes_as_a_library_exception(tmp_path: Path) -> None:

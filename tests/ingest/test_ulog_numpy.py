@@ -21,7 +21,7 @@ from indicial.ingest.formats.ulog import read as ulog_read
 from indicial.ingest.formats.ulog.data import _MAX_EXPANDED, walk, walk_fast
 from indicial.ingest.formats.ulog.messages import NotClean, definitions
 
-from tests.ingest.test_fast_paths import assert_identical
+from testbed.reference import assert_identical
 
 pytest.importorskip("pyulog")
 
@@ -285,7 +285,7 @@ def test_subscription_budget_gives_the_guarded_readers_error(tmp_path: Path, rep
     reader would stop pyulog (same message, same offset), without running pyulog to it."""
     from indicial.ingest import DamagedLog
 
-    from tests.ingest.hostile import ulog_crafted
+    from testbed.hostile import ulog_crafted
 
     path = tmp_path / "subs.ulg"
     path.write_bytes(ulog_crafted([b"b:uint64_t timestamp;uint8_t[65527] y;"], b"b", repeat=repeat))

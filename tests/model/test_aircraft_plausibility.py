@@ -81,9 +81,9 @@ def test_foam_uav_to_b747_pass(tmp_path, name):
 
 
 def test_jsbsim_c172p_file_passes(tmp_path):
-    """The aircraft file the independent JSBSim check writes (tests/independent/jsbsim_flights.py)."""
+    """The aircraft file the independent JSBSim check writes (testbed/jsbsim_flights.py)."""
     pytest.importorskip("jsbsim")
-    from tests.independent import jsbsim_flights as jf
+    from testbed import jsbsim_flights as jf
 
     fdm = jf._fdm()
     tr = jf.trim_of(fdm)
@@ -93,7 +93,7 @@ def test_jsbsim_c172p_file_passes(tmp_path):
 
 def _fleet():
     try:
-        from tests.independent.jsbsim_fleet import FLEET
+        from testbed.jsbsim_fleet import FLEET
     except ImportError:  # jsbsim or the fleet module absent
         return []
     return list(FLEET)
@@ -101,8 +101,8 @@ def _fleet():
 
 @pytest.mark.parametrize("plane", _fleet(), ids=lambda p: p.model)
 def test_jsbsim_fleet_files_pass(tmp_path, plane):
-    """The aircraft files of the JSBSim fleet (tests/independent/jsbsim_fleet.py), 0.44 to 250 t."""
-    from tests.independent import jsbsim_fleet as jf
+    """The aircraft files of the JSBSim fleet (testbed/jsbsim_fleet.py), 0.44 to 250 t."""
+    from testbed import jsbsim_fleet as jf
 
     fdm = jf.trimmed(plane)
     tr = jf.trim_of(fdm, plane.model)

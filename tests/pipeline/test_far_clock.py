@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from indicial.pipeline.cli import main
 
-from tests.ingest.foreign_logs import DEG, JSON_MCAP_TOPIC_MAP, fine_grid, pulses, write_json_mcap
+from testbed.foreign_logs import DEG, JSON_MCAP_TOPIC_MAP, fine_grid, pulses, write_json_mcap
 
 SPAN_S = 300.0
 PULSES_AT = (20.0, 80.0, 140.0, 200.0, 260.0)  # a doublet every minute [s from the first sample]

@@ -216,8 +216,8 @@ def test_a_folder_of_logs_only_skips_nothing(tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def booted(tmp_path_factory):
-    """A tlog by pymavlink's own encoder whose clock starts 600 s after boot (tests/ingest/foreign_logs.py)."""
-    from tests.ingest.foreign_logs import FLIGHTS, write_tlog
+    """A tlog by pymavlink's own encoder whose clock starts 600 s after boot (testbed/foreign_logs.py)."""
+    from testbed.foreign_logs import FLIGHTS, write_tlog
 
     f = FLIGHTS["late_3211"]  # a 3-2-1-1 from 1.5 to 3.6 s after the first sample
     return write_tlog(tmp_path_factory.mktemp("clock") / "late.tlog", f.span_s, f.de_dev, seed=0)
@@ -265,7 +265,7 @@ def test_a_first_sample_window_given_as_log_clock_is_outside(booted, capsys):
 
 def test_record_short_of_two_seconds_never_reads_two(tmp_path, capsys):
     """A 3-2-1-1 2.02 s after the first sample has 1.98 s of record before it: not "only 2.0 s ... (normally 2 s)"."""
-    from tests.ingest.foreign_logs import DEG, fine_grid, pulses, write_tlog
+    from testbed.foreign_logs import DEG, fine_grid, pulses, write_tlog
 
     t = fine_grid(14.0)
     de = pulses(t, 2.02, [0.9, 0.6, 0.3, 0.3], [2.5 * DEG, -2.5 * DEG, 2.5 * DEG, -2.5 * DEG])
@@ -394,7 +394,7 @@ def test_glossary_in_identify_help_and_the_report(tmp_path, capsys):
 
 def test_ensemble_with_no_maneuver_names_no_report(tmp_path, capsys):
     """It said "report: DIR/report.html" and wrote none."""
-    from tests.ingest.foreign_logs import fine_grid, write_tlog
+    from testbed.foreign_logs import fine_grid, write_tlog
 
     t = fine_grid(20.0)
     log = write_tlog(tmp_path / "quiet.tlog", 20.0, np.zeros_like(t), seed=1)  # trim only: no maneuver

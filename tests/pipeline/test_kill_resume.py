@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from indicial.pipeline.cli import main
 
-from . import kill_points as kp
+from testbed import kill_points as kp
 
 N_LOGS = 6
 JOBS = 2

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from indicial.ingest import CANONICAL
 
-from tests.pipeline.test_command_fuzz import run_cli
+from testbed.command_fuzz import run_cli
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "real_logs" / "px4"
 LOGS = sorted(REAL.glob("*.ulg")) if REAL.is_dir() else []

@@ -1,6 +1,6 @@
 """Records and gaps: a record never spans a gap, and what it bridges is said wherever its numbers appear.
 
-The logs are tlogs written by pymavlink's own encoder (tests/ingest/foreign_logs.py) with
+The logs are tlogs written by pymavlink's own encoder (testbed/foreign_logs.py) with
 outages cut into them, as a small UAV's DataFlash log holds maneuver segments with tens of
 seconds of no records between them. Before this rule, ``identify --force`` drew 10 s records
 straight across such outages (19-47 % of each a line drawn by the resampler) and nothing said so.
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from indicial.pipeline.cli import main
 
-from tests.ingest.foreign_logs import DEG, fine_grid, pulses, write_tlog
+from testbed.foreign_logs import DEG, fine_grid, pulses, write_tlog
 
 #: Segments of data [s from the first sample]: 8 s each, 30 s of nothing between them.
 SEGMENTS = ((0.0, 8.0), (38.0, 46.0), (76.0, 84.0))

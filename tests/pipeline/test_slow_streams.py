@@ -13,7 +13,7 @@ from indicial.pipeline.settings import BandOptions
 from indicial.pipeline.usable import slow_streams
 from indicial.synth.writers.tlog import write
 
-from tests.ingest.flights import small_flight
+from testbed.flights import small_flight
 
 
 @pytest.fixture(scope="module")

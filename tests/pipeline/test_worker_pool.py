@@ -14,7 +14,7 @@ from indicial.model import Aircraft
 from indicial.pipeline import batch, store
 from indicial.pipeline.settings import Settings
 
-from . import kill_points as kp
+from testbed import kill_points as kp
 
 N_LOGS = 6
 

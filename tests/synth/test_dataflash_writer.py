@@ -12,7 +12,7 @@ from indicial.ingest.formats.dataflash import ADAPTER as dataflash
 from indicial.synth import SimulatedFlight
 from indicial.synth.writers.dataflash import write
 
-from tests.ingest.flights import small_flight
+from testbed.flights import small_flight
 
 
 @pytest.fixture(scope="module")

@@ -12,8 +12,8 @@ from indicial.ingest.formats.mcap.topics import PARAMS_TOPIC
 from indicial.synth import SimulatedFlight
 from indicial.synth.writers.mcap import write
 
-from tests.ingest.flights import small_flight
-from tests.ingest.test_mcap_adapter import BRIDGE, ENCODINGS, _library_messages
+from testbed.flights import small_flight
+from testbed.reference import MCAP_BRIDGE, MCAP_ENCODINGS, mcap_messages
 
 pytest.importorskip("mcap")
 pytest.importorskip("mcap_ros2")
@@ -24,7 +24,7 @@ def flight() -> SimulatedFlight:
     return small_flight()
 
 
-@pytest.fixture(scope="module", params=ENCODINGS)
+@pytest.fixture(scope="module", params=MCAP_ENCODINGS)
 def written(request: pytest.FixtureRequest, flight: SimulatedFlight,
             tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("mcap") / f"flight_{request.param}.mcap"
@@ -35,9 +35,9 @@ def written(request: pytest.FixtureRequest, flight: SimulatedFlight,
 def test_library_reads_it_with_crcs(written: Path, flight: SimulatedFlight) -> None:
     from mcap.reader import NonSeekingReader
 
-    messages = _library_messages(written)
+    messages = mcap_messages(written)
     counts = Counter(channel.topic for _, channel, _, _ in messages)
-    assert set(counts) == BRIDGE | {PARAMS_TOPIC}
+    assert set(counts) == MCAP_BRIDGE | {PARAMS_TOPIC}
     assert "/fmu/out/airspeed_validated_v1" in counts  # a versioned message
     assert counts["/fmu/out/vehicle_angular_velocity"] / flight.duration_s == pytest.approx(200, rel=0.01)
     schemas = {channel.topic: schema for schema, channel, _, _ in messages}
@@ -50,7 +50,7 @@ def test_library_reads_it_with_crcs(written: Path, flight: SimulatedFlight) -> N
 def test_json_messages_match_their_schema(tmp_path: Path, flight: SimulatedFlight) -> None:
     path = tmp_path / "f.mcap"
     write(flight, path, encoding="json")
-    for schema, channel, _, decoded in _library_messages(path)[:200]:
+    for schema, channel, _, decoded in mcap_messages(path)[:200]:
         assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
         spec = json.loads(schema.data)
         assert set(spec["required"]) == set(decoded)
@@ -60,7 +60,7 @@ def test_json_messages_match_their_schema(tmp_path: Path, flight: SimulatedFligh
 
 
 def test_payload_clock_and_recording_clock(written: Path, flight: SimulatedFlight) -> None:
-    for _, channel, message, decoded in _library_messages(written):
+    for _, channel, message, decoded in mcap_messages(written):
         if channel.topic == PARAMS_TOPIC:
             continue
         ts = decoded["timestamp"] if isinstance(decoded, dict) else decoded.timestamp
@@ -69,7 +69,7 @@ def test_payload_clock_and_recording_clock(written: Path, flight: SimulatedFligh
         assert message.publish_time == ts * 1000 + flight.utc_start_us * 1000
 
 
-@pytest.mark.parametrize("encoding", ENCODINGS)
+@pytest.mark.parametrize("encoding", MCAP_ENCODINGS)
 def test_write_is_reproducible(flight: SimulatedFlight, tmp_path: Path, encoding: str) -> None:
     a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
     write(flight, a, encoding=encoding)  # type: ignore[arg-type]

@@ -13,8 +13,8 @@ from indicial.ingest.formats.tlog import ADAPTER as tlog
 from indicial.synth import SimulatedFlight
 from indicial.synth.writers.tlog import write
 
-from tests.ingest.flights import small_flight
-from tests.ingest.test_tlog import WANTED_COUNTS, records
+from testbed.flights import small_flight
+from testbed.reference import TLOG_MESSAGES, tlog_records
 
 
 @pytest.fixture(scope="module")
@@ -49,8 +49,8 @@ def test_pymavlink_reads_every_packet(path: Path, fast: Any, flight: SimulatedFl
     finally:
         log.close()
     assert not any(k == "BAD_DATA" or k.startswith("UNKNOWN") for k in counts), counts
-    assert sum(counts.values()) == len(records(path.read_bytes()))
-    for name in WANTED_COUNTS:
+    assert sum(counts.values()) == len(tlog_records(path.read_bytes()))
+    for name in TLOG_MESSAGES:
         assert counts[name] == len(fast.topics[name]), name
     assert counts["PARAM_VALUE"] == len(fast.params) and counts["STATUSTEXT"] == len(fast.messages)
     assert seqs == [i % 256 for i in range(len(seqs))]

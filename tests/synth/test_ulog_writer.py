@@ -10,8 +10,8 @@ from indicial.synth import SimulatedFlight
 from indicial.synth.px4 import DEFAULT_WRITE
 from indicial.synth.writers.ulog import write
 
-from tests.ingest.flights import small_flight
-from tests.ingest.test_ulog import _pyulog
+from testbed.flights import small_flight
+from testbed.reference import pyulog
 
 pytest.importorskip("pyulog")
 
@@ -30,7 +30,7 @@ def ulg(flight: SimulatedFlight, tmp_path_factory: pytest.TempPathFactory) -> Pa
 
 def test_pyulog_reads_the_written_file_cleanly(ulg: Path, flight: SimulatedFlight,
                                                capsys: pytest.CaptureFixture[str]) -> None:
-    u = _pyulog(ulg)
+    u = pyulog(ulg)
     assert not u.file_corruption
     assert capsys.readouterr().out == ""  # pyulog prints on any damage
     names = {d.name for d in u.data_list}
@@ -45,7 +45,7 @@ def test_pyulog_reads_the_written_file_cleanly(ulg: Path, flight: SimulatedFligh
 
 
 def test_formats_follow_px4_layout(ulg: Path) -> None:
-    u = _pyulog(ulg)
+    u = pyulog(ulg)
     att = u.message_formats["vehicle_attitude"].fields
     assert att[0] == ("uint64_t", 0, "timestamp")
     assert att[-2:] == [("uint8_t", 0, "quat_reset_counter"), ("uint8_t", 7, "_padding0")]

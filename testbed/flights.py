@@ -50,3 +50,11 @@ def small_flight(*, duration_s: float = 40.0, rate_hz: float = 500.0, seed: int 
         ),
         seed=seed,
     )
+
+
+def minimal_flight() -> SimulatedFlight:
+    """Only the required channels, no system-ID run, one mode."""
+    t = np.arange(0.0, 5.0, 0.002)
+    chans = {"alpha": 0.05 + 0.01 * np.sin(t), "q": 0.02 * np.cos(t), "de": -0.02 + 0.01 * np.sin(2 * t),
+             "theta": 0.04 + 0.0 * t, "airspeed": 30.0 + 0.0 * t, "altitude": 300.0 + t, "rho": 1.19 + 0.0 * t}
+    return SimulatedFlight(time_s=t, channels=chans, modes=((0.0, "MANUAL"),), seed=7)

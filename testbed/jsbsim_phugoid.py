@@ -6,7 +6,7 @@ half a phugoid period (10-20 s) and a record of the minute after it, the airspee
 attitude swinging through it. The truth is JSBSim's full longitudinal linearisation at trim:
 its (u, alpha, theta, q) block, SI, beside the fleet's 2-state derivatives.
 
-    python -m tests.independent.jsbsim_phugoid --out DIR [AIRCRAFT ...]   # logs, TOMLs, the table
+    python -m testbed.jsbsim_phugoid --out DIR [AIRCRAFT ...]   # logs, TOMLs, the table
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from typing import Any, Final
 
 import numpy as np
 
-from tests.independent import jsbsim_fleet as fleet
-from tests.independent.jsbsim_flights import FT, Maneuver
+from testbed import jsbsim_fleet as fleet
+from testbed.jsbsim_flights import FT, Maneuver
 
 #: The aircraft the test flies: a light one and a business jet (the issue's 7.5 t jet is between them).
 PLANES: Final = ("c172p", "global5000")

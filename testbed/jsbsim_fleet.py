@@ -5,14 +5,14 @@ Issue 22 item 7. Nothing here was designed by this project: the aircraft are the
 JSBSim's wheel, each trimmed straight and level at a cruise condition of its own; the truth is
 JSBSim's linearisation at that trim (``jsbsim.FGLinearization``), the alpha/q block reduced to the
 dimensional derivatives of the 2-state model (alpha-dot effects folded in, as
-tests/independent/jsbsim_flights.py does for the c172p) and to the model's quasi-steady parameters.
+testbed/jsbsim_flights.py does for the c172p) and to the model's quasi-steady parameters.
 Each maneuver (3211, doublet, chirp) is sized to that aircraft's own short period. The elevator is
 logged the way an autopilot logs it: the servo output, held at the autopilot's loop rate, in
 integer PWM through SERVOn_MIN/TRIM/MAX/REVERSED/FUNCTION; the surface follows the output with a
 transport lag of 10-40 ms (per aircraft). Noisy variants add sensor noise and a light vertical
 gust (through JSBSim's wind). Nothing of ``indicial.synth`` is used.
 
-    python -m tests.independent.jsbsim_fleet --out DIR [AIRCRAFT ...]   # logs, TOMLs, truth.json
+    python -m testbed.jsbsim_fleet --out DIR [AIRCRAFT ...]   # logs, TOMLs, truth.json
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ from typing import Any, Final
 import numpy as np
 import numpy.typing as npt
 
-from tests.independent import jsbsim_flights as jf
-from tests.independent.jsbsim_flights import FT, RHO_SL, SLUG_FT3, Maneuver, _Writer
+from testbed import jsbsim_flights as jf
+from testbed.jsbsim_flights import FT, RHO_SL, SLUG_FT3, Maneuver, _Writer
 
 #: JSBSim's integration rate for the fleet. Cmq and Cmde move by under 1 % between 1600 and 3200 Hz
 #: on the c172p (docs/JSBSIM_VALIDATION.md, item 3); the fleet checks M_alpha, M_q, M_de, Z_alpha.
@@ -717,7 +717,7 @@ def aircraft_toml(path: Path, tr: Trim, truth: Truth) -> None:
     """indicial's aircraft file (``jsbsim_flights.aircraft_text``): JSBSim's geometry and mass at
     trim, the truth's lift slopes and quasi-steady coefficients (reference values; the fit frees
     CLa_t, Cmq, Cmde, CLde)."""
-    from tests.independent.jsbsim_flights import aircraft_text
+    from testbed.jsbsim_flights import aircraft_text
 
     path.write_text(aircraft_text(
         tr, truth, name=f"jsbsim-{tr.model}",
@@ -792,7 +792,7 @@ class Outcome:
 def identify_log(log: Path, aircraft_path: Path, options: Sequence[str] = ("--model", "steady")) -> Outcome:
     """``indicial identify LOG --aircraft FILE --json`` with no windows and no settings."""
 
-    from tests.independent.jsbsim_flights import cli_json
+    from testbed.jsbsim_flights import cli_json
 
     argv = ["identify", str(log), "--aircraft", str(aircraft_path), "--json", *options]
     try:
@@ -821,7 +821,7 @@ def rejection_reason(rc: int, doc: Any, log: Path | None = None, argv: Sequence[
     text report (its JSON leaves rejected maneuvers out); else ``inspect``'s rejections."""
     from indicial.pipeline.cli import main as cli
 
-    from tests.independent.jsbsim_flights import cli_json
+    from testbed.jsbsim_flights import cli_json
 
     bits = [str(f.get("reason") or f.get("error") or f) if isinstance(f, dict) else str(f)
             for f in (doc or {}).get("failed") or []]

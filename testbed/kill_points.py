@@ -24,7 +24,7 @@ from typing import Any
 
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 FORMATS = (".tlog", ".bin", ".ulg", ".mcap")
 HANG_S = 300.0  # only a hang gets near this: a kill point is reached in seconds
 POLL_S = 0.002  # between looks at the parts folder

@@ -12,6 +12,8 @@
 * ``VECTORS``: one fixture per hostile input named in ``../shared/LOG_FORMATS.md`` ("Bad input",
   and those the fuzzing found), each with the outcome the readers must give: a named error, a flagged
   partial log, or a log read by content.
+* ``damaged_copies(data, n, seed)``: reproducible random damage of a log's bytes (cuts, bit flips,
+  random bursts, zeroed runs), for the readers' "damage never escapes as a library exception".
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ from indicial.synth.writers import mcap as mcap_writer
 from indicial.synth.writers import tlog as tlog_writer
 from indicial.synth.writers import ulog as ulog_writer
 
-from tests.ingest.flights import small_flight
+from testbed.flights import small_flight
 
 SEEDS: Final = ("dataflash", "tlog", "ulog", "mcap-ros2", "mcap-json")
 SUFFIX: Final = {"dataflash": ".bin", "tlog": ".tlog", "ulog": ".ulg", "mcap-ros2": ".mcap", "mcap-json": ".mcap"}
@@ -695,3 +697,24 @@ VECTORS: Final[tuple[Vector, ...]] = (
            make=_file(".mcap", _mcap_bad_trailing_magic), outcome="read", match="mcap"),
     *_all_formats(),
 )
+
+
+def damaged_copies(data: bytes, n: int, seed: int) -> list[bytes]:
+    """Reproducible random damage: cuts, single bit flips, bursts of random bytes, zeroed runs."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        d = bytearray(data)
+        i = int(rng.integers(len(d)))
+        kind = rng.integers(4)
+        if kind == 0:
+            d = d[:i]
+        elif kind == 1:
+            d[i] ^= 1 << int(rng.integers(8))
+        elif kind == 2:
+            for j in rng.integers(len(d), size=20):
+                d[j] = int(rng.integers(256))
+        else:
+            d[i:i + 64] = bytes(len(d[i:i + 64]))
+        out.append(bytes(d))
+    return out

@@ -7,7 +7,7 @@ comes from JSBSim itself: its linearisation at trim (``jsbsim.FGLinearization``)
 against the coefficients of its aircraft file (docs/JSBSIM_VALIDATION.md says how the
 quasi-steady equivalents of the model's parameters follow from it).
 
-    python -m tests.independent.jsbsim_flights --table     # the validation table (~30 s)
+    python -m testbed.jsbsim_flights --table     # the validation table (~30 s)
 """
 
 from __future__ import annotations
@@ -485,7 +485,7 @@ def aircraft_toml(path: Path, tr: Trim, truth: Truth, x_acc: float | None = None
     path.write_text(aircraft_text(
         tr, truth, name="jsbsim-c172p",
         description=(f"JSBSim c172p trimmed at {tr.airspeed:.2f} m/s, {tr.altitude:.0f} m "
-                     "(tests/independent/jsbsim_flights.py)"),
+                     "(testbed/jsbsim_flights.py)"),
         notes=("wing taken rectangular with root chord = JSBSim's mean chord; tail A 4 assumed; l = l_t = htailarm",
                "CLa_w, CLa_t, Cmq, Cmde, CLde: quasi-steady equivalents of the linearisation "
                "(docs/JSBSIM_VALIDATION.md)"),
