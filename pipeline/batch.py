@@ -103,6 +103,84 @@ class _Slot:
     t0: float = 0.0
 
 
+def _start(ctx: Any, slots: list[_Slot]) -> _Slot:
+    """Fork a fresh worker; it closes the other workers' pipes it inherits (``_worker``)."""
+    mine, theirs = ctx.Pipe()
+    proc = ctx.Process(target=_worker, args=(theirs, os.getpid(), [s.conn for s in slots] + [mine]), daemon=True)
+    proc.start()
+    theirs.close()
+    return _Slot(proc=proc, conn=mine)
+
+
+def _retire(slots: list[_Slot], slot: _Slot, *, kill: bool) -> None:
+    """End a worker (asked to stop, or killed) and take it out of ``slots``."""
+    if kill:
+        slot.proc.kill()
+    else:
+        try:
+            slot.conn.send(None)
+        except OSError:
+            pass
+    slot.proc.join(5)
+    if slot.proc.is_alive():
+        slot.proc.kill()
+        slot.proc.join(5)
+    slot.conn.close()
+    slots.remove(slot)
+
+
+def _died(slot: _Slot, args: tuple) -> TaskOutcome:
+    slot.proc.join(5)
+    return TaskOutcome(path=args[0], sha256=args[1], ok=False, reason=f"worker died (exit code {slot.proc.exitcode})")
+
+
+def _hand_out(ctx: Any, slots: list[_Slot], pending: list[tuple], jobs: int) -> None:
+    """Retire the idle workers that are worn out or dead (all idle ones once nothing is pending), fork up
+    to ``jobs`` workers, and send each idle worker the next pending task."""
+    for slot in [s for s in slots if s.task is None]:
+        if slot.served >= RECYCLE_AFTER or not slot.proc.is_alive() or not pending:
+            _retire(slots, slot, kill=False)
+    while pending and len(slots) < jobs:
+        slots.append(_start(ctx, slots))
+    for slot in slots:
+        if slot.task is None and pending:
+            slot.task, slot.t0 = pending.pop(0), time.monotonic()
+            try:
+                slot.conn.send(slot.task)
+            except OSError:  # died between the check and the send: _collect says so
+                pass
+
+
+def _collect(slot: _Slot, timeout_s: float) -> tuple[TaskOutcome | None, PartBytes, bool]:
+    """What a busy worker's task came to: ``(outcome, encoded part, worker gone)``, or ``(None, None, False)``
+    while it still runs within its time limit. A worker that died or ran past the limit is gone."""
+    args = slot.task
+    if args is None:  # idle
+        return None, None, False
+    if slot.conn.poll():
+        try:
+            outcome, encoded = slot.conn.recv()
+            return outcome, encoded, False
+        except (EOFError, OSError):  # the pipe closed without a result: the worker died
+            return _died(slot, args), None, True
+    if not slot.proc.is_alive():
+        return _died(slot, args), None, True
+    if time.monotonic() - slot.t0 > timeout_s:
+        slot.proc.kill()
+        slot.proc.join(5)
+        timed_out = TaskOutcome(path=args[0], sha256=args[1], ok=False, reason=f"timed out after {timeout_s:.0f} s")
+        return timed_out, None, True
+    return None, None, False
+
+
+def _wait(slots: list[_Slot], timeout_s: float) -> None:
+    """Sleep until a busy worker sends a result or dies, or the next time limit (at most 1 s)."""
+    busy = [s for s in slots if s.task is not None]
+    if busy:
+        left = min(s.t0 + timeout_s for s in busy) - time.monotonic()
+        mp_wait([s.conn for s in busy] + [s.proc.sentinel for s in busy], timeout=max(0.0, min(left, 1.0)))
+
+
 def _local(tasks: Sequence[tuple], jobs: int, timeout_s: float, on_done: OnDone) -> None:
     """Run tasks on up to ``jobs`` long-lived child processes, each task with a time limit.
 
@@ -114,81 +192,22 @@ def _local(tasks: Sequence[tuple], jobs: int, timeout_s: float, on_done: OnDone)
     ctx = mp.get_context("fork")
     pending = list(tasks)
     slots: list[_Slot] = []
-
-    def start() -> _Slot:
-        mine, theirs = ctx.Pipe()
-        proc = ctx.Process(target=_worker, args=(theirs, os.getpid(), [s.conn for s in slots] + [mine]),
-                           daemon=True)
-        proc.start()
-        theirs.close()
-        return _Slot(proc=proc, conn=mine)
-
-    def retire(slot: _Slot, *, kill: bool) -> None:
-        if kill:
-            slot.proc.kill()
-        else:
-            try:
-                slot.conn.send(None)
-            except OSError:
-                pass
-        slot.proc.join(5)
-        if slot.proc.is_alive():
-            slot.proc.kill()
-            slot.proc.join(5)
-        slot.conn.close()
-        slots.remove(slot)
-
-    def died(slot: _Slot, args: tuple) -> TaskOutcome:
-        slot.proc.join(5)
-        return TaskOutcome(path=args[0], sha256=args[1], ok=False,
-                           reason=f"worker died (exit code {slot.proc.exitcode})")
-
     try:
         while pending or any(s.task is not None for s in slots):
-            for slot in [s for s in slots if s.task is None]:  # idle: retire if worn out or dead
-                if slot.served >= RECYCLE_AFTER or not slot.proc.is_alive() or not pending:
-                    retire(slot, kill=False)
-            while pending and len(slots) < jobs:
-                slots.append(start())
-            for slot in slots:
-                if slot.task is None and pending:
-                    slot.task, slot.t0 = pending.pop(0), time.monotonic()
-                    try:
-                        slot.conn.send(slot.task)
-                    except OSError:  # died between the check and the send: the poll below says so
-                        pass
-            for slot in list(slots):
-                args = slot.task
-                if args is None:
-                    continue
-                outcome, encoded = None, None
-                gone = False
-                if slot.conn.poll():
-                    try:
-                        outcome, encoded = slot.conn.recv()
-                    except (EOFError, OSError):  # the pipe closed without a result: the worker died
-                        outcome, gone = died(slot, args), True
-                elif not slot.proc.is_alive():
-                    outcome, gone = died(slot, args), True
-                elif time.monotonic() - slot.t0 > timeout_s:
-                    slot.proc.kill()
-                    slot.proc.join(5)
-                    outcome, gone = TaskOutcome(path=args[0], sha256=args[1], ok=False,
-                                                reason=f"timed out after {timeout_s:.0f} s"), True
+            _hand_out(ctx, slots, pending, jobs)
+            for slot in [s for s in slots if s.task is not None]:
+                outcome, encoded, gone = _collect(slot, timeout_s)
                 if outcome is None:
                     continue
                 slot.task = None
                 slot.served += 1
                 if gone:
-                    retire(slot, kill=True)
+                    _retire(slots, slot, kill=True)
                 on_done(outcome, encoded)
-            busy = [s for s in slots if s.task is not None]
-            if busy:  # until a result, a death or the next time limit
-                left = min(s.t0 + timeout_s for s in busy) - time.monotonic()
-                mp_wait([s.conn for s in busy] + [s.proc.sentinel for s in busy], timeout=max(0.0, min(left, 1.0)))
+            _wait(slots, timeout_s)
     finally:
         for slot in list(slots):  # at the end, or on an error or Ctrl-C in the parent
-            retire(slot, kill=slot.task is not None)
+            _retire(slots, slot, kill=slot.task is not None)
 
 
 def _dask(tasks: Sequence[tuple], address: str, on_done: OnDone) -> None:

@@ -276,6 +276,32 @@ def test_diagnosis_modules_are_small(path):
     assert longest[0] <= 80, (path, longest)
 
 
+#: The library's functions over 80 lines and modules over 500 (issue 26's limits) as they stand, each with the
+#: length it may not grow past: the list only shrinks (pipeline/batch.py's _local left it, split in helpers).
+LONG_FUNCTIONS = {"ingest/formats/ulog/data.py:parse_data": 108, "model/fit_quality.py:adequacy": 98,
+                  "model/estimate.py:_result": 93, "model/response.py:evaluate": 131,
+                  "model/response.py:_evaluate_four": 143, "pipeline/extract.py:extract_log": 89}
+LONG_MODULES = {"ingest/signals/maneuvers.py": 558, "model/estimate.py": 678, "model/aircraft.py": 545,
+                "model/response.py": 575, "pipeline/extract.py": 531, "pipeline/settings.py": 548}
+
+
+def test_library_functions_and_modules_are_small():
+    """No function over 80 lines and no module over 500 in the installed rooms, but those listed, none longer."""
+    long_functions, long_modules = {}, {}
+    for room in (*ROOMS, "indicial"):
+        for path in (ROOT / room).rglob("*.py"):
+            rel = str(path.relative_to(ROOT))
+            lines = path.read_text(encoding="utf-8").count("\n")
+            if lines > LONG_MODULES.get(rel, 500):
+                long_modules[rel] = lines
+            for n in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and n.end_lineno is not None:
+                    span = n.end_lineno - n.lineno + 1
+                    if span > LONG_FUNCTIONS.get(f"{rel}:{n.name}", 80):
+                        long_functions[f"{rel}:{n.name}"] = span
+    assert not long_functions and not long_modules, (long_functions, long_modules)
+
+
 def test_the_row_schema_is_declared_once():
     """Column names of the results table are built in ``pipeline/schema.py`` only: every writer and reader
     in the library and the benchmarks takes them from there (``schema.value_col`` ...)."""
