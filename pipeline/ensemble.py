@@ -8,7 +8,6 @@ tool version and the settings hash), ``DIR/summary.json`` and ``DIR/report.html`
 
 from __future__ import annotations
 
-import io
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -27,7 +26,7 @@ from .json_strict import dumps
 from .outputs import hold
 from .results import Rejected
 from .settings import TOOL_VERSION, Settings, SettingsLogError
-from .store import BatchResult, atomic_write_set, collect_rows, load_trace
+from .store import BatchResult, atomic_write_set, collect_rows, load_trace, results_parquet
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -141,11 +140,7 @@ def _run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Pat
     if wrong:  # a hand window outside its log, a band above its Nyquist frequency: the command's usage
         raise SettingsLogError(wrong[0].reason)
     df = collect_rows(batch)
-    results: bytes | None = None
-    if len(df):
-        buf = io.BytesIO()
-        df.to_parquet(buf, index=False)
-        results = buf.getvalue()
+    results = results_parquet(df) if len(df) else None
     params = list(settings.estimator.free)
     ens = settings.ensemble
     stats = (summarise(df, params, alpha=ens.alpha, ratio_level=ens.ratio_level, speed_bin_mps=ens.speed_bin_mps,

@@ -1,8 +1,10 @@
 """The results table's row schema, declared once: one row per maneuver and model.
 
-``LogResult.rows`` builds its rows from these names, the store writes its Parquet parts with
-``arrow_schema``, and every reader (ensemble, ensemble_stats, plots, report_logs) takes its
-column names from here. The names are the command-line contract's (``results.parquet``,
+``LogResult.rows`` builds its rows from these names; every Parquet file of the table (the store's
+parts, ``results.parquet``, ``identify --out``) is written with ``arrow_schema`` in ``table_order``
+and read back cast to it (``store.results_parquet``, ``store.read_results``), so a column keeps its
+declared type when all its values are missing; every reader (ensemble, ensemble_stats, plots,
+report_logs) takes its column names from here. The names are the command-line contract's (``results.parquet``,
 ``identify --out``): they do not change with the Python names.
 
 Three kinds of column:
@@ -186,6 +188,19 @@ def column(name: str) -> Column:
 def estimate_columns(name: str, value: float, std: float, std_corrected: float) -> dict[str, float]:
     """A parameter's or derived quantity's three columns, in order."""
     return {value_col(name): value, std_col(name): std, std_corrected_col(name): std_corrected}
+
+
+def table_order(names: Iterable[str]) -> list[str]:
+    """The columns of a table in the schema's order: the fixed ones as ``FIXED`` lists them, then the
+    parameters' and derived quantities' families in the order given, then ``DERIVED_NOTES``. A name
+    outside the schema raises ``KeyError`` (``column``)."""
+    given = list(dict.fromkeys(names))
+    for name in given:
+        column(name)
+    present = set(given)
+    families = [n for n in given if n not in _BY_NAME]
+    notes = [DERIVED_NOTES] if DERIVED_NOTES in present else []
+    return [*(c.name for c in FIXED if c.name in present), *families, *notes]
 
 
 def arrow_schema(names: Iterable[str]) -> Any:

@@ -162,11 +162,24 @@ def atomic_write_set(folder: Path, files: dict[str, bytes | None]) -> None:
 PartBytes = tuple[bytes, bytes] | None
 
 
-def _parquet_bytes(df: Any) -> bytes:
-    """A results table as Parquet, typed by ``schema.arrow_schema``."""
+def results_parquet(df: Any) -> bytes:
+    """A results table (a part, ``results.parquet``, ``identify --out``) as Parquet: its columns in the
+    schema's order, each of its declared type (``schema.arrow_schema``). Left to pandas, a column whose
+    values are all missing would be written as Parquet's null type and read back as objects."""
+    names = schema.table_order(df.columns)
     buf = io.BytesIO()
-    df.to_parquet(buf, index=False, schema=schema.arrow_schema(df.columns))
+    df[names].to_parquet(buf, index=False, schema=schema.arrow_schema(names))
     return buf.getvalue()
+
+
+def read_results(path: str | Path) -> Any:
+    """A results table from Parquet, each column cast to its declared type, in the schema's order: a file
+    an earlier version wrote with pandas' guessed types (a null-typed column) reads like a new one."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    names = schema.table_order(table.column_names)
+    return table.select(names).cast(schema.arrow_schema(names)).to_pandas()
 
 
 def _npz_bytes(traces: Sequence[FitTrace]) -> bytes:
@@ -179,7 +192,7 @@ def _npz_bytes(traces: Sequence[FitTrace]) -> bytes:
 def _encode(o: TaskOutcome) -> tuple[bytes, bytes]:
     import pandas as pd
 
-    return _parquet_bytes(pd.DataFrame(list(o.rows))), _npz_bytes(o.traces)
+    return results_parquet(pd.DataFrame(list(o.rows))), _npz_bytes(o.traces)
 
 
 def part_bytes(o: TaskOutcome) -> PartBytes:
@@ -258,7 +271,7 @@ def collect_rows(result: BatchResult) -> Any:
     frames = []
     for o in result.outcomes:
         if o.ok:
-            df = pd.read_parquet(part_path(result, o, ".parquet"))
+            df = read_results(part_path(result, o, ".parquet"))
             if len(df):
                 df[schema.LOG] = Path(o.path).name
                 frames.append(df)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import io
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -48,9 +47,10 @@ def run(args: argparse.Namespace) -> int:
     import pandas as pd
     from indicial.ingest.errors import IngestError
 
+    from .. import schema
     from ..extract import file_sha256
     from ..settings import SettingsError
-    from ..store import TaskOutcome, atomic_write_bytes
+    from ..store import TaskOutcome, atomic_write_bytes, results_parquet
 
     out = check_out(args.out)
     ac = aircraft(args)
@@ -101,11 +101,9 @@ def run(args: argparse.Namespace) -> int:
     if out and rows:
         df = pd.DataFrame(rows)
         if out.suffix.lower() == ".csv":
-            atomic_write_bytes(out, df.to_csv(index=False).encode("utf-8"))
+            atomic_write_bytes(out, df[schema.table_order(df.columns)].to_csv(index=False).encode("utf-8"))
         else:
-            buf = io.BytesIO()
-            df.to_parquet(buf, index=False)
-            atomic_write_bytes(out, buf.getvalue())
+            atomic_write_bytes(out, results_parquet(df))
     if args.json:
         print_json({"maneuvers": maneuvers, "failed": failed, "duplicates": duplicates, "settings_sha": digest,
                     "aircraft": aircraft_doc(ac, args.aircraft), "logs": logs, "skipped": skipped})

@@ -111,9 +111,9 @@ def test_model_inadequate_is_a_caution_kept_in_the_statistics():
 
 def test_rows_follow_the_schema(chirp_log):
     """Every column of a row is the schema's; the fixed ones come first, in ``schema.FIXED``'s order; a part
-    written with ``schema.arrow_schema`` reads back as the rows."""
+    written with ``schema.arrow_schema`` reads back as the rows, in the schema's order."""
     from indicial.pipeline import schema
-    from indicial.pipeline.store import _parquet_bytes
+    from indicial.pipeline.store import results_parquet
 
     rows = chirp_log.rows("x")
     fixed = [c.name for c in schema.FIXED]
@@ -126,5 +126,6 @@ def test_rows_follow_the_schema(chirp_log):
     with pytest.raises(KeyError, match="not in the results schema"):
         schema.column("no_such_column")
     df = pd.DataFrame(rows)
-    back = pd.read_parquet(io.BytesIO(_parquet_bytes(df)))
-    pd.testing.assert_frame_equal(back, pd.read_parquet(io.BytesIO(df.to_parquet(index=False))))
+    back = pd.read_parquet(io.BytesIO(results_parquet(df)))
+    ordered = df[schema.table_order(df.columns)]
+    pd.testing.assert_frame_equal(back, pd.read_parquet(io.BytesIO(ordered.to_parquet(index=False))))
