@@ -3,7 +3,6 @@ channels with units and provenance, and signal analysis (``signals``). Reads log
 writes them (the writers are ``indicial.synth``'s); knows nothing about aerodynamics."""
 
 from .adapter import LogAdapter, ReadOptions
-from .bounded import open_log_bounded
 from .channels import CANONICAL, REQUIRED
 from .elevator import ElevatorSetup, ServoSetup
 from .errors import DamagedLog, IngestError, MissingChannel, UnknownFormat
@@ -27,7 +26,6 @@ __all__ = [
     "UnknownFormat",
     "canonical_channels",
     "open_log",
-    "open_log_bounded",
     "sniff",
     "sysid_windows",
 ]

@@ -1,7 +1,10 @@
 """Batch runs: one log per task, on local worker processes or a Dask cluster.
 
-Locally each task runs on one of ``jobs`` long-lived worker processes, with a time limit; a
-crash or hang in one log kills only its worker, is recorded, and a fresh worker goes on.
+Locally each task runs on one of ``jobs`` long-lived worker processes, with a time limit and a
+memory limit (the worker's address space, ``RLIMIT_AS``): this is the one isolation of an
+untrusted log. A crash or hang in one log kills only its worker, is recorded, and a fresh worker
+goes on; a log that needs more memory than the limit fails alone ("exceeded the memory limit of
+N GiB: ..."), and its worker is replaced.
 Finished work is kept in the results store (``store``: one part per log, written atomically),
 so a rerun skips what is done and an interrupted run loses at most the logs in flight.
 Progress reaches the caller through a callback (``OnProgress``); the CLI draws it.
@@ -9,8 +12,10 @@ Progress reaches the caller through a callback (``OnProgress``); the CLI draws i
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 import os
+import resource
 import sys
 import time
 import traceback
@@ -28,6 +33,12 @@ from .settings import Settings, SettingsLogError
 from .store import BatchResult, PartBytes, Store, TaskOutcome, part_bytes, sweep_stale_temps
 
 DEFAULT_TIMEOUT_S = 600.0
+#: Each local worker's address-space limit (``RLIMIT_AS``) [GiB]. It counts all that a worker maps, not only
+#: what a log's reading allocates: the interpreter and libraries inherited from the parent (some 0.6 GiB) and
+#: the thread pools' reservations (more on a machine with many cores), so it is set well above a log's needs.
+DEFAULT_MEMORY_LIMIT_GIB = 8.0
+#: How a failure under the memory limit begins (``_failed``); the worker that gave one is replaced.
+OVER_MEMORY = "exceeded the memory limit of"
 #: A local worker is replaced by a fresh fork after this many logs, to bound what a library leaks.
 RECYCLE_AFTER = 200
 
@@ -36,48 +47,82 @@ class SchedulerError(RuntimeError):
     """``--scheduler`` cannot be used: Dask is not installed, or no scheduler answers at the address."""
 
 
-def _run_task(path: str, sha: str, aircraft: Aircraft, settings: Settings, digest: str) -> TaskOutcome:
-    """Identify one log; every failure becomes a one-line reason."""
-    from indicial.ingest.errors import IngestError
-
+def _run_task(path: str, sha: str, aircraft: Aircraft, settings: Settings, digest: str,
+              memory_limit_gib: float | None = None) -> TaskOutcome:
+    """Identify one log; every failure becomes a one-line reason (``_failed``)."""
     try:
         res = identify_log(path, aircraft, settings)
-    except IngestError as exc:
-        return TaskOutcome(path=path, sha256=sha, ok=False, reason=exc.reason)
-    except SettingsLogError as exc:
-        return TaskOutcome(path=path, sha256=sha, ok=False, reason=str(exc), usage_error=True)
     except Exception as exc:  # noqa: BLE001 - a bug in one log must not stop the batch
-        tb = traceback.extract_tb(exc.__traceback__)[-1]
-        return TaskOutcome(path=path, sha256=sha, ok=False,
-                           reason=f"internal error {type(exc).__name__}: {exc} ({Path(tb.filename).name}:{tb.lineno})")
+        return _failed(path, sha, exc, memory_limit_gib)
     name = Path(path).name
     return TaskOutcome(path=path, sha256=sha, ok=True, rows=tuple(res.rows(digest)),
                        maneuvers=tuple(m.to_dict(name) for m in res.maneuvers), rejected=res.rejected,
                        warnings=res.warnings, traces=tuple(m.trace() for m in res.maneuvers), partial=res.partial)
 
 
-def _worker(conn: Any, parent: int, inherited: Sequence[Any]) -> None:
+def _out_of_memory(err: BaseException | None) -> bool:
+    """True for a MemoryError, also one that an adapter wrapped into its own error."""
+    seen: set[int] = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, MemoryError):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
+
+
+def _failed(path: str, sha: str, exc: Exception, memory_limit_gib: float | None) -> TaskOutcome:
+    """The outcome of a log whose identification raised ``exc``: its one-line reason."""
+    from indicial.ingest.errors import IngestError
+
+    if memory_limit_gib is not None and _out_of_memory(exc):  # under the worker's limit: a hostile or huge log
+        detail = (exc.reason if isinstance(exc, IngestError) else str(exc)) or type(exc).__name__
+        return TaskOutcome(path=path, sha256=sha, ok=False,
+                           reason=f"{OVER_MEMORY} {memory_limit_gib:g} GiB: {detail}")
+    if isinstance(exc, IngestError):
+        return TaskOutcome(path=path, sha256=sha, ok=False, reason=exc.reason)
+    if isinstance(exc, SettingsLogError):
+        return TaskOutcome(path=path, sha256=sha, ok=False, reason=str(exc), usage_error=True)
+    tb = traceback.extract_tb(exc.__traceback__)[-1]
+    return TaskOutcome(path=path, sha256=sha, ok=False,
+                       reason=f"internal error {type(exc).__name__}: {exc} ({Path(tb.filename).name}:{tb.lineno})")
+
+
+def _limit_memory(memory_limit_gib: float) -> None:
+    """Cap this process's address space (soft and hard), never above a hard limit already set."""
+    cap = int(memory_limit_gib * 2**30)
+    _, hard = resource.getrlimit(resource.RLIMIT_AS)
+    if hard != resource.RLIM_INFINITY:
+        cap = min(cap, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
+
+
+def _worker(conn: Any, parent: int, inherited: Sequence[Any], memory_limit_gib: float) -> None:
     """A long-lived worker: run the tasks the parent sends, one at a time, until it sends ``None``.
 
     One fork and one import of the format libraries then serve many logs. The parent kills a
     worker that crashes or hangs and forks a fresh one, so a bad log still costs only itself.
+    Its address space is capped at ``memory_limit_gib``: an allocation past it raises MemoryError
+    in the log that asked, and the worker says it is spent (replaced rather than trusted further).
     """
     for other in inherited:  # the other workers' pipes, copied by the fork: without them closed
         other.close()        # a worker would not see its parent's end close
+    _limit_memory(memory_limit_gib)
     try:
         while True:
             while not conn.poll(1.0):
                 if os.getppid() != parent:  # the parent was SIGKILLed: no one will read a result
                     return
-            args = conn.recv()
+            args: tuple | None = conn.recv()  # (path, sha, aircraft, settings, digest), as run_batch makes them
             if args is None:
                 return
-            outcome = _run_task(*args)
+            path, sha, aircraft, settings, digest = args
+            outcome = _run_task(path, sha, aircraft, settings, digest, memory_limit_gib)
             try:
                 encoded = part_bytes(outcome)
             except Exception:  # noqa: BLE001 - the parent encodes it again and says what is wrong
                 encoded = None
-            conn.send((outcome, encoded))
+            conn.send((outcome, encoded, outcome.reason.startswith(OVER_MEMORY)))
     except (EOFError, OSError):  # the parent's end closed
         return
     except KeyboardInterrupt:  # Ctrl-C reaches the whole group: the parent says what is kept
@@ -103,10 +148,11 @@ class _Slot:
     t0: float = 0.0
 
 
-def _start(ctx: Any, slots: list[_Slot]) -> _Slot:
-    """Fork a fresh worker; it closes the other workers' pipes it inherits (``_worker``)."""
+def _start(ctx: Any, slots: list[_Slot], memory_limit_gib: float) -> _Slot:
+    """Fork a fresh worker; it closes the other workers' pipes it inherits and caps its memory (``_worker``)."""
     mine, theirs = ctx.Pipe()
-    proc = ctx.Process(target=_worker, args=(theirs, os.getpid(), [s.conn for s in slots] + [mine]), daemon=True)
+    proc = ctx.Process(target=_worker, args=(theirs, os.getpid(), [s.conn for s in slots] + [mine], memory_limit_gib),
+                       daemon=True)
     proc.start()
     theirs.close()
     return _Slot(proc=proc, conn=mine)
@@ -134,14 +180,14 @@ def _died(slot: _Slot, args: tuple) -> TaskOutcome:
     return TaskOutcome(path=args[0], sha256=args[1], ok=False, reason=f"worker died (exit code {slot.proc.exitcode})")
 
 
-def _hand_out(ctx: Any, slots: list[_Slot], pending: list[tuple], jobs: int) -> None:
+def _hand_out(ctx: Any, slots: list[_Slot], pending: list[tuple], jobs: int, memory_limit_gib: float) -> None:
     """Retire the idle workers that are worn out or dead (all idle ones once nothing is pending), fork up
     to ``jobs`` workers, and send each idle worker the next pending task."""
     for slot in [s for s in slots if s.task is None]:
         if slot.served >= RECYCLE_AFTER or not slot.proc.is_alive() or not pending:
             _retire(slots, slot, kill=False)
     while pending and len(slots) < jobs:
-        slots.append(_start(ctx, slots))
+        slots.append(_start(ctx, slots, memory_limit_gib))
     for slot in slots:
         if slot.task is None and pending:
             slot.task, slot.t0 = pending.pop(0), time.monotonic()
@@ -153,14 +199,15 @@ def _hand_out(ctx: Any, slots: list[_Slot], pending: list[tuple], jobs: int) -> 
 
 def _collect(slot: _Slot, timeout_s: float) -> tuple[TaskOutcome | None, PartBytes, bool]:
     """What a busy worker's task came to: ``(outcome, encoded part, worker gone)``, or ``(None, None, False)``
-    while it still runs within its time limit. A worker that died or ran past the limit is gone."""
+    while it still runs within its time limit. A worker that died, ran past the limit or is spent (a log
+    exceeded its memory limit) is gone."""
     args = slot.task
     if args is None:  # idle
         return None, None, False
     if slot.conn.poll():
         try:
-            outcome, encoded = slot.conn.recv()
-            return outcome, encoded, False
+            outcome, encoded, spent = slot.conn.recv()
+            return outcome, encoded, spent
         except (EOFError, OSError):  # the pipe closed without a result: the worker died
             return _died(slot, args), None, True
     if not slot.proc.is_alive():
@@ -181,20 +228,22 @@ def _wait(slots: list[_Slot], timeout_s: float) -> None:
         mp_wait([s.conn for s in busy] + [s.proc.sentinel for s in busy], timeout=max(0.0, min(left, 1.0)))
 
 
-def _local(tasks: Sequence[tuple], jobs: int, timeout_s: float, on_done: OnDone) -> None:
-    """Run tasks on up to ``jobs`` long-lived child processes, each task with a time limit.
+def _local(tasks: Sequence[tuple], jobs: int, timeout_s: float, memory_limit_gib: float, on_done: OnDone) -> None:
+    """Run tasks on up to ``jobs`` long-lived child processes, each task with a time limit, each worker
+    with a memory limit.
 
     A worker takes one task at a time over its pipe. One that dies (a segfault in a C
-    extension, ``os._exit``) or runs past ``timeout_s`` fails only the task it had and is
-    replaced by a fresh fork; one that has served ``RECYCLE_AFTER`` tasks is retired and
-    replaced, so that memory a library leaks per log stays bounded.
+    extension, ``os._exit``), runs past ``timeout_s`` or whose log exceeded ``memory_limit_gib``
+    fails only the task it had and is replaced by a fresh fork; one that has served
+    ``RECYCLE_AFTER`` tasks is retired and replaced, so that memory a library leaks per log stays
+    bounded.
     """
     ctx = mp.get_context("fork")
     pending = list(tasks)
     slots: list[_Slot] = []
     try:
         while pending or any(s.task is not None for s in slots):
-            _hand_out(ctx, slots, pending, jobs)
+            _hand_out(ctx, slots, pending, jobs, memory_limit_gib)
             for slot in [s for s in slots if s.task is not None]:
                 outcome, encoded, gone = _collect(slot, timeout_s)
                 if outcome is None:
@@ -235,13 +284,18 @@ def _dask(tasks: Sequence[tuple], address: str, on_done: OnDone) -> None:
 
 def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, settings: Settings | None = None,
               jobs: int = 1, scheduler: str | None = None, timeout_s: float = DEFAULT_TIMEOUT_S,
-              progress: OnProgress | None = None) -> BatchResult:
+              memory_limit_gib: float = DEFAULT_MEMORY_LIMIT_GIB, progress: OnProgress | None = None) -> BatchResult:
     """Identify every log, keeping one part per finished log under ``out_dir/parts`` (``store.Store``).
 
     A part is keyed by the log's content hash and the digest of the whole settings tree
     with the aircraft and tool version: any change of an option recomputes. ``progress`` is
-    called once per log as it finishes (``OnProgress``).
+    called once per log as it finishes (``OnProgress``). Each local worker may map at most
+    ``memory_limit_gib`` [GiB] and spend ``timeout_s`` [s] on a log (the limits are the run's,
+    not the settings': they change no result that is kept, so they are not in the digest; on a
+    Dask cluster its own workers' limits hold).
     """
+    if not (math.isfinite(memory_limit_gib) and memory_limit_gib > 0):
+        raise ValueError(f"memory_limit_gib={memory_limit_gib!r} must be a positive number of GiB")
     settings = settings or Settings()
     digest = settings.digest(aircraft)
     parts = out_dir / "parts"
@@ -284,7 +338,7 @@ def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, setti
     if scheduler:
         _dask(todo, scheduler, on_done)
     else:
-        _local(todo, max(1, jobs), timeout_s, on_done)
+        _local(todo, max(1, jobs), timeout_s, memory_limit_gib, on_done)
     order = {str(p): i for i, p in enumerate(paths)}
     outcomes.sort(key=lambda o: order.get(o.path, 0))
     return BatchResult(outcomes=tuple(outcomes), settings_sha=digest, parts_dir=parts, elapsed_s=time.monotonic() - t0,

@@ -20,7 +20,7 @@ from indicial.ingest.registry import Skipped, find_logs, skipped_by_folder
 from indicial.model import Aircraft, FlightCondition, ResponseBasis, evaluate, full_parameters
 
 from . import plots, report_html, report_logs, schema
-from .batch import OnProgress, run_batch
+from .batch import DEFAULT_MEMORY_LIMIT_GIB, OnProgress, run_batch
 from .ensemble_stats import flagged_fits, flagged_mask, summarise
 from .json_strict import dumps
 from .outputs import hold
@@ -113,8 +113,12 @@ def manifest_truth(paths: Sequence[Path], params: Sequence[str]) -> dict[str, fl
 
 def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path, *, jobs: int = 1,
                  scheduler: str | None = None, settings: Settings | None = None,
-                 progress: OnProgress | None = None, skipped: Sequence[Mapping[str, Any]] = ()) -> EnsembleResult:
+                 progress: OnProgress | None = None, skipped: Sequence[Mapping[str, Any]] = (),
+                 memory_limit_gib: float = DEFAULT_MEMORY_LIMIT_GIB) -> EnsembleResult:
     """Identify every log found, then write results.parquet, summary.json and report.html.
+
+    Each log is read and fitted in a local worker that may map at most ``memory_limit_gib`` [GiB]
+    (``batch.run_batch``): a log that needs more fails alone and the rest go on.
 
     ``out_dir`` is checked for writing before any work and held for this run (``outputs.hold``):
     a second run into it meanwhile raises ``OutputError``. The files the folders in ``inputs`` hold
@@ -122,12 +126,12 @@ def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path
     """
     with hold(Path(out_dir)):
         return _run_ensemble(inputs, aircraft, Path(out_dir), jobs=jobs, scheduler=scheduler, settings=settings,
-                             progress=progress, skipped=skipped)
+                             progress=progress, skipped=skipped, memory_limit_gib=memory_limit_gib)
 
 
 def _run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path, *, jobs: int,
                   scheduler: str | None, settings: Settings | None, progress: OnProgress | None,
-                  skipped: Sequence[Mapping[str, Any]]) -> EnsembleResult:
+                  skipped: Sequence[Mapping[str, Any]], memory_limit_gib: float) -> EnsembleResult:
     settings = settings or Settings()
     found: list[Skipped] = []
     paths = find_logs(inputs, found)
@@ -135,7 +139,8 @@ def _run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Pat
         raise FileNotFoundError(f"no log files found in {', '.join(map(str, inputs))}")
     skipped = [*skipped, *skipped_by_folder(found)]
     out_dir.mkdir(parents=True, exist_ok=True)
-    batch = run_batch(paths, aircraft, out_dir, settings=settings, jobs=jobs, scheduler=scheduler, progress=progress)
+    batch = run_batch(paths, aircraft, out_dir, settings=settings, jobs=jobs, scheduler=scheduler, progress=progress,
+                      memory_limit_gib=memory_limit_gib)
     wrong = [o for o in batch.outcomes if o.usage_error]
     if wrong:  # a hand window outside its log, a band above its Nyquist frequency: the command's usage
         raise SettingsLogError(wrong[0].reason)

@@ -7,8 +7,6 @@ test module importing another test module's helpers before (issue 26).
 
 from __future__ import annotations
 
-import threading
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -107,18 +105,3 @@ def tlog_records(buf: bytes) -> list[tuple[int, int]]:
     return out
 
 
-def with_timeout(fn: Callable[..., Any], *args: Any, timeout: float = 20.0) -> BaseException | None:
-    """Run ``fn`` in a thread; fail if it is still running after ``timeout`` [s]; return what it raised."""
-    raised: list[BaseException] = []
-
-    def target() -> None:
-        try:
-            fn(*args)
-        except BaseException as err:  # noqa: BLE001 - handed back to the test
-            raised.append(err)
-
-    worker = threading.Thread(target=target, daemon=True)
-    worker.start()
-    worker.join(timeout)
-    assert not worker.is_alive(), f"{fn.__name__} still running after {timeout} s"
-    return raised[0] if raised else None

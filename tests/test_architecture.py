@@ -134,7 +134,7 @@ def test_public_surface_is_pinned():
     assert sorted(ingest.__all__) == sorted([
         "CANONICAL", "REQUIRED", "Channel", "DamagedLog", "ElevatorSetup", "FlightLog", "IngestError", "LogAdapter",
         "LogIssue", "MissingChannel", "ReadOptions", "ServoSetup", "Topic", "UnknownFormat",
-        "open_log", "open_log_bounded", "canonical_channels", "sniff", "sysid_windows"])
+        "open_log", "canonical_channels", "sniff", "sysid_windows"])
     assert sorted(synth.__all__) == sorted([
         "LogSpec", "SimulatedFlight", "SysIdRun", "TrueManeuver", "load_campaign", "parse_effects", "run_campaign",
         "simulate_log", "simulate_one", "to_flight", "write_log"])

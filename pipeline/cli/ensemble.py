@@ -16,6 +16,7 @@ from .output import count, print_json
 # Imported at start-up to build the parser (`--version` too): the library is imported by run().
 
 MAX_JOBS = 256  # local worker processes; more is a typo, not a machine
+MEMORY_LIMIT_GIB = 8.0  # batch.DEFAULT_MEMORY_LIMIT_GIB, written here so the parser imports no library
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -25,6 +26,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout (and nothing else there)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--memory-limit", type=float, default=MEMORY_LIMIT_GIB, metavar="GIB",
+                   help=f"address space each local worker may map [GiB] (default {MEMORY_LIMIT_GIB:g}); "
+                        "a log that needs more fails alone and the rest go on")
     add_topic_map(p)
     add_settings(p)
     add_fit_options(p)
@@ -41,13 +45,16 @@ def run(args: argparse.Namespace) -> int:
 
     if not 1 <= args.jobs <= MAX_JOBS:
         raise UsageError(f"--jobs {args.jobs}: allowed 1-{MAX_JOBS} local worker processes")
+    if not 0 < args.memory_limit < float("inf"):  # also NaN
+        raise UsageError(f"--memory-limit {args.memory_limit:g}: allowed a positive number of GiB")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: is a file; give a folder for results.parquet, summary.json, report.html")
     paths, skipped = found_logs("ensemble", args.path)
     try:
         result = run_ensemble(paths or args.path, aircraft(args), out, jobs=args.jobs, scheduler=args.scheduler,
-                              settings=settings(args, paths), skipped=skipped, progress=Progress())
+                              settings=settings(args, paths), skipped=skipped, progress=Progress(),
+                              memory_limit_gib=args.memory_limit)
     except (SettingsError, SchedulerError) as exc:  # a hand window outside its log, a band above a log's
         raise UsageError(str(exc)) from None  # Nyquist frequency, no Dask or no scheduler at --scheduler
     made = (f"report: {out / 'report.html'}" if result.n_maneuvers else

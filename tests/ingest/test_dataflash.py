@@ -17,8 +17,8 @@ from indicial.ingest.formats.dataflash.walk import index_records, walk_records
 from indicial.synth import SimulatedFlight, SysIdRun
 from indicial.synth.writers.dataflash import write as write_bin
 
+from testbed.contained import with_timeout
 from testbed.flights import minimal_flight, small_flight
-from testbed.reference import with_timeout
 
 from ..conftest import assert_same_topics
 

@@ -1,22 +1,19 @@
-"""Hostile logs: every known attack vector ends as a named error or a flagged partial log, within
-the child's time and memory limits (``bounded``);
-``open_log_bounded`` contains what the readers cannot; nothing read from a file reaches ``eval``."""
+"""Hostile logs: every known attack vector ends as a named error or a flagged partial log, within a
+time and a memory limit (``testbed.contained``); nothing read from a file reaches ``eval``. What the
+readers cannot contain, the batch's workers do (their time and memory limits: test_worker_pool.py)."""
 
 from __future__ import annotations
 
 import ast
-import os
-import signal
-import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
-from indicial.ingest import DamagedLog, FlightLog, IngestError, ReadOptions, open_log
-from indicial.ingest.bounded import open_log_bounded
+from indicial.ingest import FlightLog, ReadOptions, open_log
 from indicial.ingest.formats.mcap import ADAPTER as mcap_file
 
+from testbed.contained import capped_memory, with_timeout
 from testbed.hostile import (
     SEEDS,
     SUFFIX,
@@ -29,19 +26,17 @@ from testbed.hostile import (
 )
 from testbed.reference import assert_same_log
 
-HANG_S = 30.0  # only a reader that was not stopped gets near this: no speed is asserted
 INGEST = Path(__file__).parents[2] / "ingest"
 
 
-def address_space_now() -> int:
-    """This process's mapped address space [bytes] (what a forked child starts with)."""
-    return int(Path("/proc/self/statm").read_text().split()[0]) * os.sysconf("SC_PAGE_SIZE")
-
-
-def bounded(path: Path, **options: object) -> FlightLog:
-    """``open_log`` in a child with 20 s and 1.5 GiB to spare: a regression fails, not hangs."""
-    limits = {"timeout_s": 20.0, "max_memory_bytes": address_space_now() + 3 * 2**29, **options}
-    return open_log_bounded(path, **limits)  # type: ignore[arg-type]
+def read_contained(path: Path) -> FlightLog:
+    """``open_log`` with 20 s and 1.5 GiB to spare: a regression fails, not hangs or swaps the machine."""
+    read: list[FlightLog] = []
+    with capped_memory(3 * 2**29):
+        raised = with_timeout(lambda: read.append(open_log(path)), timeout=20.0)
+    if raised is not None:
+        raise raised
+    return read[0]
 
 
 @pytest.fixture(scope="module")
@@ -61,21 +56,21 @@ def clean(tmp_path_factory: pytest.TempPathFactory) -> dict[str, FlightLog]:
 
 @pytest.mark.parametrize("vector", VECTORS, ids=lambda v: v.name)
 def test_vector_gives_its_outcome(vector: Vector, tmp_path: Path) -> None:
-    """Read in a child with 20 s and 1.5 GiB to spare: a vector that hangs or hogs fails as "took
-    longer" or "needed more memory", which matches no expected outcome."""
+    """Read with 20 s and 1.5 GiB to spare: a vector that hangs or hogs fails as "still running" or a
+    MemoryError, which matches no expected outcome."""
     path = vector.make(tmp_path)
     if vector.outcome == "error":
         with pytest.raises(vector.error, match=vector.match) as err:
-            bounded(path)
+            read_contained(path)
         assert str(err.value).startswith(f"{path}: ") and "\n" not in str(err.value)
     elif vector.outcome == "partial":
         with pytest.warns(UserWarning, match=vector.match) as caught:
-            log = bounded(path)
+            log = read_contained(path)
         assert log.partial and log.issues and len(caught) == 1
     else:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            log = bounded(path)
+            log = read_contained(path)
         assert not log.partial
         said = "; ".join(i.message for i in log.issues) or log.format
         assert vector.match in said, said
@@ -151,116 +146,6 @@ def test_a_misnamed_log_is_read_by_its_content(tmp_path: Path, clean: dict[str, 
     log = open_log(path)
     assert log.format == "ulog"
     assert_same_log(log, clean["ulog"])
-
-
-# --- open_log_bounded ---------------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("name", SEEDS)
-def test_bounded_returns_what_open_log_returns(name: str, tmp_path: Path) -> None:
-    path = tmp_path / f"seed{SUFFIX[name]}"
-    path.write_bytes(seed(name))
-    log = open_log_bounded(path)
-    assert_same_log(log, open_log(path))
-    assert (log.format, log.source) == (open_log(path).format, str(path))
-    assert not log.topics[next(iter(log.topics))].time_s.flags.writeable
-
-
-def test_bounded_passes_on_the_damage_warning(tmp_path: Path) -> None:
-    path = tmp_path / "cut.tlog"
-    path.write_bytes(seed("tlog")[:len(seed("tlog")) // 2])
-    with pytest.warns(UserWarning, match="cut after"):
-        log = open_log_bounded(path)
-    with pytest.warns(UserWarning, match="cut after"):
-        assert_same_log(log, open_log(path))
-
-
-def test_bounded_raises_the_readers_error_unchanged(tmp_path: Path) -> None:
-    path = tmp_path / "fmt.bin"
-    path.write_bytes(next(v for v in VECTORS if v.name == "df-fmt-length-2").make(tmp_path).read_bytes())
-    with pytest.raises(DamagedLog) as inside:
-        open_log(path)
-    with pytest.raises(DamagedLog) as outside:
-        open_log_bounded(path)
-    assert (str(outside.value), outside.value.offset, outside.value.path) == (
-        str(inside.value), inside.value.offset, inside.value.path)
-
-
-def _sleep(path: Path) -> FlightLog:
-    time.sleep(60)
-    raise AssertionError("not killed")
-
-
-def test_bounded_kills_a_reader_that_hangs(tmp_path: Path) -> None:
-    start = time.perf_counter()
-    with pytest.raises(DamagedLog, match=r"took longer than 0\.5 s \(killed\)"):
-        open_log_bounded(tmp_path / "any.bin", timeout_s=0.5, reader=_sleep)
-    assert time.perf_counter() - start < HANG_S  # killed, not waited for: the reader sleeps 60 s
-
-
-def _hog(path: Path) -> FlightLog:
-    blocks = []
-    while True:
-        blocks.append(bytearray(32 << 20))
-
-
-def test_bounded_stops_a_reader_that_hogs_memory(tmp_path: Path) -> None:
-    start = time.perf_counter()
-    with pytest.raises(DamagedLog, match="needed more than .* of memory"):
-        open_log_bounded(tmp_path / "any.bin", max_memory_bytes=address_space_now() + 2**28, reader=_hog)
-    assert time.perf_counter() - start < HANG_S  # stopped at its limit, not left to run
-
-
-def test_bounded_reports_memory_an_adapter_wrapped(tmp_path: Path) -> None:
-    def wrapped(path: Path) -> FlightLog:
-        try:
-            np.ones(2**40)
-        except MemoryError as err:
-            raise DamagedLog(path, "pyulog cannot read it: Unable to allocate") from err
-        raise AssertionError("allocated a TiB")
-
-    with pytest.raises(DamagedLog, match=r"needed more than [0-9.]+ GiB of memory"):
-        open_log_bounded(tmp_path / "any.ulg", max_memory_bytes=max(2**30, address_space_now() + 2**28),
-                         reader=wrapped)
-
-
-def _crash(signum: int) -> None:
-    import faulthandler
-
-    faulthandler.disable()  # pytest's handler would print the child's stack: the crash is the point here
-    os.kill(os.getpid(), signum)
-
-
-@pytest.mark.parametrize(("end", "match"), [
-    (lambda: _crash(signal.SIGSEGV), "killed by SIGSEGV"),
-    (lambda: os.kill(os.getpid(), signal.SIGKILL), "killed by SIGKILL"),
-    (lambda: os._exit(3), "exited with status 3 without a result"),
-])
-def test_bounded_names_how_the_reader_died(tmp_path: Path, end: object, match: str) -> None:
-    with pytest.raises(DamagedLog, match=match):
-        open_log_bounded(tmp_path / "any.bin", reader=lambda path: end())  # type: ignore[operator]
-
-
-def test_bounded_passes_on_a_bug_as_itself(tmp_path: Path) -> None:
-    with pytest.raises(ZeroDivisionError) as err:
-        open_log_bounded(tmp_path / "any.bin", reader=lambda path: 1 // 0)
-    assert "raised in the reading process" in err.value.__notes__[0]
-
-
-@pytest.mark.parametrize(("options", "match"), [
-    ({"timeout_s": 0}, "timeout_s=0"), ({"timeout_s": float("nan")}, "timeout_s=nan"),
-    ({"max_memory_bytes": 0}, "max_memory_bytes=0"), ({"max_memory_bytes": 1.5e9}, "max_memory_bytes=1500000000.0"),
-])
-def test_bounded_rejects_bad_limits(tmp_path: Path, options: dict[str, float], match: str) -> None:
-    with pytest.raises(ValueError, match=match):
-        open_log_bounded(tmp_path / "any.bin", **options)  # type: ignore[arg-type]
-
-
-def test_bounded_errors_for_missing_paths_and_directories(tmp_path: Path) -> None:
-    with pytest.raises(IngestError, match="no such file"):
-        open_log_bounded(tmp_path / "missing.mcap")
-    with pytest.raises(IngestError, match="is a directory"):
-        open_log_bounded(tmp_path)
 
 
 # --- nothing read from a file reaches eval -----------------------------------------------------------

@@ -15,8 +15,9 @@ from indicial.ingest.formats.tlog import ADAPTER as tlog
 from indicial.synth import SimulatedFlight
 from indicial.synth.writers.tlog import write as write_tlog
 
+from testbed.contained import with_timeout
 from testbed.flights import minimal_flight, small_flight
-from testbed.reference import TLOG_MESSAGES, tlog_records, with_timeout
+from testbed.reference import TLOG_MESSAGES, tlog_records
 
 from ..conftest import assert_same_topics
 

@@ -125,3 +125,66 @@ def test_the_time_limit_is_per_log_not_per_worker(logs, aircraft, tmp_path, monk
     res = batch.run_batch(logs[:4], aircraft, tmp_path / "slow", jobs=1, timeout_s=2)
     assert [o.reason for o in res.outcomes] == [""] * 4
     assert len(set(_pids(record).values())) == 1
+
+
+def test_a_log_past_the_memory_limit_fails_alone_and_a_fresh_worker_goes_on(logs, aircraft, tmp_path, monkeypatch):
+    """The workers' address space is capped (RLIMIT_AS): the log whose reading asks for 8 GiB fails in one line
+    naming the limit, its worker is replaced, and the next log is identified. Without the cap the 8 GiB, never
+    touched, would be granted and the log identified."""
+    import numpy as np
+    from indicial.pipeline.identify import identify_log as real
+
+    from testbed.contained import address_space_now
+
+    names = [p.name for p in logs[:3]]
+    record = tmp_path / "pids"
+
+    def hog(path, *a, **k):
+        with record.open("a") as fh:
+            fh.write(f"{os.getpid()} {Path(path).name}\n")
+        if Path(path).name == names[1]:
+            held = np.empty(2**33, dtype=np.uint8)  # address space only: no page of it is written
+            assert held.size
+        return real(path, *a, **k)
+
+    monkeypatch.setattr(batch, "identify_log", hog)
+    limit = round((address_space_now() + 2**30) / 2**30, 2)  # a GiB above what a worker inherits
+    res = batch.run_batch(logs[:3], aircraft, tmp_path / "memory", jobs=1, memory_limit_gib=limit)
+    reasons = {Path(o.path).name: o.reason for o in res.outcomes}
+    assert reasons[names[1]].startswith(f"exceeded the memory limit of {limit:g} GiB: Unable to allocate 8.00 GiB")
+    assert "\n" not in reasons[names[1]]
+    assert reasons[names[0]] == reasons[names[2]] == ""
+    served = _pids(record)
+    assert served[names[0]] == served[names[1]] != served[names[2]]  # the spent worker replaced
+
+
+def test_the_memory_limit_is_checked(logs, aircraft, tmp_path, capsys):
+    from indicial.pipeline.cli import ensemble as command
+
+    from ..conftest import one_line_exit_2
+
+    assert command.MEMORY_LIMIT_GIB == batch.DEFAULT_MEMORY_LIMIT_GIB  # the parser's copy, kept free of imports
+
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="memory_limit_gib=.* must be a positive number of GiB"):
+            batch.run_batch(logs[:1], aircraft, tmp_path / "bad", memory_limit_gib=bad)
+    one_line_exit_2(["ensemble", logs[0], "--out", tmp_path / "cli", "--memory-limit", "0"], capsys,
+                    "--memory-limit 0: allowed a positive number of GiB")
+
+
+def test_a_memory_error_an_adapter_wrapped_is_the_memory_limit_too(logs, aircraft, tmp_path, monkeypatch):
+    """An adapter that catches the MemoryError and raises its own DamagedLog from it: still the limit's line."""
+    import numpy as np
+    from indicial.ingest import DamagedLog
+
+    def wrapped(path, *a, **k):
+        try:
+            np.ones(2**40)
+        except MemoryError as err:
+            raise DamagedLog(path, "pyulog cannot read it: Unable to allocate") from err
+        raise AssertionError("allocated a TiB")
+
+    monkeypatch.setattr(batch, "identify_log", wrapped)
+    res = batch.run_batch(logs[:1], aircraft, tmp_path / "wrapped", jobs=1, memory_limit_gib=4.0)
+    assert [o.reason for o in res.outcomes] == ["exceeded the memory limit of 4 GiB: pyulog cannot read it: "
+                                                "Unable to allocate"]
