@@ -308,19 +308,7 @@ def adequacy(v: npt.ArrayLike, U: npt.ArrayLike, omega: npt.ArrayLike, seg: npt.
     if any(idx.size < 9 for idx in segments):  # the local polynomial needs 2R + 1 > 6 lines
         return {}
     sw = np.ones(v.shape) if weights is None else np.sqrt(np.broadcast_to(np.asarray(weights, float), v.shape))
-    basis = None
-    if jacobian is not None:  # what the fit's parameters take out of noise (weighted, real-stacked)
-        A = np.asarray(jacobian) * sw[:, None, :]
-        R = np.concatenate([A.real.transpose(0, 2, 1).reshape(-1, A.shape[1]),
-                            A.imag.transpose(0, 2, 1).reshape(-1, A.shape[1])])
-        basis, _ = np.linalg.qr(R[:, np.linalg.norm(R, axis=0) > 0])  # a parameter held at a limit: none
-
-    def ratios(x: np.ndarray) -> np.ndarray:
-        """|x|^2 / S_hat per line, S_hat the local estimate of x itself per maneuver; x (rows, n)."""
-        out = np.empty(x.shape)
-        for idx in segments:
-            out[:, idx] = np.abs(x[:, idx]) ** 2 / np.maximum(noise_spectrum(U[idx], x[:, idx]), 1e-300)
-        return out
+    basis = None if jacobian is None else _fit_basis(jacobian, sw)
 
     rng = np.random.default_rng(20241224)  # fixed: the same verdict on every run
 
@@ -334,13 +322,14 @@ def adequacy(v: npt.ArrayLike, U: npt.ArrayLike, omega: npt.ArrayLike, seg: npt.
             eps = (flat[:, :n_out * n] + 1j * flat[:, n_out * n:]).reshape(b, n_out, n)
         out = np.full((b, n_out, n), np.nan)
         rows = list(rows)
-        out[:, rows] = ratios((eps[:, rows] / sw[None, rows]).reshape(b * len(rows), n)).reshape(b, len(rows), n)
+        scaled = (eps[:, rows] / sw[None, rows]).reshape(b * len(rows), n)
+        out[:, rows] = _ratios(scaled, U, segments).reshape(b, len(rows), n)
         return out
 
     edges = np.geomspace(max(float(w.min()), 1e-9), float(w.max()) * (1 + 1e-9), ADEQUACY_BANDS + 1)
     sels = [(w >= lo) & (w < hi) for lo, hi in zip(edges[:-1], edges[1:])]
     level = adequacy_level(alpha, n_out)
-    obs = ratios(v)
+    obs = _ratios(v, U, segments)
     X = np.array([[np.sum(obs[j, s]) for s in sels] for j in range(n_out)])  # (outputs, bands)
     ref = reference(ADEQUACY_FIRST, range(n_out))
     mean = np.array([[np.mean(np.sum(ref[:, j, s], axis=1)) if s.any() else np.nan for s in sels]
@@ -364,14 +353,35 @@ def adequacy(v: npt.ArrayLike, U: npt.ArrayLike, omega: npt.ArrayLike, seg: npt.
             exceed[j, b] += np.sum(np.sum(ref[:, j, sels[b]], axis=1) >= X[j, b])
             drawn[j, b] += ADEQUACY_BATCH
     p = (1.0 + exceed) / (1.0 + drawn)
-    out: dict[str, dict[str, float]] = {}
-    for j, name in enumerate(outputs):
-        ok = [b for b in range(len(sels)) if sels[b].any()]
-        over = [b for b in ok if misfit[j, b] > ADEQUATE_WITHIN]  # the most significant above the threshold
-        b = min(over, key=lambda k: p[j, k]) if over else max(ok, key=lambda k: misfit[j, k])
-        whole = float(np.sum(obs[j]) / np.nansum(mean[j]))
-        bad = misses(float(misfit[j, b]), float(p[j, b]), level)
-        out[name] = {"misfit": whole, "band_lo_hz": float(edges[b] / (2 * np.pi)),
-                     "band_hi_hz": float(edges[b + 1] / (2 * np.pi)), "band_misfit": float(misfit[j, b]),
-                     "p": float(p[j, b]), "adequate": float(not bad)}
+    return {name: _reported(j, sels, edges, obs, mean, misfit, p, level) for j, name in enumerate(outputs)}
+
+
+def _ratios(x: np.ndarray, U: np.ndarray, segments: Sequence[np.ndarray]) -> np.ndarray:
+    """|x|^2 / S_hat per line, S_hat the local estimate of x itself per maneuver; x (rows, n)."""
+    out = np.empty(x.shape)
+    for idx in segments:
+        out[:, idx] = np.abs(x[:, idx]) ** 2 / np.maximum(noise_spectrum(U[idx], x[:, idx]), 1e-300)
     return out
+
+
+def _fit_basis(jacobian: npt.ArrayLike, sw: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of what the fit's parameters take out of noise (the weighted Jacobian,
+    real and imaginary parts stacked); a parameter held at a limit has a zero column and is left out."""
+    A = np.asarray(jacobian) * sw[:, None, :]
+    R = np.concatenate([A.real.transpose(0, 2, 1).reshape(-1, A.shape[1]),
+                        A.imag.transpose(0, 2, 1).reshape(-1, A.shape[1])])
+    basis, _ = np.linalg.qr(R[:, np.linalg.norm(R, axis=0) > 0])
+    return basis
+
+
+def _reported(j: int, sels: Sequence[np.ndarray], edges: np.ndarray, obs: np.ndarray, mean: np.ndarray,
+              misfit: np.ndarray, p: np.ndarray, level: float) -> dict[str, float]:
+    """Output ``j``'s entry of ``adequacy``: the most significant band above the threshold, else the highest."""
+    ok = [b for b in range(len(sels)) if sels[b].any()]
+    over = [b for b in ok if misfit[j, b] > ADEQUATE_WITHIN]
+    b = min(over, key=lambda k: p[j, k]) if over else max(ok, key=lambda k: misfit[j, k])
+    whole = float(np.sum(obs[j]) / np.nansum(mean[j]))
+    bad = misses(float(misfit[j, b]), float(p[j, b]), level)
+    return {"misfit": whole, "band_lo_hz": float(edges[b] / (2 * np.pi)),
+            "band_hi_hz": float(edges[b + 1] / (2 * np.pi)), "band_misfit": float(misfit[j, b]),
+            "p": float(p[j, b]), "adequate": float(not bad)}
