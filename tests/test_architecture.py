@@ -277,10 +277,9 @@ def test_diagnosis_modules_are_small(path):
 
 
 #: The library's functions over 80 lines and modules over 500 (issue 26's limits) as they stand, each with the
-#: length it may not grow past: the list only shrinks (pipeline/batch.py's _local and model/fit_quality.py's
-#: adequacy left it, split in helpers).
-LONG_FUNCTIONS = {"ingest/formats/ulog/data.py:parse_data": 108,
-                  "model/estimate.py:_result": 93, "model/response.py:evaluate": 131,
+#: length it may not grow past: the list only shrinks (pipeline/batch.py's _local, model/fit_quality.py's
+#: adequacy and ingest/formats/ulog/data.py's parse_data left it, split in helpers).
+LONG_FUNCTIONS = {"model/estimate.py:_result": 93, "model/response.py:evaluate": 131,
                   "model/response.py:_evaluate_four": 143, "pipeline/extract.py:extract_log": 89}
 LONG_MODULES = {"ingest/signals/maneuvers.py": 558, "model/estimate.py": 678, "model/aircraft.py": 545,
                 "model/response.py": 575, "pipeline/extract.py": 531, "pipeline/settings.py": 548}

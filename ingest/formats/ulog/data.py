@@ -189,13 +189,10 @@ def _gather(buf: bytes, dtype: np.dtype, at: np.ndarray) -> np.ndarray:
     return view[at].view(dtype)
 
 
-def parse_data(buf: bytes, defs: Definitions, topics: Collection[str] | None,
-               field_costs: Mapping[str, int]) -> ParsedULog:
-    """Read the data section of ``buf`` (a whole ULog file) as pyulog does, for ``topics`` (None: all)."""
+def _segments(buf: bytes, u8: np.ndarray, defs: Definitions) -> tuple[list[np.ndarray], int]:
+    """The record starts of the segments pyulog reads (to each appended-data offset, then from the last
+    to the end), and the end of the last complete record."""
     size = len(buf)
-    u8 = np.frombuffer(buf, np.uint8)
-    wanted = None if topics is None else set(topics)
-    # the segments pyulog reads: to each appended-data offset, then from the last to the end
     segments: list[np.ndarray] = []
     pos, complete = defs.data_start, 0
     if pos + 3 <= size and pos + 3 + (buf[pos] | buf[pos + 1] << 8) > size:
@@ -208,16 +205,65 @@ def parse_data(buf: bytes, defs: Definitions, topics: Collection[str] | None,
         complete, pos = max(complete, done), off
     starts, pos, done = walk_fast(buf, u8, pos, size)
     segments.append(starts)
-    complete = max(complete, done)
+    return segments, max(complete, done)
 
+
+@dataclass
+class _Other:
+    """What the records other than data and subscriptions hold (a few hundred in a log, decoded one at a time)."""
+
+    logged: list[LoggedText] = field(default_factory=list)
+    tagged: dict[int, list[LoggedText]] = field(default_factory=dict)
+    dropouts_at: list[tuple[int, int]] = field(default_factory=list)  # (record index in the whole walk, duration)
+    params_at: list[tuple[int, str, Any]] = field(default_factory=list)  # (record index, key, value)
+
+    def read(self, kind: int, at: int, n: int, payload: bytes, index: int) -> None:
+        """Decode the record of type ``kind`` at offset ``at`` (``n`` bytes of ``payload`` declared), the
+        ``index``-th of the whole walk."""
+        if kind == _L:
+            if n < 9:
+                raise NotClean("short logging message")
+            self.logged.append(LoggedText(timestamp=int.from_bytes(payload[1:9], "little"), level=payload[0],
+                                          message=text(payload[9:])))
+        elif kind == _C:
+            if n < 11:
+                raise NotClean("short tagged logging message")
+            tag = payload[1] | payload[2] << 8
+            self.tagged.setdefault(tag, []).append(LoggedText(
+                timestamp=int.from_bytes(payload[3:11], "little"), level=payload[0], message=text(payload[11:]),
+                tag=tag))
+        elif kind == _O:
+            if n != 2:
+                raise NotClean("dropout message of the wrong size")
+            self.dropouts_at.append((index, payload[0] | payload[1] << 8))
+        elif kind == _P:
+            _, key, value = info(payload)
+            self.params_at.append((index, key, value))
+        elif kind == _I:
+            info(payload)
+        elif kind == _M:
+            info(payload, multiple=True)
+        elif kind == _Q:
+            if n < 1:
+                raise NotClean("empty default-parameter message")
+            info(payload[1:])
+        elif kind == 0 or n == 0 or n > 10000:
+            raise NotClean(f"corrupt message header (type {kind}) at offset {at}")
+        elif n >= len(SYNC) and SYNC in payload:
+            raise NotClean(f"sync bytes inside an unknown message at offset {at}")  # pyulog resyncs there
+
+
+def parse_data(buf: bytes, defs: Definitions, topics: Collection[str] | None,
+               field_costs: Mapping[str, int]) -> ParsedULog:
+    """Read the data section of ``buf`` (a whole ULog file) as pyulog does, for ``topics`` (None: all)."""
+    u8 = np.frombuffer(buf, np.uint8)
+    wanted = None if topics is None else set(topics)
+    segments, complete = _segments(buf, u8, defs)
     resolved: dict[str, bool] = {}
     layouts: dict[str, Layout] = {}
     filtered_at: dict[int, int] = {}  # msg_id -> index (in the whole walk) of its first filtered 'A'
     found: list[tuple[int, _Subscription, np.ndarray]] = []
-    logged: list[LoggedText] = []
-    tagged: dict[int, list[LoggedText]] = {}
-    dropouts_at: list[tuple[int, int]] = []  # (record index in the whole walk, duration)
-    params_at: list[tuple[int, str, Any]] = []
+    other = _Other()
     ts_parts: list[np.ndarray] = []  # per segment: the uint64 timestamp of each subscribed data record, else 0
     expanded = 0
     if segments[0].size and buf[int(segments[0][0]) + 2] == _A:  # pyulog's definitions loop reads it too
@@ -248,37 +294,8 @@ def parse_data(buf: bytes, defs: Definitions, topics: Collection[str] | None,
                     events.setdefault(msg_id, []).append((k, _Subscription(name, multi_id, msg_id, layouts[name])))
                 else:
                     filtered_at.setdefault(msg_id, base + k)
-            elif kind == _L:
-                if n < 9:
-                    raise NotClean("short logging message")
-                logged.append(LoggedText(timestamp=int.from_bytes(payload[1:9], "little"), level=payload[0],
-                                         message=text(payload[9:])))
-            elif kind == _C:
-                if n < 11:
-                    raise NotClean("short tagged logging message")
-                tag = payload[1] | payload[2] << 8
-                tagged.setdefault(tag, []).append(LoggedText(
-                    timestamp=int.from_bytes(payload[3:11], "little"), level=payload[0], message=text(payload[11:]),
-                    tag=tag))
-            elif kind == _O:
-                if n != 2:
-                    raise NotClean("dropout message of the wrong size")
-                dropouts_at.append((base + k, payload[0] | payload[1] << 8))
-            elif kind == _P:
-                _, key, value = info(payload)
-                params_at.append((base + k, key, value))
-            elif kind == _I:
-                info(payload)
-            elif kind == _M:
-                info(payload, multiple=True)
-            elif kind == _Q:
-                if n < 1:
-                    raise NotClean("empty default-parameter message")
-                info(payload[1:])
-            elif kind == 0 or n == 0 or n > 10000:
-                raise NotClean(f"corrupt message header (type {kind}) at offset {at}")
-            elif n >= len(SYNC) and SYNC in payload:
-                raise NotClean(f"sync bytes inside an unknown message at offset {at}")  # pyulog resyncs there
+            else:
+                other.read(kind, at, n, payload, base + k)
         seg_data, seg_ts = _data_records(buf, u8, seg, types, sizes, events, filtered_at, base, stamps)
         ts_parts.append(seg_ts)
         # pyulog empties its subscriptions at the end of each segment, last key (by first subscription) first
@@ -293,9 +310,9 @@ def parse_data(buf: bytes, defs: Definitions, topics: Collection[str] | None,
     def stamp(k: int) -> int:
         return int(last[k - 1]) if k > 0 else defs.start_timestamp
 
-    return ParsedULog(data=data, logged=logged, tagged=tagged,
-                      dropouts=[Dropout(timestamp=stamp(k), duration=d) for k, d in dropouts_at],
-                      changed_parameters=[(stamp(k), key, v) for k, key, v in params_at],
+    return ParsedULog(data=data, logged=other.logged, tagged=other.tagged,
+                      dropouts=[Dropout(timestamp=stamp(k), duration=d) for k, d in other.dropouts_at],
+                      changed_parameters=[(stamp(k), key, v) for k, key, v in other.params_at],
                       initial_parameters=defs.initial_parameters, complete_end=complete, subscribed_fields=expanded)
 
 
