@@ -1,10 +1,10 @@
 """Batch runs: one log per task, on local worker processes or a Dask cluster.
 
 Locally each task runs on one of ``jobs`` long-lived worker processes, with a time limit and a
-memory limit (the worker's address space, ``RLIMIT_AS``): this is the one isolation of an
-untrusted log. A crash or hang in one log kills only its worker, is recorded, and a fresh worker
-goes on; a log that needs more memory than the limit fails alone ("exceeded the memory limit of
-N GiB: ..."), and its worker is replaced.
+memory limit (the address space a worker may map beyond what it starts with, ``RLIMIT_AS``):
+this is the one isolation of an untrusted log. A crash or hang in one log kills only its
+worker, is recorded, and a fresh worker goes on; a log that needs more memory than the limit
+fails alone ("exceeded the memory limit of N GiB: ..."), and its worker is replaced.
 Finished work is kept in the results store (``store``: one part per log, written atomically),
 so a rerun skips what is done and an interrupted run loses at most the logs in flight.
 Progress reaches the caller through a callback (``OnProgress``); the CLI draws it.
@@ -33,9 +33,10 @@ from .settings import Settings, SettingsLogError
 from .store import BatchResult, PartBytes, Store, TaskOutcome, part_bytes, sweep_stale_temps
 
 DEFAULT_TIMEOUT_S = 600.0
-#: Each local worker's address-space limit (``RLIMIT_AS``) [GiB]. It counts all that a worker maps, not only
-#: what a log's reading allocates: the interpreter and libraries inherited from the parent (some 0.6 GiB) and
-#: the thread pools' reservations (more on a machine with many cores), so it is set well above a log's needs.
+#: What each local worker may map beyond the address space it starts with (``RLIMIT_AS``) [GiB]. The start (the
+#: interpreter and the libraries inherited from the parent, some 0.6 GiB here, more where thread pools reserve
+#: a stack per core) is not counted; what is, is all that reading and fitting map, reservations included (a
+#: thread pool started in the worker, an array allocated and never written), so it stands well above a log's needs.
 DEFAULT_MEMORY_LIMIT_GIB = 8.0
 #: How a failure under the memory limit begins (``_failed``); the worker that gave one is replaced.
 OVER_MEMORY = "exceeded the memory limit of"
@@ -88,9 +89,18 @@ def _failed(path: str, sha: str, exc: Exception, memory_limit_gib: float | None)
                        reason=f"internal error {type(exc).__name__}: {exc} ({Path(tb.filename).name}:{tb.lineno})")
 
 
+def _address_space() -> int:
+    """This process's mapped address space [bytes] (0 where /proc does not say: the limit is then absolute)."""
+    try:
+        return int(Path("/proc/self/statm").read_text().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
 def _limit_memory(memory_limit_gib: float) -> None:
-    """Cap this process's address space (soft and hard), never above a hard limit already set."""
-    cap = int(memory_limit_gib * 2**30)
+    """Cap this process's address space (soft and hard) at ``memory_limit_gib`` beyond what it maps now, never
+    above a hard limit already set."""
+    cap = _address_space() + int(memory_limit_gib * 2**30)
     _, hard = resource.getrlimit(resource.RLIMIT_AS)
     if hard != resource.RLIM_INFINITY:
         cap = min(cap, hard)
@@ -102,8 +112,9 @@ def _worker(conn: Any, parent: int, inherited: Sequence[Any], memory_limit_gib: 
 
     One fork and one import of the format libraries then serve many logs. The parent kills a
     worker that crashes or hangs and forks a fresh one, so a bad log still costs only itself.
-    Its address space is capped at ``memory_limit_gib``: an allocation past it raises MemoryError
-    in the log that asked, and the worker says it is spent (replaced rather than trusted further).
+    It may map ``memory_limit_gib`` beyond what it starts with: an allocation past that raises
+    MemoryError in the log that asked, and the worker says it is spent (replaced rather than trusted
+    further).
     """
     for other in inherited:  # the other workers' pipes, copied by the fork: without them closed
         other.close()        # a worker would not see its parent's end close
@@ -289,10 +300,10 @@ def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, setti
 
     A part is keyed by the log's content hash and the digest of the whole settings tree
     with the aircraft and tool version: any change of an option recomputes. ``progress`` is
-    called once per log as it finishes (``OnProgress``). Each local worker may map at most
-    ``memory_limit_gib`` [GiB] and spend ``timeout_s`` [s] on a log (the limits are the run's,
-    not the settings': they change no result that is kept, so they are not in the digest; on a
-    Dask cluster its own workers' limits hold).
+    called once per log as it finishes (``OnProgress``). Each local worker may map
+    ``memory_limit_gib`` [GiB] beyond what it starts with and spend ``timeout_s`` [s] on a log
+    (the limits are the run's, not the settings': they change no result that is kept, so they
+    are not in the digest; on a Dask cluster its own workers' limits hold).
     """
     if not (math.isfinite(memory_limit_gib) and memory_limit_gib > 0):
         raise ValueError(f"memory_limit_gib={memory_limit_gib!r} must be a positive number of GiB")

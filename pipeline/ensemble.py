@@ -117,8 +117,8 @@ def run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Path
                  memory_limit_gib: float = DEFAULT_MEMORY_LIMIT_GIB) -> EnsembleResult:
     """Identify every log found, then write results.parquet, summary.json and report.html.
 
-    Each log is read and fitted in a local worker that may map at most ``memory_limit_gib`` [GiB]
-    (``batch.run_batch``): a log that needs more fails alone and the rest go on.
+    Each log is read and fitted in a local worker that may map ``memory_limit_gib`` [GiB] beyond what
+    it starts with (``batch.run_batch``): a log that needs more fails alone and the rest go on.
 
     ``out_dir`` is checked for writing before any work and held for this run (``outputs.hold``):
     a second run into it meanwhile raises ``OutputError``. The files the folders in ``inputs`` hold

@@ -27,8 +27,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print summary.json on stdout (and nothing else there)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--memory-limit", type=float, default=MEMORY_LIMIT_GIB, metavar="GIB",
-                   help=f"address space each local worker may map [GiB] (default {MEMORY_LIMIT_GIB:g}); "
-                        "a log that needs more fails alone and the rest go on")
+                   help=f"memory each local worker may map beyond what it starts with [GiB] (default "
+                        f"{MEMORY_LIMIT_GIB:g}); a log that needs more fails alone and the rest go on")
     add_topic_map(p)
     add_settings(p)
     add_fit_options(p)

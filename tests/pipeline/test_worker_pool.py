@@ -128,13 +128,11 @@ def test_the_time_limit_is_per_log_not_per_worker(logs, aircraft, tmp_path, monk
 
 
 def test_a_log_past_the_memory_limit_fails_alone_and_a_fresh_worker_goes_on(logs, aircraft, tmp_path, monkeypatch):
-    """The workers' address space is capped (RLIMIT_AS): the log whose reading asks for 8 GiB fails in one line
-    naming the limit, its worker is replaced, and the next log is identified. Without the cap the 8 GiB, never
-    touched, would be granted and the log identified."""
+    """The workers' address space is capped (RLIMIT_AS, 1 GiB here beyond a worker's start): the log whose
+    reading asks for 8 GiB fails in one line naming the limit, its worker is replaced, and the next log is
+    identified. Without the cap the 8 GiB, never touched, would be granted and the log identified."""
     import numpy as np
     from indicial.pipeline.identify import identify_log as real
-
-    from testbed.contained import address_space_now
 
     names = [p.name for p in logs[:3]]
     record = tmp_path / "pids"
@@ -148,10 +146,9 @@ def test_a_log_past_the_memory_limit_fails_alone_and_a_fresh_worker_goes_on(logs
         return real(path, *a, **k)
 
     monkeypatch.setattr(batch, "identify_log", hog)
-    limit = round((address_space_now() + 2**30) / 2**30, 2)  # a GiB above what a worker inherits
-    res = batch.run_batch(logs[:3], aircraft, tmp_path / "memory", jobs=1, memory_limit_gib=limit)
+    res = batch.run_batch(logs[:3], aircraft, tmp_path / "memory", jobs=1, memory_limit_gib=1.0)
     reasons = {Path(o.path).name: o.reason for o in res.outcomes}
-    assert reasons[names[1]].startswith(f"exceeded the memory limit of {limit:g} GiB: Unable to allocate 8.00 GiB")
+    assert reasons[names[1]].startswith("exceeded the memory limit of 1 GiB: Unable to allocate 8.00 GiB")
     assert "\n" not in reasons[names[1]]
     assert reasons[names[0]] == reasons[names[2]] == ""
     served = _pids(record)
