@@ -4,8 +4,8 @@
 parts, ``results.parquet``, ``identify --out``) is written with ``arrow_schema`` in ``table_order``
 and read back cast to it (``store.results_parquet``, ``store.read_results``), so a column keeps its
 declared type when all its values are missing; every reader (ensemble, ensemble_stats, plots,
-report_logs) takes its column names from here. The names are the command-line contract's (``results.parquet``,
-``identify --out``): they do not change with the Python names.
+report_logs) takes its column names from here. The names are the command-line contract's
+(``results.parquet``, ``identify --out``): they do not change with the Python names.
 
 Three kinds of column:
 
