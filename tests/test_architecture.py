@@ -57,13 +57,53 @@ def test_ingest_never_writes_logs():
     assert not writers
 
 
-@pytest.mark.parametrize("folder", ["ingest", "model", "pipeline", "synth", "tests", "bench"])
+@pytest.mark.parametrize("folder", ["ingest", "model", "pipeline", "synth", "tests", "bench", "testbed"])
 def test_no_bare_room_imports(folder):
     """Every import goes through the one namespace: a bare `import model` would load the
     checkout's folder a second time under another name (or someone else's `model`)."""
     bare = {f"{path.relative_to(ROOT)}: {name}" for path in (ROOT / folder).rglob("*.py")
             for name in _absolute_imports(path) if name.split(".")[0] in ROOMS}
     assert not bare
+
+
+def _top_imports(folder: str) -> dict[str, set[str]]:
+    """file -> the top-level names it imports (absolute imports)."""
+    return {str(path.relative_to(ROOT)): {name.split(".")[0] for name in _absolute_imports(path)}
+            for path in (ROOT / folder).rglob("*.py")}
+
+
+def test_bench_stands_on_the_library_and_the_testbed():
+    """bench imports no tests (issue 26): what bench and the tests share (the JSBSim flights, hostile logs,
+    kill points, the command fuzz, the design loop) lives in testbed/, which imports neither of them."""
+    offenders = {f: names & {"tests"} for f, names in _top_imports("bench").items() if "tests" in names}
+    offenders |= {f: names & {"tests", "bench"} for f, names in _top_imports("testbed").items()
+                  if names & {"tests", "bench"}}
+    assert not offenders, offenders
+
+
+def test_no_test_module_imports_another():
+    """A helper two test modules share is in testbed/ (or a conftest fixture), never in a test module
+    another one imports: tests/ holds test modules and conftests only, and imports none of them."""
+    found = {}
+    for path in (ROOT / "tests").rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        names |= {("." * n.level) + (n.module or "") for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+        bad = {n for n in names if (n == "tests" or n.startswith(("tests.", "."))) and not n.endswith("conftest")
+               and n not in ("tests.conftest",)}
+        if bad:
+            found[str(path.relative_to(ROOT))] = bad
+    helpers = [str(p.relative_to(ROOT)) for p in (ROOT / "tests").rglob("*.py")
+               if not p.name.startswith("test_") and p.name not in ("conftest.py", "__init__.py")]
+    assert not found and not helpers, (found, helpers)
+
+
+def test_the_library_imports_no_test_code():
+    """The installed rooms never import the checkout's tests, benchmarks or test bed (jsbsim and hypothesis
+    are the test extra's, and testbed/ is not installed)."""
+    offenders = {f: names & {"tests", "bench", "testbed"} for room in ROOMS for f, names in _top_imports(room).items()
+                 if names & {"tests", "bench", "testbed"}}
+    assert not offenders, offenders
 
 
 def test_installed_under_one_namespace(tmp_path):
@@ -94,7 +134,7 @@ def test_public_surface_is_pinned():
     assert sorted(ingest.__all__) == sorted([
         "CANONICAL", "REQUIRED", "Channel", "DamagedLog", "ElevatorSetup", "FlightLog", "IngestError", "LogAdapter",
         "LogIssue", "MissingChannel", "ReadOptions", "ServoSetup", "Topic", "UnknownFormat",
-        "open_log", "open_log_bounded", "canonical_channels", "sniff", "sysid_windows"])
+        "open_log", "canonical_channels", "sniff", "sysid_windows"])
     assert sorted(synth.__all__) == sorted([
         "LogSpec", "SimulatedFlight", "SysIdRun", "TrueManeuver", "load_campaign", "parse_effects", "run_campaign",
         "simulate_log", "simulate_one", "to_flight", "write_log"])
@@ -234,6 +274,37 @@ def test_diagnosis_modules_are_small(path):
     assert lines <= 500, (path, lines)
     longest = _longest_function(ROOT / path)
     assert longest[0] <= 80, (path, longest)
+
+
+#: The library's functions over 80 lines and modules over 500 (issue 26's limits) as they stand, each with the
+#: length it may not grow past. The list only shrinks: an entry back under the limit must go (pipeline/batch.py's
+#: _local, model/fit_quality.py's adequacy and ingest/formats/ulog/data.py's parse_data left it, split in helpers).
+LONG_FUNCTIONS = {"model/estimate.py:_result": 93, "model/response.py:evaluate": 131,
+                  "model/response.py:_evaluate_four": 143, "pipeline/extract.py:extract_log": 89}
+LONG_MODULES = {"ingest/signals/maneuvers.py": 576, "model/estimate.py": 678, "model/aircraft.py": 545,
+                "model/response.py": 575, "pipeline/extract.py": 531, "pipeline/settings.py": 556}
+
+
+def test_library_functions_and_modules_are_small():
+    """No function over 80 lines and no module over 500 in the installed rooms, but those listed, none longer;
+    and every one listed is still over its limit (else it leaves the list)."""
+    long_functions, long_modules, functions, modules = {}, {}, {}, {}
+    for room in (*ROOMS, "indicial"):
+        for path in (ROOT / room).rglob("*.py"):
+            rel = str(path.relative_to(ROOT))
+            modules[rel] = path.read_text(encoding="utf-8").count("\n")
+            if modules[rel] > LONG_MODULES.get(rel, 500):
+                long_modules[rel] = modules[rel]
+            for n in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and n.end_lineno is not None:
+                    key, span = f"{rel}:{n.name}", n.end_lineno - n.lineno + 1
+                    functions[key] = max(span, functions.get(key, 0))
+                    if span > LONG_FUNCTIONS.get(key, 80):
+                        long_functions[key] = span
+    assert not long_functions and not long_modules, (long_functions, long_modules)
+    back_under = [k for k in LONG_FUNCTIONS if functions.get(k, 0) <= 80] + [k for k in LONG_MODULES
+                                                                            if modules.get(k, 0) <= 500]
+    assert not back_under, f"no longer over the limit, take them off the list: {back_under}"
 
 
 def test_the_row_schema_is_declared_once():
