@@ -1,4 +1,4 @@
-"""Batch runs: one log per task, on local worker processes or a Dask cluster.
+"""Batch runs: one log per task on local worker processes, or chunks of logs per task on a Dask cluster.
 
 Locally each task runs on one of ``jobs`` long-lived worker processes, with a time limit and a
 memory limit (the address space a worker may map beyond what it starts with, ``RLIMIT_AS``):
@@ -270,8 +270,30 @@ def _local(tasks: Sequence[tuple], jobs: int, timeout_s: float, memory_limit_gib
             _retire(slots, slot, kill=slot.task is not None)
 
 
+#: A Dask task's overhead is the scheduler's (it handles some 420 tasks a second, about 2.4 ms each,
+#: against 0.1-1 s of identification per log); a chunk of logs per task keeps it a small share of the
+#: wall time as a cluster grows, while ``CHUNKS_PER_THREAD`` chunks per worker thread keep the load
+#: balanced and a lost worker costs at most one chunk (whose logs are then reported lost).
+CHUNKS_PER_THREAD = 4
+#: The most logs one Dask task carries: a chunk's outcomes reach the store only when it ends.
+MAX_CHUNK = 16
+
+
+def chunk_size(n_tasks: int, n_threads: int) -> int:
+    """Logs per Dask task for ``n_tasks`` logs on ``n_threads`` worker threads: enough chunks for
+    ``CHUNKS_PER_THREAD`` per thread, at most ``MAX_CHUNK`` logs each, at least one."""
+    if n_tasks <= 0:
+        return 1
+    return max(1, min(MAX_CHUNK, n_tasks // max(1, CHUNKS_PER_THREAD * n_threads)))
+
+
+def _run_chunk(chunk: Sequence[tuple]) -> list[TaskOutcome]:
+    """Identify the logs of one Dask task, each as ``_run_task`` would alone."""
+    return [_run_task(*args) for args in chunk]
+
+
 def _dask(tasks: Sequence[tuple], address: str, on_done: OnDone) -> None:
-    """Run tasks on an existing Dask cluster."""
+    """Run tasks on an existing Dask cluster, several logs per Dask task (``chunk_size``)."""
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -282,15 +304,18 @@ def _dask(tasks: Sequence[tuple], address: str, on_done: OnDone) -> None:
         raise SchedulerError(f"cannot reach the scheduler at {address}: {' '.join(str(exc).split())}; "
                              "give the address of a running Dask scheduler, e.g. tcp://127.0.0.1:8786") from None
     with client:
-        futures = {client.submit(_run_task, *args, pure=False): args for args in tasks}
+        size = chunk_size(len(tasks), sum(client.nthreads().values()))
+        chunks = [list(tasks[i:i + size]) for i in range(0, len(tasks), size)]
+        futures = {client.submit(_run_chunk, chunk, pure=False): chunk for chunk in chunks}
         for fut in as_completed(futures):
-            args = futures[fut]
+            chunk = futures[fut]
             try:
-                outcome = fut.result()
-            except Exception as exc:  # noqa: BLE001 - a worker lost mid-task
-                outcome = TaskOutcome(path=args[0], sha256=args[1], ok=False,
-                                      reason=f"worker lost: {type(exc).__name__}: {exc}")
-            on_done(outcome, None)
+                outcomes = fut.result()
+            except Exception as exc:  # noqa: BLE001 - a worker lost mid-task: every log of its chunk
+                outcomes = [TaskOutcome(path=args[0], sha256=args[1], ok=False,
+                                        reason=f"worker lost: {type(exc).__name__}: {exc}") for args in chunk]
+            for outcome in outcomes:
+                on_done(outcome, None)
 
 
 def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, settings: Settings | None = None,

@@ -104,15 +104,37 @@ def test_a_crashing_or_hanging_worker_is_isolated_and_quarantined(two_logs, tmp_
 
 
 @pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning", "ignore::UserWarning")
-def test_dask_cluster_gives_the_same_results(two_logs, tmp_path, aircraft):
-    from distributed import LocalCluster
+def test_dask_cluster_gives_the_same_results(two_logs, tmp_path, aircraft, monkeypatch):
+    """Both logs in one Dask task (a chunk of 2): the scheduler sees one task, the results are the local run's."""
+    from distributed import Client, LocalCluster
+    from indicial.pipeline import batch
 
     local = tmp_path / "local"
     run_ensemble([two_logs], aircraft, local)
+    submitted: list[int] = []
+    real_submit = Client.submit
+
+    def counting(self, fn, *args, **kw):
+        submitted.append(len(args[0]))
+        return real_submit(self, fn, *args, **kw)
+
+    monkeypatch.setattr(Client, "submit", counting)
+    monkeypatch.setattr(batch, "chunk_size", lambda n_tasks, n_threads: 2)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         remote = tmp_path / "dask"
         run_ensemble([two_logs], aircraft, remote, scheduler=cluster.scheduler_address)
+    assert submitted == [2]
     pd.testing.assert_frame_equal(_rows(remote), _rows(local))
+
+
+def test_dask_chunks_keep_every_thread_busy_and_stay_small():
+    from indicial.pipeline.batch import CHUNKS_PER_THREAD, MAX_CHUNK, chunk_size
+
+    assert chunk_size(0, 4) == 1 and chunk_size(5, 2) == 1  # few logs: one each, every thread gets work
+    assert chunk_size(1000, 4) == MAX_CHUNK  # a fleet: the scheduler's share kept small
+    for n, threads in ((40, 2), (100, 8), (333, 3)):
+        size = chunk_size(n, threads)
+        assert 1 <= size <= MAX_CHUNK and -(-n // size) >= min(n, CHUNKS_PER_THREAD * threads)
 
 
 def test_full_disk_is_reported_and_leaves_nothing_half_written(two_logs, tmp_path, monkeypatch, capsys):
