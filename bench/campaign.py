@@ -18,8 +18,9 @@ Reported: maneuvers per second, the ratio to ``--jobs 1`` on the same logs, the 
 (the slope of wall time against the number of logs, 100 -> N) and what of it is fixed (the
 slope less ``identify_log`` of the same logs in one process), the parent's peak memory,
 the growth 10 -> 100 -> N (per-log time at each size: flat is linear), and a Dask cluster of
-M machines estimated as ``min(M * w / t_task, 1 / t_sched)``: ``t_task`` the per-log cost a
-worker measured here, ``t_sched`` the scheduler's per-task cost measured with empty tasks.
+M machines estimated as ``min(M * w / t_task, c / t_sched)``: ``t_task`` the per-log cost a
+worker measured here, ``t_sched`` the scheduler's per-task cost measured with empty tasks, and ``c``
+the logs one Dask task carries (``pipeline.batch.chunk_size`` for a fleet of ``FLEET_LOGS``).
 
 The machine's load (``/proc/loadavg``) is printed with every row: other processes share it.
 """
@@ -37,12 +38,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from indicial.pipeline.batch import chunk_size
+
 from bench import _data
 
 FORMATS: tuple[tuple[str, dict[str, Any]], ...] = (
     (".bin", {}), (".tlog", {}), (".ulg", {}), (".mcap", {"encoding": "ros2"}), (".mcap", {"encoding": "json"}))
 FOLDER = _data.DATA / "campaign-small"
 SIZES = (10, 100)
+#: The fleet the cluster estimate is for [logs].
+FLEET_LOGS = 100_000
 
 
 def campaign_size() -> int:
@@ -248,14 +253,17 @@ def _main() -> None:
         print(f"   {label:<16} {slope * 1e3:9.1f} {slopes[label] * 1e3:9.1f} "
               f"{(slopes[label] * workers - per_log_in) * 1e3:9.1f} {start:8.1f}   {growth}")
     t_task = slopes["dask 2 workers"] * 2  # what one worker spends per log
-    print(f"3. a Dask cluster of M machines (w workers each): min(M * w / t_task, 1 / t_sched) logs/s, with t_task "
-          f"= {t_task * 1e3:.1f} ms per log per worker (measured: 2 x the 2-worker batch slope) and t_sched = "
-          f"{t_sched * 1e3:.2f} ms per task (2,000 empty tasks through this scheduler); ESTIMATE, not measured")
+    print(f"3. a Dask cluster of M machines (w workers each) on {FLEET_LOGS:,} logs: min(M * w / t_task, c / t_sched) "
+          f"logs/s, with t_task = {t_task * 1e3:.1f} ms per log per worker (measured: 2 x the 2-worker batch slope), "
+          f"t_sched = {t_sched * 1e3:.2f} ms per task (2,000 empty tasks through this scheduler) and c the logs per "
+          "task (pipeline.batch.chunk_size); ESTIMATE, not measured")
     man_per_log = runs["--jobs 1", n]["maneuvers"] / n
     for machines, w in ((1, 2), (4, 2), (16, 16), (64, 16), (256, 16)):
-        rate = min(machines * w / t_task, 1 / t_sched)
-        bound = "scheduler-bound" if rate == 1 / t_sched else "worker-bound"
-        print(f"   M = {machines:4d}, w = {w:3d}: {rate:9.0f} logs/s, {rate * man_per_log:9.0f} maneuvers/s  ({bound})")
+        c = chunk_size(FLEET_LOGS, machines * w)
+        rate = min(machines * w / t_task, c / t_sched)
+        bound = "scheduler-bound" if rate == c / t_sched else "worker-bound"
+        print(f"   M = {machines:4d}, w = {w:3d}, c = {c:2d}: {rate:9.0f} logs/s, "
+              f"{rate * man_per_log:9.0f} maneuvers/s  ({bound})")
     print(f"   (Dask: cluster warm-up batch of 10 logs {t_warm:.1f} s, not in the rows; {load()})")
 
 
