@@ -354,12 +354,14 @@ def _topic_map_check(path: str | Path, log: FlightLog, chans: Mapping[str, Chann
 
 
 def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None = None, *,
-                require: bool = True) -> ExtractedLog:
+                require: bool = True, grid_phase_s: float | None = None) -> ExtractedLog:
     """Open a log and cut it into maneuver records (see the module notes).
 
     With ``require`` (identify, ensemble, diagnose) a log without alpha, q or de, or whose
     channels share no time, raises an IngestError; without it (inspect) such a log gives
-    no records, the reasons in ``missing`` and ``checks``.
+    no records, the reasons in ``missing`` and ``checks``. ``grid_phase_s`` [s, the log's clock]:
+    a time the grid falls on (``grid_start``), for a log that is a later stretch of a longer one
+    (``live``'s ring) to be sampled at the longer one's grid points.
     """
     settings = settings or Settings()
     opts = settings.records
@@ -391,9 +393,10 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
     # The grid's clock: the log's, less whole seconds where its stamps are far from zero (an epoch, 2^63 ns),
     # so that the grid, built there as start + k / rate, is uniform to float precision (issue 27).
     origin = clock_origin(usable.span_s[0]) if usable.span_s is not None else 0.0
+    shifted = {k: _shifted(c, origin) for k, c in usable.channels.items()}
     grid = _empty_grid(opts.rate_hz) if usable.span_s is None else resample(
-        {k: _shifted(c, origin) for k, c in usable.channels.items()}, opts.rate_hz, max_gap_s=opts.max_gap_s,
-        interpolation=opts.interpolation)
+        shifted, opts.rate_hz, max_gap_s=opts.max_gap_s, interpolation=opts.interpolation,
+        t_start=None if grid_phase_s is None else grid_start(shifted, opts.rate_hz, grid_phase_s - origin))
     t0_log, t0 = t0, t0 - origin  # the log's first sample on its own clock, and on the grid's
     t = grid.time_s
     detection, stretched = detection_for(aircraft, settings)
@@ -442,6 +445,18 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
                         issues=tuple(f"{i.kind}: {i.message}" for i in log.issues), checks=tuple(checks),
                         missing=MappingProxyType(missing), t0_s=t0, clock_origin_s=origin,
                         streams=MappingProxyType(stream_rates(log)))
+
+
+def grid_start(channels: Mapping[str, Channel], rate_hz: float, phase_s: float) -> float | None:
+    """The first point of the grid through ``phase_s`` inside the channels' common span (where ``resample``
+    would start its own), or None when there is none (the default grid then)."""
+    spans = [usable_samples(c)[0] for c in channels.values()]
+    if not spans or any(t.size < 2 for t in spans):
+        return None
+    first, last = max(float(t[0]) for t in spans), min(float(t[-1]) for t in spans)
+    start = phase_s + np.ceil((first - phase_s) * rate_hz - 1e-9) / rate_hz
+    start = start if start >= first else start + 1.0 / rate_hz  # rounding must not start before the data
+    return float(start) if start < last else None
 
 
 class RecordSpan(NamedTuple):

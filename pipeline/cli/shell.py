@@ -16,13 +16,14 @@ import warnings
 from collections.abc import Sequence
 from typing import Any, Final, NoReturn
 
-from . import design, diagnose, ensemble, identify, inspect, reproduce, simulate
+from . import design, diagnose, ensemble, identify, inspect, live, replay, reproduce, simulate
 from .command import Command
 from .errors import EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, UsageError
 
 #: Every subcommand, in the order ``--help`` lists them.
 COMMANDS: Final[tuple[Command, ...]] = (reproduce.COMMAND, simulate.SIMULATE, simulate.CAMPAIGN, inspect.COMMAND,
-                                        identify.COMMAND, ensemble.COMMAND, diagnose.COMMAND, design.COMMAND)
+                                        identify.COMMAND, ensemble.COMMAND, diagnose.COMMAND, design.COMMAND,
+                                        live.COMMAND, replay.COMMAND)
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -1,0 +1,214 @@
+"""`indicial live` over the loopback (issue 28): a sample log replayed into it as a MAVLink stream.
+
+- The done criterion, as two processes: `replay cruise_b.tlog --to udpout:... --speed 20` into
+  `live udpin:... --idle-exit 2 --json`: every maneuver identify finds, with estimates within a tenth
+  of identify's corrected std; a decision after each and a final one; the stop rule fires on the
+  maneuver after which the target is met (the target set between two of the ensemble's values, the
+  ensemble computed here from identify's own results); the recorded tlog identifies like the original.
+- A lossy link (5 % of the packets dropped at random, 2 % reordered): warnings, no crash, no maneuver
+  that the flight did not fly, and the estimates those of identify on the recording.
+- A stream that stops during a maneuver: the maneuvers before it identified, that one not, and said.
+- Memory: the ring stays bounded over a replayed hour (fed in-process) and over a looped replay.
+- Ctrl-C: exit 130, a summary and a final decision, and a tlog whose every record is whole.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from .live_loopback import (
+    SAMPLES,
+    LiveThread,
+    cli,
+    free_udp_port,
+    ndjson,
+    replay_thread,
+    start_live_process,
+    worst_std,
+)
+
+LOG = SAMPLES / "cruise_b.tlog"
+TOL_STD = 0.1
+
+
+@pytest.fixture(scope="module")
+def reference():
+    from indicial.model import Aircraft
+    from indicial.pipeline import identify_log
+
+    return identify_log(LOG, Aircraft.load("paper-table3"))
+
+
+def cumulative_pct(results, param="Cmq", model="unsteady"):
+    """The error bar of the weighted mean of the first k maneuvers, in % of it (widened by the Birge ratio)."""
+    out = []
+    for k in range(1, len(results) + 1):
+        v = np.array([m.estimates[model].params[param] for m in results[:k]])
+        s = np.array([m.estimates[model].std_corrected[param] for m in results[:k]])
+        w = s**-2
+        mean = np.sum(w * v) / np.sum(w)
+        birge = np.sqrt(np.sum(w * (v - mean) ** 2) / (k - 1)) if k > 1 else 1.0
+        out.append(100 * max(1.0, birge) / np.sqrt(np.sum(w)) / abs(mean))
+    return out
+
+
+@pytest.fixture(scope="module")
+def cli_run(reference, tmp_path_factory):
+    """The two commands of the done criterion, each in its own process, with a target met after maneuver 3."""
+    import subprocess
+
+    pct = cumulative_pct(reference.maneuvers)
+    assert pct[3] < pct[2], pct  # the chirp brings Cmq's error bar down: the target goes between
+    target = (pct[2] + pct[3]) / 2
+    out = tmp_path_factory.mktemp("live")
+    port = free_udp_port()
+    live, err = start_live_process([f"udpin:127.0.0.1:{port}", "--idle-exit", "2", "--json", "--out", str(out),
+                                    "--target", f"Cmq:{target:.4f}"], out)
+    t0 = time.monotonic()
+    rep = subprocess.run(cli("replay", str(LOG), "--to", f"udpout:127.0.0.1:{port}", "--speed", "20"),
+                         capture_output=True, text=True, timeout=60)
+    stdout, _ = live.communicate(timeout=60)
+    return {"code": live.returncode, "docs": ndjson(stdout), "err": err, "replay": rep, "out": out,
+            "wall_s": time.monotonic() - t0, "target": target}
+
+
+def test_live_prints_each_maneuver_as_identify_does(cli_run, reference):
+    assert cli_run["code"] == 0 and cli_run["replay"].returncode == 0, (cli_run["err"], cli_run["replay"].stderr)
+    maneuvers = [d for d in cli_run["docs"] if d["type"] == "maneuver"]
+    assert [m["input"] for m in maneuvers] == [m.input for m in reference.maneuvers]
+    for got, ref in zip(maneuvers, reference.maneuvers):
+        assert got["index"] == ref.index
+        assert abs(got["t_start_s"] - ref.t_start_s) < 0.05 and abs(got["t_end_s"] - ref.t_end_s) < 0.05
+        print(f"maneuver {ref.index}: live - identify = {worst_std(got, ref):.3f} std at most, "
+              f"identified {got['settled_after_s']:.2f} s after it settled")
+        assert worst_std(got, ref) < TOL_STD, (ref.index, worst_std(got, ref))
+        # within a second of settling at the flight's pace; at 20x the receiving thread takes the
+        # interpreter 20 times as often as in flight, and this machine's cores are shared: 2 s
+        assert got["settled_after_s"] < 2.0
+    assert "Traceback" not in "\n".join(cli_run["err"])
+
+
+def test_live_decides_after_each_maneuver_and_the_stop_rule_fires_when_met(cli_run):
+    docs = cli_run["docs"]
+    decisions = [d for d in docs if d["type"] == "decision" and not d["final"]]
+    assert len(decisions) == 6
+    assert [d["enough"] for d in decisions] == [False, False, False, True, True, True], [d["text"] for d in decisions]
+    assert decisions[2]["text"].startswith("not yet: fly chirp") and "SID_AXIS=11" in decisions[2]["text"]
+    assert decisions[3]["text"].startswith("enough: Cmq +-")
+    assert docs[-1]["type"] == "decision" and docs[-1]["final"] and docs[-1]["enough"]
+    ratio = decisions[3]["params"]["Cmq"]["ratio_to_target"]
+    assert ratio <= 1 < decisions[2]["params"]["Cmq"]["ratio_to_target"]
+    err = "\n".join(cli_run["err"])
+    assert "SET_MESSAGE_INTERVAL: ATTITUDE accepted" in err and "75 parameters read" in err
+
+
+def test_the_recorded_tlog_identifies_like_the_original(cli_run, reference):
+    from indicial.model import Aircraft
+    from indicial.pipeline import identify_log
+
+    (tlog,) = cli_run["out"].glob("live-*.tlog")
+    rec = identify_log(tlog, Aircraft.load("paper-table3"))
+    assert [m.input for m in rec.maneuvers] == [m.input for m in reference.maneuvers]
+    live = [d for d in cli_run["docs"] if d["type"] == "maneuver"]
+    for got, ref, mine in zip(rec.maneuvers, reference.maneuvers, live):
+        doc = got.to_dict(str(tlog))
+        assert worst_std(doc, ref) < TOL_STD
+        assert worst_std(mine, got) < 0.02  # live is identify on what it recorded
+
+
+def test_a_lossy_reordering_link_warns_and_never_gives_a_wrong_maneuver(tmp_path, manifest):
+    from indicial.model import Aircraft
+    from indicial.pipeline import identify_log
+
+    port = free_udp_port()
+    truth = next(e for e in manifest["logs"] if e["file"] == LOG.name)["maneuvers"]
+    with LiveThread(port, tmp_path, idle_exit_s=1.0) as live:
+        replay_thread(LOG, port, speed=40, drop=0.05, reorder=0.02, seed=7).join(30)
+        summary = live.wait()
+    assert 0.03 < summary.lost / summary.counted < 0.08  # the link's count of what was lost
+    assert any("lost" in w for w in summary.warnings)
+    assert len(summary.maneuvers) >= 5
+    for item in summary.maneuvers:
+        m = item.result
+        flown = [t for t in truth if t["input"] == m.input and m.t_start_s < t["t_start_s"] < m.t_end_s]
+        assert flown, (m.input, m.t_start_s)  # a maneuver that was flown, of the type flown
+    rec = identify_log(summary.recording, Aircraft.load("paper-table3"))
+    by_start = {round(m.t_start_s): m for m in rec.maneuvers}
+    for item in summary.maneuvers:
+        ref = by_start[round(item.result.t_start_s)]
+        assert worst_std(item.result.to_dict("live"), ref) < TOL_STD
+
+
+def test_a_stream_that_stops_mid_maneuver_is_said_not_identified(tmp_path):
+    port = free_udp_port()
+    with LiveThread(port, tmp_path, idle_exit_s=1.0) as live:
+        replay_thread(LOG, port, speed=40, stop_after_s=33.0).join(30)  # inside the multisine (26.7-38.7 s)
+        summary = live.wait()
+    assert [m.result.input for m in summary.maneuvers] == ["3211", "doublet"]
+    assert any("stopped during" in w for w in summary.warnings), summary.warnings
+    assert summary.recording.stat().st_size > 0
+
+
+def test_the_ring_stays_bounded_over_a_replayed_hour():
+    from indicial.pipeline.live import MAX_RATE, ring_span_s
+    from indicial.pipeline.live_record import Ring
+    from indicial.pipeline.settings import Settings
+
+    span = ring_span_s(Settings())
+    ring = Ring(span, int(span * MAX_RATE))
+    raw = bytes(40)
+    rate = 200  # packets a second of flight, every stream together
+    for k in range(3600 * rate):  # an hour of flight
+        ring.add(k / rate, k, raw)
+    st = ring.stats()
+    assert st.packets <= span * rate + 1 and st.span_s <= span and st.max_packets_seen <= span * rate + 1
+
+
+def test_memory_stays_bounded_over_a_looped_replay(tmp_path):
+    from indicial.pipeline.live import ring_span_s
+    from indicial.pipeline.settings import Settings
+
+    def rss_mb() -> float:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+    port = free_udp_port()
+    with LiveThread(port, tmp_path, idle_exit_s=1.0) as live:
+        rep = replay_thread(LOG, port, speed=60, loop=True, max_wall_s=5.0)
+        time.sleep(1.5)
+        rss_first = rss_mb()
+        rep.join(30)
+        summary = live.wait()
+    flown = live.session.ring.latest_s - live.session.link.state.first_vehicle_s
+    per_s = 12929 / 98.1  # the log's packets per second of flight
+    assert summary.ring.resets == 0  # the loops move the vehicle clock on: one long flight
+    assert flown > 200 and summary.ring.max_packets_seen < 1.15 * ring_span_s(Settings()) * per_s
+    assert rss_mb() - rss_first < 40
+
+
+def test_ctrl_c_leaves_a_complete_tlog(tmp_path):
+    from indicial.ingest.formats.tlog.walk import index_records
+
+    port = free_udp_port()
+    live, err = start_live_process([f"udpin:127.0.0.1:{port}", "--json", "--out", str(tmp_path)], tmp_path)
+    rep = replay_thread(LOG, port, speed=20)
+    time.sleep(2.5)  # mid-flight, after the first maneuver
+    live.send_signal(signal.SIGINT)
+    stdout, _ = live.communicate(timeout=30)
+    rep.join(30)
+    assert live.returncode == 130
+    text = "\n".join(err)
+    assert "ended: interrupted" in text and "Traceback" not in text
+    (tlog,) = tmp_path.glob("live-*.tlog")
+    buf = tlog.read_bytes()
+    starts, issues = index_records(buf, str(tlog))
+    assert issues == [] and starts.size > 1000
+    said = int(text.split("recorded ")[1].split(" packets")[0])
+    assert said == starts.size
+    docs = ndjson(stdout)
+    assert docs and docs[-1]["type"] == "decision" and docs[-1]["final"]
