@@ -99,15 +99,35 @@ class _Counts:
     last_seq: int = 0  # of the last packet of the log sent
 
 
-def open_connection(connection: str, *, source_system: int, source_component: int) -> Any:
-    """A pymavlink connection, its failures as ValueError naming the connection and the reason."""
-    mavutil = import_mavutil()
+def check_connection(connection: str) -> None:
+    """ValueError naming the connection string and what is wrong with it, before anything is opened."""
     if connection.startswith(("udpin:", "udpout:", "udp:", "tcp:", "tcpin:", "udpbcast:")):
         host = connection.split(":", 1)[1]
         if ":" not in host or not host.rsplit(":", 1)[1].isdigit():
             raise ValueError(f"{connection}: expected HOST:PORT after the scheme (e.g. udpin:127.0.0.1:14550)")
     elif not Path(connection.split(",")[0]).exists():
         raise ValueError(f"{connection}: not a connection (udpin:, udpout:, udp:, tcp:) nor a serial device")
+
+
+def _probe_bind(connection: str) -> None:
+    """A port to listen on that cannot be bound, said before pymavlink tries (its socket would be left open)."""
+    import socket
+
+    host, _, port = connection.split(":", 1)[1].rpartition(":")
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host or "0.0.0.0", int(port)))
+        except OSError as exc:
+            raise ValueError(f"{connection}: cannot open ({exc.strerror or exc})") from None
+
+
+def open_connection(connection: str, *, source_system: int, source_component: int) -> Any:
+    """A pymavlink connection, its failures as ValueError naming the connection and the reason."""
+    check_connection(connection)
+    if connection.startswith(("udpin:", "udp:")):
+        _probe_bind(connection)
+    mavutil = import_mavutil()
     try:
         return mavutil.mavlink_connection(connection, source_system=source_system,
                                           source_component=source_component, autoreconnect=False)
@@ -226,4 +246,4 @@ def replay(path: str | Path, to: str, options: ReplayOptions | None = None, *,
                         params_sent=counts.params, wall_s=time.monotonic() - wall0, stopped=counts.stopped)
 
 
-__all__ = ["ReplayOptions", "ReplayResult", "open_connection", "replay"]
+__all__ = ["ReplayOptions", "ReplayResult", "check_connection", "open_connection", "replay"]

@@ -52,28 +52,19 @@ def parse_targets(items: list[str] | None) -> dict[str, float]:
 
 
 def _design(ac: Any, effect: str | None, opts: Any, given: str) -> Any:
-    """The chirp ``design`` proposes (for "not yet"), as a call that waits for it: it is worked out on a thread
-    while the link opens (seconds of numpy), and the first decision, a maneuver later, takes it."""
-    from concurrent.futures import ThreadPoolExecutor
-
+    """The chirp ``design`` proposes for "not yet" (None when it cannot), worked out before the link opens: a
+    few seconds of numpy that, run beside the link, would slow the first maneuver's fit as much."""
     from indicial.model.effects import EFFECTS
 
     from ..design import design_flight
 
     if effect is not None and effect not in EFFECTS:
         raise UsageError(f"--discriminate {effect!r}: unknown effect; effects are {', '.join(EFFECTS)}")
-
-    def work() -> Any:
-        try:
-            return design_flight(ac, effect or "unsteady", settings=opts, aircraft_arg=given, kinds=("chirp",))
-        except ValueError as exc:
-            print(f"indicial live: warning: no flight to propose ({exc})", file=sys.stderr)
-            return None
-
-    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="indicial-live-design")
-    future = pool.submit(work)
-    pool.shutdown(wait=False)
-    return future.result
+    try:
+        return design_flight(ac, effect or "unsteady", settings=opts, aircraft_arg=given, kinds=("chirp",))
+    except ValueError as exc:
+        print(f"indicial live: warning: no flight to propose ({exc})", file=sys.stderr)
+        return None
 
 
 def maneuver_line(item: Identified, model: str) -> str:
@@ -139,8 +130,13 @@ def make_emit(as_json: bool) -> Any:
 def run(args: argparse.Namespace) -> int:
     from ..live import LiveOptions, LiveSession
     from ..live_decision import decision_model
+    from ..replay import check_connection
 
     targets = parse_targets(args.target)
+    try:
+        check_connection(args.connection)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     for name in ("idle_exit", "duration"):
         v = getattr(args, name)
         if v is not None and not v > 0:

@@ -73,25 +73,38 @@ def cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "indicial.pipeline.cli", *args]
 
 
-def start_live_process(args: list[str], cwd: Path) -> tuple[subprocess.Popen[str], list[str]]:
-    """``indicial live ...`` in a process; returns once it says it listens, with the stderr lines so far
-    (a thread keeps collecting them)."""
-    p = subprocess.Popen(cli("live", *args), cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines: list[str] = []
-    ready = threading.Event()
+class LiveProcess:
+    """``indicial live ...`` in a process, its stdout and stderr read by threads (NDJSON can fill a pipe)."""
 
-    def read() -> None:
-        assert p.stderr is not None
-        for line in p.stderr:
+    def __init__(self, args: list[str], cwd: Path) -> None:
+        self.p = subprocess.Popen(cli("live", *args), cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                  text=True)
+        self.err: list[str] = []
+        self.out: list[str] = []
+        self._ready = threading.Event()
+        self._readers = [threading.Thread(target=self._read, args=(self.p.stderr, self.err), daemon=True),
+                         threading.Thread(target=self._read, args=(self.p.stdout, self.out), daemon=True)]
+        for r in self._readers:
+            r.start()
+        self._ready.wait(60)
+        time.sleep(0.2)  # the link thread's first receive
+
+    def _read(self, stream: Any, lines: list[str]) -> None:
+        for line in stream:
             lines.append(line.rstrip("\n"))
             if "recording to" in line:
-                ready.set()
-        ready.set()
+                self._ready.set()
+        self._ready.set()
 
-    threading.Thread(target=read, daemon=True).start()
-    ready.wait(60)
-    time.sleep(0.2)  # the link thread's first receive
-    return p, lines
+    def finish(self, timeout: float = 60.0) -> tuple[int, str, str]:
+        """(exit code, stdout, stderr) once it has ended."""
+        code = self.p.wait(timeout)
+        for r in self._readers:
+            r.join(timeout)
+        for stream in (self.p.stdout, self.p.stderr):
+            if stream is not None:
+                stream.close()
+        return code, "\n".join(self.out), "\n".join(self.err)
 
 
 def ndjson(text: str) -> list[dict[str, Any]]:

@@ -1,7 +1,7 @@
 """`indicial live` over the loopback (issue 28): a sample log replayed into it as a MAVLink stream.
 
 - The done criterion, as two processes: `replay cruise_b.tlog --to udpout:... --speed 20` into
-  `live udpin:... --idle-exit 2 --json`: every maneuver identify finds, with estimates within a tenth
+  `live udpin:... --idle-exit 1 --json`: every maneuver identify finds, with estimates within a tenth
   of identify's corrected std; a decision after each and a final one; the stop rule fires on the
   maneuver after which the target is met (the target set between two of the ensemble's values, the
   ensemble computed here from identify's own results); the recorded tlog identifies like the original.
@@ -23,12 +23,12 @@ import pytest
 
 from .live_loopback import (
     SAMPLES,
+    LiveProcess,
     LiveThread,
     cli,
     free_udp_port,
     ndjson,
     replay_thread,
-    start_live_process,
     worst_std,
 )
 
@@ -67,13 +67,13 @@ def cli_run(reference, tmp_path_factory):
     target = (pct[2] + pct[3]) / 2
     out = tmp_path_factory.mktemp("live")
     port = free_udp_port()
-    live, err = start_live_process([f"udpin:127.0.0.1:{port}", "--idle-exit", "2", "--json", "--out", str(out),
-                                    "--target", f"Cmq:{target:.4f}"], out)
+    live = LiveProcess([f"udpin:127.0.0.1:{port}", "--idle-exit", "1", "--json", "--out", str(out),
+                        "--target", f"Cmq:{target:.4f}"], out)
     t0 = time.monotonic()
     rep = subprocess.run(cli("replay", str(LOG), "--to", f"udpout:127.0.0.1:{port}", "--speed", "20"),
                          capture_output=True, text=True, timeout=60)
-    stdout, _ = live.communicate(timeout=60)
-    return {"code": live.returncode, "docs": ndjson(stdout), "err": err, "replay": rep, "out": out,
+    code, stdout, err = live.finish()
+    return {"code": code, "docs": ndjson(stdout), "err": err, "replay": rep, "out": out,
             "wall_s": time.monotonic() - t0, "target": target}
 
 
@@ -90,7 +90,7 @@ def test_live_prints_each_maneuver_as_identify_does(cli_run, reference):
         # within a second of settling at the flight's pace; at 20x the receiving thread takes the
         # interpreter 20 times as often as in flight, and this machine's cores are shared: 2 s
         assert got["settled_after_s"] < 2.0
-    assert "Traceback" not in "\n".join(cli_run["err"])
+    assert "Traceback" not in cli_run["err"]
 
 
 def test_live_decides_after_each_maneuver_and_the_stop_rule_fires_when_met(cli_run):
@@ -103,7 +103,7 @@ def test_live_decides_after_each_maneuver_and_the_stop_rule_fires_when_met(cli_r
     assert docs[-1]["type"] == "decision" and docs[-1]["final"] and docs[-1]["enough"]
     ratio = decisions[3]["params"]["Cmq"]["ratio_to_target"]
     assert ratio <= 1 < decisions[2]["params"]["Cmq"]["ratio_to_target"]
-    err = "\n".join(cli_run["err"])
+    err = cli_run["err"]
     assert "SET_MESSAGE_INTERVAL: ATTITUDE accepted" in err and "75 parameters read" in err
 
 
@@ -128,7 +128,7 @@ def test_a_lossy_reordering_link_warns_and_never_gives_a_wrong_maneuver(tmp_path
     port = free_udp_port()
     truth = next(e for e in manifest["logs"] if e["file"] == LOG.name)["maneuvers"]
     with LiveThread(port, tmp_path, idle_exit_s=1.0) as live:
-        replay_thread(LOG, port, speed=40, drop=0.05, reorder=0.02, seed=7).join(30)
+        replay_thread(LOG, port, speed=50, drop=0.05, reorder=0.02, seed=7).join(30)
         summary = live.wait()
     assert 0.03 < summary.lost / summary.counted < 0.08  # the link's count of what was lost
     assert any("lost" in w for w in summary.warnings)
@@ -178,9 +178,9 @@ def test_memory_stays_bounded_over_a_looped_replay(tmp_path):
             return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
     port = free_udp_port()
-    with LiveThread(port, tmp_path, idle_exit_s=1.0) as live:
-        rep = replay_thread(LOG, port, speed=60, loop=True, max_wall_s=5.0)
-        time.sleep(1.5)
+    with LiveThread(port, tmp_path, idle_exit_s=0.5) as live:
+        rep = replay_thread(LOG, port, speed=80, loop=True, max_wall_s=3.2)
+        time.sleep(1.2)  # the first loop's ring filled (84 s of flight)
         rss_first = rss_mb()
         rep.join(30)
         summary = live.wait()
@@ -195,14 +195,13 @@ def test_ctrl_c_leaves_a_complete_tlog(tmp_path):
     from indicial.ingest.formats.tlog.walk import index_records
 
     port = free_udp_port()
-    live, err = start_live_process([f"udpin:127.0.0.1:{port}", "--json", "--out", str(tmp_path)], tmp_path)
+    live = LiveProcess([f"udpin:127.0.0.1:{port}", "--json", "--out", str(tmp_path)], tmp_path)
     rep = replay_thread(LOG, port, speed=20)
-    time.sleep(2.5)  # mid-flight, after the first maneuver
-    live.send_signal(signal.SIGINT)
-    stdout, _ = live.communicate(timeout=30)
+    time.sleep(2.0)  # mid-flight (40 s of it)
+    live.p.send_signal(signal.SIGINT)
+    code, stdout, text = live.finish(30)
     rep.join(30)
-    assert live.returncode == 130
-    text = "\n".join(err)
+    assert code == 130
     assert "ended: interrupted" in text and "Traceback" not in text
     (tlog,) = tmp_path.glob("live-*.tlog")
     buf = tlog.read_bytes()
