@@ -26,13 +26,19 @@ CLOCK_STEP_S: Final = 5.0
 
 
 class TlogRecorder:
-    """Appends packets to a tlog (``write``), flushing at least every ``FLUSH_S``; ``close`` on every exit."""
+    """Appends packets to a tlog (``write``), writing them out at least every ``FLUSH_S``; ``close`` on every exit.
+
+    The file is unbuffered and the records are gathered here and written whole, with one ``write`` call per
+    flush: a buffered writer would cut a record where its buffer fills, and a process killed then would leave
+    half a record at the end of the flight.
+    """
 
     def __init__(self, path: Path) -> None:
         self.path = path
         self.packets = 0
         self.bytes = 0
-        self._fh: IO[bytes] | None = path.open("xb")  # never over a flight already recorded
+        self._fh: IO[bytes] | None = path.open("xb", buffering=0)  # never over a flight already recorded
+        self._pending = bytearray()
         self._flushed = time.monotonic()
         self._lock = threading.Lock()
 
@@ -40,21 +46,28 @@ class TlogRecorder:
         with self._lock:
             if self._fh is None:
                 return
-            self._fh.write(struct.pack(">Q", stamp_us) + raw)
+            self._pending += struct.pack(">Q", stamp_us) + raw
             self.packets += 1
             self.bytes += 8 + len(raw)
             if (now := time.monotonic()) - self._flushed >= FLUSH_S:
-                self._fh.flush()
+                self._write_out()
                 self._flushed = now
+
+    def _write_out(self) -> None:
+        if self._fh is not None and self._pending:
+            data, done = bytes(self._pending), 0
+            self._pending.clear()
+            while done < len(data):  # a regular file takes it in one call; a short write is finished, not dropped
+                done += self._fh.write(data[done:]) or 0
 
     def flush(self) -> None:
         with self._lock:
-            if self._fh is not None:
-                self._fh.flush()
+            self._write_out()
 
     def close(self) -> None:
         with self._lock:
             if self._fh is not None:
+                self._write_out()
                 self._fh.close()
                 self._fh = None
 
