@@ -4,7 +4,8 @@
     res = identify_log("flight.tlog", Aircraft.preset("paper-table3"), Settings())
 
 Open a log (``inspect_log``, ``extract_log``), identify it (``identify_log``), run an ensemble
-(``run_ensemble``), diagnose (``run_diagnose``), design a flight (``design_flight``), write
+(``run_ensemble``), diagnose (``run_diagnose``), design a flight (``design_flight``), identify during the flight from a MAVLink stream
+(``LiveSession``) and send a log as one (``replay_log``), write
 simulated logs (``simulate_one``, ``run_campaign``: synth's), with ``Settings``, ``Aircraft``, the
 result types and the errors they raise. The names load on first use, as ``indicial.model``'s do
 (issue 27): ``import indicial.pipeline`` imports nothing more, so the CLI starts as light as before.
@@ -26,7 +27,9 @@ if TYPE_CHECKING:
     from .extract import ExtractedLog, ManeuverRecord, extract_log
     from .identify import identify_log
     from .inspection import Inspection, inspect_log
+    from .live import LiveOptions, LiveSession, LiveSummary
     from .outputs import OutputError
+    from .replay import ReplayOptions, ReplayResult, replay_log
     from .results import LogResult, ManeuverResult, Rejected
     from .settings import Settings
     from .settings_file import SettingsError
@@ -42,7 +45,9 @@ _MODULES = {
     "indicial.pipeline.extract": ("ExtractedLog", "ManeuverRecord", "extract_log"),
     "indicial.pipeline.identify": ("identify_log",),
     "indicial.pipeline.inspection": ("Inspection", "inspect_log"),
+    "indicial.pipeline.live": ("LiveOptions", "LiveSession", "LiveSummary"),
     "indicial.pipeline.outputs": ("OutputError",),
+    "indicial.pipeline.replay": ("ReplayOptions", "ReplayResult", "replay_log"),
     "indicial.pipeline.results": ("LogResult", "ManeuverResult", "Rejected"),
     "indicial.pipeline.settings": ("Settings",),
     "indicial.pipeline.settings_file": ("SettingsError",),
@@ -74,4 +79,6 @@ __all__ = [
     "run_ensemble", "EnsembleResult", "Failure", "OutputError",
     # diagnose, design, simulate
     "run_diagnose", "DiagnoseResult", "design_flight", "Design", "simulate_one", "run_campaign",
+    # during the flight: a MAVLink stream identified live, and a log sent as one
+    "LiveSession", "LiveOptions", "LiveSummary", "replay_log", "ReplayOptions", "ReplayResult",
 ]

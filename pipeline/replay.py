@@ -198,7 +198,7 @@ def _send(conn: Any, raw: bytes, rng: random.Random, opts: ReplayOptions, counts
         counts.reordered += 1
 
 
-def replay(path: str | Path, to: str, options: ReplayOptions | None = None, *,
+def replay_log(path: str | Path, to: str, options: ReplayOptions | None = None, *,
            stop: threading.Event | None = None, on_start: Callable[[Recording], None] | None = None,
            aircraft: Any = None) -> ReplayResult:
     """Send the log ``path`` to connection ``to`` (see the module notes); returns what was done.
@@ -246,4 +246,4 @@ def replay(path: str | Path, to: str, options: ReplayOptions | None = None, *,
                         params_sent=counts.params, wall_s=time.monotonic() - wall0, stopped=counts.stopped)
 
 
-__all__ = ["ReplayOptions", "ReplayResult", "check_connection", "open_connection", "replay"]
+__all__ = ["ReplayOptions", "ReplayResult", "check_connection", "open_connection", "replay_log"]

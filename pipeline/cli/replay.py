@@ -31,7 +31,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..replay import ReplayOptions, replay
+    from ..replay import ReplayOptions, replay_log
 
     try:
         opts = ReplayOptions(speed=args.speed, loop=args.loop, drop=args.drop, reorder=args.reorder,
@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
               f"{' in a loop' if args.loop else ''}", file=sys.stderr, flush=True)
 
     try:
-        res = replay(args.log, args.to, opts, on_start=started, aircraft=aircraft(args))
+        res = replay_log(args.log, args.to, opts, on_start=started, aircraft=aircraft(args))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     print(f"indicial replay: {res.summary()}", file=sys.stderr)

@@ -211,3 +211,42 @@ def test_ctrl_c_leaves_a_complete_tlog(tmp_path):
     assert said == starts.size
     docs = ndjson(stdout)
     assert docs and docs[-1]["type"] == "decision" and docs[-1]["final"]
+
+
+@pytest.mark.parametrize("answer, waited_s, falls_back", [(0, 0.1, False), (3, 0.1, True), (None, 2.5, True)])
+def test_stream_rates_are_asked_and_refusal_falls_back_to_data_streams(answer, waited_s, falls_back, tmp_path):
+    """SET_MESSAGE_INTERVAL for each stream at its rate; refused (MAV_RESULT 3) or unanswered, REQUEST_DATA_STREAM;
+    the parameters asked by name in batches."""
+    from indicial.ingest.formats.tlog.layout import dialect
+    from indicial.pipeline.live_link import DATA_STREAMS, PARAMS, STREAMS, LinkThread
+    from indicial.pipeline.live_record import Ring, TlogRecorder
+
+    enc, dec = dialect().MAVLink(None, srcSystem=1, srcComponent=1), dialect().MAVLink(None)
+    calls: list[tuple[str, tuple]] = []
+
+    class Mav:
+        def __getattr__(self, name):
+            return lambda *a: calls.append((name, a))
+
+    class Conn:
+        mav = Mav()
+
+    def msg(m):
+        return dec.decode(bytearray(m.pack(enc)))
+
+    recorder = TlogRecorder(tmp_path / "x.tlog")
+    link = LinkThread(Conn(), recorder, Ring(10.0, 1000), idle_exit_s=None, duration_s=None)
+    link._take(msg(enc.heartbeat_encode(1, 3, 0, 0, 4)))
+    link._requests(0.0)
+    asked = {a[4]: 1e6 / a[5] for n, a in calls if n == "command_long_send" and a[2] == 511}
+    assert asked == {mid: rate for mid, rate in STREAMS.values()}
+    if answer is not None:
+        for _ in STREAMS:
+            link._take(msg(enc.command_ack_encode(511, answer)))
+    calls.clear()
+    link._requests(waited_s)
+    streams = {a[2]: a[3] for n, a in calls if n == "request_data_stream_send"}
+    assert link.state.fallback is falls_back and streams == (DATA_STREAMS if falls_back else {})
+    params = [a[2].decode() for n, a in calls if n == "param_request_read_send"]
+    assert params == list(PARAMS[:20])
+    recorder.close()
