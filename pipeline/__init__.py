@@ -4,8 +4,8 @@
     res = identify_log("flight.tlog", Aircraft.preset("paper-table3"), Settings())
 
 Open a log (``inspect_log``, ``extract_log``), identify it (``identify_log``), run an ensemble
-(``run_ensemble``), diagnose (``run_diagnose``), design a flight (``design_flight``), identify during the flight from a MAVLink stream
-(``LiveSession``) and send a log as one (``replay_log``), write
+(``run_ensemble``), diagnose (``run_diagnose``), design a flight (``design_flight``), identify
+during the flight from a MAVLink stream (``LiveSession``) and send a log as one (``replay_log``), write
 simulated logs (``simulate_one``, ``run_campaign``: synth's), with ``Settings``, ``Aircraft``, the
 result types and the errors they raise. The names load on first use, as ``indicial.model``'s do
 (issue 27): ``import indicial.pipeline`` imports nothing more, so the CLI starts as light as before.

@@ -64,7 +64,8 @@ def replay_thread(log: Path, port: int, **options: Any) -> threading.Thread:
     """``replay`` of ``log`` to the port on a thread, started."""
     from indicial.pipeline.replay import ReplayOptions, replay_log
 
-    t = threading.Thread(target=replay_log, args=(log, f"udpout:127.0.0.1:{port}", ReplayOptions(**options)), daemon=True)
+    to = f"udpout:127.0.0.1:{port}"
+    t = threading.Thread(target=replay_log, args=(log, to, ReplayOptions(**options)), daemon=True)
     t.start()
     return t
 
