@@ -137,6 +137,7 @@ class LiveSession:
                 if not reported and self._streams_known():
                     reported = True
                     self.emit("streams", self.streams())
+                    self._param_warnings()
                 if latest - last >= PASS_S:
                     last = latest
                     self.identify_pass(final=False)
@@ -160,10 +161,18 @@ class LiveSession:
         self._link_warnings()
         return self.summary()
 
+    def _param_warnings(self) -> None:
+        """The elevator is found through SERVOn_FUNCTION (19, ArduPilot's): without it no record has a de."""
+        params = self.link.state.params
+        if not any(k.startswith("SERVO") and k.endswith("_FUNCTION") and v == 19 for k, v in params.items()):
+            self.warn(f"no SERVOn_FUNCTION = 19 (elevator) among the {len(params)} parameters read: the elevator "
+                      "cannot be read from this stream (ArduPilot sends SERVOn_*; PX4 has no such parameters)")
+
     def _link_warnings(self) -> None:
         st = self.link.state
-        if st.counted and st.lost / st.counted > LOSS_WARN:
-            self.warn(f"the link lost {st.lost} of {st.counted + st.lost} packets ({100 * st.lost / st.counted:.1f} %)"
+        sent = st.counted + st.lost
+        if sent and st.lost / sent > LOSS_WARN:
+            self.warn(f"the link lost {st.lost} of {sent} packets ({100 * st.lost / sent:.1f} %)"
                       f"{f' and {st.late} came out of order' if st.late else ''}; the recording has the same gaps, "
                       "and each maneuver's warnings say where they cut a record")
         elif st.late:
@@ -233,21 +242,28 @@ class LiveSession:
             if not final and (data_end - end_abs < wait or self._last_spans.get(round(start, 1)) != span):
                 continue  # detection's running trim still reaches past the end, or the record moved since the last pass
             if final and not rec.accepted and data_end - end_abs < wait:
-                self.warn(f"the stream stopped during the {rec.input} at {rec.t_start_s:.1f} s of the ring; "
-                          f"not identified ({rec.reason})")
+                shift = self._shift(ext)
+                self.warn(f"the stream stopped during the {rec.input} at {rec.t_start_s + shift:.1f} s; "
+                          f"not identified ({_retimed(rec.reason, shift)})")
             if pruned and rec.t_start_s + ext.t0_s - float(t[0]) < 1e-6:
                 continue  # cut by the ring's start: its start has left the ring, it was said before
             self._seen.append(start)
             self._said(ext, rec, time.monotonic())
         self._last_spans = seen_now
 
+    def _shift(self, ext: ExtractedLog) -> float:
+        """From the snapshot's clock (seconds from its first sample) to the stream's (from the stream's first)."""
+        first = ext.t0_s + ext.clock_origin_s
+        return first - (self._t0 if self._t0 is not None else first)
+
     def _said(self, ext: ExtractedLog, rec: ManeuverRecord, found: float) -> None:
-        shift = ext.t0_s + ext.clock_origin_s - (self._t0 if self._t0 is not None else ext.t0_s + ext.clock_origin_s)
+        shift = self._shift(ext)
         index = len(self.done) + len(self.rejected)
         res = transform_record(rec, self.opts.aircraft, self.opts.settings) if rec.accepted else Rejected(
             index=rec.index, t_start_s=rec.t_start_s, t_end_s=rec.t_end_s, input=rec.input, reason=rec.reason)
         if isinstance(res, Rejected):
-            rej = replace(res, index=index, t_start_s=res.t_start_s + shift, t_end_s=res.t_end_s + shift)
+            rej = replace(res, index=index, t_start_s=res.t_start_s + shift, t_end_s=res.t_end_s + shift,
+                          reason=_retimed(res.reason, shift))
             self.rejected.append(rej)
             self.emit("rejected", rej)
             return
@@ -264,6 +280,17 @@ class LiveSession:
     def warn(self, text: str) -> None:
         self.warnings.append(text)
         self.emit("warning", text)
+
+
+def _retimed(reason: str, shift: float) -> str:
+    """A reason's times (``extract``'s gap texts, "from 6.10 s to 6.40 s") on the stream's clock rather than the
+    ring's: ``extract`` prints them from the snapshot's first sample."""
+    import re
+
+    def moved(m: re.Match[str]) -> str:
+        return f"from {float(m.group(1)) + shift:.2f} s to {float(m.group(2)) + shift:.2f} s"
+
+    return re.sub(r"from (-?\d+\.\d+) s to (-?\d+\.\d+) s", moved, reason)
 
 
 __all__ = ["Identified", "LiveOptions", "LiveSession", "LiveSummary", "ring_span_s"]

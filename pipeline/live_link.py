@@ -27,10 +27,10 @@ from .live_record import Ring, TlogRecorder
 STREAMS: Final = {"ATTITUDE": (30, 50.0), "AOA_SSA": (11020, 20.0), "SERVO_OUTPUT_RAW": (36, 50.0),
                   "VFR_HUD": (74, 10.0), "SCALED_PRESSURE": (29, 10.0), "RAW_IMU": (27, 50.0),
                   "HIGHRES_IMU": (105, 50.0)}
-#: REQUEST_DATA_STREAM's groups holding those messages (ArduPilot): id -> rate [Hz]
-#: RAW_SENSORS 1 (RAW_IMU, SCALED_PRESSURE), RC_CHANNELS 3 (SERVO_OUTPUT_RAW), EXTRA1 10 (ATTITUDE),
-#: EXTRA2 11 (VFR_HUD), EXTRA3 12 (AOA_SSA)
-DATA_STREAMS: Final = {1: 50, 3: 50, 10: 50, 11: 10, 12: 20}
+#: REQUEST_DATA_STREAM's groups holding those messages (ArduPlane's GCS_Mavlink.cpp): id -> rate [Hz]:
+#: RAW_SENSORS 1 (RAW_IMU, SCALED_PRESSURE), RC_CHANNELS 3 (SERVO_OUTPUT_RAW), EXTRA1 10 (ATTITUDE and, on
+#: ArduPlane, AOA_SSA), EXTRA2 11 (VFR_HUD)
+DATA_STREAMS: Final = {1: 50, 3: 50, 10: 50, 11: 10}
 #: the parameters read at the start
 PARAMS: Final = tuple(f"SERVO{n}_{k}" for n in range(1, 17) for k in ("FUNCTION", "MIN", "MAX", "TRIM", "REVERSED")) + (
     "SID_AXIS", "SID_MAGNITUDE", "SID_F_START_HZ", "SID_F_STOP_HZ", "SID_T_FADE_IN", "SID_T_REC", "SID_T_FADE_OUT")

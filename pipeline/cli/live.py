@@ -94,6 +94,7 @@ def make_emit(as_json: bool) -> Any:
     def emit(kind: str, payload: Any) -> None:
         err = sys.stderr
         if kind == "start":
+            emit.recording = payload["recording"]  # type: ignore[attr-defined]
             print(f"indicial live: recording to {payload['recording']}; ring of {payload['ring_s']:.0f} s",
                   file=err, flush=True)
         elif kind == "streams":
@@ -114,7 +115,7 @@ def make_emit(as_json: bool) -> Any:
                       f"rejected: {payload.reason}", flush=True)
         elif kind == "maneuver":
             if as_json:
-                doc = {"type": "maneuver", **payload.result.to_dict(log="live"),
+                doc = {"type": "maneuver", **payload.result.to_dict(log=emit.recording),  # type: ignore[attr-defined]
                        "settled_after_s": payload.settled_after_s}
                 print(dumps(doc), flush=True)
             else:
@@ -124,6 +125,7 @@ def make_emit(as_json: bool) -> Any:
                   flush=True)
 
     emit.model = "unsteady"  # type: ignore[attr-defined]
+    emit.recording = ""  # type: ignore[attr-defined]
     return emit
 
 

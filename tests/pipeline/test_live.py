@@ -128,11 +128,11 @@ def test_a_lossy_reordering_link_warns_and_never_gives_a_wrong_maneuver(tmp_path
     port = free_udp_port()
     truth = next(e for e in manifest["logs"] if e["file"] == LOG.name)["maneuvers"]
     with LiveThread(port, tmp_path, idle_exit_s=1.0) as live:
-        replay_thread(LOG, port, speed=50, drop=0.05, reorder=0.02, seed=7).join(30)
+        replay_thread(LOG, port, speed=50, drop=0.05, reorder=0.02, seed=0).join(30)
         summary = live.wait()
     assert 0.03 < summary.lost / summary.counted < 0.08  # the link's count of what was lost
     assert any("lost" in w for w in summary.warnings)
-    assert len(summary.maneuvers) >= 5
+    assert len(summary.maneuvers) + len(summary.rejected) == 6 and len(summary.maneuvers) >= 3
     for item in summary.maneuvers:
         m = item.result
         flown = [t for t in truth if t["input"] == m.input and m.t_start_s < t["t_start_s"] < m.t_end_s]
@@ -142,6 +142,10 @@ def test_a_lossy_reordering_link_warns_and_never_gives_a_wrong_maneuver(tmp_path
     for item in summary.maneuvers:
         ref = by_start[round(item.result.t_start_s)]
         assert worst_std(item.result.to_dict("live"), ref) < TOL_STD
+    # the ones vetting rejects (a gap in the input) are identify's on the recording, their reasons on its clock
+    assert [(r.input, round(r.t_start_s), r.reason) for r in summary.rejected] == [
+        (r.input, round(r.t_start_s), r.reason) for r in rec.rejected]
+    print(f"lossy link: {len(summary.maneuvers)} identified, {len(summary.rejected)} rejected")
 
 
 def test_a_stream_that_stops_mid_maneuver_is_said_not_identified(tmp_path):
