@@ -3,7 +3,8 @@
 A tlog is sent byte for byte (its receive times pace it), so that ``live`` sees the flight that
 was recorded. A DataFlash, ULog or MCAP log is read the way ``identify`` reads it (the registry's
 adapter and canonical channels) and each channel goes out at its own sample times in the message
-ArduPlane would send it in: ``HIGHRES_IMU`` (q, nz), ``ATTITUDE`` (theta, phi), ``AOA_SSA``
+ArduPlane would send it in: ``HIGHRES_IMU`` (q, nz; without nz, q goes in ``ATTITUDE.pitchspeed``:
+an accelerometer made up would be fitted), ``ATTITUDE`` (theta, phi), ``AOA_SSA``
 (alpha), ``SERVO_OUTPUT_RAW`` (de as PWM on servo 2 through the parameters sent with it),
 ``VFR_HUD`` (airspeed as EAS, altitude), ``SCALED_PRESSURE`` (rho at 15 degC), and a ``HEARTBEAT``
 a second. The vehicle clock is the log's, from one second after boot.
@@ -183,10 +184,13 @@ def _encoded(chans: Mapping[str, Any], t0: float, throw: float) -> list[tuple[fl
         return np.asarray(c.time_s, float) if c is not None else np.zeros(0)
 
     tq = times("q")
-    for t, q, nz in zip(tq, _on(chans, "q", tq), _on(chans, "nz", tq, -9.81)):
-        out.append((t - t0, mav.highres_imu_encode(int((t - t0) * 1e6), 0, 0, nz, 0, float(q), 0, 0, 0, 0,
-                                                   0, 0, 0, 0, 0)))
-    tt = times("theta") if "theta" in chans else tq[::2]
+    if "nz" in chans:  # q and nz in HIGHRES_IMU (the tlog reader's first source of both), the attitude apart
+        for t, q, nz in zip(tq, _on(chans, "q", tq), _on(chans, "nz", tq)):
+            out.append((t - t0, mav.highres_imu_encode(int((t - t0) * 1e6), 0, 0, nz, 0, float(q), 0, 0, 0, 0,
+                                                       0, 0, 0, 0, 0)))
+        tt = times("theta") if "theta" in chans else tq
+    else:  # no accelerometer to send: q in ATTITUDE.pitchspeed at q's own times (a made-up zacc would be fitted)
+        tt = tq
     for t, th, ph, q in zip(tt, _on(chans, "theta", tt), _on(chans, "phi", tt), _on(chans, "q", tt)):
         out.append((t - t0, mav.attitude_encode(int((t - t0) * 1e3), float(ph), float(th), 0, 0, float(q), 0)))
     ta = times("alpha")

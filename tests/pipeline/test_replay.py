@@ -135,3 +135,18 @@ def test_live_on_a_port_in_use_says_so(tmp_path):
         with pytest.raises(ValueError, match=f"udpin:127.0.0.1:{port}: cannot open"):
             LiveSession(f"udpin:127.0.0.1:{port}", LiveOptions(aircraft=Aircraft.load("paper-table3"),
                                                                 out_dir=tmp_path), lambda k, p: None)
+
+
+@pytest.mark.parametrize("log, has_nz", [("cruise_a.bin", True), ("cruise_c.ulg", False)])
+def test_a_log_without_an_accelerometer_sends_no_made_up_one(log, has_nz):
+    """q goes in HIGHRES_IMU with nz where the log has nz, else in ATTITUDE.pitchspeed at q's own times: a
+    constant zacc would be read as nz and fitted."""
+    from indicial.ingest.formats.tlog.layout import dialect
+    from indicial.pipeline.replay_packets import load_recording
+
+    rec = load_recording(SAMPLES / log)
+    mav = dialect().MAVLink(None)
+    kinds = [mav.decode(bytearray(raw)).get_type() for raw in rec.packets]
+    assert ("HIGHRES_IMU" in kinds) is has_nz
+    sent = {"ATTITUDE", "AOA_SSA", "SERVO_OUTPUT_RAW", "VFR_HUD", "SCALED_PRESSURE", "HEARTBEAT", "PARAM_VALUE"}
+    assert sent <= set(kinds)
