@@ -151,14 +151,20 @@ class LiveSession:
             self.conn.close()
         if not reported:
             self.emit("streams", self.streams())
-        self.identify_pass(final=True)
-        self._link_warnings()
-        return self.summary()
+        return self._finish()
 
     def finish_interrupted(self) -> LiveSummary:
         """After Ctrl-C: the tlog is closed already; what settled is identified, and the summary said."""
-        self.identify_pass(final=True)
-        self._link_warnings()
+        return self._finish()
+
+    def _finish(self) -> LiveSummary:
+        try:
+            self.identify_pass(final=True)
+            self._link_warnings()
+        finally:
+            import shutil
+
+            shutil.rmtree(self._snap.parent, ignore_errors=True)  # the ring's snapshot; the recording stays
         return self.summary()
 
     def _param_warnings(self) -> None:
@@ -270,8 +276,10 @@ class LiveSession:
         m = fit_record(res, self.opts.aircraft, self.opts.settings)
         m = replace(m, index=index, t_start_s=m.t_start_s + shift, t_end_s=m.t_end_s + shift)
         item = Identified(result=m, settled_after_s=time.monotonic() - found)
-        self.done.append(item)
         self.emit("maneuver", item)
+        # kept for the ensemble without its time histories (the fits' figures): a flight of many maneuvers
+        # then holds their estimates and transforms only
+        self.done.append(replace(item, result=replace(m, history=None)))
         self.decision = decide([d.result for d in self.done], self.opts.targets, self.opts.settings,
                                discriminate=self.opts.discriminate, design=self.opts.design,
                                aircraft=self.opts.aircraft)

@@ -119,8 +119,9 @@ class LinkThread(threading.Thread):
                 now = time.monotonic()
                 self._requests(now)
                 st = self.state
-                idle_from = st.last_rx if st.last_rx is not None else None
-                if self.idle_exit_s is not None and idle_from is not None and now - idle_from >= self.idle_exit_s:
+                # idle: the stream went quiet; before the first packet live waits (it is started before the aircraft)
+                idle = st.last_rx is not None and now - st.last_rx >= (self.idle_exit_s or float("inf"))
+                if self.idle_exit_s is not None and idle:
                     st.ended = f"no data for {self.idle_exit_s:g} s (--idle-exit)"
                     break
                 if self.duration_s is not None and now - start >= self.duration_s:

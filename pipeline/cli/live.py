@@ -29,7 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--discriminate", metavar="EFFECT",
                    help="also wait until this effect's predicted size is detectable (e.g. unsteady)")
     p.add_argument("--idle-exit", type=float, default=None, metavar="S",
-                   help="end when no packet has come for S seconds")
+                   help="end when no packet has come for S seconds (after the first: before it, live waits)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="end after S seconds")
     add_settings(p)
 
