@@ -216,9 +216,12 @@ class LiveSession:
         try:
             ext = extract_log(self._snap, self.opts.aircraft, self.opts.settings,
                               grid_phase_s=self._phase if pruned else None)
-        except IngestError as exc:
+        except IngestError as exc:  # too little yet (no elevator, too short): said only if it stays so
             if final:
                 self.warn(f"the stream could not be identified: {exc.reason}")
+            return None
+        except Exception as exc:  # noqa: BLE001 - a flight must not end on a pass that fails: said, and the next tries
+            self.warn_once(f"a pass over the ring failed ({type(exc).__name__}: {exc}); the recording goes on")
             return None
         if not pruned or self._phase is None:  # the ring still starts where the stream did: its grid is the stream's
             if ext.grid.time_s.size:
@@ -273,7 +276,12 @@ class LiveSession:
             self.rejected.append(rej)
             self.emit("rejected", rej)
             return
-        m = fit_record(res, self.opts.aircraft, self.opts.settings)
+        try:
+            m = fit_record(res, self.opts.aircraft, self.opts.settings)
+        except Exception as exc:  # noqa: BLE001 - one maneuver's failure is said; the flight goes on
+            self.warn(f"the {rec.input} at {rec.t_start_s + shift:.1f} s could not be fitted "
+                      f"({type(exc).__name__}: {exc}); `indicial identify` on the recording says more")
+            return
         m = replace(m, index=index, t_start_s=m.t_start_s + shift, t_end_s=m.t_end_s + shift)
         item = Identified(result=m, settled_after_s=time.monotonic() - found)
         self.emit("maneuver", item)
@@ -288,6 +296,10 @@ class LiveSession:
     def warn(self, text: str) -> None:
         self.warnings.append(text)
         self.emit("warning", text)
+
+    def warn_once(self, text: str) -> None:
+        if text not in self.warnings:
+            self.warn(text)
 
 
 def _retimed(reason: str, shift: float) -> str:

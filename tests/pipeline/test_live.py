@@ -201,7 +201,7 @@ def test_ctrl_c_leaves_a_complete_tlog(tmp_path):
     port = free_udp_port()
     live = LiveProcess([f"udpin:127.0.0.1:{port}", "--json", "--out", str(tmp_path)], tmp_path)
     rep = replay_thread(LOG, port, speed=20)
-    time.sleep(2.0)  # mid-flight (40 s of it)
+    time.sleep(1.5)  # mid-flight (30 s of it)
     live.p.send_signal(signal.SIGINT)
     code, stdout, text = live.finish(30)
     rep.join(30)
@@ -254,3 +254,26 @@ def test_stream_rates_are_asked_and_refusal_falls_back_to_data_streams(answer, w
     params = [a[2].decode() for n, a in calls if n == "param_request_read_send"]
     assert params == list(PARAMS[:20])
     recorder.close()
+
+
+def test_a_failing_fit_is_said_and_the_flight_goes_on(tmp_path, monkeypatch):
+    """A bug or a numerical failure in one maneuver's fit is a warning; the others are identified."""
+    import indicial.pipeline.live as live_mod
+
+    real = live_mod.fit_record
+    calls = []
+
+    def flaky(rec, *a, **k):
+        calls.append(rec)
+        if len(calls) == 2:
+            raise FloatingPointError("made to fail")
+        return real(rec, *a, **k)
+
+    monkeypatch.setattr(live_mod, "fit_record", flaky)
+    port = free_udp_port()
+    with LiveThread(port, tmp_path, idle_exit_s=0.5) as live:
+        replay_thread(LOG, port, speed=50).join(30)
+        summary = live.wait()
+    # the doublet failed; those after it were identified
+    assert [m.result.input for m in summary.maneuvers] == ["3211", "multisine", "chirp", "3211", "doublet"]
+    assert any("could not be fitted (FloatingPointError: made to fail)" in w for w in summary.warnings)
