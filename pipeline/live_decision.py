@@ -74,6 +74,19 @@ class Decision:
                 "advice": dict(self.advice) if self.advice else None, "left_out": list(self.left_out),
                 "text": self.text}
 
+    def ensemble_text(self) -> str:
+        """The running ensemble in one line: each parameter's mean with its error bar and, with a target, the
+        error bar's ratio to it ("Cmq -18.30 ±0.24 (1.3 %, 0.27 of the target)")."""
+        order = [k for k, p in self.params.items() if p.target_pct] + [
+            k for k in ("Cmq", "Cmde", "CLa_t", "CLde") if k in self.params and not self.params[k].target_pct]
+        parts = []
+        for k in order:
+            p = self.params[k]
+            tail = f", {p.ratio:.2g} of the target" if p.ratio is not None else ""
+            parts.append(f"{k} {p.mean:.4g} ±{p.std:.2g} ({p.pct:.2g} %{tail})")
+        n = self.n_maneuvers
+        return f"ensemble ({self.model}, {n} maneuver{'s' * (n != 1)}): " + ", ".join(parts)
+
     def as_final(self) -> Decision:
         return replace(self, final=True)
 

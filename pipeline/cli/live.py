@@ -121,8 +121,11 @@ def make_emit(as_json: bool) -> Any:
             else:
                 print(maneuver_line(payload, emit.model), flush=True)  # type: ignore[attr-defined]
         elif kind == "decision":
-            print(dumps(payload.to_dict()) if as_json else f"   {'final: ' if payload.final else ''}{payload.text}",
-                  flush=True)
+            if as_json:
+                print(dumps(payload.to_dict()), flush=True)
+            else:
+                print(f"   {'final ' if payload.final else ''}{payload.ensemble_text()}")
+                print(f"   {'final: ' if payload.final else ''}{payload.text}", flush=True)
 
     emit.model = "unsteady"  # type: ignore[attr-defined]
     emit.recording = ""  # type: ignore[attr-defined]
