@@ -142,7 +142,7 @@ class LiveSession:
                     last = latest
                     self.identify_pass(final=False)
         except KeyboardInterrupt:
-            self.link.state.ended = "interrupted (Ctrl-C)"
+            self.link.state.ended = "interrupted (Ctrl-C or SIGTERM)"
             raise
         finally:
             self.link.stop.set()

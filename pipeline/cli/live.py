@@ -161,6 +161,7 @@ def run(args: argparse.Namespace) -> int:
     except FileExistsError as exc:
         raise UsageError(f"--out {args.out}: {exc}") from None
     print(f"indicial live: listening on {args.connection}", file=sys.stderr, flush=True)
+    _terminate_as_interrupt()
     try:
         summary = session.run()
         code = EXIT_OK
@@ -169,6 +170,19 @@ def run(args: argparse.Namespace) -> int:
         code = EXIT_INTERRUPTED
     _finish(summary, emit)
     return code
+
+
+def _terminate_as_interrupt() -> None:
+    """SIGTERM (a closed terminal, a service stopped) ends live as Ctrl-C does: the tlog closed, the summary said."""
+    import signal
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread (a caller's own thread): the default stays
+        pass
 
 
 def _finish(summary: LiveSummary, emit: Any) -> None:

@@ -208,13 +208,29 @@ def test_ctrl_c_leaves_a_complete_tlog(tmp_path):
     assert code == 130
     assert "ended: interrupted" in text and "Traceback" not in text
     (tlog,) = tmp_path.glob("live-*.tlog")
-    buf = tlog.read_bytes()
-    starts, issues = index_records(buf, str(tlog))
+    starts, issues = index_records(tlog.read_bytes(), str(tlog))
     assert issues == [] and starts.size > 1000
     said = int(text.split("recorded ")[1].split(" packets")[0])
-    assert said == starts.size
+    assert said == starts.size  # every packet it counted is in the file, each record whole
     docs = ndjson(stdout)
     assert docs and docs[-1]["type"] == "decision" and docs[-1]["final"]
+
+
+def test_sigterm_ends_live_as_ctrl_c_does():
+    """A terminal closed or a service stopped (SIGTERM) takes Ctrl-C's path: the KeyboardInterrupt that the
+    test above follows to a closed tlog and a summary."""
+    from indicial.pipeline.cli.live import _terminate_as_interrupt
+
+    before = signal.getsignal(signal.SIGTERM)
+    seen = []
+    signal.signal(signal.SIGTERM, lambda *a: seen.append(a))  # what stays if the handler is not installed
+    try:
+        _terminate_as_interrupt()
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(1)  # the handler runs at the next bytecode; never this long
+    finally:
+        signal.signal(signal.SIGTERM, before)
 
 
 @pytest.mark.parametrize("answer, waited_s, falls_back", [(0, 0.1, False), (3, 0.1, True), (None, 2.5, True)])
