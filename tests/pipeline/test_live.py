@@ -293,3 +293,12 @@ def test_a_failing_fit_is_said_and_the_flight_goes_on(tmp_path, monkeypatch):
     # the doublet failed; those after it were identified
     assert [m.result.input for m in summary.maneuvers] == ["3211", "multisine", "chirp", "3211", "doublet"]
     assert any("could not be fitted (FloatingPointError: made to fail)" in w for w in summary.warnings)
+
+
+def test_duration_ends_a_session_without_data(tmp_path):
+    """`--duration S` ends live after S seconds even when nothing came: an empty tlog, no decision, a reason."""
+    live = LiveThread(free_udp_port(), tmp_path, duration_s=0.5)
+    with live:
+        summary = live.wait(10)
+    assert summary.ended == "0.5 s (--duration)" and summary.packets == 0 and summary.decision is None
+    assert summary.recording.exists() and summary.recording.stat().st_size == 0
