@@ -117,6 +117,8 @@ class Ring:
                 self._params[param] = (stamp_us, raw)
                 return
             if vehicle_s is not None:
+                if self._latest == float("-inf") and self._items:  # packets before the first clock: aged from it
+                    self._items = deque(((vehicle_s, s, r) for _, s, r in self._items), maxlen=self._items.maxlen)
                 if vehicle_s < self._latest - CLOCK_STEP_S:  # reboot or loop: the old clock's data are another flight
                     self._items.clear()
                     self.resets += 1

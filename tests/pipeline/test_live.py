@@ -302,3 +302,18 @@ def test_duration_ends_a_session_without_data(tmp_path):
         summary = live.wait(10)
     assert summary.ended == "0.5 s (--duration)" and summary.packets == 0 and summary.decision is None
     assert summary.recording.exists() and summary.recording.stat().st_size == 0
+
+
+def test_packets_before_the_first_clock_stay_in_the_ring():
+    """A HEARTBEAT or VFR_HUD before any packet with a clock is kept (aged from the first clock), not dropped:
+    the ring is then the recording itself until it is full."""
+    from indicial.pipeline.live_record import Ring
+
+    ring = Ring(10.0, 1000)
+    ring.add(None, 1, b"hb")
+    ring.add(0.0, 2, b"att")
+    ring.add(5.0, 3, b"att")
+    data, pruned, _ = ring.snapshot()
+    assert len(ring) == 3 and not pruned and data.endswith(b"hb" + bytes(7) + b"\x02att" + bytes(7) + b"\x03att")
+    ring.add(10.5, 4, b"att")
+    assert len(ring) == 2 and ring.stats().pruned == 2  # the heartbeat and the first attitude, 10 s on
