@@ -192,7 +192,10 @@ def test_memory_stays_bounded_over_a_looped_replay(tmp_path):
     per_s = 12929 / 98.1  # the log's packets per second of flight
     assert summary.ring.resets == 0  # the loops move the vehicle clock on: one long flight
     assert flown > 200 and summary.ring.max_packets_seen < 1.15 * ring_span_s(Settings()) * per_s
-    assert rss_mb() - rss_first < 40
+    grew = rss_mb() - rss_first
+    print(f"looped replay: {flown:.0f} s of flight, ring at most {summary.ring.max_packets_seen} packets, "
+          f"RSS {rss_first:.0f} MB after the first loop, +{grew:.1f} MB at the end")
+    assert grew < 40
 
 
 def test_ctrl_c_leaves_a_complete_tlog(tmp_path):
