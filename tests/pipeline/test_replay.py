@@ -118,6 +118,7 @@ def test_a_dataflash_log_goes_out_as_its_channels_and_live_identifies_it(tmp_pat
     (["live", "nonsense"], ("nonsense", "not a connection")),
     (["live", "udpin:127.0.0.1:14999", "--target", "Cmq"], ("--target Cmq", "PARAM:PCT")),
     (["live", "udpin:127.0.0.1:14999", "--target", "Nope:5"], ("--target Nope:5",)),
+    (["live", "--target", "Cmq:5", "udpin:127.0.0.1:14999"], ("required: CONNECTION",)),  # --target took it
     (["live", "udpin:127.0.0.1:14999", "--idle-exit", "0"], ("--idle-exit 0",)),
     (["live", "udpin:127.0.0.1:14999", "--discriminate", "nope"], ("--discriminate 'nope'", "unknown effect")),
 ])
