@@ -193,7 +193,10 @@ class LiveSession:
 
         st = self.link.state
         rates = self.link.measured_rates()
-        return {"asked_hz": {k: r for k, (_, r) in STREAMS.items()}, "acks": dict(st.acks), "fallback": st.fallback,
+        wall = (st.last_rx - st.first_rx) if st.first_rx is not None and st.last_rx is not None else 0.0
+        flown = self.ring.latest_s - st.first_vehicle_s if st.first_vehicle_s is not None else 0.0
+        return {"pace": flown / wall if wall > 0 and flown > 0 else None,
+                "asked_hz": {k: r for k, (_, r) in STREAMS.items()}, "acks": dict(st.acks), "fallback": st.fallback,
                 "measured_hz": {k: round(v, 1) for k, v in rates.items()}, "params": dict(sorted(st.params.items())),
                 "target": list(st.target) if st.target else None}
 

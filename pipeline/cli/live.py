@@ -103,8 +103,11 @@ def make_emit(as_json: bool) -> Any:
             asked = ", ".join(f"{k} {v:g}" for k, v in payload["asked_hz"].items())
             print(f"indicial live: streams asked [Hz]: {asked}; SET_MESSAGE_INTERVAL: {acks or 'no answer'}"
                   f"{'; fell back to REQUEST_DATA_STREAM' if payload['fallback'] else ''}", file=err)
-            print(f"indicial live: streams received: {got or 'none'}; {len(payload['params'])} parameters read",
-                  file=err, flush=True)
+            pace = payload.get("pace")
+            replayed = (f"; the vehicle's clock runs {pace:.3g}x the wall clock (a replay: the recording's receive "
+                        "times are compressed as much)") if pace and abs(pace - 1) > 0.2 else ""
+            print(f"indicial live: streams received: {got or 'none'}; {len(payload['params'])} parameters read"
+                  f"{replayed}", file=err, flush=True)
         elif kind == "warning":
             print(f"indicial live: warning: {payload}", file=err, flush=True)
         elif kind == "rejected":
