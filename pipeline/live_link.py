@@ -197,8 +197,9 @@ class LinkThread(threading.Thread):
             mav.param_request_read_send(sysid, compid, name.encode(), -1)
         if not self._retried and not self._params_left and now - self._asked_at > PARAM_RETRY_S:
             self._retried = True
+            # once more: every output's function not heard, and the mapping of those whose function was
             self._params_left = [p for p in PARAMS if p not in st.params and p.startswith("SERVO")
-                                 and p.split("_")[0] + "_FUNCTION" in st.params]
+                                 and (p.endswith("_FUNCTION") or p.split("_")[0] + "_FUNCTION" in st.params)]
 
     def measured_rates(self) -> dict[str, float]:
         """Each stream's mean rate since the first packet [Hz on the vehicle's clock: a replay at 20x reads
