@@ -31,6 +31,9 @@ from .replay_packets import Recording, load_recording
 #: ArduPilot's own system and autopilot component: the replies come from the vehicle the log is of
 VEHICLE_SYSID: Final = 1
 VEHICLE_COMPID: Final = 1
+#: commands acknowledged as accepted (MAV_RESULT 0): SET_MESSAGE_INTERVAL, REQUEST_MESSAGE; the others are
+#: answered MAV_RESULT_UNSUPPORTED (3), as an autopilot answers a command it does not know
+ANSWERED_COMMANDS: Final = (511, 512)
 #: how often requests are looked for while waiting for the next packet [s]
 POLL_S: Final = 0.005
 #: gap between the end of a loop and the start of the next on the vehicle clock [s]
@@ -150,8 +153,8 @@ def _answer(conn: Any, rec: Recording, counts: _Counts) -> None:
         if msg is None:
             return
         kind = msg.get_type()
-        if kind == "COMMAND_LONG":
-            mav.command_ack_send(msg.command, 0)  # MAV_RESULT_ACCEPTED
+        if kind == "COMMAND_LONG":  # the stream requests accepted (not honoured: the log has its rates), others not
+            mav.command_ack_send(msg.command, 0 if msg.command in ANSWERED_COMMANDS else 3)
             counts.acked += 1
         elif kind == "PARAM_REQUEST_READ":
             name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")

@@ -56,6 +56,7 @@ def test_requests_are_answered_like_an_autopilot():
         drained = time.monotonic() + 0.5  # past the log's own PARAM_VALUEs (its first second)
         while time.monotonic() < drained:
             conn.recv_match(blocking=True, timeout=0.1)
+        conn.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)  # arm: not a replay's to do
         conn.mav.command_long_send(1, 1, 511, 0, 30, 20000, 0, 0, 0, 0, 0)
         conn.mav.param_request_read_send(1, 1, b"SERVO2_FUNCTION", -1)
         conn.mav.param_request_read_send(1, 1, b"NO_SUCH_PARAM", -1)
@@ -64,7 +65,10 @@ def test_requests_are_answered_like_an_autopilot():
         while (ack is None or value is None) and time.monotonic() < deadline:
             m = conn.recv_match(type=["COMMAND_ACK", "PARAM_VALUE"], blocking=True, timeout=0.5)
             if m is not None and m.get_type() == "COMMAND_ACK":
-                ack = m
+                if m.command == 400:
+                    assert m.result == 3  # MAV_RESULT_UNSUPPORTED
+                else:
+                    ack = m
             elif m is not None and m.get_type() == "PARAM_VALUE":
                 assert m.param_id == "SERVO2_FUNCTION"  # the one asked for; an unknown name is not answered
                 value = m
