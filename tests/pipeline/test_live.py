@@ -202,7 +202,7 @@ def test_memory_stays_bounded_over_a_looped_replay(tmp_path):
     assert flown > 200 and summary.ring.max_packets_seen < 1.15 * ring_span_s(Settings()) * per_s
     grew = rss_mb() - rss_first
     print(f"looped replay: {flown:.0f} s of flight, ring at most {summary.ring.max_packets_seen} packets, "
-          f"RSS {rss_first:.0f} MB after the first loop, +{grew:.1f} MB at the end")
+          f"RSS {rss_first:.0f} MB after the first loop, {grew:+.1f} MB at the end")
     assert grew < 40
 
 
