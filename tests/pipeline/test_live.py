@@ -330,3 +330,54 @@ def test_packets_before_the_first_clock_stay_in_the_ring():
     assert len(ring) == 3 and not pruned and data.endswith(b"hb" + bytes(7) + b"\x02att" + bytes(7) + b"\x03att")
     ring.add(10.5, 4, b"att")
     assert len(ring) == 2 and ring.stats().pruned == 2  # the heartbeat and the first attitude, 10 s on
+
+
+def test_a_record_is_said_only_once_it_is_identifys(tmp_path):
+    """The settle rule, without the network: the sample log's packets fed to the ring in order, a pass every
+    second of its clock and every 0.2 s while the chirp begins (the detected start of a maneuver moves back
+    for about a second as its trim window fills, and with it the end of the record before). Each record
+    said must be identify's: here the multisine's, which ends where the chirp begins."""
+    import struct as _struct
+
+    from indicial.ingest.formats.tlog.walk import _record_end, index_records
+    from indicial.model import Aircraft
+    from indicial.pipeline import identify_log
+    from indicial.pipeline.live import LiveOptions, LiveSession
+    from indicial.pipeline.live_link import vehicle_time
+
+    ac = Aircraft.load("paper-table3")
+    ref = identify_log(LOG, ac)
+    buf = LOG.read_bytes()
+    starts, _ = index_records(buf, str(LOG))
+    session = LiveSession(f"udpin:127.0.0.1:{free_udp_port()}", LiveOptions(aircraft=ac, out_dir=tmp_path),
+                          lambda k, p: None)
+    from indicial.ingest.formats.tlog.layout import dialect
+
+    mav = dialect().MAVLink(None)
+    last = float("-inf")
+    try:
+        for s in starts.tolist():
+            raw = buf[s + 8:_record_end(buf, s)]
+            msg = mav.decode(bytearray(raw))
+            stamp = _struct.unpack(">Q", buf[s:s + 8])[0]
+            if msg.get_type() == "PARAM_VALUE":
+                session.ring.add(None, stamp, raw, param=msg.param_id)
+                continue
+            t = vehicle_time(msg)
+            session.ring.add(t, stamp, raw)
+            step = 0.2 if 52.0 < session.ring.latest_s < 56.0 else 1.0
+            if session.ring.latest_s - last >= step:
+                last = session.ring.latest_s
+                session.identify_pass(final=False)
+            if session.ring.latest_s > 62.0:  # the multisine said (it settles about 57 s)
+                break
+    finally:
+        session.conn.close()
+        session.recorder.close()
+    said = [d.result for d in session.done]
+    assert [m.input for m in said] == ["3211", "doublet", "multisine"]
+    # to a grid sample (20 ms): detection's noise figures are the whole data's medians, so that the next
+    # maneuver's start, and a record's end, can move by a sample as the flight goes on
+    step = 1.0 / 50.0 + 1e-6
+    for got, want in zip(said, ref.maneuvers):
+        assert abs(got.t_start_s - want.t_start_s) <= step and abs(got.t_end_s - want.t_end_s) <= step, (got, want)
