@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
-from typing import NamedTuple, cast
+from typing import cast
 
 import numpy as np
 from indicial.ingest import REQUIRED, Channel, ElevatorSetup, FlightLog, IngestError, MissingChannel, ReadOptions
@@ -20,13 +20,13 @@ from indicial.ingest.registry import canonical_channels, open_log, sysid_windows
 from indicial.ingest.signals import DetectionOptions, Maneuver, classify_input, detect_maneuvers, resample
 from indicial.ingest.signals.classify import InputKind
 from indicial.ingest.signals.maneuvers import split_reasons
-from indicial.ingest.signals.resample import Gap, Resampled, usable_samples
-from indicial.ingest.signals.runs import true_runs
+from indicial.ingest.signals.resample import Resampled, usable_samples
 from indicial.model import Aircraft
 from indicial.model.derived import derive
 from indicial.model.response import full_parameters
 
-from .settings import RecordOptions, Settings, SettingsLogError
+from .record_spans import filled_masks, filled_warning, record_cuts, record_spans
+from .settings import Settings, SettingsLogError
 from .usable import (
     RATE_PER_BAND_TOP,
     RATE_SLACK,
@@ -41,8 +41,6 @@ from .windows import HandWindow, check_inside, windows_for
 GRID_CHANNELS = ("alpha", "q", "de", "airspeed", "rho", "altitude", "phi", "nz")
 #: Fewest grid samples ``detect_maneuvers`` takes.
 MIN_DETECT_SAMPLES = 8
-#: A grid point this close to a gap's last or next sample is that sample, not a bridged one [s].
-_ON_SAMPLE_S = 1e-6
 
 
 def file_sha256(path: str | Path) -> str:
@@ -354,12 +352,14 @@ def _topic_map_check(path: str | Path, log: FlightLog, chans: Mapping[str, Chann
 
 
 def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None = None, *,
-                require: bool = True) -> ExtractedLog:
+                require: bool = True, grid_phase_s: float | None = None) -> ExtractedLog:
     """Open a log and cut it into maneuver records (see the module notes).
 
     With ``require`` (identify, ensemble, diagnose) a log without alpha, q or de, or whose
     channels share no time, raises an IngestError; without it (inspect) such a log gives
-    no records, the reasons in ``missing`` and ``checks``.
+    no records, the reasons in ``missing`` and ``checks``. ``grid_phase_s`` [s, the log's clock]:
+    a time the grid falls on (``grid_start``), for a log that is a later stretch of a longer one
+    (``live``'s ring) to be sampled at the longer one's grid points.
     """
     settings = settings or Settings()
     opts = settings.records
@@ -391,9 +391,10 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
     # The grid's clock: the log's, less whole seconds where its stamps are far from zero (an epoch, 2^63 ns),
     # so that the grid, built there as start + k / rate, is uniform to float precision (issue 27).
     origin = clock_origin(usable.span_s[0]) if usable.span_s is not None else 0.0
+    shifted = {k: _shifted(c, origin) for k, c in usable.channels.items()}
     grid = _empty_grid(opts.rate_hz) if usable.span_s is None else resample(
-        {k: _shifted(c, origin) for k, c in usable.channels.items()}, opts.rate_hz, max_gap_s=opts.max_gap_s,
-        interpolation=opts.interpolation)
+        shifted, opts.rate_hz, max_gap_s=opts.max_gap_s, interpolation=opts.interpolation,
+        t_start=None if grid_phase_s is None else grid_start(shifted, opts.rate_hz, grid_phase_s - origin))
     t0_log, t0 = t0, t0 - origin  # the log's first sample on its own clock, and on the grid's
     t = grid.time_s
     detection, stretched = detection_for(aircraft, settings)
@@ -415,11 +416,34 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
         found = detect_maneuvers(t, grid["de"], grid["q"], airspeed=grid.values.get("airspeed"),
                                  phi=grid.values.get("phi"), sysid_windows=tuple(windows),
                                  options=settings.detection)
-    records = []
+    records = _records(found, others, grid, usable.channels, t0, bool(hand), settings)
+    return ExtractedLog(path=str(path), sha256=file_sha256(path), format=log.format, partial=log.partial,
+                        channels=MappingProxyType(dict(chans)), grid=grid, records=tuple(records),
+                        issues=tuple(f"{i.kind}: {i.message}" for i in log.issues), checks=tuple(checks),
+                        missing=MappingProxyType(missing), t0_s=t0, clock_origin_s=origin,
+                        streams=MappingProxyType(stream_rates(log)))
+
+
+def grid_start(channels: Mapping[str, Channel], rate_hz: float, phase_s: float) -> float | None:
+    """The first point of the grid through ``phase_s`` inside the channels' common span (where ``resample``
+    would start its own), or None when there is none (the default grid then)."""
+    spans = [usable_samples(c)[0] for c in channels.values()]
+    if not spans or any(t.size < 2 for t in spans):
+        return None
+    first, last = max(float(t[0]) for t in spans), min(float(t[-1]) for t in spans)
+    start = phase_s + np.ceil((first - phase_s) * rate_hz - 1e-9) / rate_hz
+    start = start if start >= first else start + 1.0 / rate_hz  # rounding must not start before the data
+    return float(start) if start < last else None
+
+
+def _records(found: Sequence[Maneuver], others: Sequence[Maneuver], grid: Resampled, channels: Mapping[str, Channel],
+             t0: float, by_hand: bool, settings: Settings) -> list[ManeuverRecord]:
+    """Each maneuver's record on the grid: its span (``record_spans``), samples, filled masks and warnings."""
+    opts, t = settings.records, grid.time_s
     filled = filled_masks(grid)
-    cuts = record_cuts(grid, usable.channels, opts)
-    spans = record_spans(found, float(t[0]), float(t[-1]), opts, cuts=cuts, t0=t0, others=others,
-                         min_lead_s=settings.detection.min_quiet_before_s) if found else []
+    spans = record_spans(found, float(t[0]), float(t[-1]), opts, cuts=record_cuts(grid, channels, opts), t0=t0,
+                         others=others, min_lead_s=settings.detection.min_quiet_before_s) if found else []
+    records = []
     for i, (m, span) in enumerate(zip(found, spans)):
         sel = (t >= span.start) & (t <= span.end)
         values = MappingProxyType({k: v[sel] for k, v in grid.values.items()})
@@ -435,97 +459,6 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
         # corrupted stamp) would round the grid out of uniformity.
         records.append(ManeuverRecord(index=i, detected=kept, t_start_s=span.start - t0, t_end_s=span.end - t0,
                                       time_s=t[sel], values=values,
-                                      warnings=kept.warnings + warned + _filled_warning(record_filled, grid.rate_hz),
-                                      by_hand=bool(hand), filled=record_filled))
-    return ExtractedLog(path=str(path), sha256=file_sha256(path), format=log.format, partial=log.partial,
-                        channels=MappingProxyType(dict(chans)), grid=grid, records=tuple(records),
-                        issues=tuple(f"{i.kind}: {i.message}" for i in log.issues), checks=tuple(checks),
-                        missing=MappingProxyType(missing), t0_s=t0, clock_origin_s=origin,
-                        streams=MappingProxyType(stream_rates(log)))
-
-
-class RecordSpan(NamedTuple):
-    """A maneuver's record [s, log clock] and, where a gap leaves it without the data it needs, why."""
-
-    start: float
-    end: float
-    reason: str = ""
-
-
-def filled_masks(grid: Resampled) -> dict[str, np.ndarray]:
-    """Per channel, the grid samples inside one of its gaps: bridged by the resampler, not measured."""
-    t = grid.time_s
-    masks = {k: np.zeros(t.size, dtype=bool) for k in grid.values}
-    for g in grid.gaps:
-        if g.channel in masks:
-            masks[g.channel] |= (t > g.t0_s + _ON_SAMPLE_S) & (t < g.t1_s - _ON_SAMPLE_S)
-    return masks
-
-
-def record_cuts(grid: Resampled, channels: Mapping[str, Channel], opts: RecordOptions) -> tuple[Gap, ...]:
-    """The gaps of alpha, q and de that no record may span: longer than ``max_gap_s``, by default three
-    sample intervals of the slowest of the three (what interpolation still bridges honestly)."""
-    if opts.max_gap_s is not None:
-        limit = opts.max_gap_s
-    else:
-        rates = [channels[k].rate_hz for k in REQUIRED if k in channels and channels[k].rate_hz > 0]
-        limit = 3.0 / min(rates) if rates else float("inf")
-    return tuple(g for g in grid.gaps if g.channel in REQUIRED and g.t1_s - g.t0_s > limit)
-
-
-def _filled_warning(filled: Mapping[str, np.ndarray], rate: float) -> tuple[str, ...]:
-    """The record's bridged samples, said where the numbers appear (identify, ensemble, report)."""
-    core = {k: v for k, v in filled.items() if k in REQUIRED and v.any()}
-    if not core:
-        return ()
-    share = float(np.mean(np.logical_or.reduce(list(core.values()))))
-    longest = max(max((b - a + 1 for a, b in true_runs(v)), default=0) for v in core.values()) / rate
-    return (f"{100 * share:.1f} % of the record bridged across gaps in {', '.join(core)} "
-            f"(longest {longest:.2f} s; straight lines, not data)",)
-
-
-def _gap_text(g: Gap, t0: float) -> str:
-    return f"gap in {g.channel} from {g.t0_s - t0:.2f} s to {g.t1_s - t0:.2f} s ({g.t1_s - g.t0_s:.2f} s)"
-
-
-def record_spans(found: Sequence[Maneuver], t_first: float, t_last: float, opts: RecordOptions, *,
-                 cuts: Sequence[Gap] = (), t0: float = 0.0, min_lead_s: float = 0.0,
-                 others: Sequence[Maneuver] = ()) -> list[RecordSpan]:
-    """Each maneuver's record [s, log clock], sized by the log rather than by a constant.
-
-    ``lead_s`` of quiet trim before the input (less where the previous maneuver or a gap leaves
-    less); after it, the log's data until the next maneuver's window, a gap in ``cuts`` or
-    ``max_record_s``, whichever comes first, and never shorter than the detected response. A
-    record never spans a gap of ``cuts``: one inside the input, one that leaves less than
-    ``min_lead_s`` of trim before it or one that comes before the response settled rejects the
-    maneuver, the gap in the reason (``t0``: the clock the reason prints, the log's first sample).
-    ``others``: activity that is not a record (outside hand windows), a neighbour all the same.
-    """
-    out = []
-    everyone = sorted([*found, *others], key=lambda k: k.t_start_s)
-    for m in found:
-        a, b = m.input_start_s, m.input_end_s
-        assert a is not None and b is not None  # Maneuver fills them in
-        prev_end = max([t_first] + [k.t_end_s for k in everyone if k is not m and k.t_start_s < m.t_start_s])
-        nxt = min([t_last] + [k.t_start_s - opts.neighbour_margin_s for k in everyone
-                              if k is not m and k.t_start_s > m.t_start_s])
-        during = [g for g in cuts if g.t1_s > a and g.t0_s < b]
-        before = [g for g in cuts if g.t1_s <= a]
-        after = [g for g in cuts if g.t0_s >= b]
-        floor = max([prev_end, t_first] + [g.t1_s for g in before])
-        gap_at = min((g.t0_s for g in after), default=float("inf"))
-        start = max(min(m.t_start_s, a - opts.lead_s), floor)
-        # never shorter than the detected response (the input and its settling), whatever max_record_s
-        end = min(nxt, gap_at, start + max(opts.max_record_s, m.t_end_s - start))
-        reasons = []
-        if during:
-            reasons.append(f"{_gap_text(during[0], t0)} during the input")
-        if before and a - before[-1].t1_s < min_lead_s:
-            reasons.append(f"only {a - before[-1].t1_s:.1f} s of data before the input after a "
-                           f"{_gap_text(before[-1], t0)} (need {min_lead_s:g} s of quiet trim)")
-        if gap_at < m.t_end_s:
-            reasons.append(f"{_gap_text(after[0], t0)} before the response settled")
-        else:
-            end = max(end, m.t_end_s)  # the neighbours' rule as before: detection already stopped short of them
-        out.append(RecordSpan(float(start), float(max(end, start)), "; ".join(reasons)))
-    return out
+                                      warnings=kept.warnings + warned + filled_warning(record_filled, grid.rate_hz),
+                                      by_hand=by_hand, filled=record_filled))
+    return records

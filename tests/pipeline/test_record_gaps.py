@@ -88,7 +88,8 @@ def test_mean_airspeed_leaves_out_the_bridged_samples(tmp_path: Path) -> None:
     """The flight condition is the mean of what was measured, not of a line drawn across a gap."""
     from indicial.ingest.flightlog import Channel
     from indicial.ingest.signals import Maneuver, resample
-    from indicial.pipeline.extract import ManeuverRecord, filled_masks
+    from indicial.pipeline.extract import ManeuverRecord
+    from indicial.pipeline.record_spans import filled_masks
 
     t = np.arange(0, 20, 0.1)
     keep = (t < 3) | (t > 15)
