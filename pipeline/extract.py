@@ -394,7 +394,7 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
     shifted = {k: _shifted(c, origin) for k, c in usable.channels.items()}
     grid = _empty_grid(opts.rate_hz) if usable.span_s is None else resample(
         shifted, opts.rate_hz, max_gap_s=opts.max_gap_s, interpolation=opts.interpolation,
-        t_start=None if grid_phase_s is None else grid_start(shifted, opts.rate_hz, grid_phase_s - origin))
+        t_start=grid_start(shifted, opts.rate_hz, _phase(shifted) if grid_phase_s is None else grid_phase_s - origin))
     t0_log, t0 = t0, t0 - origin  # the log's first sample on its own clock, and on the grid's
     t = grid.time_s
     detection, stretched = detection_for(aircraft, settings)
@@ -424,11 +424,22 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
                         streams=MappingProxyType(stream_rates(log)))
 
 
-def grid_start(channels: Mapping[str, Channel], rate_hz: float, phase_s: float) -> float | None:
+def _phase(channels: Mapping[str, Channel]) -> float | None:
+    """Where the grid's points fall by default [s]: on the pitch rate's first sample, stamped by the
+    autopilot's own clock in every format (ATTITUDE's time_boot_ms, IMU's TimeUS), never on a stream
+    placed from receive times (a tlog's VFR_HUD), whose start moves with the link's delays."""
+    q = channels.get("q")
+    if q is None:
+        return None
+    t = usable_samples(q)[0]
+    return float(t[0]) if t.size else None
+
+
+def grid_start(channels: Mapping[str, Channel], rate_hz: float, phase_s: float | None) -> float | None:
     """The first point of the grid through ``phase_s`` inside the channels' common span (where ``resample``
     would start its own), or None when there is none (the default grid then)."""
     spans = [usable_samples(c)[0] for c in channels.values()]
-    if not spans or any(t.size < 2 for t in spans):
+    if phase_s is None or not spans or any(t.size < 2 for t in spans):
         return None
     first, last = max(float(t[0]) for t in spans), min(float(t[-1]) for t in spans)
     start = phase_s + np.ceil((first - phase_s) * rate_hz - 1e-9) / rate_hz

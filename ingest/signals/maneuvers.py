@@ -569,7 +569,7 @@ def detect_maneuvers(time_s: npt.ArrayLike, de: npt.ArrayLike, q: npt.ArrayLike,
     opts = DetectionOptions() if options is None else options
     fl = _flight(time_s, de, q, airspeed, phi, mode_changes, opts)
     candidates = _with_sysid(list(fl.spans), fl.t, sysid_windows, opts.merge_gap_s)
-    nexts = [c[0] for c in candidates[1:]]
+    nexts = [c[0] if c[2] else _onset(fl, c[0]) for c in candidates[1:]]  # where the next window starts
     ends = [(p[1] + 1 + c[0]) // 2 for p, c in zip(candidates, candidates[1:])]  # halfway between inputs
     lows, highs = [0, *ends], [e - 1 for e in ends] + [fl.t.size - 1]
     return tuple(_maneuver(fl, a, b, sysid, (lows[k], highs[k]), nexts[k] if k < len(nexts) else None, opts)

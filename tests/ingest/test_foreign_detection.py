@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -69,7 +70,11 @@ def test_late_start_uses_the_trim_there_is(logs: dict[str, Path]) -> None:
     _, doc = run_json("inspect", "--json", str(logs["late_3211"]))
     [m] = doc["maneuvers"]
     [warning] = m["warnings"]
-    assert f"only {m['input_start_s']:.1f} s of record before the input" in warning and "normally 2 s" in warning
+    # the record before the input, to one decimal: the grid starts on the pitch rate's samples, within one
+    # grid step (0.02 s) of the log's first sample, from which input_start_s counts
+    found = re.search(r"only ([0-9.]+) s of record before the input", warning)
+    assert found and abs(float(found.group(1)) - m["input_start_s"]) <= 0.05 + 0.02 + 1e-9, warning
+    assert "normally 2 s" in warning
 
 
 def test_back_to_back_found_and_vetted(logs: dict[str, Path], tmp_path: Path) -> None:

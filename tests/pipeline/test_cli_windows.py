@@ -70,7 +70,7 @@ def test_windows_csv_by_file_name_with_label(inspected, tmp_path, capsys):
     ("log,t_start_s,t_end_s\nother.tlog,1,5\n", ["row 2", "'other.tlog' is not among the logs given"]),
     ("log,t_start_s,t_end_s,label\ncruise_b.tlog,1,5,loop\n", ["row 2", "label 'loop'", "doublet"]),
     ("log,t_start_s,t_end_s\ncruise_b.tlog,1,5\ncruise_b.tlog,4,9\n", ["row 3", "overlaps"]),
-    ("log,t_start_s,t_end_s\ncruise_b.tlog,80,500\n", ["row 2", "outside", "whose channels run 0.00-"]),
+    ("log,t_start_s,t_end_s\ncruise_b.tlog,80,500\n", ["row 2", "outside", "whose channels run 0.02-"]),
 ])
 def test_bad_windows_csv_is_one_line_naming_file_and_row(body, needles, tmp_path, capsys):
     csv = tmp_path / "w.csv"
