@@ -29,11 +29,12 @@ CASES = {LIGHT: ("3211", "chirp"), MIDDLE: ("3211",), HEAVY: ("3211",)}
 TOLERANCE = {"clean": 0.05, "noisy": 0.10}
 
 #: Today's failures (``python -m bench.fleet``, docs/FLEET.md), by (aircraft, maneuver, variant, format).
-_J3CUB = ("J3Cub: identified (M_q, M_de within 5 %, Z_alpha within 1.1 %), but M_alpha 7.7-17.9 % low "
-          "(tlog 9.5-16.8), the input delay fitted or not; docs/FLEET.md's study: half the amplitude brings "
-          "the clean chirp to -1.6 % and the 3211 to -8.0 % (JSBSim's J3Cub is not linear over the input), "
-          "200 Hz logging the 3211 to -10.0 %, and the linear twin (the truth's own 2-state model, logged alike) leaves -7.2 % / -3.2 % "
-          "at 25 Hz; removing the 20 ms lag or raising the band's top to 4 Hz changes it by under 1 point")
+_J3CUB = ("J3Cub: identified (M_q, M_de within 5 %, Z_alpha within 1.1 %), but M_alpha 7.7-17.9 % low (tlog "
+          "9.5-16.8), the input delay fitted or not; docs/FLEET.md's study: half the amplitude brings the clean"
+          " chirp to -1.6 % and the 3211 to -8.0 % (JSBSim's J3Cub is not linear over the input), 200 Hz "
+          "logging the 3211 to -10.0 %, and the linear twin (the truth's own 2-state model, logged alike) "
+          "leaves -7.2 % / -3.2 % at 25 Hz; removing the 20 ms lag or raising the band's top to 4 Hz changes it"
+          " by under 1 point")
 _B747 = ("B747 3211 clean: identified, M_alpha +2.8 %, M_de +3.8 %, Z_alpha +0.8 %, but M_q +7.0 % (the noisy "
          "log's +7.2 % is inside its 10 %); the same with the quiet after the input sized for records of "
          "33-55 s (jsbsim_fleet.RECORD_LINES 8-16), so not the record's length")
