@@ -88,8 +88,8 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
                      slow_lines: bool = False) -> TransformedRecord | Rejected:
     """The record's band, flight condition and transforms, or why it cannot be identified.
 
-    ``slow_lines``: the band reaches down to the phugoid as when the model fits it (diagnose, where
-    the speed moved: the lines on which a missing coupling to speed shows)."""
+    ``slow_lines``: the band reaches down to the phugoid, and the trim removed is the mean, as when the
+    model fits it (diagnose, where the speed moved: the lines on which a missing coupling to speed shows)."""
     if not record.accepted:
         return rejected(record, record.reason)
     if record.time_s.size < settings.records.min_samples:
