@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from indicial.ingest.registry import find_logs
-from indicial.model import Aircraft
-from indicial.model.aircraft import G0
+from indicial.model import Aircraft, FlightCondition
 from indicial.model.detectability import Detectability, assess
 from indicial.model.diagnose import Diagnosis, diagnose, model_response
 from indicial.model.effects import CANDIDATES
@@ -43,11 +42,14 @@ def speed_share(record: ManeuverRecord, aircraft: Aircraft) -> float | None:
     dt = float(record.time_s[1] - record.time_s[0])
     width = max(1, min(u.size, round(1.0 / (short_period_hz(aircraft) * dt))))
     slow = np.convolve(u, np.ones(width) / width, mode="valid")
-    U, rho = float(np.mean(u)), record.mean("rho") or aircraft.flight.rho
-    cl0 = aircraft.mass * G0 / (0.5 * rho * U**2 * aircraft.wing.area)
+    U = float(np.mean(u))
+    try:  # a damaged log's mean airspeed or density is no flight condition: no share to tell (transform says why)
+        cl0 = aircraft.with_flight(FlightCondition(airspeed=U, rho=record.mean("rho") or aircraft.flight.rho)).trim_CL
+    except ValueError:
+        return None
     cla = aircraft.wing.CLa + aircraft.tail.CLa * aircraft.tail.area / aircraft.wing.area * (1 - aircraft.deps_dalpha)
     lift_alpha = cla * float(np.ptp(a))
-    return float(2.0 * np.ptp(slow) / U * cl0 / lift_alpha) if lift_alpha > 0 and U > 0 else None
+    return float(2.0 * np.ptp(slow) / U * cl0 / lift_alpha) if lift_alpha > 0 else None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -126,25 +128,20 @@ def collect_items(paths: Sequence[Path], aircraft: Aircraft, settings: Settings 
     """
     settings = settings or Settings()
     records = [(p, r) for p in paths for r in extract_log(p, aircraft, settings).records]
-    slow = None
-    if "phugoid" not in base.split("+") and "k_phugoid" not in settings.estimator.fitted:
-        shares = [(speed_share(r, aircraft), f"{Path(p).name} #{r.index}") for p, r in records if r.accepted]
-        known = [(v, where) for v, where in shares if v is not None]
-        if known and max(known)[0] >= settings.diagnose.speed_share:
-            v, where = max(known)
-            slow = SlowLines(share=v, maneuver=where, floor_hz=0.0)
+    shares = [(speed_share(r, aircraft), f"{Path(p).name} #{r.index}") for p, r in records if r.accepted]
+    share, where = max(((v, w) for v, w in shares if v is not None), default=(0.0, ""))
+    slow = (share >= settings.diagnose.speed_share and "phugoid" not in base.split("+")
+            and "k_phugoid" not in settings.estimator.fitted)
     items, labels, floors = [], [], []
     for p, record in records:
-        rec = transform_record(record, aircraft, settings, slow_lines=slow is not None)
+        rec = transform_record(record, aircraft, settings, slow_lines=slow)
         if not isinstance(rec, TransformedRecord):
             continue
         items.append((rec.data, rec.aircraft_at(aircraft)))
         floors.append(rec.band_hz[0])
         labels.append(ManeuverLabel(log=Path(p).name, index=record.index, input=record.input,
                                     t_start_s=record.t_start_s, t_end_s=record.t_end_s))
-    if slow is not None:
-        slow = replace(slow, floor_hz=min(floors)) if floors else None
-    return items, labels, slow
+    return items, labels, SlowLines(share=share, maneuver=where, floor_hz=min(floors)) if slow and floors else None
 
 
 def run_diagnose(inputs: Sequence[str | Path], aircraft: Aircraft, *, base: str = "steady",
