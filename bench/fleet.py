@@ -225,13 +225,14 @@ bank, its integral and roll rate at the loop rate, placed from the linearisation
 lateral states only, zero at the trim where the truth is taken (the DHC6 rolls off its trim at
 about 1 deg/s without it, and its chirp was rejected at 26 deg of bank).
 
-The logs: the elevator is the autopilot's servo output, held between its loop ticks, in integer
-PWM through SERVOn_MIN/TRIM/MAX/REVERSED/FUNCTION (the channel, range and reversal vary per
-aircraft); the surface follows the output 10-40 ms later (per aircraft); 25-100 Hz streams (per
-aircraft); tlogs by pymavlink's MAVLink 2 encoder, DataFlash .bin by the test module's own
-minimal writer (FMT, PARM, MSG, MODE, IMU, ATT in centidegrees, AOA, RCOU, ARSP, BARO). Clean:
-no noise. Noisy: alpha 0.05 deg, pitch 0.03 deg, q 0.1 deg/s, airspeed 0.2 m/s of sensor noise and
-a vertical gust of 0.1 deg rms in alpha (first-order, L = 300 m, through JSBSim's wind).
+The logs: the elevator is the autopilot's servo output, held between its loop ticks, in integer PWM
+through SERVOn_MIN/TRIM/MAX/REVERSED/FUNCTION (the channel, range and reversal vary per aircraft),
+and the surface moves by the deflection of those whole microseconds; the surface follows the output
+10-40 ms later (per aircraft); 25-100 Hz streams (per aircraft); tlogs by pymavlink's MAVLink 2
+encoder, DataFlash .bin by the test module's own minimal writer (FMT, PARM, MSG, MODE, IMU, ATT in
+centidegrees, AOA, RCOU, ARSP, BARO). Clean: no noise. Noisy: alpha 0.05 deg, pitch 0.03 deg, q 0.1
+deg/s, airspeed 0.2 m/s of sensor noise and a vertical gust of 0.1 deg rms in alpha (first-order, L
+= 300 m, through JSBSim's wind).
 
 The fits: `indicial identify LOG --aircraft FILE --json --model steady`, no windows, no settings
 (the derivatives are identify's own, `models.steady.derived`, at the maneuver's logged airspeed
@@ -254,14 +255,22 @@ logging, resampling and fit do (no nonlinearity, speed change or unmodelled stat
 what the J3Cub's overdamped short period, zeta 1.01, costs the fit).
 
 What it shows (as measured at this commit): the J3Cub's M_alpha deficit is mostly JSBSim's J3Cub
-not being linear over the input (half the amplitude: chirp -9.5 -> -1.6 %, 3211 -13.7 -> -8.0 %)
-and the 25 Hz log (200 Hz: 3211 -10.0 %; both: -4.5 %); the linear twin leaves -7.2 / -3.2 % at the
-fleet's logging and -2.3 / -3.8 % at 200 Hz without lag, the most the overdamped short period can
+not being linear over the input (half the amplitude: chirp -9.6 -> -1.4 %, 3211 -13.8 -> -7.2 %)
+and the 25 Hz log (200 Hz: 3211 -10.1 %; both: -3.7 %); the linear twin leaves -7.3 / -3.1 % at the
+fleet's logging and -2.3 / -3.6 % at 200 Hz without lag, the most the overdamped short period can
 be costing; the lag, the band's top and the records' resampling rate move it by under 1 point. The
-T37 doublet's +10-14 % is no JSBSim effect: the linear twin has it too (+8.6 / +15.5 / +13.6 %); it
-halves with 200 Hz logging (+3.9 / +6.3 / +6.6 %) and grows with half the amplitude (M_q +33 %),
-so it comes from how the doublet's edges and its integer PWM are sampled, not from the band, the lag
-or the records' 50 Hz grid (200 Hz records: unchanged).
+T37 doublet's +9 % is no JSBSim effect: the linear twin has it too (+7.1 / +8.4 / +7.2 %), and it
+is the log's clock: at 200 Hz logging it is +2.6 / +1.3 / +2.0 %, in the twin without lag +2.8 /
++2.2 / +1.8 %. A held output's step is seen at the first log sample after it, up to one log interval
+late, and each of the doublet's three edges has its own error (the T37's edges fall 0, 4.4 and 9.4
+ms before their 50 Hz samples): the logged doublet differs from the surface's by more than one delay
+(its spectrum 1-2 % off in magnitude across the band, measured on the twin), and the fitted tau_de,
+which can only shift all edges alike, trades against M_q and M_de (tau_de 7.7 ms on the twin at
+100 Hz, truth 0.3 ms; --fix tau_de=0 gives -0.2 %). Half the amplitude no longer changes it (+10.3 %
+M_q; it was +33 % before the generator's surface followed the integer PWM it logs: the old surface
+took the unrounded output, so the log held a rounding error of up to half a microsecond per level
+that no autopilot has, about 3 % of a 0.7 deg doublet's level). The band and the records' rate do
+not move it.
 
 """
 

@@ -432,16 +432,22 @@ def gust(n: int, airspeed: float, seed: int, rms_deg: float) -> npt.NDArray[np.f
     return w
 
 
-def servo_and_surface(plane: Plane, de_trim: float, man: Maneuver, lead: float,
-                      n: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+def servo_and_surface(plane: Plane, de_trim: float, man: Maneuver, lead: float, n: int,
+                      throw_deg: float) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """The servo output at the autopilot's loop ticks (held between them) and the surface at each of
-    the ``n`` simulation steps, which follows the output ``plane.lag_s`` later [rad]."""
+    the ``n`` simulation steps, which follows the output ``plane.lag_s`` later [rad].
+
+    The output is an integer PWM, as an autopilot's timer drives a servo: the surface moves by the
+    deflection of whole microseconds from the trim's pulse (whose own rounding is the linkage's set-up,
+    a constant the trim absorbs), so the logged PWM is the input the airframe got, not a rounding of it."""
     n_ticks = n * plane.loop_hz // SIM_HZ + 2
     tick_t = np.arange(n_ticks) / plane.loop_hz
     out = de_trim + man.de(tick_t - lead)
+    trim_pwm = pwm_of(plane, throw_deg, np.array([de_trim]))
+    held = de_trim + deflection_of(plane, throw_deg, pwm_of(plane, throw_deg, out) - trim_pwm[0], trim_pwm[0])
     lag_steps = round(plane.lag_s * SIM_HZ)
     t_mid = (np.arange(n) + 0.5 - lag_steps) / SIM_HZ
-    surface = np.where(t_mid < 0, de_trim, out[np.clip(np.floor(t_mid * plane.loop_hz).astype(int), 0, None)])
+    surface = np.where(t_mid < 0, de_trim, held[np.clip(np.floor(t_mid * plane.loop_hz).astype(int), 0, None)])
     return out, surface
 
 
@@ -454,7 +460,7 @@ def linear_twin(plane: Plane, truth: Truth, man: Maneuver, rec: Record) -> Recor
     every = SIM_HZ // plane.log_hz
     n = rec.t.size * every
     de0 = float(rec.columns["de_cmd"][0])
-    _, surface = servo_and_surface(plane, de0, man, rec.lead_s, n)
+    _, surface = servo_and_surface(plane, de0, man, rec.lead_s, n, truth.throw_deg)
     A = np.array([[truth.Z_alpha, 1.0 + truth.Z_q], [truth.M_alpha, truth.M_q]])
     B = np.array([truth.Z_de, truth.M_de])
     M = np.zeros((3, 3))
@@ -491,7 +497,7 @@ def fly(plane: Plane, truth: Truth, man: Maneuver, *, gust_deg: float = 0.0, see
     n = int(round(total * plane.log_hz)) * every
     if SIM_HZ % plane.log_hz or plane.loop_hz % plane.log_hz:
         raise ValueError("the log rate must divide the simulation and loop rates")
-    out, surface = servo_and_surface(plane, tr.de, man, lead, n)
+    out, surface = servo_and_surface(plane, tr.de, man, lead, n, emap.throw_deg)
     cmd = emap.command(surface)
     w = gust(n, tr.airspeed, seed, gust_deg) / FT
     k_phi, k_i, k_p = roll_gains(truth) if roll_hold else (0.0, 0.0, 0.0)
@@ -552,12 +558,29 @@ def aileron_pwm(da_cmd: float) -> int:
     return int(round(1500 + 400 * min(1.0, max(-1.0, float(da_cmd)))))
 
 
-def pwm_of(plane: Plane, throw_deg: float, de_rad: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
-    """Integer PWM of the elevator output: a deflection of ``throw_deg`` is a full stroke."""
+def _pwm_exact(plane: Plane, throw_deg: float, de_rad: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     s = plane.servo
     c = np.clip(np.degrees(de_rad) / throw_deg, -1.0, 1.0) * (-1.0 if s.reversed else 1.0)
-    return np.rint(np.where(c >= 0, s.pwm_trim + c * (s.pwm_max - s.pwm_trim),
-                            s.pwm_trim + c * (s.pwm_trim - s.pwm_min))).astype(np.int64)
+    return np.where(c >= 0, s.pwm_trim + c * (s.pwm_max - s.pwm_trim), s.pwm_trim + c * (s.pwm_trim - s.pwm_min))
+
+
+def pwm_of(plane: Plane, throw_deg: float, de_rad: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
+    """Integer PWM of the elevator output: a deflection of ``throw_deg`` is a full stroke."""
+    return np.rint(_pwm_exact(plane, throw_deg, de_rad)).astype(np.int64)
+
+
+def deflection_of(plane: Plane, throw_deg: float, dpwm: npt.NDArray[np.int64], pwm0: int) -> npt.NDArray[np.float64]:
+    """The deflection change [rad] of a PWM change ``dpwm`` from ``pwm0`` (``pwm_of``'s inverse, with its
+    different slopes either side of SERVOn_TRIM)."""
+    s = plane.servo
+
+    def deg(pwm: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        c = np.where(pwm >= s.pwm_trim, (pwm - s.pwm_trim) / (s.pwm_max - s.pwm_trim),
+                     (pwm - s.pwm_trim) / (s.pwm_trim - s.pwm_min))
+        return c * throw_deg * (-1.0 if s.reversed else 1.0)
+
+    p0 = np.float64(pwm0)
+    return np.radians(deg(p0 + np.asarray(dpwm, dtype=np.float64)) - deg(p0))
 
 
 @dataclass(frozen=True, kw_only=True)

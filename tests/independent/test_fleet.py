@@ -29,15 +29,15 @@ CASES = {LIGHT: ("3211", "chirp"), MIDDLE: ("3211",), HEAVY: ("3211",)}
 TOLERANCE = {"clean": 0.05, "noisy": 0.10}
 
 #: Today's failures (``python -m bench.fleet``, docs/FLEET.md), by (aircraft, maneuver, variant, format).
-_J3CUB = ("J3Cub: identified (M_q, M_de within 5 %, Z_alpha within 1.1 %), but M_alpha 7.7-17.9 % low (tlog "
-          "9.5-16.8), the input delay fitted or not; docs/FLEET.md's study: half the amplitude brings the clean"
-          " chirp to -1.6 % and the 3211 to -8.0 % (JSBSim's J3Cub is not linear over the input), 200 Hz "
-          "logging the 3211 to -10.0 %, and the linear twin (the truth's own 2-state model, logged alike) "
-          "leaves -7.2 % / -3.2 % at 25 Hz; removing the 20 ms lag or raising the band's top to 4 Hz changes it"
-          " by under 1 point")
-_B747 = ("B747 3211 clean: identified, M_alpha +2.8 %, M_de +3.8 %, Z_alpha +0.8 %, but M_q +7.0 % (the noisy "
-         "log's +7.2 % is inside its 10 %); the same with the quiet after the input sized for records of "
-         "33-55 s (jsbsim_fleet.RECORD_LINES 8-16), so not the record's length")
+_J3CUB = ("J3Cub: identified (Z_alpha within 1.2 %), but M_alpha 7.8-17.9 % low (tlog 9.6-16.7) and the clean "
+          "bin 3211's M_q -13 %, M_de -9 %, the input delay fitted or not; docs/FLEET.md's study: half the "
+          "amplitude brings the clean chirp to -1.4 % and the 3211 to -7.2 % (JSBSim's J3Cub is not linear over "
+          "the input), 200 Hz logging the 3211 to -10.1 %, and the linear twin (the truth's own 2-state model, "
+          "logged alike) leaves -7.3 % / -3.1 % at 25 Hz; removing the 20 ms lag or raising the band's top to "
+          "4 Hz changes it by under 1 point")
+_B747 = ("B747 3211 clean: identified, M_alpha +2.8-3.0 %, M_de +4.2-4.5 %, Z_alpha +0.8-0.9 %, but M_q +7.0-7.3 % "
+         "(the noisy logs' +7.3-9.7 % are inside their 10 %); the same with the quiet after the input sized for "
+         "records of 33-55 s (jsbsim_fleet.RECORD_LINES 8-16), so not the record's length")
 XFAIL: dict[tuple[str, str, str, str], str] = {
     **{(LIGHT, k, v, f): _J3CUB for k in ("3211", "chirp") for v in ("clean", "noisy") for f in ("tlog", "bin")},
     **{(HEAVY, "3211", "clean", f): _B747 for f in ("tlog", "bin")},
@@ -143,3 +143,33 @@ def test_logs_hold_the_servo_output(flights: dict[str, fleet.Flights], tmp_path:
     assert {"alpha", "q", "de", "airspeed"} <= set(doc["channels"])
     starts = [m["input_start_s"] for m in doc["maneuvers"]]
     assert any(abs(s - fl.lead_s) < 0.15 for s in starts), (starts, fl.lead_s)
+
+
+@pytest.mark.parametrize("reversed_", [False, True])
+def test_surface_follows_the_integer_pwm_it_logs(reversed_: bool) -> None:
+    """The airframe gets the whole microseconds the log holds: each surface level is the trim's plus
+    the deflection of the logged PWM's change from the trim's pulse (the two slopes either side of
+    SERVOn_TRIM), so the log carries no rounding error an autopilot's servo does not have. A slow
+    chirp of under 4 us either side of the trim's pulse: an unrounded surface would differ from it by
+    up to half a us."""
+    servo = fleet.Servo(pwm_min=1000, pwm_trim=1520, pwm_max=2000, reversed=reversed_)
+    plane = fleet.Plane(model="test", kts=100, ft=0, log_hz=50, loop_hz=100, lag_s=0.0, servo=servo)
+    throw, de_trim = 20.0, math.radians(-0.0123)
+    man = fleet.Maneuver(kind="chirp", amplitude_rad=math.radians(0.15), f0_hz=0.3, f1_hz=1.0, duration_s=4.0)
+    n = 6 * fleet.SIM_HZ
+    out, surface = fleet.servo_and_surface(plane, de_trim, man, 1.0, n, throw)
+    pwm = fleet.pwm_of(plane, throw, out)
+    per_tick = fleet.SIM_HZ // plane.loop_hz
+    held = surface[::per_tick]  # the surface over each loop tick (no lag): the tick's output
+    trim_pwm = int(fleet.pwm_of(plane, throw, np.array([de_trim]))[0])
+    expect = de_trim + fleet.deflection_of(plane, throw, pwm[: held.size] - trim_pwm, trim_pwm)
+    np.testing.assert_allclose(held, expect, rtol=0, atol=1e-15)
+    # the chirp crosses several microseconds, both sides of SERVOn_TRIM
+    assert np.ptp(pwm) >= 6 and pwm.min() < servo.pwm_trim < pwm.max()
+    # the level per microsecond follows the side of SERVOn_TRIM the pulse is on
+    up = 1 if not reversed_ else -1
+    step_hi = fleet.deflection_of(plane, throw, np.array([up]), 1700)[0]
+    step_lo = fleet.deflection_of(plane, throw, np.array([up]), 1300)[0]
+    assert step_hi == pytest.approx(math.radians(throw / 480)) and step_lo == pytest.approx(math.radians(throw / 520))
+    # at trim the surface is the trim's exactly
+    assert np.all(surface[: per_tick * 100] == de_trim)
