@@ -22,18 +22,8 @@ if TYPE_CHECKING:
     from .inputs import INPUT_KINDS, InputDesign, render
     from .measurements import FrequencyResponseLike, ManeuverData, response_pair
     from .noise import noise_spectrum
-    from .response import (
-                           MODEL_SWITCHES,
-                           OUTPUTS,
-                           PARAMETERS,
-                           Response,
-                           ResponseBasis,
-                           StackedBasis,
-                           downwash_ei_term,
-                           evaluate,
-                           full_parameters,
-                           static_gain,
-    )
+    from .response import MODEL_SWITCHES, OUTPUTS, PARAMETERS, evaluate, full_parameters, static_gain
+    from .response_basis import Response, ResponseBasis, StackedBasis, downwash_ei_term
     from .timesim import TimeResponse, convolution_response, steady_state_space, time_response
 
 #: The module (of this package) that defines each public name.
@@ -48,8 +38,8 @@ _MODULES = {
     "inputs": ("INPUT_KINDS", "InputDesign", "render"),
     "measurements": ("FrequencyResponseLike", "ManeuverData", "response_pair"),
     "noise": ("noise_spectrum",),
-    "response": ("MODEL_SWITCHES", "OUTPUTS", "PARAMETERS", "Response", "ResponseBasis", "StackedBasis",
-        "downwash_ei_term", "evaluate", "full_parameters", "static_gain"),
+    "response": ("MODEL_SWITCHES", "OUTPUTS", "PARAMETERS", "evaluate", "full_parameters", "static_gain"),
+    "response_basis": ("Response", "ResponseBasis", "StackedBasis", "downwash_ei_term"),
     "timesim": ("TimeResponse", "convolution_response", "steady_state_space", "time_response"),
 }
 _WHERE = {name: module for module, names in _MODULES.items() for name in names}

@@ -172,7 +172,7 @@ def derive(aircraft: Aircraft, model: str, params: Mapping[str, float], free: Se
     pooled : int
         Maneuvers the fit pooled (``fit_many``); more than one gets a note on the flight condition.
     """
-    from .response import ResponseBasis
+    from .response_basis import ResponseBasis
 
     c = dict(ResponseBasis(omega=np.array([0.0]), aircraft=aircraft).constants)
     p = {k: float(params[k]) for k in DEPENDS_ON}

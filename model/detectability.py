@@ -40,7 +40,8 @@ from .aircraft import Aircraft
 from .effects import CANDIDATES, EFFECTS
 from .estimate import OutputErrorEstimator
 from .measurements import ManeuverData
-from .response import ModelName, ResponseBasis, evaluate, full_parameters
+from .response import ModelName, evaluate, full_parameters
+from .response_basis import ResponseBasis
 from .sensitivities import Item, sensitivities
 
 #: The effects that are the paper's unsteady aerodynamics (their union is ``unsteady``).

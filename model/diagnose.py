@@ -102,7 +102,8 @@ from .effects import CANDIDATES, EFFECTS
 from .equivalences import equivalences
 from .estimate import PAPER_FOUR, Estimate, OutputErrorEstimator, model_output
 from .noise import noise_weights
-from .response import PARAMETERS, ModelName, StackedBasis, full_parameters
+from .response import PARAMETERS, ModelName, full_parameters
+from .response_basis import StackedBasis
 from .sensitivities import Item
 
 

@@ -45,11 +45,10 @@ from .response import (
     PHUGOID_OUTPUTS,
     PHUGOID_PARAMETERS,
     ModelName,
-    ResponseBasis,
-    StackedBasis,
     evaluate,
     full_parameters,
 )
+from .response_basis import ResponseBasis, StackedBasis
 
 PAPER_FOUR: Final = ("CLa_t", "Cmq", "Cmde", "CLde")
 

@@ -12,7 +12,8 @@ import numpy as np
 
 from .aircraft import Aircraft
 from .measurements import ManeuverData
-from .response import ModelName, ResponseBasis, evaluate, full_parameters
+from .response import ModelName, evaluate, full_parameters
+from .response_basis import ResponseBasis
 
 #: One maneuver of a diagnosis: its Fourier coefficients and the aircraft at its flight condition.
 Item = tuple[ManeuverData, Aircraft]

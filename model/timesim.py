@@ -25,7 +25,8 @@ import numpy.typing as npt
 from scipy import fft, signal
 
 from .aircraft import Aircraft
-from .response import ResponseBasis, evaluate
+from .response import evaluate
+from .response_basis import ResponseBasis
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

@@ -1,6 +1,6 @@
 """Time responses: frequency-domain route against lsim and against the direct convolution."""
 
-import indicial.model.response as response
+import indicial.model.response_basis as response_basis
 import numpy as np
 import pytest
 from indicial.model import Aircraft, convolution_response, full_parameters, steady_state_space, time_response
@@ -42,7 +42,7 @@ def test_unsteady_matches_direct_convolution(ac, monkeypatch):
         val = np.exp(-1j * x) * (special.expi(1j * np.where(x > 0, x, 1.0)) - 1j * np.pi / 2)
         return np.where(x > 0, val, 0)
 
-    monkeypatch.setattr(response, "downwash_ei_term", wrong)
+    monkeypatch.setattr(response_basis, "downwash_ei_term", wrong)
     bad = time_response(ac, p, de, dt)
     assert _rel(bad.q, c.q) > 0.05
 
