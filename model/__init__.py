@@ -16,7 +16,8 @@ if TYPE_CHECKING:
     from .derived import Derived, derive
     from .diagnose import Diagnosis, Discrepancy, Step, diagnose
     from .effects import CANDIDATES, EFFECTS, Effect, truth_overrides
-    from .estimate import PAPER_FOUR, Estimate, NotConverged, OutputErrorEstimator, cifer_cost
+    from .estimate import PAPER_FOUR, NotConverged, OutputErrorEstimator, cifer_cost
+    from .estimate_result import Estimate
     from .flight import FlightPlan, SensorNoise, SimulatedSeries, simulate_flight
     from .indicial import FGHFit, LSolution, VortexGeometry, eq9, fit_fgh, indicial_lift, solve_l
     from .inputs import INPUT_KINDS, InputDesign, render
@@ -32,7 +33,8 @@ _MODULES = {
     "derived": ("Derived", "derive"),
     "diagnose": ("Diagnosis", "Discrepancy", "Step", "diagnose"),
     "effects": ("CANDIDATES", "EFFECTS", "Effect", "truth_overrides"),
-    "estimate": ("PAPER_FOUR", "Estimate", "NotConverged", "OutputErrorEstimator", "cifer_cost"),
+    "estimate": ("PAPER_FOUR", "NotConverged", "OutputErrorEstimator", "cifer_cost"),
+    "estimate_result": ("Estimate",),
     "flight": ("FlightPlan", "SensorNoise", "SimulatedSeries", "simulate_flight"),
     "indicial": ("FGHFit", "LSolution", "VortexGeometry", "eq9", "fit_fgh", "indicial_lift", "solve_l"),
     "inputs": ("INPUT_KINDS", "InputDesign", "render"),

@@ -100,11 +100,13 @@ from .diagnose_search import (
 )
 from .effects import CANDIDATES, EFFECTS
 from .equivalences import equivalences
-from .estimate import PAPER_FOUR, Estimate, OutputErrorEstimator, model_output
+from .estimate import PAPER_FOUR, OutputErrorEstimator
+from .estimate_result import Estimate
 from .noise import noise_weights
 from .response import PARAMETERS, ModelName, full_parameters
 from .response_basis import StackedBasis
 from .sensitivities import Item
+from .transients import model_output
 
 
 def hz_range(label: str) -> list[float]:

@@ -19,10 +19,12 @@ from scipy import stats
 
 from .effects import EFFECTS
 from .equivalences import SUPPORTED, family
-from .estimate import Estimate, OutputErrorEstimator, model_output
+from .estimate import OutputErrorEstimator
+from .estimate_result import Estimate
 from .noise import band_p, band_variance
 from .response import OUTPUTS, ModelName, full_parameters
 from .sensitivities import Item
+from .transients import model_output
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -13,29 +13,26 @@ The cost is J = sum_k v_k^H W v_k with v = Y - H U and W = diag(1/S_jj). Minimis
 Levenberg-Marquardt with the analytic Jacobian of ``model.response`` from an equation-error
 (linear regression) start, so no hand-tuned initial guess is needed.
 
-Uncertainty. For circular complex Gaussian residuals the Fisher information is
-M = 2 Re sum_k J_k^H W J_k and the conventional Cramer-Rao covariance is M^{-1}. It is only
-honest when the residuals are white noise of the assumed density; unmodelled dynamics and
-turbulence make them coloured. The corrected covariance is the sandwich
-M^{-1} B M^{-1} with B = sum_{k,l} w(|k-l|) g_k g_l^T, g_k = 2 Re(J_k^H W v_k) the score
-contribution of frequency k and w the Bartlett weights over ``correction_lags`` neighbouring
-frequencies: it accounts for residual power that varies with frequency and for residuals
-correlated across frequency, and reduces to M^{-1} for white residuals.
+Uncertainty: the conventional Cramer-Rao covariance M^{-1} and the sandwich M^{-1} B M^{-1} corrected
+for coloured residuals (``model.covariance``). The 4-state model's record transients are solved for at
+every step by variable projection (``model.transients``). The result is an ``Estimate``
+(``model.estimate_result``). This module is the fit: the estimator, its start, its steps, its bounds.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Final, NamedTuple
+from typing import Any, Final
 
 import numpy as np
 import numpy.typing as npt
 
 from .aircraft import Aircraft
-from .derived import Derived, derive
+from .covariance import covariances
+from .derived import derive
 from .effects import PARAM_BOUNDS
+from .estimate_result import Estimate
 from .fit_quality import adequacy, cifer_cost, maneuver_cifer_cost, sign_problems, whiteness
 from .measurements import FrequencyResponseLike, ManeuverData, response_pair
 from .response import (
@@ -49,6 +46,7 @@ from .response import (
     full_parameters,
 )
 from .response_basis import ResponseBasis, StackedBasis
+from .transients import Transients, solve_transients
 
 PAPER_FOUR: Final = ("CLa_t", "Cmq", "Cmde", "CLde")
 
@@ -75,121 +73,6 @@ PHYSICAL_LIMITS: Final = MappingProxyType({
 
 #: Parameters that enter the equations of motion linearly (equation-error start).
 _LINEAR: Final = ("CLa_w", "CLa_t", "CLde", "Cmq", "Cmde", "Cmadot", "CLq", "CLadot")
-
-
-@dataclass(frozen=True, kw_only=True, eq=False)
-class Estimate:
-    """An immutable identification result.
-
-    ``params`` holds the free parameters' estimates; ``std`` the conventional Cramer-Rao
-    standard deviations and ``std_corrected`` those corrected for coloured residuals;
-    ``outputs`` the outputs fitted (alpha, q, and nz where the data carried it and the estimator
-    was asked for it); ``residuals`` is (alpha and q, frequency) and ``nz_residuals`` nz's (None
-    when nz was not fitted), so that what reads two outputs reads them unchanged; ``noise_psd``
-    each fitted output's noise density (in the order of ``outputs``; [rad^2 s^2], [rad^2],
-    [m^2/s^2]) that weighted it; ``fit_percent`` is 100 (1 - |v| / |Y|) per fitted output;
-    ``cifer_cost`` CIFER's coherence-weighted magnitude/phase cost averaged over the outputs and
-    ``cifer_cost_outputs`` that of each output (alpha/de, q/de; J <= 100 is a good fit,
-    ``model.fit_quality``); ``whiteness`` each output's whiteness test of the residuals
-    (``{"Q", "dof", "p", "lines"}``; empty for a fit to a measured frequency response, whose
-    smoothed spectra correlate neighbouring lines by construction); ``wrong_sign`` the free
-    parameters whose sign a conventional aircraft cannot have, one line each; ``adequacy`` each
-    output's residual against the noise the data hold (``model.fit_quality.adequacy``; empty where not
-    tested), ``inadequate`` the outputs where the model misses more than noise;
-    ``predicted`` what the geometry predicts for a free parameter that has such a prior (CLq:
-    ``Aircraft.predicted_CLq``), to show beside the fitted value; ``derived`` the dimensional
-    derivatives and short period at the fit's flight condition (``model.derived``), filled by the
-    estimator (None for an Estimate built by hand).
-    """
-
-    model: str
-    params: Mapping[str, float]
-    covariance: npt.NDArray[np.float64]
-    covariance_corrected: npt.NDArray[np.float64]
-    std: Mapping[str, float]
-    std_corrected: Mapping[str, float]
-    cost: float
-    residuals: npt.NDArray[np.complex128]
-    omega: npt.NDArray[np.float64]
-    noise_psd: tuple[float, ...]
-    fit_percent: Mapping[str, float]
-    cifer_cost: float
-    iterations: int
-    converged: bool
-    message: str
-    on_bound: tuple[str, ...]
-    settings: Mapping[str, Any] = field(default_factory=dict)
-    predicted: Mapping[str, float] = field(default_factory=dict)
-    at_limit: tuple[str, ...] = ()
-    derived: Derived | None = None
-    cifer_cost_outputs: Mapping[str, float] = field(default_factory=dict)
-    whiteness: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
-    wrong_sign: tuple[str, ...] = ()
-    outputs: tuple[str, ...] = OUTPUTS
-    nz_residuals: npt.NDArray[np.complex128] | None = None
-    adequacy: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
-
-    @property
-    def inadequate(self) -> tuple[str, ...]:
-        """The outputs whose residual is significantly above the noise (``adequacy``): the model misses
-        something these data hold, and the error bars, which assume it does not, do not hold."""
-        return tuple(o for o, a in self.adequacy.items() if not a["adequate"])
-
-    def __repr__(self) -> str:  # the values with their corrected std, not the arrays
-        vals = ", ".join(f"{k}={v:.4g}±{self.std_corrected[k]:.2g}" for k, v in self.params.items())
-        flags = "" if self.converged else ", NOT converged"
-        flags += f", on a bound: {', '.join(self.on_bound)}" if self.on_bound else ""
-        flags += f", at a physical limit: {', '.join(self.at_limit)}" if self.at_limit else ""
-        return f"Estimate({self.model}: {vals}; {self.omega.size} frequencies{flags})"
-
-    def __post_init__(self) -> None:
-        for name in ("params", "std", "std_corrected", "fit_percent", "settings", "predicted", "cifer_cost_outputs"):
-            object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
-        for name in ("whiteness", "adequacy"):
-            object.__setattr__(self, name, MappingProxyType({k: MappingProxyType(dict(v))
-                                                             for k, v in getattr(self, name).items()}))
-        object.__setattr__(self, "wrong_sign", tuple(self.wrong_sign))
-        object.__setattr__(self, "outputs", tuple(self.outputs))
-        for name in ("covariance", "covariance_corrected", "residuals", "omega", "nz_residuals"):
-            if getattr(self, name) is None:
-                continue
-            arr = np.array(getattr(self, name))
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
-
-    @property
-    def free(self) -> tuple[str, ...]:
-        return tuple(self.params)
-
-    def param_dict(self, name: str) -> dict[str, float]:
-        """One parameter's value, std, corrected std and, where the geometry gives one, ``predicted``."""
-        out = {"value": self.params[name], "std": self.std[name], "std_corrected": self.std_corrected[name]}
-        if name in self.predicted:
-            out["predicted"] = self.predicted[name]
-        return out
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary (no arrays)."""
-        return {
-            "model": self.model,
-            "params": {k: self.param_dict(k) for k in self.params},
-            "cost": self.cost, "converged": self.converged, "iterations": self.iterations,
-            "message": self.message, "fit_percent": dict(self.fit_percent), "cifer_cost": self.cifer_cost,
-            "on_bound": list(self.on_bound), "at_limit": list(self.at_limit), "settings": dict(self.settings),
-            "derived": self.derived.to_dict() if self.derived is not None else None,
-            "cifer_cost_outputs": dict(self.cifer_cost_outputs),
-            "whiteness": {k: dict(v) for k, v in self.whiteness.items()}, "wrong_sign": list(self.wrong_sign),
-            "adequacy": {k: {**v, "adequate": bool(v["adequate"])} for k, v in self.adequacy.items()},
-            "outputs": list(self.outputs), "noise_psd": dict(zip(self.outputs, self.noise_psd)),
-        }
-
-
-class _Transients(NamedTuple):
-    """The records whose transients the 4-state model carries: each frequency's maneuver and its
-    ``ManeuverData.end_trim``."""
-
-    seg: np.ndarray
-    ends: np.ndarray
 
 
 class NotConverged(RuntimeError):
@@ -324,7 +207,7 @@ class OutputErrorEstimator:
         # (``_model``); a measured frequency response (U = 1) has none.
         tseg = None
         if self.four and coherence is None and not np.all(U == 1.0):
-            tseg = _Transients(seg=seg, ends=np.zeros(seg.size) if ends is None else ends)
+            tseg = Transients(seg=seg, ends=np.zeros(seg.size) if ends is None else ends)
         passes = 1 if scale is not None else self.noise_passes
         if scale is None:
             # The first pass weights each output by its own power; later passes by S_jj.
@@ -349,7 +232,7 @@ class OutputErrorEstimator:
         return p
 
     def _model(self, basis: Any, theta: np.ndarray, Y: np.ndarray, U: np.ndarray, W: np.ndarray,
-               outputs: tuple[str, ...], tseg: _Transients | None, *, jac: bool = True) -> tuple[np.ndarray, Any]:
+               outputs: tuple[str, ...], tseg: Transients | None, *, jac: bool = True) -> tuple[np.ndarray, Any]:
         """The model's outputs (output, frequency) and their derivative (output, parameter, frequency).
 
         With ``tseg`` (the 4-state model on records) each maneuver's transient, its four state changes
@@ -366,7 +249,7 @@ class OutputErrorEstimator:
         r0 = evaluate(basis, p, (), outputs=outputs, transient=np.zeros((4, U.size)), transient_ends=tseg.ends)
         assert r0.transient_basis is not None
         T, sw = r0.transient_basis, np.sqrt(W)
-        dx, stacks = _solve_transients(T, Y - r0.H * U, sw, tseg.seg)
+        dx, stacks = solve_transients(T, Y - r0.H * U, sw, tseg.seg)
         r = evaluate(basis, p, free, outputs=outputs, transient=dx, transient_ends=tseg.ends)
         assert r.transient is not None
         pred = r.H * U + r.transient
@@ -389,7 +272,7 @@ class OutputErrorEstimator:
             out[:, sel] = np.mean(x[:, sel], axis=1, keepdims=True)
         return out
 
-    def _noise_psd(self, v: np.ndarray, seg: np.ndarray, tseg: _Transients | None = None) -> np.ndarray:
+    def _noise_psd(self, v: np.ndarray, seg: np.ndarray, tseg: Transients | None = None) -> np.ndarray:
         """S_jj per segment = mean |v_j|^2, with the degrees of freedom the fit used given back
         (the transients' four per maneuver among them)."""
         n_real = 2 * v.size
@@ -446,7 +329,7 @@ class OutputErrorEstimator:
 
     def _residual_and_jacobian(self, basis: Any, Y: np.ndarray, U: np.ndarray, sw: np.ndarray,
                                theta: np.ndarray, outputs: tuple[str, ...] = OUTPUTS,
-                               tseg: _Transients | None = None) -> tuple[np.ndarray, np.ndarray]:
+                               tseg: Transients | None = None) -> tuple[np.ndarray, np.ndarray]:
         pred, Jm = self._model(basis, theta, Y, U, sw**2, outputs, tseg)
         v = (Y - pred) * sw
         Jv = -Jm * sw[:, None, :]
@@ -456,7 +339,7 @@ class OutputErrorEstimator:
 
     def _levenberg_marquardt(self, basis: Any, Y: np.ndarray, U: np.ndarray, scale: np.ndarray,
                              theta: np.ndarray, outputs: tuple[str, ...] = OUTPUTS,
-                             tseg: _Transients | None = None) -> tuple[np.ndarray, int, bool, str]:
+                             tseg: Transients | None = None) -> tuple[np.ndarray, int, bool, str]:
         sw = np.sqrt(scale)
         lo = np.array([self.bounds[f][0] for f in self.free])
         hi = np.array([self.bounds[f][1] for f in self.free])
@@ -494,24 +377,10 @@ class OutputErrorEstimator:
                 return theta, it, True, "converged"
         return theta, self.max_iter, False, f"not converged in {self.max_iter} iterations"
 
-    def _lags(self, n: int, rho1: float) -> int:
-        """Bartlett lags: as set, else Newey-West's rule when neighbouring residuals correlate.
-
-        Stationary noise on a Fourier grid gives residuals independent across frequency, where
-        lags only add bias (the scores sum to zero at the optimum); model error gives smooth,
-        correlated residuals, where they are needed. The switch is a 1 % test on the lag-1
-        correlation, whose standard deviation for white residuals is 1 / sqrt(2 n).
-        """
-        if self.correction_lags is not None:
-            return self.correction_lags
-        if abs(rho1) * np.sqrt(2.0 * n) < 2.58:
-            return 0
-        return max(1, int(np.floor(4.0 * (n / 100.0) ** (2.0 / 9.0))))
-
     def _result(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray, scale: np.ndarray,
                 theta: np.ndarray, iterations: int, converged: bool, message: str,
                 coherence: np.ndarray | None, fixed_weights: bool, outputs: tuple[str, ...] = OUTPUTS,
-                tseg: _Transients | None = None) -> Estimate:
+                tseg: Transients | None = None) -> Estimate:
         pred, Jm = self._model(basis, theta, Y, U, scale, outputs, tseg)  # Jm: d(model output)/d theta
         v = Y - pred
         S = self._noise_psd(v, seg, tseg)
@@ -524,58 +393,20 @@ class OutputErrorEstimator:
         lo = np.array([self.bounds[f][0] for f in self.free])
         hi = np.array([self.bounds[f][1] for f in self.free])
         on_bound, at_limit = _on_bounds(self.free, theta, lo, hi)
-        # A parameter at its physical limit is held there, as the fit held it: the others' covariance
-        # is the one given it (the constrained estimate's), not one that lets it cross the limit.
+        # A parameter at its physical limit is held there, as the fit held it (``model.covariance``).
         held = np.array([f in at_limit for f in self.free])
-        M_all = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real
-        M = M_all
-        if held.any():
-            Jm = Jm * (~held)[None, :, None]
-            M = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real
-        g = 2.0 * np.einsum("opk,ok,ok->kp", Jm.conj(), Wk, v).real  # score per frequency
-        cov = _pinv_sym(M)
-        # Leverage of each frequency, h_k = tr(M_k M^-1): a fitted residual's variance is the
-        # noise's times (1 - h_k), least where the information is concentrated (a doublet's
-        # few lines). Scaling the scores by 1 / sqrt(1 - h_k) is the HC2 sandwich (MacKinnon
-        # and White), unbiased for independent residuals of any spectrum.
-        Mk = 2.0 * np.einsum("opk,ok,oqk->kpq", Jm.conj(), Wk, Jm).real
-        h = np.clip(np.einsum("kpq,qp->k", Mk, cov), 0.0, 0.9)
-        g = g / np.sqrt(1.0 - h)[:, None]
-        rho1 = _lag1_correlation(v, Wk)
-        L = self._lags(v.shape[1], rho1)
-        B = g.T @ g
-        for m in range(1, min(L, v.shape[1] - 1) + 1):
-            same = seg[m:] == seg[:-m]  # neighbours within one maneuver only
-            C = (g[m:] * same[:, None]).T @ g[:-m]
-            B += (1.0 - m / (L + 1.0)) * (C + C.T)
-        cov_c = cov @ B @ cov
-        std = np.sqrt(np.clip(np.diag(cov), 0, None))
-        std_c = np.sqrt(np.clip(np.diag(cov_c), 0, None))
-        if held.any():  # the held one's own std: how well these data would measure it, were it free
-            free_std = np.sqrt(np.clip(np.diag(_pinv_sym(M_all)), 0, None))
-            std, std_c = np.where(held, free_std, std), np.where(held, free_std, std_c)
+        cv = covariances(Jm, Wk, v, seg, held, self.correction_lags)
         if on_bound:
             message += f"; on a bound: {', '.join(on_bound)}"
         if at_limit:
             message += f"; at a physical limit: {', '.join(at_limit)}"
         fitp = {o: float(100.0 * (1.0 - np.linalg.norm(v[j]) / max(float(np.linalg.norm(Y[j])), 1e-300)))
                 for j, o in enumerate(outputs)}
-        # Fit quality (model.fit_quality): CIFER's J per output, against the record's own smoothed
-        # response and coherence for Fourier coefficients, against the measured response and its
-        # coherence otherwise; the whiteness test through the fit's own projection.
-        # A measured frequency response comes as U = 1 (``fit``): its lines are not a record's.
-        if coherence is None and not np.all(U == 1.0):
-            J_out = maneuver_cifer_cost(Y, U, H_model, seg)
-            white = whiteness(v, U, seg, jacobian=Jm, weights=Wk) if self.test_whiteness else {}
-            adequate = (adequacy(v, U, basis.omega, seg, outputs=outputs, jacobian=Jm, weights=Wk)
-                        if self.test_whiteness else {})
-        else:
-            J_out, white = dict(zip(OUTPUTS, map(float, cifer_cost(Y / U, H_model, coherence)))), {}
-            adequate = {}
+        J_out, white, adequate = self._quality(basis, Y, U, v, seg, H_model, coherence, outputs, cv.jacobian, Wk)
         est = Estimate(
-            model=self.model, params=dict(zip(self.free, map(float, theta))), covariance=cov,
-            covariance_corrected=cov_c, std=dict(zip(self.free, map(float, std))),
-            std_corrected=dict(zip(self.free, map(float, std_c))), cost=float(np.sum(np.abs(v) ** 2 * Wk)),
+            model=self.model, params=dict(zip(self.free, map(float, theta))), covariance=cv.cov,
+            covariance_corrected=cv.cov_corrected, std=dict(zip(self.free, map(float, cv.std))),
+            std_corrected=dict(zip(self.free, map(float, cv.std_corrected))), cost=float(np.sum(np.abs(v) ** 2 * Wk)),
             residuals=v[:2], omega=basis.omega, noise_psd=tuple(float(x) for x in S[:, 0]), fit_percent=fitp,
             outputs=outputs, nz_residuals=v[outputs.index("nz")] if "nz" in outputs else None,
             cifer_cost=float(np.mean(list(J_out.values()))), cifer_cost_outputs=J_out, whiteness=white,
@@ -588,55 +419,34 @@ class OutputErrorEstimator:
                       "fixed": {k: v for k, v in self.base.items()
                                 if k not in self.free and (self.four or k not in PHUGOID_PARAMETERS)},
                       "omega_min": float(np.min(basis.omega)), "omega_max": float(np.max(basis.omega)),
-                      "n_freq": int(basis.omega.size), "correction_lags": L,
-                      "residual_lag1_correlation": rho1,
+                      "n_freq": int(basis.omega.size), "correction_lags": cv.lags,
+                      "residual_lag1_correlation": cv.rho1,
                       "weighting": "coherence" if coherence is not None else "residual noise density",
                       "n_maneuvers": int(seg.max()) + 1, "outputs": list(outputs),
                       **({"record_transients": True} if tseg is not None else {}),
                       "estimated_constants": list(self.aircraft.estimated)},
             # Here, not in the pipeline: the estimator alone holds the aircraft at the flight
             # condition, the base values of what is not free and both covariances.
-            derived=derive(self.aircraft, self.model, self._params(theta), self.free, cov, cov_c,
+            derived=derive(self.aircraft, self.model, self._params(theta), self.free, cv.cov, cv.cov_corrected,
                            pooled=int(seg.max()) + 1))
         if self.strict and not converged:
             raise NotConverged(f"{self.model} fit did not converge: {message}")
         return est
 
-
-def _solve_transients(T: np.ndarray, v: np.ndarray, sw: np.ndarray,
-                      seg: np.ndarray) -> tuple[np.ndarray, dict[int, tuple[np.ndarray, np.ndarray]]]:
-    """Each maneuver's state changes x(0) - x(T) (4, n) by real least squares of the residuals v
-    (output, n) on the transient's columns T (output, 4, n), weighted by sw; and per maneuver its
-    frequencies and the weighted real design matrix (for the Jacobian's projection)."""
-    dx = np.zeros((4, v.shape[1]))
-    stacks = {}
-    for i in np.unique(seg):
-        sel = seg == i
-        Tw = (sw[:, None, sel] * T[:, :, sel]).transpose(0, 2, 1).reshape(-1, 4)
-        Ar = np.vstack([Tw.real, Tw.imag])
-        b = (sw[:, sel] * v[:, sel]).ravel()
-        dx[:, sel] = np.linalg.lstsq(Ar, np.concatenate([b.real, b.imag]), rcond=None)[0][:, None]
-        stacks[int(i)] = (sel, Ar)
-    return dx, stacks
-
-
-def model_output(data: ManeuverData, aircraft: Aircraft, params: Mapping[str, float], *,
-                 weights: npt.NDArray[np.float64], outputs: Sequence[str] = OUTPUTS,
-                 transient: bool = False) -> npt.NDArray[np.complex128]:
-    """The model's outputs H de on a maneuver's grid (output, frequency), with the 4-state model's
-    record transient where ``transient`` (fitted to the maneuver's own data, weighted by ``weights``
-    = 1 / noise density (output, frequency), as the estimator fits it): what every score of a fitted
-    configuration compares with the data (``model.diagnose``)."""
-    basis = ResponseBasis(omega=data.omega, aircraft=aircraft)
-    if not transient:
-        return evaluate(basis, params, outputs=outputs).H * data.de
-    ends = np.full(data.omega.size, data.end_trim)
-    r0 = evaluate(basis, params, outputs=outputs, transient=np.zeros((4, data.omega.size)), transient_ends=ends)
-    assert r0.transient_basis is not None
-    pred = r0.H * data.de
-    dx, _ = _solve_transients(r0.transient_basis, data.rows(outputs) - pred, np.sqrt(weights),
-                              np.zeros(data.omega.size, dtype=int))
-    return pred + np.einsum("ojn,jn->on", r0.transient_basis, dx)
+    def _quality(self, basis: Any, Y: np.ndarray, U: np.ndarray, v: np.ndarray, seg: np.ndarray,
+                 H_model: np.ndarray, coherence: np.ndarray | None, outputs: tuple[str, ...], Jm: np.ndarray,
+                 Wk: np.ndarray) -> tuple[dict[str, float], dict[str, Any], dict[str, Any]]:
+        """Fit quality (model.fit_quality): CIFER's J per output, against the record's own smoothed
+        response and coherence for Fourier coefficients, against the measured response and its
+        coherence otherwise; the whiteness test and the adequacy through the fit's own projection ``Jm``.
+        A measured frequency response comes as U = 1 (``fit``): its lines are not a record's."""
+        if coherence is None and not np.all(U == 1.0):
+            J_out = maneuver_cifer_cost(Y, U, H_model, seg)
+            white = whiteness(v, U, seg, jacobian=Jm, weights=Wk) if self.test_whiteness else {}
+            adequate = (adequacy(v, U, basis.omega, seg, outputs=outputs, jacobian=Jm, weights=Wk)
+                        if self.test_whiteness else {})
+            return J_out, white, adequate
+        return dict(zip(OUTPUTS, map(float, cifer_cost(Y / U, H_model, coherence)))), {}, {}
 
 
 def _on_bounds(free: Sequence[str], theta: np.ndarray, lo: np.ndarray,
@@ -655,23 +465,3 @@ def _on_bounds(free: Sequence[str], theta: np.ndarray, lo: np.ndarray,
 def predicted_values(aircraft: Aircraft, free: Sequence[str]) -> dict[str, float]:
     """The geometric priors of the free parameters that have one (docs/model_terms.md)."""
     return {"CLq": aircraft.predicted_CLq} if "CLq" in free else {}
-
-
-def _lag1_correlation(v: np.ndarray, W: np.ndarray) -> float:
-    """Correlation of weighted residuals with their neighbour in frequency, both outputs pooled."""
-    x = v * np.sqrt(W)
-    num = np.sum((x[:, 1:] * np.conj(x[:, :-1])).real)
-    den = np.sum(np.abs(x) ** 2)
-    return float(num / den) if den > 0 else 0.0
-
-
-def _pinv_sym(M: np.ndarray) -> np.ndarray:
-    """Inverse of an information matrix, scaled for conditioning; pseudo-inverse if singular."""
-    d = np.sqrt(np.clip(np.diag(M), 1e-300, None))
-    Ms = M / np.outer(d, d)
-    try:
-        inv = np.linalg.inv(Ms)
-    except np.linalg.LinAlgError:
-        inv = np.linalg.pinv(Ms)
-    return inv / np.outer(d, d)
-
