@@ -16,7 +16,8 @@ from indicial.model import Aircraft, Estimate, OutputErrorEstimator
 from .extract import extract_log
 from .history import fitted_history
 from .results import LogResult, ManeuverResult, Rejected, flags_for
-from .settings import ModelName, Settings
+from .settings import Settings
+from .settings_estimator import ModelName
 from .transform import TransformedRecord, transform_record
 
 

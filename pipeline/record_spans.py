@@ -12,7 +12,7 @@ from indicial.ingest.signals import Maneuver
 from indicial.ingest.signals.resample import Gap, Resampled
 from indicial.ingest.signals.runs import true_runs
 
-from .settings import RecordOptions
+from .settings_tables import RecordOptions
 
 #: A grid point this close to a gap's last or next sample is that sample, not a bridged one [s].
 _ON_SAMPLE_S: Final = 1e-6

@@ -30,7 +30,7 @@ import numpy as np
 from indicial.ingest import REQUIRED, Channel
 from indicial.ingest.signals.resample import usable_samples
 
-from .settings import BandOptions
+from .settings_tables import BandOptions
 
 #: A pause [s] longer than this in every core channel is taken as a clock jump (a reset or a
 #: corrupted stamp), not as a gap in the flight: no aircraft log pauses all its sensors a minute.

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
 
-from .settings import SettingsLogError, WindowItem
+from .settings import SettingsLogError
+from .settings_tables import WindowItem
 
 #: The input types a label may name (``ingest.signals.classify.InputKind``).
 LABELS: Final = ("doublet", "3211", "chirp", "multisine", "other")

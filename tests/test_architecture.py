@@ -281,7 +281,7 @@ def test_diagnosis_modules_are_small(path):
 #: _local, model/fit_quality.py's adequacy and ingest/formats/ulog/data.py's parse_data left it, split in helpers;
 #: pipeline/extract.py's extract_log and the module itself, the records' spans moved to pipeline/record_spans.py).
 LONG_FUNCTIONS: dict[str, int] = {}
-LONG_MODULES = {"ingest/signals/maneuvers.py": 576, "pipeline/settings.py": 556}
+LONG_MODULES = {"ingest/signals/maneuvers.py": 576}
 
 
 def test_library_functions_and_modules_are_small():
