@@ -34,7 +34,7 @@ from typing import Any, Final, cast
 
 import numpy as np
 import pandas as pd
-from indicial.ingest.signals.maneuvers import split_reasons
+from indicial.ingest.signals.vetting import split_reasons
 from scipy import stats
 
 from . import schema

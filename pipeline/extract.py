@@ -19,8 +19,8 @@ from indicial.ingest import REQUIRED, Channel, ElevatorSetup, FlightLog, IngestE
 from indicial.ingest.registry import canonical_channels, open_log, sysid_windows
 from indicial.ingest.signals import DetectionOptions, Maneuver, classify_input, detect_maneuvers, resample
 from indicial.ingest.signals.classify import InputKind
-from indicial.ingest.signals.maneuvers import split_reasons
 from indicial.ingest.signals.resample import Resampled, usable_samples
+from indicial.ingest.signals.vetting import split_reasons
 from indicial.model import Aircraft
 from indicial.model.derived import derive
 from indicial.model.response import full_parameters

@@ -259,51 +259,28 @@ def test_model_builds_no_sentences():
     assert not {"verdict", "conclusion", "headline"} & set(dir(Diagnosis))
 
 
-def _longest_function(path: Path) -> tuple[int, str]:
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    spans = [(n.end_lineno - n.lineno + 1, n.name) for n in ast.walk(tree)
-             if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and n.end_lineno is not None]
-    return max(spans, default=(0, ""))
-
-
-@pytest.mark.parametrize("path", [*(f"model/{n}" for n in DIAGNOSIS_MODULES), "pipeline/diagnose_text.py",
-                                  "pipeline/diagnose.py", "pipeline/cli/diagnose.py"])
-def test_diagnosis_modules_are_small(path):
-    """No module over 500 lines and no function over 80 (issue 26's limits), for the diagnosis's modules."""
-    lines = (ROOT / path).read_text(encoding="utf-8").count("\n")
-    assert lines <= 500, (path, lines)
-    longest = _longest_function(ROOT / path)
-    assert longest[0] <= 80, (path, longest)
-
-
-#: The library's functions over 80 lines and modules over 500 (issue 26's limits) as they stand, each with the
-#: length it may not grow past. The list only shrinks: an entry back under the limit must go (pipeline/batch.py's
-#: _local, model/fit_quality.py's adequacy and ingest/formats/ulog/data.py's parse_data left it, split in helpers;
-#: pipeline/extract.py's extract_log and the module itself, the records' spans moved to pipeline/record_spans.py).
-LONG_FUNCTIONS: dict[str, int] = {}
-LONG_MODULES = {"ingest/signals/maneuvers.py": 576}
+#: Issue 26's limits, for the whole library (the installed rooms and ``indicial/``), with no exceptions: the last
+#: modules and functions over them were split by what they hold (model/response.py into response_basis,
+#: response_two and response_four; model/estimate.py's result, covariance and record transients; model/aircraft.py's
+#: checks; pipeline/settings.py's tables; ingest/signals/maneuvers.py's activity, vetting and detection options).
+MAX_FUNCTION_LINES, MAX_MODULE_LINES = 80, 500
 
 
 def test_library_functions_and_modules_are_small():
-    """No function over 80 lines and no module over 500 in the installed rooms, but those listed, none longer;
-    and every one listed is still over its limit (else it leaves the list)."""
-    long_functions, long_modules, functions, modules = {}, {}, {}, {}
+    """No function over 80 lines and no module over 500 in the library: a module that grows past the limit is
+    split into modules named for what they hold, a function into named steps."""
+    long_functions, long_modules = {}, {}
     for room in (*ROOMS, "indicial"):
         for path in (ROOT / room).rglob("*.py"):
-            rel = str(path.relative_to(ROOT))
-            modules[rel] = path.read_text(encoding="utf-8").count("\n")
-            if modules[rel] > LONG_MODULES.get(rel, 500):
-                long_modules[rel] = modules[rel]
-            for n in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            rel, text = str(path.relative_to(ROOT)), path.read_text(encoding="utf-8")
+            if text.count("\n") > MAX_MODULE_LINES:
+                long_modules[rel] = text.count("\n")
+            for n in ast.walk(ast.parse(text)):
                 if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and n.end_lineno is not None:
-                    key, span = f"{rel}:{n.name}", n.end_lineno - n.lineno + 1
-                    functions[key] = max(span, functions.get(key, 0))
-                    if span > LONG_FUNCTIONS.get(key, 80):
-                        long_functions[key] = span
+                    span = n.end_lineno - n.lineno + 1
+                    if span > MAX_FUNCTION_LINES:
+                        long_functions[f"{rel}:{n.name}"] = max(span, long_functions.get(f"{rel}:{n.name}", 0))
     assert not long_functions and not long_modules, (long_functions, long_modules)
-    back_under = [k for k in LONG_FUNCTIONS if functions.get(k, 0) <= 80] + [k for k in LONG_MODULES
-                                                                            if modules.get(k, 0) <= 500]
-    assert not back_under, f"no longer over the limit, take them off the list: {back_under}"
 
 
 def test_the_row_schema_is_declared_once():

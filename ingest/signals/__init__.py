@@ -6,7 +6,9 @@ array and frequency on the last axis of every spectrum; frequencies are in Hz
 (``freq_hz``); frequency-response arrays are ordered (output, input, frequency).
 """
 
-from .maneuvers import DetectionOptions, Maneuver, classify_input, detect_maneuvers
+from .classify import classify_input
+from .detection_options import DetectionOptions
+from .maneuvers import Maneuver, detect_maneuvers
 from .resample import resample
 from .spectra import (
     FrequencyResponse,

@@ -277,14 +277,14 @@ def test_record_short_of_two_seconds_never_reads_two(tmp_path, capsys):
 
 
 def test_seconds_short_of_reads_below_the_need():
-    from indicial.ingest.signals.maneuvers import seconds_short_of
+    from indicial.ingest.signals.vetting import seconds_short_of
 
     assert [seconds_short_of(x, n) for x, n in [(1.5, 2), (1.96, 2), (1.999, 2), (0.999, 1), (0.3, 1)]] == [
         "1.5", "1.96", "1.999", "0.999", "0.3"]
 
 
 def test_a_reason_with_a_semicolon_in_its_parenthesis_stays_one():
-    from indicial.ingest.signals.maneuvers import split_reasons
+    from indicial.ingest.signals.vetting import split_reasons
     from indicial.pipeline.ensemble_stats import flagged_fits
 
     why = "pitch rate not at trim before the input (|q - trim| up to 1.2 deg/s; quiet trim only the last 0.3 s)"
