@@ -292,7 +292,7 @@ def _hand_maneuvers(t: np.ndarray, grid: Resampled, windows: Sequence[HandWindow
 
 #: Vetting's reasons that the 4-state model explains (``--with phugoid``): a speed that moves and a
 #: pitch rate off trim before the input are the phugoid it fits, with the record's own transient.
-#: (Patterns, as ``ingest.signals.maneuvers`` words them: the pitch-rate reason holds a "; " itself.)
+#: (Patterns, as ``ingest.signals.vetting`` words them: the pitch-rate reason holds a "; " itself.)
 PHUGOID_EXPLAINS = (re.compile(r"airspeed changed by [^;]*"),
                     re.compile(r"pitch rate not at trim before the input \([^)]*\)"))
 
