@@ -16,24 +16,15 @@ if TYPE_CHECKING:
     from .derived import Derived, derive
     from .diagnose import Diagnosis, Discrepancy, Step, diagnose
     from .effects import CANDIDATES, EFFECTS, Effect, truth_overrides
-    from .estimate import PAPER_FOUR, Estimate, NotConverged, OutputErrorEstimator, cifer_cost
+    from .estimate import PAPER_FOUR, NotConverged, OutputErrorEstimator, cifer_cost
+    from .estimate_result import Estimate
     from .flight import FlightPlan, SensorNoise, SimulatedSeries, simulate_flight
     from .indicial import FGHFit, LSolution, VortexGeometry, eq9, fit_fgh, indicial_lift, solve_l
     from .inputs import INPUT_KINDS, InputDesign, render
     from .measurements import FrequencyResponseLike, ManeuverData, response_pair
     from .noise import noise_spectrum
-    from .response import (
-                           MODEL_SWITCHES,
-                           OUTPUTS,
-                           PARAMETERS,
-                           Response,
-                           ResponseBasis,
-                           StackedBasis,
-                           downwash_ei_term,
-                           evaluate,
-                           full_parameters,
-                           static_gain,
-    )
+    from .response import MODEL_SWITCHES, OUTPUTS, PARAMETERS, evaluate, full_parameters, static_gain
+    from .response_basis import Response, ResponseBasis, StackedBasis, downwash_ei_term
     from .timesim import TimeResponse, convolution_response, steady_state_space, time_response
 
 #: The module (of this package) that defines each public name.
@@ -42,14 +33,15 @@ _MODULES = {
     "derived": ("Derived", "derive"),
     "diagnose": ("Diagnosis", "Discrepancy", "Step", "diagnose"),
     "effects": ("CANDIDATES", "EFFECTS", "Effect", "truth_overrides"),
-    "estimate": ("PAPER_FOUR", "Estimate", "NotConverged", "OutputErrorEstimator", "cifer_cost"),
+    "estimate": ("PAPER_FOUR", "NotConverged", "OutputErrorEstimator", "cifer_cost"),
+    "estimate_result": ("Estimate",),
     "flight": ("FlightPlan", "SensorNoise", "SimulatedSeries", "simulate_flight"),
     "indicial": ("FGHFit", "LSolution", "VortexGeometry", "eq9", "fit_fgh", "indicial_lift", "solve_l"),
     "inputs": ("INPUT_KINDS", "InputDesign", "render"),
     "measurements": ("FrequencyResponseLike", "ManeuverData", "response_pair"),
     "noise": ("noise_spectrum",),
-    "response": ("MODEL_SWITCHES", "OUTPUTS", "PARAMETERS", "Response", "ResponseBasis", "StackedBasis",
-        "downwash_ei_term", "evaluate", "full_parameters", "static_gain"),
+    "response": ("MODEL_SWITCHES", "OUTPUTS", "PARAMETERS", "evaluate", "full_parameters", "static_gain"),
+    "response_basis": ("Response", "ResponseBasis", "StackedBasis", "downwash_ei_term"),
     "timesim": ("TimeResponse", "convolution_response", "steady_state_space", "time_response"),
 }
 _WHERE = {name: module for module, names in _MODULES.items() for name in names}

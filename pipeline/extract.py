@@ -19,8 +19,8 @@ from indicial.ingest import REQUIRED, Channel, ElevatorSetup, FlightLog, IngestE
 from indicial.ingest.registry import canonical_channels, open_log, sysid_windows
 from indicial.ingest.signals import DetectionOptions, Maneuver, classify_input, detect_maneuvers, resample
 from indicial.ingest.signals.classify import InputKind
-from indicial.ingest.signals.maneuvers import split_reasons
 from indicial.ingest.signals.resample import Resampled, usable_samples
+from indicial.ingest.signals.vetting import split_reasons
 from indicial.model import Aircraft
 from indicial.model.derived import derive
 from indicial.model.response import full_parameters
@@ -292,7 +292,7 @@ def _hand_maneuvers(t: np.ndarray, grid: Resampled, windows: Sequence[HandWindow
 
 #: Vetting's reasons that the 4-state model explains (``--with phugoid``): a speed that moves and a
 #: pitch rate off trim before the input are the phugoid it fits, with the record's own transient.
-#: (Patterns, as ``ingest.signals.maneuvers`` words them: the pitch-rate reason holds a "; " itself.)
+#: (Patterns, as ``ingest.signals.vetting`` words them: the pitch-rate reason holds a "; " itself.)
 PHUGOID_EXPLAINS = (re.compile(r"airspeed changed by [^;]*"),
                     re.compile(r"pitch rate not at trim before the input \([^)]*\)"))
 
