@@ -34,19 +34,25 @@ class Covariances(NamedTuple):
 
 
 def covariances(Jm: np.ndarray, Wk: np.ndarray, v: np.ndarray, seg: np.ndarray, held: np.ndarray,
-                correction_lags: int | None) -> Covariances:
+                correction_lags: int | None, prior_jac: np.ndarray | None = None) -> Covariances:
     """The covariances of a fit with model derivative ``Jm`` (output, parameter, frequency), weights
     ``Wk`` and residuals ``v`` (output, frequency), each frequency's maneuver ``seg``.
 
     A parameter ``held`` at its physical limit is held there, as the fit held it: the others'
     covariance is the one given it (the constrained estimate's), not one that lets it cross the
     limit; its own std is how well these data would measure it, were it free.
+
+    ``prior_jac`` (rows, parameter): the rows a prior adds to the fit's real least squares (the held
+    input steps' shifts, ``model.input_steps``), its cost ``|rows|^2`` beside sum |v|^2 W: its
+    information 2 rows^T rows joins M, and, an observation of its own, the corrected covariance's B.
     """
-    M_all = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real
+    Mp = np.zeros((Jm.shape[1], Jm.shape[1])) if prior_jac is None else 2.0 * prior_jac.T @ prior_jac
+    M_all = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real + Mp
     M = M_all
     if held.any():
         Jm = Jm * (~held)[None, :, None]
-        M = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real
+        Mp = Mp * np.outer(~held, ~held)
+        M = 2.0 * np.einsum("opk,ok,oqk->pq", Jm.conj(), Wk, Jm).real + Mp
     g = 2.0 * np.einsum("opk,ok,ok->kp", Jm.conj(), Wk, v).real  # score per frequency
     cov = pinv_sym(M)
     # Leverage of each frequency, h_k = tr(M_k M^-1): a fitted residual's variance is the
@@ -58,7 +64,7 @@ def covariances(Jm: np.ndarray, Wk: np.ndarray, v: np.ndarray, seg: np.ndarray, 
     g = g / np.sqrt(1.0 - h)[:, None]
     rho1 = lag1_correlation(v, Wk)
     L = bartlett_lags(v.shape[1], rho1, correction_lags)
-    B = g.T @ g
+    B = g.T @ g + Mp
     for m in range(1, min(L, v.shape[1] - 1) + 1):
         same = seg[m:] == seg[:-m]  # neighbours within one maneuver only
         C = (g[m:] * same[:, None]).T @ g[:-m]

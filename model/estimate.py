@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from types import MappingProxyType
-from typing import Any, Final
+from typing import Any, Final, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -32,8 +32,10 @@ from .aircraft import Aircraft
 from .covariance import covariances
 from .derived import derive
 from .effects import PARAM_BOUNDS
+from .equation_error import equation_error_start, segment_mean
 from .estimate_result import Estimate
 from .fit_quality import adequacy, cifer_cost, maneuver_cifer_cost, sign_problems, whiteness
+from .input_steps import PLACED_FRACTION, Steps, placed, placement, prior_precision, project, solve_shifts, steps_of
 from .measurements import FrequencyResponseLike, ManeuverData, response_pair
 from .response import (
     ALL_OUTPUTS,
@@ -71,8 +73,23 @@ PHYSICAL_LIMITS: Final = MappingProxyType({
     "tau_q": (0.0, None), "T_alpha": (0.0, None),
 })
 
-#: Parameters that enter the equations of motion linearly (equation-error start).
-_LINEAR: Final = ("CLa_w", "CLa_t", "CLde", "Cmq", "Cmde", "Cmadot", "CLq", "CLadot")
+
+
+class Predicted(NamedTuple):
+    """The model's outputs (output, frequency), their derivative (output, parameter, frequency), and,
+    where the input's steps are moved, the residual and derivative rows of their prior."""
+
+    pred: np.ndarray
+    jac: Any
+    prior_r: np.ndarray | None = None
+    prior_jac: np.ndarray | None = None
+
+
+class StepFit(NamedTuple):
+    """The held input's steps a fit moves (``model.input_steps``) and each frequency's maneuver."""
+
+    steps: Steps
+    seg: np.ndarray
 
 
 class NotConverged(RuntimeError):
@@ -165,8 +182,9 @@ class OutputErrorEstimator:
         if basis is None or basis.omega.shape != omega.shape or not np.array_equal(basis.omega, omega):
             basis = ResponseBasis(omega=omega, aircraft=self.aircraft)
         ends = np.full(omega.size, data.end_trim if isinstance(data, ManeuverData) else 0.0)
+        steps = steps_of([data]) if isinstance(data, ManeuverData) else None
         return self._fit_arrays(basis, Y, U, np.zeros(omega.size, dtype=int), scale, coherence, outputs=outputs,
-                                ends=ends)
+                                ends=ends, steps=steps)
 
     def fit_many(self, items: Sequence[tuple[ManeuverData, Aircraft]], *,
                  weights: Sequence[npt.ArrayLike] | None = None) -> Estimate:
@@ -195,11 +213,12 @@ class OutputErrorEstimator:
                                     for w, (d, _) in zip(weights, items)], axis=1)
         ends = np.concatenate([np.full(d.omega.size, d.end_trim) for d, _ in items])
         return self._fit_arrays(basis, Y, U, seg, scale, None, fixed_weights=scale is not None, outputs=outputs,
-                                ends=ends)
+                                ends=ends, steps=steps_of([d for d, _ in items]))
 
     def _fit_arrays(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray, scale: np.ndarray | None,
                     coherence: np.ndarray | None, *, fixed_weights: bool = False,
-                    outputs: tuple[str, ...] = OUTPUTS, ends: np.ndarray | None = None) -> Estimate:
+                    outputs: tuple[str, ...] = OUTPUTS, ends: np.ndarray | None = None,
+                    steps: Steps | None = None, placed_only: bool = False) -> Estimate:
         # The equation-error start is the alpha and q equations' (Y's first two rows); the outputs
         # after them enter from the first Levenberg-Marquardt step, each weighted by its own noise.
         theta = self._start(basis, Y[:2], U, seg)
@@ -208,22 +227,30 @@ class OutputErrorEstimator:
         tseg = None
         if self.four and coherence is None and not np.all(U == 1.0):
             tseg = Transients(seg=seg, ends=np.zeros(seg.size) if ends is None else ends)
+        # The held input's steps, their times refined (``model.input_steps``): the 2-state model's records.
+        sf = StepFit(steps, seg) if steps is not None and tseg is None and coherence is None else None
         passes = 1 if scale is not None else self.noise_passes
         if scale is None:
             # The first pass weights each output by its own power; later passes by S_jj.
-            scale = 1.0 / np.maximum(self._segment_mean(np.abs(Y) ** 2, seg), 1e-300)
+            scale = 1.0 / np.maximum(segment_mean(np.abs(Y) ** 2, seg), 1e-300)
         total_iter, converged, message = 0, False, ""
         for k in range(passes):
-            theta, it, converged, message = self._levenberg_marquardt(basis, Y, U, scale, theta, outputs, tseg)
+            theta, it, converged, message = self._levenberg_marquardt(basis, Y, U, scale, theta, outputs, tseg, sf)
             total_iter += it
             if passes > 1:
-                v = Y - self._model(basis, theta, Y, U, scale, outputs, tseg, jac=False)[0]
+                v = Y - self._model(basis, theta, Y, U, scale, outputs, tseg, jac=False, steps=sf)[0]
                 new_scale = 1.0 / np.maximum(self._noise_psd(v, seg, tseg), 1e-300)
                 if k > 0 and np.allclose(new_scale, scale, rtol=1e-3):
                     break
                 scale = new_scale
+        if sf is not None and not placed_only:  # refit with the steps the data place, if not all
+            sub = self._placed(basis, theta, Y, U, scale, outputs, sf)
+            if sub is not sf.steps:
+                return self._fit_arrays(basis, Y, U, seg, None if not fixed_weights else scale, coherence,
+                                        fixed_weights=fixed_weights, outputs=outputs, ends=ends, steps=sub,
+                                        placed_only=True)
         return self._result(basis, Y, U, seg, scale, theta, total_iter, converged, message, coherence,
-                            fixed_weights or coherence is not None, outputs, tseg)
+                            fixed_weights or coherence is not None, outputs, tseg, sf)
 
     # -- pieces --------------------------------------------------------------------
     def _params(self, theta: np.ndarray) -> dict[str, float]:
@@ -232,7 +259,8 @@ class OutputErrorEstimator:
         return p
 
     def _model(self, basis: Any, theta: np.ndarray, Y: np.ndarray, U: np.ndarray, W: np.ndarray,
-               outputs: tuple[str, ...], tseg: Transients | None, *, jac: bool = True) -> tuple[np.ndarray, Any]:
+               outputs: tuple[str, ...], tseg: Transients | None, *, jac: bool = True,
+               steps: StepFit | None = None) -> Predicted:
         """The model's outputs (output, frequency) and their derivative (output, parameter, frequency).
 
         With ``tseg`` (the 4-state model on records) each maneuver's transient, its four state changes
@@ -240,12 +268,25 @@ class OutputErrorEstimator:
         these parameters (variable projection), and the derivative is projected off the transient's
         directions (Kaufman's), so that the fit, its steps and its covariance all count them as four
         nuisance parameters per maneuver: a phugoid still swinging at the record's end is the rule.
+        With ``steps`` the held input's steps are moved where the response puts them, likewise solved
+        for and projected off (``model.input_steps``).
         """
         p = self._params(theta)
         free = self.free if jac else ()
         if tseg is None:
             r = evaluate(basis, p, free, outputs=outputs)
-            return r.H * U, None if r.jacobian is None else r.jacobian * U[None, None, :]
+            if steps is not None:
+                sw = np.sqrt(W)
+                sh = solve_shifts(r.H, U, Y, sw, basis.omega, steps.seg, steps.steps)
+                root_p = np.sqrt(prior_precision(steps.steps))
+                if r.jacobian is None:
+                    return Predicted(r.H * sh.U, None, root_p * sh.shift)
+                Jm, C = project(r.jacobian * sh.U[None, None, :], sh, sw, steps.steps)
+                # The prior's rows of the reduced problem (its residual sqrt(P) d and their derivative
+                # -sqrt(P) d(d)/d(theta)): with them the steps' gradient is the exact one and the
+                # Gauss-Newton information the parameters' marginal one.
+                return Predicted(r.H * sh.U, Jm, root_p * sh.shift, -root_p[:, None] * C)
+            return Predicted(r.H * U, None if r.jacobian is None else r.jacobian * U[None, None, :])
         r0 = evaluate(basis, p, (), outputs=outputs, transient=np.zeros((4, U.size)), transient_ends=tseg.ends)
         assert r0.transient_basis is not None
         T, sw = r0.transient_basis, np.sqrt(W)
@@ -254,97 +295,49 @@ class OutputErrorEstimator:
         assert r.transient is not None
         pred = r.H * U + r.transient
         if not jac:
-            return pred, None
+            return Predicted(pred, None)
         assert r.jacobian is not None and r.transient_jacobian is not None
         Jm = r.jacobian * U[None, None, :] + r.transient_jacobian
         for sel, Ar in stacks.values():
             Jw = (sw[:, None, sel] * Jm[:, :, sel]).transpose(0, 2, 1).reshape(-1, len(self.free))
             C = np.linalg.lstsq(Ar, np.vstack([Jw.real, Jw.imag]), rcond=None)[0]  # (4, parameters), real
             Jm[:, :, sel] -= np.einsum("ojk,jp->opk", T[:, :, sel], C)
-        return pred, Jm
-
-    @staticmethod
-    def _segment_mean(x: np.ndarray, seg: np.ndarray) -> np.ndarray:
-        """Mean of x (output, frequency) over each segment's frequencies, spread back to (output, frequency)."""
-        out = np.empty_like(x, dtype=float)
-        for i in np.unique(seg):
-            sel = seg == i
-            out[:, sel] = np.mean(x[:, sel], axis=1, keepdims=True)
-        return out
+        return Predicted(pred, Jm)
 
     def _noise_psd(self, v: np.ndarray, seg: np.ndarray, tseg: Transients | None = None) -> np.ndarray:
         """S_jj per segment = mean |v_j|^2, with the degrees of freedom the fit used given back
         (the transients' four per maneuver among them)."""
         n_real = 2 * v.size
         dof = max(n_real - len(self.free) - (0 if tseg is None else 4 * np.unique(tseg.seg).size), 1)
-        return self._segment_mean(np.abs(v) ** 2, seg) * n_real / dof
+        return segment_mean(np.abs(v) ** 2, seg) * n_real / dof
 
     def _start(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray) -> np.ndarray:
-        """Equation-error start: the parameters that enter linearly, by complex least squares."""
-        theta0 = np.array([self.base[f] for f in self.free])
-        if "k_phugoid" in self.free and self.base["k_phugoid"] == 0.0:
-            # Freed from the 2-state model, the coupling starts at the physics' value 1 (lift = weight,
-            # gravity): at 0, on its bound, M_u has no gradient and the active set could hold k there.
-            theta0[self.free.index("k_phugoid")] = 1.0
-        lin = [i for i, f in enumerate(self.free) if f in _LINEAR]
-        if not lin:
-            return theta0
-
-        def eq_error(p: dict[str, float]) -> np.ndarray:
-            return self._equation_error(basis, p, Y, U)
-
-        p0 = self._params(theta0)
-        for i in lin:
-            p0[self.free[i]] = 0.0
-        e0 = eq_error(p0)
-        cols = []
-        for i in lin:
-            pi = dict(p0)
-            pi[self.free[i]] = 1.0
-            cols.append((eq_error(pi) - e0).ravel())
-        A = np.array(cols).T
-        # Each equation scaled by its own size so alpha and q rows count alike.
-        w = (1.0 / np.maximum(np.sqrt(self._segment_mean(np.abs(e0) ** 2, seg)), 1e-300)).ravel()
-        Aw, bw = A * w[:, None], e0.ravel() * w
-        Ar, br = np.vstack([Aw.real, Aw.imag]), -np.concatenate([bw.real, bw.imag])
-        sol, *_ = np.linalg.lstsq(Ar, br, rcond=None)
-        theta = theta0.copy()
-        for j, i in enumerate(lin):
-            lo, hi = self.bounds[self.free[i]]
-            theta[i] = np.clip(sol[j], lo, hi) if np.isfinite(sol[j]) else theta0[i]
-        return theta
-
-    def _equation_error(self, basis: Any, p: Mapping[str, float], Y: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """Residuals of Eqs. (18)-(19) with measured alpha, q, de (affine in the linear parameters)."""
-        c, s = basis.constants, basis.s
-        a, q = Y
-        Lw, Lt = 1.0 - p["k_lift"] * basis.P_w, 1.0 - p["k_lift"] * basis.P_t
-        CLt = p["CLa_t"] * Lt * (1.0 - p["deps_dalpha"] * (1.0 - p["k_downwash"] * basis.Q))
-        d = U * np.exp(-s * p["tau_de"])
-        e1 = s * a - q + c["k1"] * ((p["CLa_w"] * Lw + c["sigma"] * CLt) * a + p["CLq"] * c["c_2U"] * q
-                                    + p["CLadot"] * c["c_2U"] * s * a + p["CLde"] * d)
-        e2 = s * q - c["k2"] * (-c["lt_c"] * c["sigma"] * CLt * a + p["Cmq"] * c["c_2U"] * q
-                                + p["Cmadot"] * c["c_2U"] * s * a + p["Cmde"] * d)
-        return np.stack([e1, e2])
+        """Equation-error start (``model.equation_error``): no hand-tuned initial guess."""
+        return equation_error_start(basis, Y, U, seg, self.free, self.base, self.bounds)
 
     def _residual_and_jacobian(self, basis: Any, Y: np.ndarray, U: np.ndarray, sw: np.ndarray,
                                theta: np.ndarray, outputs: tuple[str, ...] = OUTPUTS,
-                               tseg: Transients | None = None) -> tuple[np.ndarray, np.ndarray]:
-        pred, Jm = self._model(basis, theta, Y, U, sw**2, outputs, tseg)
-        v = (Y - pred) * sw
-        Jv = -Jm * sw[:, None, :]
+                               tseg: Transients | None = None,
+                               steps: StepFit | None = None) -> tuple[np.ndarray, np.ndarray]:
+        m = self._model(basis, theta, Y, U, sw**2, outputs, tseg, steps=steps)
+        v = (Y - m.pred) * sw
+        Jv = -m.jac * sw[:, None, :]
         Jr = np.concatenate([Jv.real.transpose(0, 2, 1).reshape(-1, theta.size),
                              Jv.imag.transpose(0, 2, 1).reshape(-1, theta.size)])
-        return np.concatenate([v.real.ravel(), v.imag.ravel()]), Jr
+        r = np.concatenate([v.real.ravel(), v.imag.ravel()])
+        if m.prior_r is not None and m.prior_jac is not None:  # the steps' prior: part of the cost
+            r, Jr = np.concatenate([r, m.prior_r]), np.vstack([Jr, m.prior_jac])
+        return r, Jr
 
     def _levenberg_marquardt(self, basis: Any, Y: np.ndarray, U: np.ndarray, scale: np.ndarray,
                              theta: np.ndarray, outputs: tuple[str, ...] = OUTPUTS,
-                             tseg: Transients | None = None) -> tuple[np.ndarray, int, bool, str]:
+                             tseg: Transients | None = None,
+                             steps: StepFit | None = None) -> tuple[np.ndarray, int, bool, str]:
         sw = np.sqrt(scale)
         lo = np.array([self.bounds[f][0] for f in self.free])
         hi = np.array([self.bounds[f][1] for f in self.free])
         theta = np.clip(theta, lo, hi)
-        r, J = self._residual_and_jacobian(basis, Y, U, sw, theta, outputs, tseg)
+        r, J = self._residual_and_jacobian(basis, Y, U, sw, theta, outputs, tseg, steps)
         cost, lam = float(r @ r), 1e-3
         for it in range(1, self.max_iter + 1):
             JtJ, g = J.T @ J, J.T @ r
@@ -363,7 +356,7 @@ class OutputErrorEstimator:
                 except np.linalg.LinAlgError:
                     pass
                 trial = np.clip(theta + step, lo, hi)
-                r_t, J_t = self._residual_and_jacobian(basis, Y, U, sw, trial, outputs, tseg)
+                r_t, J_t = self._residual_and_jacobian(basis, Y, U, sw, trial, outputs, tseg, steps)
                 cost_t = float(r_t @ r_t)
                 if cost_t <= cost or lam > 1e12:
                     break
@@ -380,13 +373,16 @@ class OutputErrorEstimator:
     def _result(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray, scale: np.ndarray,
                 theta: np.ndarray, iterations: int, converged: bool, message: str,
                 coherence: np.ndarray | None, fixed_weights: bool, outputs: tuple[str, ...] = OUTPUTS,
-                tseg: Transients | None = None) -> Estimate:
-        pred, Jm = self._model(basis, theta, Y, U, scale, outputs, tseg)  # Jm: d(model output)/d theta
+                tseg: Transients | None = None, steps: StepFit | None = None) -> Estimate:
+        pm = self._model(basis, theta, Y, U, scale, outputs, tseg, steps=steps)  # jac: d(model output)/d theta
+        pred, Jm, prior_jac = pm.pred, pm.jac, pm.prior_jac
         v = Y - pred
         S = self._noise_psd(v, seg, tseg)
         Wk = scale if fixed_weights else 1.0 / np.maximum(S, 1e-300)
-        if tseg is not None and not fixed_weights:  # the transients' projection in the information's metric
-            Jm = self._model(basis, theta, Y, U, Wk, outputs, tseg)[1]
+        if (tseg is not None or steps is not None) and not fixed_weights:  # projections in the information's metric
+            pm = self._model(basis, theta, Y, U, Wk, outputs, tseg, steps=steps)
+            Jm, prior_jac = pm.jac, pm.prior_jac
+        U, moved = self._moved_steps(basis, theta, Y, U, scale, outputs, steps)
         # the response the fit-quality measures compare with the data: with a transient, the prediction per input
         H_model = (pred / np.where(U == 0, 1.0, U) if tseg is not None
                    else evaluate(basis, self._params(theta), outputs=outputs).H)
@@ -395,7 +391,7 @@ class OutputErrorEstimator:
         on_bound, at_limit = _on_bounds(self.free, theta, lo, hi)
         # A parameter at its physical limit is held there, as the fit held it (``model.covariance``).
         held = np.array([f in at_limit for f in self.free])
-        cv = covariances(Jm, Wk, v, seg, held, self.correction_lags)
+        cv = covariances(Jm, Wk, v, seg, held, self.correction_lags, prior_jac)
         if on_bound:
             message += f"; on a bound: {', '.join(on_bound)}"
         if at_limit:
@@ -423,7 +419,7 @@ class OutputErrorEstimator:
                       "residual_lag1_correlation": cv.rho1,
                       "weighting": "coherence" if coherence is not None else "residual noise density",
                       "n_maneuvers": int(seg.max()) + 1, "outputs": list(outputs),
-                      **({"record_transients": True} if tseg is not None else {}),
+                      **({"record_transients": True} if tseg is not None else {}), **moved,
                       "estimated_constants": list(self.aircraft.estimated)},
             # Here, not in the pipeline: the estimator alone holds the aircraft at the flight
             # condition, the base values of what is not free and both covariances.
@@ -432,6 +428,29 @@ class OutputErrorEstimator:
         if self.strict and not converged:
             raise NotConverged(f"{self.model} fit did not converge: {message}")
         return est
+
+    def _placed(self, basis: Any, theta: np.ndarray, Y: np.ndarray, U: np.ndarray, scale: np.ndarray,
+                outputs: tuple[str, ...], sf: StepFit) -> Steps | None:
+        """``sf``'s steps if the data place them all at the fit (``model.input_steps.placement``), else
+        those they place (None: none)."""
+        r = evaluate(basis, self._params(theta), self.free, outputs=outputs)
+        sw = np.sqrt(scale)
+        sh = solve_shifts(r.H, U, Y, sw, basis.omega, sf.seg, sf.steps)
+        ratio = placement(r.jacobian * sh.U[None, None, :], sh.G, sw, sf.steps)
+        return sf.steps if np.all(ratio <= PLACED_FRACTION) else placed(sf.steps, ratio)
+
+    def _moved_steps(self, basis: Any, theta: np.ndarray, Y: np.ndarray, U: np.ndarray, scale: np.ndarray,
+                     outputs: tuple[str, ...], steps: StepFit | None) -> tuple[np.ndarray, dict[str, Any]]:
+        """The input as the fit took it (its steps moved, ``model.input_steps``) and the settings' record
+        of the moves: each step's shift from where the log put it [s], and the half width it lay within."""
+        if steps is None:
+            return U, {}
+        H = evaluate(basis, self._params(theta), outputs=outputs).H
+        sh = solve_shifts(H, U, Y, np.sqrt(scale), basis.omega, steps.seg, steps.steps)
+        st = steps.steps
+        return sh.U, {"input_steps": {"time_s": st.time.tolist(), "shift_s": sh.shift.tolist(),
+                                    "half_width_s": (st.sigma * np.sqrt(3.0)).tolist(),
+                                    "maneuver": st.seg.tolist()}}
 
     def _quality(self, basis: Any, Y: np.ndarray, U: np.ndarray, v: np.ndarray, seg: np.ndarray,
                  H_model: np.ndarray, coherence: np.ndarray | None, outputs: tuple[str, ...], Jm: np.ndarray,

@@ -47,6 +47,11 @@ class ManeuverData:
     airspeed, theta : (n,) complex arrays, optional
         Transforms of the airspeed change u [m s] and the pitch attitude [rad s] (trims removed as
         alpha's), when the log has them: outputs only the 4-state model (``phugoid``) predicts.
+    steps : (m, 3) array, optional
+        The held input's steps (``ingest.signals.steps``): per row the time from the record's first
+        sample [s], the height [rad] and the half width of the log's sample interval it happened in
+        [s] (the step lies within the time +- that). The estimator refines each time from the
+        response (``model.input_steps``); None or no rows: the input is taken as logged.
     end_trim : float
         How the outputs' trim was removed, for the 4-state model's record transient
         (``model.response.evaluate``'s ``transient_ends``): T / T' where it was the line through
@@ -61,6 +66,7 @@ class ManeuverData:
     airspeed: npt.NDArray[np.complex128] | None = None
     theta: npt.NDArray[np.complex128] | None = None
     end_trim: float = 0.0
+    steps: npt.NDArray[np.float64] | None = None
 
     def __repr__(self) -> str:
         w = self.omega
@@ -76,6 +82,11 @@ class ManeuverData:
             raise ValueError(f"end_trim={self.end_trim!r} must be 0 (mean trim) or T / T' >= 1 (the ends' line)")
         if self.de.shape != (n,) or self.Y.shape != (2, n):
             raise ValueError(f"need de (n,) and Y (2, n) for n={n}; got {self.de.shape}, {self.Y.shape}")
+        if self.steps is not None:
+            object.__setattr__(self, "steps", _frozen(np.asarray(self.steps, dtype=float).reshape(-1, 3)))
+            st = self.steps
+            if not (np.all(np.isfinite(st)) and np.all(st[:, 2] > 0) and np.all(st[:, 0] >= 0)):
+                raise ValueError("steps need finite (time >= 0 [s], height [rad], half width > 0 [s]) rows")
         for name in _EXTRA:
             value = getattr(self, name)
             if value is not None:

@@ -20,6 +20,7 @@ from indicial.ingest.registry import canonical_channels, open_log, sysid_windows
 from indicial.ingest.signals import DetectionOptions, Maneuver, classify_input, detect_maneuvers, resample
 from indicial.ingest.signals.classify import InputKind
 from indicial.ingest.signals.resample import Resampled, usable_samples
+from indicial.ingest.signals.steps import Step, find_steps
 from indicial.ingest.signals.vetting import split_reasons
 from indicial.model import Aircraft
 from indicial.model.derived import derive
@@ -81,6 +82,9 @@ class ManeuverRecord:
         Whether the maneuver is a hand window (``pipeline.windows``) rather than detected.
     filled : mapping of str to (n,) bool arrays
         Per channel, the samples the resampler bridged across a gap (a straight line, not data).
+    steps : tuple of ingest.signals.steps.Step
+        The held elevator's steps inside the record, found on its own samples (``find_steps``; times
+        on ``time_s``'s clock): each known to within half its sample interval, which the fit refines.
     """
 
     index: int
@@ -92,6 +96,7 @@ class ManeuverRecord:
     warnings: tuple[str, ...] = ()
     by_hand: bool = False
     filled: Mapping[str, np.ndarray] = field(default_factory=lambda: MappingProxyType({}), repr=False)
+    steps: tuple[Step, ...] = field(default=(), repr=False)
 
     def __repr__(self) -> str:
         state = "accepted" if self.accepted else f"rejected: {self.reason}"
@@ -416,7 +421,8 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
         found = detect_maneuvers(t, grid["de"], grid["q"], airspeed=grid.values.get("airspeed"),
                                  phi=grid.values.get("phi"), sysid_windows=tuple(windows),
                                  options=settings.detection)
-    records = _records(found, others, grid, usable.channels, t0, bool(hand), settings)
+    de_samples = usable_samples(shifted["de"]) if "de" in shifted else None
+    records = _records(found, others, grid, usable.channels, t0, bool(hand), settings, de_samples)
     return ExtractedLog(path=str(path), sha256=file_sha256(path), format=log.format, partial=log.partial,
                         channels=MappingProxyType(dict(chans)), grid=grid, records=tuple(records),
                         issues=tuple(f"{i.kind}: {i.message}" for i in log.issues), checks=tuple(checks),
@@ -448,8 +454,10 @@ def grid_start(channels: Mapping[str, Channel], rate_hz: float, phase_s: float |
 
 
 def _records(found: Sequence[Maneuver], others: Sequence[Maneuver], grid: Resampled, channels: Mapping[str, Channel],
-             t0: float, by_hand: bool, settings: Settings) -> list[ManeuverRecord]:
-    """Each maneuver's record on the grid: its span (``record_spans``), samples, filled masks and warnings."""
+             t0: float, by_hand: bool, settings: Settings,
+             de_samples: tuple[np.ndarray, np.ndarray] | None = None) -> list[ManeuverRecord]:
+    """Each maneuver's record on the grid: its span (``record_spans``), samples, filled masks, warnings
+    and the elevator's steps on its own samples (``de_samples``, the grid's clock)."""
     opts, t = settings.records, grid.time_s
     filled = filled_masks(grid)
     spans = record_spans(found, float(t[0]), float(t[-1]), opts, cuts=record_cuts(grid, channels, opts), t0=t0,
@@ -471,5 +479,15 @@ def _records(found: Sequence[Maneuver], others: Sequence[Maneuver], grid: Resamp
         records.append(ManeuverRecord(index=i, detected=kept, t_start_s=span.start - t0, t_end_s=span.end - t0,
                                       time_s=t[sel], values=values,
                                       warnings=kept.warnings + warned + filled_warning(record_filled, grid.rate_hz),
-                                      by_hand=by_hand, filled=record_filled))
+                                      by_hand=by_hand, filled=record_filled,
+                                      steps=_steps(de_samples, span.start, span.end)))
     return records
+
+
+def _steps(de_samples: tuple[np.ndarray, np.ndarray] | None, start: float, end: float) -> tuple[Step, ...]:
+    """The elevator's steps between ``start`` and ``end`` [s, the grid's clock], whole intervals only."""
+    if de_samples is None:
+        return ()
+    t, v = de_samples
+    sel = (t >= start) & (t <= end)
+    return find_steps(t[sel], v[sel])

@@ -92,6 +92,10 @@ class EstimatorOptions:
         5.5; fitted: 6.2 +- 1.0 from a 3211, and CLde within its error bar). Where nz is not
         fitted they stay at the paper's 0 (alpha alone gives CLq +- 6). A term free or fixed
         already keeps that role; ``lift_terms = []`` turns it off.
+    refine_steps : bool
+        Whether each step of a held elevator (a doublet's, a 3211's edges), which the log places
+        only to within half its sample interval, has its time refined from the response in the
+        2-state fits (``model.input_steps``), the shifts' uncertainty carried into the error bars.
     """
 
     models: tuple[ModelName, ...] = ("steady", "unsteady")
@@ -109,6 +113,7 @@ class EstimatorOptions:
     adequacy_alpha: float = 0.01
     outputs: tuple[str, ...] = ("alpha", "q", "nz")
     lift_terms: tuple[str, ...] = ("CLq",)
+    refine_steps: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "models", tuple(self.models))

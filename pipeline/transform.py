@@ -114,7 +114,8 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
     detrend = "mean" if phugoid else trim.trim_mode
     spec = maneuver_spectra(ts, {k: values[k] for k in names}, f, detrend=detrend, trim_end_s=trim.trim_end_s)
     data = ManeuverData(omega=2 * np.pi * f, de=spec["de"], Y=np.stack([spec["alpha"], spec["q"]]),
-                        end_trim=end_trim(ts, detrend, trim.trim_end_s), **{k: spec[k] for k in extra})
+                        end_trim=end_trim(ts, detrend, trim.trim_end_s), steps=_steps(record, settings),
+                        **{k: spec[k] for k in extra})
     airspeed, rho, altitude = record.mean("airspeed"), record.mean("rho"), record.mean("altitude")
     flight = {"airspeed_mps": aircraft.flight.airspeed if airspeed is None else airspeed,
               "rho_kgm3": aircraft.flight.rho if rho is None else rho,
@@ -127,3 +128,13 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
         return rejected(record, f"mean air density {flight['rho_kgm3']:.4g} kg/m^3 is not a flight condition "
                         f"({RHO_KGM3[0]:g}-{RHO_KGM3[1]:g} kg/m^3)")
     return TransformedRecord(record=record, band_hz=(float(f[0]), float(f[-1])), flight=flight, data=data)
+
+
+def _steps(record: ManeuverRecord, settings: Settings) -> np.ndarray | None:
+    """``ManeuverData.steps``: the held elevator's steps from the record's first sample, or None
+    (none found, or ``[estimator] refine_steps`` off)."""
+    if not settings.estimator.refine_steps or not record.steps:
+        return None
+    t0 = float(record.time_s[0])
+    return np.array([(s.time_s - t0, s.height, s.half_width_s) for s in record.steps
+                     if s.time_s - s.half_width_s >= t0 and s.time_s + s.half_width_s <= float(record.time_s[-1])])

@@ -29,18 +29,23 @@ CASES = {LIGHT: ("3211", "chirp"), MIDDLE: ("3211",), HEAVY: ("3211",)}
 TOLERANCE = {"clean": 0.05, "noisy": 0.10}
 
 #: Today's failures (``python -m bench.fleet``, docs/FLEET.md), by (aircraft, maneuver, variant, format).
-_J3CUB = ("J3Cub: identified (Z_alpha within 1.2 %), but M_alpha 7.8-17.9 % low (tlog 9.6-16.7) and the clean "
-          "bin 3211's M_q -13 %, M_de -9 %, the input delay fitted or not; docs/FLEET.md's study: half the "
-          "amplitude brings the clean chirp to -1.4 % and the 3211 to -7.2 % (JSBSim's J3Cub is not linear over "
-          "the input), 200 Hz logging the 3211 to -10.1 %, and the linear twin (the truth's own 2-state model, "
-          "logged alike) leaves -7.3 % / -3.1 % at 25 Hz; removing the 20 ms lag or raising the band's top to "
-          "4 Hz changes it by under 1 point")
-_B747 = ("B747 3211 clean: identified, M_alpha +2.8-3.0 %, M_de +4.2-4.5 %, Z_alpha +0.8-0.9 %, but M_q +7.0-7.3 % "
-         "(the noisy logs' +7.3-9.7 % are inside their 10 %); the same with the quiet after the input sized for "
-         "records of 33-55 s (jsbsim_fleet.RECORD_LINES 8-16), so not the record's length")
+_J3CUB = ("J3Cub chirp: identified (M_q, M_de within 5.3 %, Z_alpha within 1.2 %), but M_alpha 7.8-17.9 % low "
+          "(tlog 9.6-16.7); docs/FLEET.md's study: half the amplitude brings the clean chirp to -1.4 % (JSBSim's "
+          "J3Cub is not linear over the input: its lift and propwash pitching-moment tables kink at alpha 0, "
+          "0.85 deg from the 60 kt trim), the linear twin (the truth's own 2-state model, logged alike) leaves "
+          "-3.1 %; removing the 20 ms lag or raising the band's top to 4 Hz changes it by under 1 point")
+_737 = ("737 3211 clean tlog: identified, M_alpha +1.4 %, M_de +4.1 %, Z_alpha +0.7 %, but M_q +6.3 % (+4.1 % with "
+        "[estimator] refine_steps = false): the steps' shifts take up part of what the 2-state model misses in "
+        "JSBSim's flight (two of the five at the +-20 ms the 25 Hz log allows); the linear twin of the same flight, "
+        "logged alike, gives -0.3 % refined and +0.2 % as logged; the bin log of it and the noisy ones pass")
+_B747 = ("B747 3211 clean tlog: identified, M_alpha +2.5 %, M_de +3.4 %, Z_alpha +0.8 %, but M_q +5.1 % (the bin log "
+         "of the same flight +4.8 %, the noisy ones inside their 10 %); 7.0 % before the steps were refined; the same "
+         "with the quiet after the input sized for records of 33-55 s (jsbsim_fleet.RECORD_LINES 8-16), so not the "
+         "record's length")
 XFAIL: dict[tuple[str, str, str, str], str] = {
-    **{(LIGHT, k, v, f): _J3CUB for k in ("3211", "chirp") for v in ("clean", "noisy") for f in ("tlog", "bin")},
-    **{(HEAVY, "3211", "clean", f): _B747 for f in ("tlog", "bin")},
+    **{(LIGHT, "chirp", v, f): _J3CUB for v in ("clean", "noisy") for f in ("tlog", "bin")},
+    (MIDDLE, "3211", "clean", "tlog"): _737,
+    (HEAVY, "3211", "clean", "tlog"): _B747,
 }
 
 
@@ -173,3 +178,36 @@ def test_surface_follows_the_integer_pwm_it_logs(reversed_: bool) -> None:
     assert step_hi == pytest.approx(math.radians(throw / 480)) and step_lo == pytest.approx(math.radians(throw / 520))
     # at trim the surface is the trim's exactly
     assert np.all(surface[: per_tick * 100] == de_trim)
+
+
+def test_the_steps_refined_on_the_linear_twin_of_a_doublet(tmp_path: Path) -> None:
+    """The T37's doublet through the truth's own 2-state model (JSBSim's linearisation: nothing the model
+    lacks), logged as the fleet logs it (100 Hz, the output held at 400 Hz, 10 ms lag, integer PWM): its
+    three edges fall 0, 4.4 and 9.4 ms before their samples, which no single delay takes up. As logged the
+    derivatives are 7-9 % off; with each step's time refined from the response (the default) within 3 %,
+    the fitted delay the surface's 10 ms, and the fit says where it put each step."""
+    plane = fleet.BY_NAME["T37"]
+    fdm = fleet.trimmed(plane)
+    tr = fleet.trim_of(fdm, plane.model)
+    truth = fleet.truth_at_trim(fdm, tr)
+    aircraft = tmp_path / "T37.toml"
+    fleet.aircraft_toml(aircraft, tr, truth)
+    man = fleet.maneuvers(truth)["doublet"]
+    rec = fleet.linear_twin(plane, truth, man, fleet.fly(plane, truth, man))
+    log = tmp_path / "twin.tlog"
+    fleet.write_tlog(log, plane, rec, fleet.sense(plane, truth, rec, 0, 0.0))
+    off = tmp_path / "as_logged.toml"
+    off.write_text("[estimator]\nrefine_steps = false\n", encoding="utf-8")
+    T = truth.dimensional()
+    refined, as_logged = (fleet.identify_log(log, aircraft, ("--model", "steady", *extra))
+                          for extra in ((), ("--settings", str(off))))
+    err = {k: refined.derivatives[k] / T[k] - 1 for k in ("M_alpha", "M_q", "M_de")}
+    err_logged = {k: as_logged.derivatives[k] / T[k] - 1 for k in ("M_alpha", "M_q", "M_de")}
+    assert all(abs(e) < 0.03 for e in err.values()), err
+    assert all(abs(e) > 0.06 for e in err_logged.values()), err_logged
+    model = next(m for m in refined.doc["maneuvers"] if m.get("models"))["models"]["steady"]
+    assert model["params"]["tau_de"]["value"] == pytest.approx(plane.lag_s, abs=0.002)
+    steps = model["input_steps"]
+    assert len(steps["shift_s"]) == 3 and all(h == pytest.approx(0.005) for h in steps["half_width_s"])
+    assert "input_steps" in model and next(m for m in as_logged.doc["maneuvers"]
+                                            if m.get("models"))["models"]["steady"]["input_steps"] is None
