@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from indicial.ingest.registry import find_logs
 from indicial.model import Aircraft
-from indicial.pipeline import batch, store
+from indicial.pipeline import batch, isolation, store
 from indicial.pipeline.settings import Settings
 
 from testbed import kill_points as kp
@@ -68,7 +68,7 @@ def test_one_worker_serves_many_logs_and_is_recycled(logs, aircraft, tmp_path, m
     assert os.getpid() not in served.values()
 
     record.unlink()
-    monkeypatch.setattr(batch, "RECYCLE_AFTER", 2)
+    monkeypatch.setattr(isolation, "RECYCLE_AFTER", 2)
     res = batch.run_batch(logs, aircraft, tmp_path / "recycled", jobs=1)
     assert all(o.ok for o in res.outcomes)
     served = _pids(record)
@@ -77,7 +77,7 @@ def test_one_worker_serves_many_logs_and_is_recycled(logs, aircraft, tmp_path, m
     assert all(by_order[i] == by_order[i + 1] for i in range(0, N_LOGS, 2))
 
     record.unlink()
-    monkeypatch.setattr(batch, "RECYCLE_AFTER", 200)
+    monkeypatch.setattr(isolation, "RECYCLE_AFTER", 200)
     res = batch.run_batch(logs, aircraft, tmp_path / "two", jobs=2)
     assert all(o.ok for o in res.outcomes) and len(set(_pids(record).values())) == 2
 
