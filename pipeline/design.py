@@ -104,10 +104,14 @@ def noise_rates(items: Sequence[tuple[ManeuverData, Aircraft]], noise: Sequence[
 def logs_noise(paths: Sequence[Path], aircraft: Aircraft, settings: Settings) -> tuple[NoiseModel, list, list]:
     """The logs' noise (identify_log's maneuvers, each base fit's residuals), their items and noise densities."""
     from .identify import identify_log
+    from .isolation import Reader
 
     items, noise = [], []
-    for p in paths:
-        for m in identify_log(p, aircraft, settings).maneuvers:
+    # Several logs are read in a worker with a time and a memory limit (``pipeline.isolation``).
+    with Reader(identify_log, aircraft, settings, isolated=len(paths) > 1) as identify:
+        results = [identify(p) for p in paths]
+    for res in results:
+        for m in res.maneuvers:
             est = m.estimates.get("steady") or next(iter(m.estimates.values()))
             ac = aircraft.with_flight(replace(aircraft.flight, airspeed=m.flight["airspeed_mps"],
                                               rho=m.flight["rho_kgm3"]))

@@ -22,6 +22,7 @@ from indicial.model.effects import CANDIDATES
 
 from . import diagnose_text, plots, plots_detect, report_html
 from .extract import ManeuverRecord, extract_log, short_period_hz
+from .isolation import Reader
 from .json_strict import dumps
 from .outputs import hold
 from .settings import Settings
@@ -127,7 +128,10 @@ def collect_items(paths: Sequence[Path], aircraft: Aircraft, settings: Settings 
     lines); the fits are left to the workflow, which makes its own (jointly over maneuvers).
     """
     settings = settings or Settings()
-    records = [(p, r) for p in paths for r in extract_log(p, aircraft, settings).records]
+    # Several logs are read in a worker with a time and a memory limit (``pipeline.isolation``); a log that
+    # fails there, unreadable, crashing, hanging or over the memory limit, stops the diagnosis as one line.
+    with Reader(extract_log, aircraft, settings, isolated=len(paths) > 1) as read:
+        records = [(p, r) for p in paths for r in read(p).records]
     shares = [(speed_share(r, aircraft), f"{Path(p).name} #{r.index}") for p, r in records if r.accepted]
     share, where = max(((v, w) for v, w in shares if v is not None), default=(0.0, ""))
     slow = (share >= settings.diagnose.speed_share and "phugoid" not in base.split("+")

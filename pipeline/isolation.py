@@ -5,13 +5,17 @@ logs), caps its address space (``RLIMIT_AS``) at ``memory_limit_gib`` beyond wha
 and runs one log at a time; the caller kills a worker whose log runs past ``timeout_s``. A crash, a
 hang or a log past the memory limit is one line for that log ("worker died (exit code N)", "timed
 out after N s", "exceeded the memory limit of N GiB: ..."), its worker is replaced and the caller
-goes on; any other failure of a log is its one-line reason too (``failed``). ``run_local`` runs
-many logs on up to ``jobs`` workers at once (the ensemble's batch, ``pipeline.batch``).
+goes on; any other failure of a log is its one-line reason too (``failed``). Two drivers:
+
+- ``run_local``: many logs on up to ``jobs`` workers at once (the ensemble's batch, ``pipeline.batch``);
+- ``Reader``: one log at a time, in the order asked, for a command that reads several logs and
+  handles each as it comes (``identify``, ``inspect``, ``diagnose``, ``design --logs`` given more
+  than one log).
 
 What a worker runs is fixed when it is forked (the fork copies it: nothing of it is pickled, so a
 test's stand-in reaches the worker); what it returns crosses the pipe pickled by multiprocessing.
 Apart from the batch runner (``pipeline.batch``: the ensemble's tasks, Dask, the store) so that
-every command can read logs through it without importing the batch.
+every command reads logs through it without importing the batch.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import wait as mp_wait
 from multiprocessing.reduction import ForkingPickler
 from pathlib import Path
-from types import MappingProxyType
+from types import MappingProxyType, TracebackType
 from typing import Any
 
 from indicial.ingest.errors import IngestError
@@ -273,3 +277,65 @@ def run_local(tasks: Sequence[tuple], jobs: int, timeout_s: float, memory_limit_
     finally:
         for slot in list(slots):  # at the end, or on an error or Ctrl-C in the parent
             _retire(slots, slot, kill=slot.task is not None)
+
+
+@dataclass(frozen=True, slots=True)
+class _Value:
+    """What ``Reader``'s function returned for a log (a failure comes as a ``Failure``)."""
+
+    value: Any
+
+
+def _call(fn: Callable[..., Any], args: tuple, path: str, sha: str, given: Any, *,
+          memory_limit_gib: float) -> tuple[Any, None, bool]:
+    """``Reader``'s task in its worker: ``fn(given, *args)``, or the failure's outcome (``failed``)."""
+    try:
+        return _Value(fn(given, *args)), None, False
+    except Exception as exc:  # noqa: BLE001 - a bug in one log is its failure, one line
+        outcome = failed(path, sha, exc, memory_limit_gib)
+        return outcome, None, outcome.reason.startswith(OVER_MEMORY)
+
+
+class Reader:
+    """``fn(path, *args)`` for one log at a time in a worker, each log with the time and memory limits.
+
+    ``reader(path)`` returns what ``fn`` returned for it, or raises ``IngestError`` naming the log
+    with its one-line reason where it failed (unreadable, a crash, a hang, the memory limit, an
+    internal error: ``failed``), and ``SettingsLogError`` where a setting cannot be honoured for it.
+    One worker serves the logs in turn and is replaced after a failure that cost it. With
+    ``isolated=False`` (a command given one log) ``fn`` runs here, its exceptions as they are. Use it
+    as a context manager: leaving it ends the worker.
+    """
+
+    def __init__(self, fn: Callable[..., Any], *args: Any, isolated: bool = True,
+                 timeout_s: float = DEFAULT_TIMEOUT_S, memory_limit_gib: float = DEFAULT_MEMORY_LIMIT_GIB) -> None:
+        self.fn, self.args, self.isolated = fn, args, isolated
+        self.timeout_s, self.memory_limit_gib = timeout_s, memory_limit_gib
+        self._slots: list[_Slot] = []
+        self._run: Run = lambda *task, memory_limit_gib: _call(fn, args, *task, memory_limit_gib=memory_limit_gib)
+
+    def __call__(self, path: str | Path) -> Any:
+        if not self.isolated:
+            return self.fn(path, *self.args)
+        _hand_out(mp.get_context("fork"), self._slots, [(str(path), "", path)], 1, self.memory_limit_gib, self._run)
+        slot = next(s for s in self._slots if s.task is not None)
+        outcome, _, gone = _collect(slot, self.timeout_s)
+        while outcome is None:
+            _wait(self._slots, self.timeout_s)
+            outcome, _, gone = _collect(slot, self.timeout_s)
+        _finish(self._slots, slot, gone)
+        if isinstance(outcome, _Value):
+            return outcome.value
+        if outcome.usage_error:
+            raise SettingsLogError(outcome.reason)
+        raise IngestError(str(path), outcome.reason)
+
+    def close(self) -> None:
+        for slot in list(self._slots):
+            _retire(self._slots, slot, kill=slot.task is not None)
+
+    def __enter__(self) -> Reader:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
+        self.close()

@@ -3,8 +3,8 @@
 ``with_timeout`` runs it in a thread and fails past a time limit; ``capped_memory`` lowers this
 process's soft address-space limit (``RLIMIT_AS``) for a block and restores it after, so that an
 allocation a hostile log provokes raises MemoryError instead of taking the machine's memory. The
-tool's own isolation of an untrusted log is the batch's worker processes (``pipeline.batch``: a
-time limit and an address-space limit per worker); this is the tests' guard for reading in-process.
+tool's own isolation of an untrusted log is its worker processes (``pipeline.isolation``: a time
+limit and an address-space limit per worker); this is the tests' guard for reading in-process.
 """
 
 from __future__ import annotations

@@ -49,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
 
     from .. import schema
     from ..extract import file_sha256
+    from ..isolation import Reader
     from ..settings import SettingsError
     from ..store import TaskOutcome, atomic_write_bytes, results_parquet
 
@@ -66,38 +67,41 @@ def run(args: argparse.Namespace) -> int:
     maneuvers, rows, failed, duplicates, logs = [], [], [], [], []
     first_with: dict[str, str] = {}  # content hash -> first path with it
     bar = progress.Progress(len(paths), quiet_s=progress.AFTER_S)  # one line per log, once the run has taken a while
-    for path in paths:
-        try:
-            sha = file_sha256(path)
-        except OSError:
-            sha = ""  # identify_log says why it cannot be read
-        if sha and sha in first_with:  # the same log under another name: identified once
-            duplicates.append({"log": path, "duplicate_of": first_with[sha]})
-            print(f"indicial identify: {path}: duplicate of {first_with[sha]} (same content); identified once",
-                  file=sys.stderr)
-            continue
-        if sha:
-            first_with[sha] = path
-        try:
-            res = identify_log(path, ac, opts)
-        except IngestError as exc:
-            failed.append({"log": path, "reason": exc.reason})
-            print(f"indicial identify: {exc}", file=sys.stderr)
-            bar.update(TaskOutcome(path=path, sha256=sha, ok=False, reason=exc.reason))
-            continue
-        except SettingsError as exc:  # a hand window outside this log, a band above its Nyquist frequency
-            raise UsageError(str(exc)) from None
-        bar.update(TaskOutcome(path=path, sha256=sha, ok=True))
-        for w in res.warnings:
-            print(f"indicial identify: {path}: warning: {w}", file=sys.stderr)
-        if res.partial:
-            print(f"indicial identify: {path}: partial (truncated or damaged); identified up to the damage",
-                  file=sys.stderr)
-        maneuvers += [{**m.to_dict(path), "partial": res.partial} for m in res.maneuvers]
-        logs.append(log_doc(path, res))
-        rows += res.rows(digest)
-        if not args.json:
-            print_result(path, res)
+    # Several logs are read in a worker with a time and a memory limit (``pipeline.isolation``): a log that
+    # crashes, hangs or overruns the memory is one failed log, as in an ensemble. One log is read here.
+    with Reader(identify_log, ac, opts, isolated=len(paths) > 1) as identify:
+        for path in paths:
+            try:
+                sha = file_sha256(path)
+            except OSError:
+                sha = ""  # identify_log says why it cannot be read
+            if sha and sha in first_with:  # the same log under another name: identified once
+                duplicates.append({"log": path, "duplicate_of": first_with[sha]})
+                print(f"indicial identify: {path}: duplicate of {first_with[sha]} (same content); identified once",
+                      file=sys.stderr)
+                continue
+            if sha:
+                first_with[sha] = path
+            try:
+                res = identify(path)
+            except IngestError as exc:
+                failed.append({"log": path, "reason": exc.reason})
+                print(f"indicial identify: {exc}", file=sys.stderr)
+                bar.update(TaskOutcome(path=path, sha256=sha, ok=False, reason=exc.reason))
+                continue
+            except SettingsError as exc:  # a hand window outside this log, a band above its Nyquist frequency
+                raise UsageError(str(exc)) from None
+            bar.update(TaskOutcome(path=path, sha256=sha, ok=True))
+            for w in res.warnings:
+                print(f"indicial identify: {path}: warning: {w}", file=sys.stderr)
+            if res.partial:
+                print(f"indicial identify: {path}: partial (truncated or damaged); identified up to the damage",
+                      file=sys.stderr)
+            maneuvers += [{**m.to_dict(path), "partial": res.partial} for m in res.maneuvers]
+            logs.append(log_doc(path, res))
+            rows += res.rows(digest)
+            if not args.json:
+                print_result(path, res)
     if out and rows:
         df = pd.DataFrame(rows)
         if out.suffix.lower() == ".csv":

@@ -35,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from indicial.ingest.errors import IngestError
 
     from ..inspection import inspect_log
+    from ..isolation import Reader
 
     ac, opts = aircraft(args), settings(args)
     if getattr(args, "design", None):
@@ -50,18 +51,21 @@ def run(args: argparse.Namespace) -> int:
     if not paths:
         raise UsageError(f"no log files found in {', '.join(args.log)}")
     docs, failed = [], []
-    for i, path in enumerate(paths):
-        try:
-            found = inspect_log(Path(path), ac, opts)
-        except IngestError as exc:
-            failed.append({"log": path, "reason": exc.reason})
-            print(f"indicial inspect: {exc}", file=sys.stderr)
-            continue
-        docs.append(found.to_dict())
-        if not args.json:
-            if i:
-                print()
-            print_listing(found)
+    # Several logs are read in a worker with a time and a memory limit (``pipeline.isolation``): a log that
+    # crashes, hangs or overruns the memory is one failed log.
+    with Reader(inspect_log, ac, opts, isolated=len(paths) > 1) as inspect:
+        for i, path in enumerate(paths):
+            try:
+                found = inspect(Path(path))
+            except IngestError as exc:
+                failed.append({"log": path, "reason": exc.reason})
+                print(f"indicial inspect: {exc}", file=sys.stderr)
+                continue
+            docs.append(found.to_dict())
+            if not args.json:
+                if i:
+                    print()
+                print_listing(found)
     if args.json:  # one document: every log's, in order, and those that could not be read
         print_json({"logs": docs, "failed": failed, "skipped": skipped})
     if failed:
