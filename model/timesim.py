@@ -52,6 +52,10 @@ def settle_time(aircraft: Aircraft) -> float:
     return float(max(20.0, 10.0 * tc, 4.0 * a.l / a.flight.airspeed))
 
 
+class UnstableModelError(ValueError):
+    """A model with an unstable mode: it has no settled response to fly (``time_response``)."""
+
+
 def phugoid_settle_time(aircraft: Aircraft, params: Mapping[str, float]) -> float:
     """Ten time constants of the 4-state model's slowest mode [s] (its phugoid, some 50-200 s).
 
@@ -61,7 +65,7 @@ def phugoid_settle_time(aircraft: Aircraft, params: Mapping[str, float]) -> floa
     """
     lam = np.linalg.eigvals(longitudinal_state_space(aircraft, params).A)
     if np.max(lam.real) >= 0.0:
-        raise ValueError(f"the 4-state model has an unstable mode (eigenvalues {np.round(lam, 4)}); "
+        raise UnstableModelError(f"the 4-state model has an unstable mode (eigenvalues {np.round(lam, 4)}); "
                          "time_response flies stable models only (check X_u and M_u)")
     return float(10.0 / np.min(-lam.real))
 

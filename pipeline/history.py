@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from indicial.ingest.signals.windows import remove_trim
 from indicial.model import Aircraft
-from indicial.model.timesim import time_response
+from indicial.model.timesim import UnstableModelError, time_response
 
 #: Points kept per channel for the report (a figure's width in pixels is about this).
 MAX_SAMPLES = 600
@@ -89,7 +89,11 @@ def fitted_history(time_s: np.ndarray, values: Mapping[str, np.ndarray], aircraf
                     mode=trim_mode, end_s=trim_end_s)  # type: ignore[arg-type]
     fits = {}
     for model, p in params.items():
-        r = time_response(aircraft, p, x[0], dt)
+        try:
+            r = time_response(aircraft, p, x[0], dt)
+        except UnstableModelError:  # a fit with an unstable mode (a 4-state one's phugoid) has no settled
+            fits[model] = np.full((2, t.size), np.nan)  # response to draw: no curve, not a crash
+            continue
         fits[model] = np.stack([r.alpha, r.q])
     step = max(1, int(np.ceil(t.size / max_samples)))
     keep = slice(None, None, step)
