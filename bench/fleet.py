@@ -237,7 +237,9 @@ deg/s, airspeed 0.2 m/s of sensor noise and a vertical gust of 0.1 deg rms in al
 The fits: `indicial identify LOG --aircraft FILE --json --model steady`, no windows, no settings
 (the derivatives are identify's own, `models.steady.derived`, at the maneuver's logged airspeed
 and density; the default fit estimates the elevator's delay `tau_de`); and the same with `--fix
-tau_de=0` (no timing, the fit before issue 23). Tolerances of the issue: 5 % clean, 10 % noisy
+tau_de=0` (no timing, the fit before issue 23). Both refine the held elevator's steps (each edge of a
+3211 or doublet placed within its log interval from the response, `model/input_steps.py`).
+Tolerances of the issue: 5 % clean, 10 % noisy
 (tests/independent/test_fleet.py checks a fast subset).
 
 Made by `{command}` ({took:.0f} s on a shared 2-core machine, and the study below).
@@ -254,23 +256,21 @@ the input amplitude, and the linear twin: the same surface history through the t
 logging, resampling and fit do (no nonlinearity, speed change or unmodelled state; it also bounds
 what the J3Cub's overdamped short period, zeta 1.01, costs the fit).
 
-What it shows (as measured at this commit): the J3Cub's M_alpha deficit is mostly JSBSim's J3Cub
-not being linear over the input (half the amplitude: chirp -9.6 -> -1.4 %, 3211 -13.8 -> -7.2 %)
-and the 25 Hz log (200 Hz: 3211 -10.1 %; both: -3.7 %); the linear twin leaves -7.3 / -3.1 % at the
-fleet's logging and -2.3 / -3.6 % at 200 Hz without lag, the most the overdamped short period can
-be costing; the lag, the band's top and the records' resampling rate move it by under 1 point. The
-T37 doublet's +9 % is no JSBSim effect: the linear twin has it too (+7.1 / +8.4 / +7.2 %), and it
-is the log's clock: at 200 Hz logging it is +2.6 / +1.3 / +2.0 %, in the twin without lag +2.8 /
-+2.2 / +1.8 %. A held output's step is seen at the first log sample after it, up to one log interval
-late, and each of the doublet's three edges has its own error (the T37's edges fall 0, 4.4 and 9.4
-ms before their 50 Hz samples): the logged doublet differs from the surface's by more than one delay
-(its spectrum 1-2 % off in magnitude across the band, measured on the twin), and the fitted tau_de,
-which can only shift all edges alike, trades against M_q and M_de (tau_de 7.7 ms on the twin at
-100 Hz, truth 0.3 ms; --fix tau_de=0 gives -0.2 %). Half the amplitude no longer changes it (+10.3 %
-M_q; it was +33 % before the generator's surface followed the integer PWM it logs: the old surface
-took the unrounded output, so the log held a rounding error of up to half a microsecond per level
-that no autopilot has, about 3 % of a 0.7 deg doublet's level). The band and the records' rate do
-not move it.
+What it shows (as measured at this commit; the held elevator's steps are refined from the response,
+the default, `model/input_steps.py`): the J3Cub's M_alpha deficit on the chirp (which has no steps)
+is mostly JSBSim's J3Cub not being linear over the input: its lift and propwash pitching-moment
+tables kink at alpha 0, 0.85 deg from the 60 kt trim (half the amplitude: chirp -9.6 -> -1.4 %); the
+linear twin leaves -3.1 % at the fleet's logging and -3.6 % at 200 Hz without lag, the most the
+overdamped short period (zeta 1.01) costs the fit. The J3Cub's 3211, 13-17 % off as logged at 25 Hz,
+is -2.6 / -3.1 / -1.8 % with its steps refined (the linear twin -1.9 / -0.2 / -0.9 %); at 200 Hz,
+where the log places its steps itself, JSBSim's nonlinearity shows (-10.1 %): at 25 Hz the refined
+steps take up part of it. The T37 doublet is +1.9 / +1.7 / +2.3 % (as logged +8.6 / +8.8 / +8.6 %:
+its three edges were seen 0, 4.4 and 9.4 ms late on the 100 Hz log, which one delay cannot take up),
+the linear twin -1.8 / -1.6 / -1.5 %; half the amplitude no longer changes it (M_q -0.6 %; +33 %
+before the generator's surface followed the integer PWM it logs: the old surface took the unrounded
+output, a rounding error of up to half a microsecond per level that no autopilot has). The band's top
+and the records' rate do not move either. With tau_de = 0 the steps take up what their prior lets
+them of the lag, and the fits are 7-26 % off: the delay belongs in the fit.
 
 """
 
