@@ -230,9 +230,11 @@ through SERVOn_MIN/TRIM/MAX/REVERSED/FUNCTION (the channel, range and reversal v
 and the surface moves by the deflection of those whole microseconds; the surface follows the output
 10-40 ms later (per aircraft); 25-100 Hz streams (per aircraft); tlogs by pymavlink's MAVLink 2
 encoder, DataFlash .bin by the test module's own minimal writer (FMT, PARM, MSG, MODE, IMU, ATT in
-centidegrees, AOA, RCOU, ARSP, BARO). Clean: no noise. Noisy: alpha 0.05 deg, pitch 0.03 deg, q 0.1
-deg/s, airspeed 0.2 m/s of sensor noise and a vertical gust of 0.1 deg rms in alpha (first-order, L
-= 300 m, through JSBSim's wind).
+centidegrees, AOA, RCOU, ARSP, BARO); both carry the accelerometer (RAW_IMU zacc in mG, IMU AccZ:
+JSBSim's load factor at the c.g.), which the fits take as a third output with CLq beside it. Clean: no
+noise. Noisy: alpha 0.05 deg, pitch 0.03 deg, q 0.1 deg/s, airspeed 0.2 m/s, the accelerometer 0.1
+m/s^2 of sensor noise and a vertical gust of 0.1 deg rms in alpha (first-order, L = 300 m, through
+JSBSim's wind).
 
 The fits: `indicial identify LOG --aircraft FILE --json --model steady`, no windows, no settings
 (the derivatives are identify's own, `models.steady.derived`, at the maneuver's logged airspeed
@@ -256,21 +258,21 @@ the input amplitude, and the linear twin: the same surface history through the t
 logging, resampling and fit do (no nonlinearity, speed change or unmodelled state; it also bounds
 what the J3Cub's overdamped short period, zeta 1.01, costs the fit).
 
-What it shows (as measured at this commit; the held elevator's steps are refined from the response,
-the default, `model/input_steps.py`): the J3Cub's M_alpha deficit on the chirp (which has no steps)
-is mostly JSBSim's J3Cub not being linear over the input: its lift and propwash pitching-moment
-tables kink at alpha 0, 0.85 deg from the 60 kt trim (half the amplitude: chirp -9.6 -> -1.4 %); the
-linear twin leaves -3.1 % at the fleet's logging and -3.6 % at 200 Hz without lag, the most the
-overdamped short period (zeta 1.01) costs the fit. The J3Cub's 3211, 13-17 % off as logged at 25 Hz,
-is -2.6 / -3.1 / -1.8 % with its steps refined (the linear twin -1.9 / -0.2 / -0.9 %); at 200 Hz,
-where the log places its steps itself, JSBSim's nonlinearity shows (-10.1 %): at 25 Hz the refined
-steps take up part of it. The T37 doublet is +1.9 / +1.7 / +2.3 % (as logged +8.6 / +8.8 / +8.6 %:
-its three edges were seen 0, 4.4 and 9.4 ms late on the 100 Hz log, which one delay cannot take up),
-the linear twin -1.8 / -1.6 / -1.5 %; half the amplitude no longer changes it (M_q -0.6 %; +33 %
-before the generator's surface followed the integer PWM it logs: the old surface took the unrounded
-output, a rounding error of up to half a microsecond per level that no autopilot has). The band's top
-and the records' rate do not move either. With tau_de = 0 the steps take up what their prior lets
-them of the lag, and the fits are 7-26 % off: the delay belongs in the fit.
+What it shows (as measured at this commit: the held elevator's steps refined from the response,
+`model/input_steps.py`, and the accelerometer fitted beside alpha and q, both the default): the linear
+twin comes out within 1.3 % (J3Cub 3211 +1.2 / +1.2 / +1.3 %, chirp +0.5 / +0.5 / +0.6 %, T37 doublet
+0.0 / 0.0 / 0.0 %; without lag at 200 Hz within 0.3 %), so the logging, resampling and fit add little
+beyond that, and what remains against JSBSim is JSBSim's aircraft against the 2-state model. The
+J3Cub's chirp M_alpha (-7.8 %) is JSBSim's J3Cub not being linear over the input: its lift and
+propwash pitching-moment tables kink at alpha 0, 0.85 deg from the 60 kt trim (half the amplitude:
++1.6 %); its 3211 is +1.8 / -4.8 / -1.7 % (at 200 Hz, where the log places the steps itself, the
+nonlinearity shows, -2.5 / -13.0 / -8.6 %: at 25 Hz the refined steps take up part of it). The T37
+doublet is +4.9 / +3.4 / +4.0 % (half the amplitude +2.0 / +2.2 / +2.2 %; on alpha and q alone, as
+logged, it was +8.6 / +8.8 / +8.6 %: its edges were seen 0, 4.4 and 9.4 ms late on the 100 Hz log,
+which one delay cannot take up). The band's top and the records' rate do not move either. With
+tau_de = 0 the fits are 7-40 % off: the delay belongs in the fit. (Half the amplitude once raised the
+T37 doublet's M_q to +33 %: the generator's surface took the unrounded servo output, a rounding error
+of up to half a microsecond per level that no autopilot has; it now follows the integer PWM it logs.)
 
 """
 

@@ -452,7 +452,7 @@ def servo_and_surface(plane: Plane, de_trim: float, man: Maneuver, lead: float, 
 
 
 def linear_twin(plane: Plane, truth: Truth, man: Maneuver, rec: Record) -> Record:
-    """``rec`` with alpha, q and pitch replaced by the 2-state truth model's response to the same
+    """``rec`` with alpha, q, pitch and the load factor replaced by the 2-state truth model's response to the same
     surface history (JSBSim's linearisation at trim, exactly discretised at SIM_HZ): a flight with
     no nonlinearity, no speed change and nothing the model lacks, logged the same way."""
     from scipy.linalg import expm
@@ -469,14 +469,18 @@ def linear_twin(plane: Plane, truth: Truth, man: Maneuver, rec: Record) -> Recor
     Ad, Bd = E[:2, :2], E[:2, 2]
     x = np.zeros(2)
     states = np.empty((rec.t.size, 2))
+    alpha_dot = np.empty(rec.t.size)
     for i in range(n):
         x = Ad @ x + Bd * (surface[i] - de0)
         if (i + 1) % every == 0:
             states[(i + 1) // every - 1] = x
+            alpha_dot[(i + 1) // every - 1] = A[0] @ x + B[0] * (surface[min(i + 1, n - 1)] - de0)
     c = dict(rec.columns)
     c["alpha"] = c["alpha"][0] + states[:, 0]
     c["q"] = states[:, 1]
     c["theta"] = c["theta"][0] + np.cumsum(states[:, 1]) / plane.log_hz
+    # the accelerometer's load factor from the same model: a_z = U (alpha' - q) [body z, down], Nz = -a_z / g
+    c["nz"] = c["nz"][0] - float(np.mean(c["vt"][:1])) * (alpha_dot - states[:, 1]) / G0
     return Record(t=rec.t, columns=c, lead_s=rec.lead_s, surface_error_rad=rec.surface_error_rad,
                   bank_deg=rec.bank_deg)
 
@@ -592,24 +596,32 @@ class Sensed:
     pitch: npt.NDArray[np.float64]
     pwm: npt.NDArray[np.int64]
     eas: npt.NDArray[np.float64]
+    zacc: npt.NDArray[np.float64]  # the accelerometer's body z specific force at the c.g. [m/s^2]
+
+
+#: The accelerometer's noise per sample of the noisy variant [m/s^2] (an autopilot's MEMS IMU at the log rate).
+IMU_NOISE_MPS2: Final = 0.1
 
 
 def sense(plane: Plane, truth: Truth, rec: Record, seed: int, noise: float) -> Sensed:
     """Sensor noise scaled by ``noise`` (1: alpha 0.05 deg, pitch 0.03 deg, body rate 0.1 deg/s,
-    airspeed 0.2 m/s), seeded."""
+    airspeed 0.2 m/s, the accelerometer ``IMU_NOISE_MPS2``, drawn last), seeded."""
     rng = np.random.default_rng(seed)
     c, n = rec.columns, rec.t.size
     return Sensed(alpha_deg=np.degrees(c["alpha"]) + noise * rng.normal(0, 0.05, n),
                   q=c["q"] + noise * rng.normal(0, math.radians(0.1), n),
                   pitch=c["theta"] + noise * rng.normal(0, math.radians(0.03), n),
                   pwm=pwm_of(plane, truth.throw_deg, c["de_cmd"]),
-                  eas=c["vt"] * np.sqrt(c["rho"] / RHO_SL) + noise * rng.normal(0, 0.2, n))
+                  eas=c["vt"] * np.sqrt(c["rho"] / RHO_SL) + noise * rng.normal(0, 0.2, n),
+                  zacc=-G0 * c["nz"] + noise * rng.normal(0, IMU_NOISE_MPS2, n))
 
 
 def write_tlog(path: Path, plane: Plane, rec: Record, s: Sensed) -> None:
-    """ArduPlane telemetry by pymavlink's MAVLink 2 encoder: ATTITUDE, AOA_SSA, SERVO_OUTPUT_RAW at the
-    log rate, VFR_HUD, SCALED_PRESSURE, GLOBAL_POSITION_INT, LOCAL_POSITION_NED at 10 Hz, WIND at 2 Hz."""
+    """ArduPlane telemetry by pymavlink's MAVLink 2 encoder: ATTITUDE, AOA_SSA, SERVO_OUTPUT_RAW, RAW_IMU (zacc
+    in mG, the other fields 0) at the log rate, VFR_HUD, SCALED_PRESSURE, GLOBAL_POSITION_INT,
+    LOCAL_POSITION_NED at 10 Hz, WIND at 2 Hz."""
     c, n = rec.columns, rec.t.size
+    zacc_mg = np.clip(np.rint(s.zacc / (G0 / 1000.0)), -32768, 32767).astype(np.int64)
     lat0, lon0 = c["lat"][0], c["lon"][0]
     north = np.radians(c["lat"] - lat0) * 6_371_000.0
     east = np.radians(c["lon"] - lon0) * 6_371_000.0 * math.cos(math.radians(lat0))
@@ -636,6 +648,7 @@ def write_tlog(path: Path, plane: Plane, rec: Record, s: Sensed) -> None:
             servos[1] = int(1100 + 800 * c["thr"][i])  # SERVO2 is the throttle (function 70)
             servos[plane.servo.channel - 1] = int(s.pwm[i])
             w.put(ts + 0.0004, m.MAVLink_servo_output_raw_message(us & 0xFFFFFFFF, 0, *servos))
+            w.put(ts + 0.0006, m.MAVLink_raw_imu_message(us, 0, 0, int(zacc_mg[i]), 0, 0, 0, 0, 0, 0))
             if i % slow == 0:
                 w.put(ts + 0.001, m.MAVLink_vfr_hud_message(
                     float(s.eas[i]), float(np.hypot(c["vn"][i], c["ve"][i])), int(np.degrees(c["psi"][i])) % 360,
@@ -715,7 +728,7 @@ def write_bin(path: Path, plane: Plane, rec: Record, s: Sensed) -> None:
         w.put("MODE", t0 + 100, 0, 0, 0)  # MANUAL
         for i in range(n):
             us = int(round(rec.t[i] * 1e6))
-            w.put("IMU", us, 0, c["p"][i], s.q[i], c["r"][i], 0.0, 0.0, -G0 * c["nz"][i])
+            w.put("IMU", us, 0, c["p"][i], s.q[i], c["r"][i], 0.0, 0.0, s.zacc[i])
             yaw = math.degrees(c["psi"][i]) % 360.0
             w.put("ATT", us + 100, cdeg(c["phi"][i]), cdeg(c["phi"][i]), cdeg(s.pitch[i]), cdeg(s.pitch[i]),
                   int(round(yaw * 100)) % 36000, int(round(yaw * 100)) % 36000, 0, 0)

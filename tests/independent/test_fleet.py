@@ -29,24 +29,13 @@ CASES = {LIGHT: ("3211", "chirp"), MIDDLE: ("3211",), HEAVY: ("3211",)}
 TOLERANCE = {"clean": 0.05, "noisy": 0.10}
 
 #: Today's failures (``python -m bench.fleet``, docs/FLEET.md), by (aircraft, maneuver, variant, format).
-_J3CUB = ("J3Cub chirp: identified (M_q, M_de within 5.3 %, Z_alpha within 1.2 %), but M_alpha 7.8-17.9 % low "
-          "(tlog 9.6-16.7); docs/FLEET.md's study: half the amplitude brings the clean chirp to -1.4 % (JSBSim's "
+_J3CUB = ("J3Cub chirp: identified (M_q, M_de within 4.7 %, Z_alpha within 1.1 %), but M_alpha 7.8-16.7 % low "
+          "(tlog and bin alike); docs/FLEET.md's study: half the amplitude brings the clean chirp to +1.6 % (JSBSim's "
           "J3Cub is not linear over the input: its lift and propwash pitching-moment tables kink at alpha 0, "
-          "0.85 deg from the 60 kt trim), the linear twin (the truth's own 2-state model, logged alike) leaves "
-          "-3.1 %; removing the 20 ms lag or raising the band's top to 4 Hz changes it by under 1 point")
-_737 = ("737 3211 clean tlog: identified, M_alpha +1.4 %, M_de +4.1 %, Z_alpha +0.7 %, but M_q +6.3 % (+4.1 % with "
-        "[estimator] refine_steps = false): the steps' shifts take up part of what the 2-state model misses in "
-        "JSBSim's flight (two of the five at the +-20 ms the 25 Hz log allows); the linear twin of the same flight, "
-        "logged alike, gives -0.3 % refined and +0.2 % as logged; the bin log of it and the noisy ones pass")
-_B747 = ("B747 3211 clean tlog: identified, M_alpha +2.5 %, M_de +3.4 %, Z_alpha +0.8 %, but M_q +5.1 % (the bin log "
-         "of the same flight +4.8 %, the noisy ones inside their 10 %); 7.0 % before the steps were refined; the same "
-         "with the quiet after the input sized for records of 33-55 s (jsbsim_fleet.RECORD_LINES 8-16), so not the "
-         "record's length")
+          "0.85 deg from the 60 kt trim), and the linear twin (the truth's own 2-state model, logged alike) comes "
+          "out within 0.6 %")
 XFAIL: dict[tuple[str, str, str, str], str] = {
-    **{(LIGHT, "chirp", v, f): _J3CUB for v in ("clean", "noisy") for f in ("tlog", "bin")},
-    (MIDDLE, "3211", "clean", "tlog"): _737,
-    (HEAVY, "3211", "clean", "tlog"): _B747,
-}
+    (LIGHT, "chirp", v, f): _J3CUB for v in ("clean", "noisy") for f in ("tlog", "bin")}
 
 
 @pytest.fixture(scope="module")
