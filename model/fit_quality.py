@@ -51,7 +51,7 @@ from typing import Final
 
 import numpy as np
 import numpy.typing as npt
-from scipy.stats import chi2
+from scipy.special import chdtrc  # chi2.sf itself, without importing scipy.stats (0.15 s of start-up)
 
 from .noise import noise_spectrum
 from .response import OUTPUTS
@@ -184,7 +184,7 @@ def whiteness(v: np.ndarray, U: np.ndarray, seg: np.ndarray | None = None, *, ja
     turn = np.exp(-1j * np.angle(U[keep]))[None, :]
     sg = seg[keep]
     Q_obs = _portmanteau(x[:, keep] * turn, sg, L)
-    p_chi2 = chi2.sf(Q_obs, 2 * L)
+    p_chi2 = chdtrc(2 * L, Q_obs)  # scipy.stats.chi2.sf(Q_obs, 2 L), bit for bit (Q_obs >= 0, 2 L >= 2)
     if np.all(p_chi2 >= REFINE_BELOW):  # far from any flag: the asymptotic p-value is good here
         return {o: {"Q": float(Q_obs[j]), "dof": float(2 * L), "p": float(p_chi2[j]), "lines": float(n)}
                 for j, o in enumerate(OUTPUTS)}

@@ -19,7 +19,7 @@ import functools
 
 import numpy as np
 import numpy.typing as npt
-from scipy import stats
+from scipy import special
 
 
 def local_polynomial_noise(U: npt.ArrayLike, Y: npt.ArrayLike, *, R: int = 6, order_h: int = 3,
@@ -60,7 +60,8 @@ def noise_level(U: npt.ArrayLike, Y: npt.ArrayLike, *, R: int = 6, order_h: int 
     local = local_polynomial_noise(U, Y, R=R, order_h=order_h, order_t=order_t)
     dof = 2 * (2 * R + 1 - (order_h + order_t + 2))  # real degrees of freedom of each local estimate
     # Each local estimate is S chi^2(dof)/dof; its median lies below its mean by this factor.
-    return np.median(local, axis=1) / (stats.chi2.median(dof) / dof)
+    # chi2.median(dof) is chi2.ppf(0.5, dof) = 2 gammaincinv(dof / 2, 0.5), bit for bit, without scipy.stats
+    return np.median(local, axis=1) / (2.0 * special.gammaincinv(dof / 2, 0.5) / dof)
 
 
 def noise_spectrum(U: npt.ArrayLike, Y: npt.ArrayLike, *, R: int = 6, order_h: int = 3, order_t: int = 1,
@@ -283,5 +284,7 @@ def band_p(chi2: float, dof: int, var: float) -> float:
     differs (S_hat shares lines with v), so it is matched by its first two moments with g chi^2(h),
     g = var / (2 dof), h = 2 dof^2 / var (Satterthwaite).
     """
+    from scipy import stats  # here: scipy.stats costs 0.15 s of start-up, and only diagnose asks this
+
     g = var / (2.0 * dof) if var > 0 else 1.0
     return float(stats.chi2.sf(chi2 / g, dof / g))

@@ -40,7 +40,6 @@ from typing import Any, Final, Literal
 
 import numpy as np
 import numpy.typing as npt
-from scipy import signal
 
 Float1D = npt.NDArray[np.float64]
 Complex = npt.NDArray[np.complex128]
@@ -77,6 +76,8 @@ def _sum_czt(x: npt.NDArray[Any], dt: float, f: Float1D) -> Complex:
     df = f[1] - f[0]
     w = np.exp(-2j * np.pi * df * dt)  # ratio between successive frequencies
     a = np.exp(2j * np.pi * f[0] * dt)  # starting point on the unit circle
+    from scipy import signal  # here, not at the top: importing scipy.signal imports scipy.stats (0.2 s)
+
     return np.asarray(signal.czt(x, m=f.size, w=w, a=a, axis=-1), dtype=np.complex128)
 
 

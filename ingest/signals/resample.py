@@ -6,11 +6,12 @@ grid. ``resample`` builds that grid over the time the channels overlap and bring
 channel onto it without shifting it in time:
 
 * a channel sampled faster than the target is first put on a uniform grid at its own rate,
-  then low-pass filtered forwards and backwards (``scipy.signal.sosfiltfilt``: zero phase,
+  then low-pass filtered forwards and backwards (``scipy.signal.sosfiltfilt``'s filter, in numpy:
+  ``butterworth``; zero phase,
   so no delay is introduced between channels), cut off at ``ANTI_ALIAS_FRACTION`` of the
   target rate, i.e. 80 % of the new Nyquist frequency, and only then interpolated;
 * a channel sampled at or below the target is interpolated, by default with the modified
-  Akima interpolant (``"makima"``): third order in smooth regions, yet without the
+  Akima interpolant (``"makima"``, scipy's, in numpy: ``akima``): third order in smooth regions, yet without the
   overshoot a cubic spline puts next to the steps of a doublet.
 
 Samples further apart than a threshold are a gap: they are reported in ``Resampled.gaps``,
@@ -30,12 +31,13 @@ import itertools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Final, Literal, NamedTuple
+from typing import Any, Final, Literal, NamedTuple
 
 import numpy as np
-from scipy import interpolate, signal
 
 from ..flightlog import Channel, Float1D
+from .akima import makima
+from .butterworth import butter_sos, sosfiltfilt
 
 Interpolation = Literal["linear", "pchip", "makima", "cubic"]
 GapFill = Literal["linear", "nan"]
@@ -57,12 +59,20 @@ class Gap(NamedTuple):
     channel: str
 
 
+def _scipy_interpolate() -> Any:
+    """``scipy.interpolate``, imported for the interpolants asked for by name only: it imports
+    ``scipy.optimize``, 0.1 s of start-up that the default (``makima``, in numpy) does not need."""
+    from scipy import interpolate
+
+    return interpolate
+
+
 _INTERPOLATORS: Final[Mapping[str, Callable[[Float1D, Float1D], Callable[[Float1D], Float1D]]]] = MappingProxyType(
     {
         "linear": lambda t, v: (lambda tq: np.interp(tq, t, v)),
-        "pchip": lambda t, v: interpolate.PchipInterpolator(t, v, extrapolate=False),
-        "makima": lambda t, v: interpolate.Akima1DInterpolator(t, v, method="makima", extrapolate=False),
-        "cubic": lambda t, v: interpolate.CubicSpline(t, v, extrapolate=False),
+        "pchip": lambda t, v: _scipy_interpolate().PchipInterpolator(t, v, extrapolate=False),
+        "makima": makima,  # scipy's Akima1DInterpolator(t, v, method="makima", extrapolate=False), bit for bit
+        "cubic": lambda t, v: _scipy_interpolate().CubicSpline(t, v, extrapolate=False),
     }
 )
 
@@ -159,11 +169,11 @@ def _antialias(t: Float1D, v: Float1D, native_hz: float, rate_hz: float,
     fs = (n - 1) / (t[-1] - t[0])
     vu = _interpolant(t, v, interpolation)(tu)
     cutoff = ANTI_ALIAS_FRACTION * rate_hz
-    sos = signal.butter(ANTI_ALIAS_ORDER, cutoff, fs=fs, output="sos")
+    sos = butter_sos(ANTI_ALIAS_ORDER, cutoff, fs)  # scipy.signal.butter's sections, without importing it
     # Pad by several time constants of the filter so that its start-up transient dies out
     # in the padding rather than in the data.
     padlen = min(max(3 * (2 * len(sos) + 1), int(4 * fs / cutoff)), n - 1)
-    return tu, signal.sosfiltfilt(sos, vu, padlen=padlen)
+    return tu, sosfiltfilt(sos, vu, padlen)
 
 
 def _interpolant(t: Float1D, v: Float1D, method: str) -> Callable[[Float1D], Float1D]:

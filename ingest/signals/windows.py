@@ -14,11 +14,10 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
-from typing import Final, Literal
+from typing import Any, Final, Literal
 
 import numpy as np
 import numpy.typing as npt
-from scipy.signal import windows as _sw
 
 FloatArray = npt.NDArray[np.float64]
 WindowName = Literal["rectangular", "hann", "tukey"]
@@ -27,13 +26,22 @@ TrimMode = Literal["endpoints", "mean", "linear"]
 #: Fraction of a Tukey window that is tapered (half at each end).
 TUKEY_ALPHA: Final = 0.25
 
+
+def _sw() -> Any:
+    """``scipy.signal.windows``, imported when a window is asked for: importing ``scipy.signal`` imports
+    ``scipy.stats``, 0.2 s that ``inspect`` (which tapers nothing) would pay at start-up."""
+    from scipy.signal import windows
+
+    return windows
+
+
 #: name -> f(n, sym) giving the window of n points; sym=False is the periodic ("DFT-even")
 #: form that Welch averaging uses, sym=True the symmetric form for tapering a whole record.
 _WINDOWS: Final[Mapping[str, Callable[[int, bool], FloatArray]]] = MappingProxyType(
     {
-        "rectangular": lambda n, sym: _sw.boxcar(n, sym=sym),
-        "hann": lambda n, sym: _sw.hann(n, sym=sym),
-        "tukey": lambda n, sym: _sw.tukey(n, alpha=TUKEY_ALPHA, sym=sym),
+        "rectangular": lambda n, sym: _sw().boxcar(n, sym=sym),
+        "hann": lambda n, sym: _sw().hann(n, sym=sym),
+        "tukey": lambda n, sym: _sw().tukey(n, alpha=TUKEY_ALPHA, sym=sym),
     }
 )
 

@@ -45,14 +45,14 @@ def test_the_probe_sees_a_command_that_runs():
     assert {"numpy", "scipy", "pymavlink"} <= set(loaded), loaded
 
 
-#: What `inspect` has no use for (issue 27): the diagnosis (and scipy.stats at its import), the
-#: simulators, the plots and the tables. scipy.stats and scipy.optimize themselves still load, as
-#: scipy.signal (the anti-alias filter) and scipy.interpolate (makima) import them.
+#: What `inspect` has no use for (issue 27): the diagnosis, the simulators, the plots, the tables, and
+#: scipy.stats and scipy.optimize, which scipy.signal (for the anti-alias filter) and scipy.interpolate (for
+#: makima) import: resampling has both in numpy (ingest.signals.butterworth, .akima).
 NOT_FOR_INSPECT = ("indicial.model.diagnose", "indicial.model.timesim", "indicial.model.flight",
-                   "matplotlib", "pandas")
+                   "matplotlib", "pandas", "scipy.stats", "scipy.optimize", "scipy.signal", "scipy.interpolate")
 
 
-@pytest.mark.parametrize("log", ["cruise_c.ulg", "cruise_b.tlog"])
+@pytest.mark.parametrize("log", ["cruise_c.ulg", "cruise_b.tlog", "cruise_a.bin", "cruise_d.mcap"])
 def test_inspect_imports_only_what_it_uses(log):
     probe = ("import sys\nfrom indicial.pipeline.cli import main\ncode = main(sys.argv[2:])\n"
              "print('LOADED:' + ','.join(m for m in sys.argv[1].split(',') if m in sys.modules), file=sys.stderr)\n"
