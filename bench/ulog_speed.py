@@ -17,7 +17,12 @@ times the project's file itself. Both are made on first use and cached in ``benc
   start and imports included on both sides.
 
 Every figure is a ratio against the baseline of the same run; the machine's load (``uptime``)
-is printed before and after, and a cProfile of one ``inspect_log`` shows where the time goes.
+is printed before and after. Target (issue 27): ``inspect`` at least ``TARGET`` x pyulog's parse,
+as a whole command. Where it is missed the bench says what limits it: the phases of one
+``inspect_log`` timed without a profiler (read, resampling, detection and, of it, the
+classification's multisine window search), what a process adds (start-up: interpreter and imports),
+a cProfile of one ``inspect_log`` and one of the whole command (``python -m cProfile -m
+indicial.pipeline.cli inspect FILE``).
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ import os
 import pstats
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -36,7 +42,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 CACHE = ROOT / "bench" / "_data"
-TARGET = 3.0  # inspect at least 3x faster than pyulog's parse of the same topics
+TARGET = 2.0  # issue 27: inspect at least 2x faster than pyulog's parse of the same topics
 
 
 def _uptime() -> str:
@@ -93,6 +99,62 @@ def _process(cmd: list[str]) -> float:
         print(f"  ({cmd[2] if len(cmd) > 2 else cmd[0]} failed: {proc.stderr.strip().splitlines()[-1:]})")
         return float("nan")
     return time.perf_counter() - t
+
+
+def wrapped_labels() -> list[tuple[str, str, str]]:
+    """(module, name, label) of what ``phases`` times, in the order it prints them (inner after outer)."""
+    return [("extract", "open_log", "read"), ("extract", "resample", "resampling"),
+            ("extract", "detect_maneuvers", "detection"), ("maneuvers", "classify_input", "  of it classify_input"),
+            ("classify", "_is_multisine", "    of it the multisine window search")]
+
+
+def phases(path: Path, aircraft: Any, repeat: int) -> tuple[float, dict[str, float]]:
+    """One ``inspect_log`` [s] and its phases [s], the fastest of ``repeat``, no profiler: the names
+    ``extract_log`` calls are wrapped to add up their time (and put back)."""
+    import indicial.ingest.signals.classify as classify
+    import indicial.ingest.signals.maneuvers as maneuvers
+    import indicial.pipeline.extract as extract
+    from indicial.pipeline.inspection import inspect_log
+
+    spent: dict[str, float] = {}
+    wrapped = [(mod, name, label) for (mod_name, name, label), mod in
+               zip(wrapped_labels(), (extract, extract, extract, maneuvers, classify))]
+    assert [m.__name__.rsplit(".", 1)[-1] for m, _, _ in wrapped] == [m for m, _, _ in wrapped_labels()]
+    originals = [(mod, name, getattr(mod, name)) for mod, name, _ in wrapped]
+
+    def timed(fn: Callable[..., Any], label: str) -> Callable[..., Any]:
+        def run(*a: Any, **kw: Any) -> Any:
+            t = time.perf_counter()
+            try:
+                return fn(*a, **kw)
+            finally:
+                spent[label] = spent.get(label, 0.0) + time.perf_counter() - t
+        return run
+
+    for (mod, name, label), (_, _, fn) in zip(wrapped, originals):
+        setattr(mod, name, timed(fn, label))
+    best: tuple[float, dict[str, float]] | None = None
+    try:
+        for _ in range(repeat):
+            spent.clear()
+            t = time.perf_counter()
+            inspect_log(path, aircraft)
+            total = time.perf_counter() - t
+            if best is None or total < best[0]:
+                best = (total, dict(spent))
+    finally:
+        for mod, name, fn in originals:
+            setattr(mod, name, fn)
+    assert best is not None
+    return best
+
+
+def _profile_lines(stats: pstats.Stats, order: str, n: int) -> list[str]:
+    out = io.StringIO()
+    stats.stream = out  # type: ignore[attr-defined]
+    stats.sort_stats(order).print_stats(n)
+    body = out.getvalue()
+    return ["    " + line for line in body[body.find("ncalls"):].splitlines() if line.strip()]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -155,19 +217,39 @@ def main(argv: list[str] | None = None) -> int:
             b = min(ts) if all(t == t for t in ts) else float("nan")
             print(f"  {name:40s} {b:8.3f} {mb / b:8.1f} {pbase / b:11.2f}x   {', '.join(f'{t:.3f}' for t in ts)}")
     ratio = base / min(times["inspect (in process)"])
-    print(f"  target: inspect >= {TARGET:g}x pyulog's parse: {ratio:.2f}x {'met' if ratio >= TARGET else 'NOT met'}")
+    verdict = f"in process {ratio:.2f}x {'met' if ratio >= TARGET else 'NOT met'}"
+    if procs:
+        pratio = min(procs["pyulog parse as a process (baseline)"]) / min(procs["indicial inspect as a process"])
+        verdict += f"; as processes (the whole command) {pratio:.2f}x {'met' if pratio >= TARGET else 'NOT met'}"
+    print(f"  target (issue 27): inspect >= {TARGET:g}x pyulog's parse of the same topics: {verdict}")
     print(f"  load after:  {load_after}")
+    total, spent = phases(path, aircraft, args.repeat)
+    listed = sum(v for k, v in spent.items() if not k.startswith(" "))
+    print(f"  what limits it: one inspect_log {total * 1e3:.0f} ms (best of {args.repeat}, no profiler; pyulog's "
+          f"parse {base * 1e3:.0f} ms; {TARGET:g}x needs {base / TARGET * 1e3:.0f} ms) [ms]:")
+    ordered = [(label, spent[label]) for _, _, label in wrapped_labels() if label in spent]
+    for k, v in [*ordered, ("the rest (channels, usable spans, records, listing)", total - listed)]:
+        print(f"    {k:<52s} {v * 1e3:7.1f}  {v / total:5.0%}")
+    if procs:
+        extra = min(procs["indicial inspect as a process"]) - min(times["inspect (in process)"])
+        print(f"    a process adds {extra * 1e3:.0f} ms: the interpreter and the imports (numpy, scipy.ndimage for the "
+              "detection's running median, scipy.special, the format library; `python -m bench startup`)")
     if not args.no_profile:
         prof = cProfile.Profile()
         prof.enable()
         inspect_log(path, aircraft)
         prof.disable()
-        out = io.StringIO()
-        stats = pstats.Stats(prof, stream=out).strip_dirs()
-        stats.sort_stats("cumulative").print_stats(28)
-        print("  cProfile of one inspect_log (cumulative):")
-        body = out.getvalue()
-        print("\n".join("    " + line for line in body[body.find("ncalls"):].splitlines() if line.strip()))
+        print("  cProfile of one inspect_log (internal time):")
+        print("\n".join(_profile_lines(pstats.Stats(prof).strip_dirs(), "tottime", 20)))
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "inspect.prof"
+            subprocess.run([sys.executable, "-m", "cProfile", "-o", str(out), "-m", "indicial.pipeline.cli", "inspect",
+                            str(path)], cwd=ROOT, capture_output=True, check=True)
+            whole = pstats.Stats(str(out)).strip_dirs()
+        imports = max((v[3] for k, v in whole.stats.items() if k[2] == "_find_and_load"), default=0.0)  # type: ignore[attr-defined]
+        print(f"  cProfile of the whole command (python -m cProfile -m indicial.pipeline.cli inspect FILE): "
+              f"{whole.total_tt:.2f} s, of which imports {imports:.2f} s (cumulative time):")  # type: ignore[attr-defined]
+        print("\n".join(_profile_lines(whole, "cumulative", 25)))
     return 0
 
 

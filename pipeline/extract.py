@@ -140,7 +140,7 @@ class ExtractedLog:
     Parameters
     ----------
     path, sha256, format : str
-        The file, its content hash and its format.
+        The file, its content hash (empty from ``extract_log(..., digest=False)``) and its format.
     partial : bool
         Whether the log was cut short (the adapter read what it could).
     channels : mapping of str to Channel
@@ -352,14 +352,15 @@ def _topic_map_check(path: str | Path, log: FlightLog, chans: Mapping[str, Chann
 
 
 def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None = None, *,
-                require: bool = True, grid_phase_s: float | None = None) -> ExtractedLog:
+                require: bool = True, grid_phase_s: float | None = None, digest: bool = True) -> ExtractedLog:
     """Open a log and cut it into maneuver records (see the module notes).
 
     With ``require`` (identify, ensemble, diagnose) a log without alpha, q or de, or whose
     channels share no time, raises an IngestError; without it (inspect) such a log gives
     no records, the reasons in ``missing`` and ``checks``. ``grid_phase_s`` [s, the log's clock]:
     a time the grid falls on (``grid_start``), for a log that is a later stretch of a longer one
-    (``live``'s ring) to be sampled at the longer one's grid points.
+    (``live``'s ring) to be sampled at the longer one's grid points. Without ``digest`` (inspect, which
+    shows no hash) the file is not hashed and ``sha256`` is empty: 10-25 ms of a 20 MB log.
     """
     settings = settings or Settings()
     opts = settings.records
@@ -417,8 +418,8 @@ def extract_log(path: str | Path, aircraft: Aircraft, settings: Settings | None 
                                  phi=grid.values.get("phi"), sysid_windows=tuple(windows),
                                  options=settings.detection)
     records = _records(found, others, grid, usable.channels, t0, bool(hand), settings)
-    return ExtractedLog(path=str(path), sha256=file_sha256(path), format=log.format, partial=log.partial,
-                        channels=MappingProxyType(dict(chans)), grid=grid, records=tuple(records),
+    return ExtractedLog(path=str(path), sha256=file_sha256(path) if digest else "", format=log.format,
+                        partial=log.partial, channels=MappingProxyType(dict(chans)), grid=grid, records=tuple(records),
                         issues=tuple(f"{i.kind}: {i.message}" for i in log.issues), checks=tuple(checks),
                         missing=MappingProxyType(missing), t0_s=t0, clock_origin_s=origin,
                         streams=MappingProxyType(stream_rates(log)))

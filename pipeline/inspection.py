@@ -116,7 +116,7 @@ LOG_CLOCKS: Final[Mapping[str, tuple[str, float]]] = {
 
 def inspect_log(path: str | Path, aircraft: Aircraft, settings: Settings | None = None) -> Inspection:
     """Channels, detected maneuvers and warnings of one log; a log lacking alpha, q or de is still listed."""
-    return inspection(extract_log(path, aircraft, settings, require=False), str(path))
+    return inspection(extract_log(path, aircraft, settings, require=False, digest=False), str(path))
 
 
 def inspection(ext: ExtractedLog, file: str) -> Inspection:

@@ -130,9 +130,15 @@ class Resampled:
 
 
 def usable_samples(ch: Channel) -> tuple[Float1D, Float1D]:
-    """The samples ``resample`` uses: finite, in time order, one per time stamp (maybe fewer than 2)."""
-    ok = np.isfinite(ch.time_s) & np.isfinite(ch.values)
-    t, v = ch.time_s[ok], ch.values[ok]
+    """The samples ``resample`` uses: finite, in time order, one per time stamp (maybe fewer than 2); the
+    channel's own (read-only) arrays where they are all of that already, as a log's streams nearly always are."""
+    t, v = ch.time_s, ch.values
+    ok = np.isfinite(t) & np.isfinite(v)
+    if ok.all():
+        if t.size < 2 or bool(np.all(t[1:] > t[:-1])):  # no sort or copy: a third of resampling's time
+            return t, v
+    else:
+        t, v = t[ok], v[ok]
     order = np.argsort(t, kind="stable")
     t, v = t[order], v[order]
     keep = np.concatenate(([True], np.diff(t) > 0)) if t.size else np.zeros(0, bool)  # a repeated stamp keeps its first

@@ -85,7 +85,7 @@ def run_design_check(args: argparse.Namespace, ac: object, opts: object) -> int:
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise UsageError(f"--design {args.design}: not a design document from `indicial design --json` ({exc})") \
             from None
-    ext = extract_log(Path(args.log[0]), ac, opts, require=False)  # type: ignore[arg-type]
+    ext = extract_log(Path(args.log[0]), ac, opts, require=False, digest=False)  # type: ignore[arg-type]
     found = inspection(ext, str(args.log[0]))
     verdicts = compare_flown(design, found.maneuvers, ext.grid)
     if args.json:

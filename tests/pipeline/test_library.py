@@ -38,6 +38,21 @@ def test_inspect_and_identify_share_one_extraction(aircraft):
     assert res.sha256 == ext.sha256 and res.warnings == ext.warnings
 
 
+def test_inspect_does_not_hash_the_file(aircraft, monkeypatch):
+    """inspect shows no hash: it does not read the file a second time for one (10-25 ms of a 20 MB log)."""
+    log = SAMPLES / "cruise_c.ulg"
+    expected = extract_module.file_sha256(log)
+
+    def refuse(path):
+        raise AssertionError(f"{path} hashed")
+
+    monkeypatch.setattr(extract_module, "file_sha256", refuse)
+    assert inspect_log(log, aircraft).maneuvers
+    assert extract_log(log, aircraft, require=False, digest=False).sha256 == ""
+    monkeypatch.undo()
+    assert extract_log(log, aircraft).sha256 == expected  # identify, ensemble and diagnose still key by it
+
+
 def test_results_are_frozen_and_print_short(aircraft):
     log = SAMPLES / "cruise_b.tlog"
     res = identify_log(log, aircraft)
