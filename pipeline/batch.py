@@ -6,7 +6,9 @@ this is the one isolation of an untrusted log. A crash or hang in one log kills 
 worker, is recorded, and a fresh worker goes on; a log that needs more memory than the limit
 fails alone ("exceeded the memory limit of N GiB: ..."), and its worker is replaced.
 Finished work is kept in the results store (``store``: one part per log, written atomically),
-so a rerun skips what is done and an interrupted run loses at most the logs in flight.
+so a rerun skips what is done and an interrupted run loses at most the logs in flight. A worker
+also draws the report's per-maneuver figures of the logs it identifies (``figures``), kept beside
+their parts, so that the report is not drawn figure by figure in the parent.
 Progress reaches the caller through a callback (``OnProgress``); the CLI draws it.
 """
 
@@ -20,7 +22,7 @@ import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from multiprocessing.connection import wait as mp_wait
 from pathlib import Path
 from typing import Any
@@ -30,7 +32,7 @@ from indicial.model import Aircraft
 from .extract import file_sha256
 from .identify import identify_log
 from .settings import Settings, SettingsLogError
-from .store import BatchResult, PartBytes, Store, TaskOutcome, part_bytes, sweep_stale_temps
+from .store import BatchResult, PartBytes, Store, TaskOutcome, part_bytes, results_parquet, sweep_stale_temps
 
 DEFAULT_TIMEOUT_S = 600.0
 #: What each local worker may map beyond the address space it starts with (``RLIMIT_AS``) [GiB]. The start (the
@@ -46,6 +48,26 @@ RECYCLE_AFTER = 200
 
 class SchedulerError(RuntimeError):
     """``--scheduler`` cannot be used: Dask is not installed, or no scheduler answers at the address."""
+
+
+def _drawn(outcome: TaskOutcome, settings: Settings, figures: int, table: bytes | None = None) -> TaskOutcome:
+    """``outcome`` with the report's figures of its first ``figures`` maneuvers (``report_logs.log_figures``),
+    drawn here, where the log was identified; ``table`` is its Parquet part where already encoded."""
+    if not (figures and outcome.ok and outcome.rows):
+        return outcome
+    try:
+        from .report_logs import log_figures
+
+        table = table if table is not None else results_parquet(_frame(outcome.rows))
+        return replace(outcome, figures=log_figures(table, outcome.traces, settings, figures))
+    except Exception:  # noqa: BLE001 - a figure never fails its log: the report draws it, and says any error
+        return outcome
+
+
+def _frame(rows: Sequence[dict[str, Any]]) -> Any:
+    import pandas as pd
+
+    return pd.DataFrame(list(rows))
 
 
 def _run_task(path: str, sha: str, aircraft: Aircraft, settings: Settings, digest: str,
@@ -124,15 +146,16 @@ def _worker(conn: Any, parent: int, inherited: Sequence[Any], memory_limit_gib: 
             while not conn.poll(1.0):
                 if os.getppid() != parent:  # the parent was SIGKILLed: no one will read a result
                     return
-            args: tuple | None = conn.recv()  # (path, sha, aircraft, settings, digest), as run_batch makes them
+            args: tuple | None = conn.recv()  # (path, sha, aircraft, settings, digest, figures): run_batch's
             if args is None:
                 return
-            path, sha, aircraft, settings, digest = args
+            path, sha, aircraft, settings, digest, figures = args
             outcome = _run_task(path, sha, aircraft, settings, digest, memory_limit_gib)
             try:
                 encoded = part_bytes(outcome)
             except Exception:  # noqa: BLE001 - the parent encodes it again and says what is wrong
                 encoded = None
+            outcome = _drawn(outcome, settings, figures, encoded[0] if encoded is not None else None)
             conn.send((outcome, encoded, outcome.reason.startswith(OVER_MEMORY)))
     except (EOFError, OSError):  # the parent's end closed
         return
@@ -288,8 +311,9 @@ def chunk_size(n_tasks: int, n_threads: int) -> int:
 
 
 def _run_chunk(chunk: Sequence[tuple]) -> list[TaskOutcome]:
-    """Identify the logs of one Dask task, each as ``_run_task`` would alone."""
-    return [_run_task(*args) for args in chunk]
+    """Identify the logs of one Dask task, each as ``_run_task`` would alone, and draw their report figures."""
+    return [_drawn(_run_task(path, sha, aircraft, settings, digest), settings, figures)
+            for path, sha, aircraft, settings, digest, figures in chunk]
 
 
 def _dask(tasks: Sequence[tuple], address: str, on_done: OnDone) -> None:
@@ -320,7 +344,8 @@ def _dask(tasks: Sequence[tuple], address: str, on_done: OnDone) -> None:
 
 def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, settings: Settings | None = None,
               jobs: int = 1, scheduler: str | None = None, timeout_s: float = DEFAULT_TIMEOUT_S,
-              memory_limit_gib: float = DEFAULT_MEMORY_LIMIT_GIB, progress: OnProgress | None = None) -> BatchResult:
+              memory_limit_gib: float = DEFAULT_MEMORY_LIMIT_GIB, progress: OnProgress | None = None,
+              figures: int = 0) -> BatchResult:
     """Identify every log, keeping one part per finished log under ``out_dir/parts`` (``store.Store``).
 
     A part is keyed by the log's content hash and the digest of the whole settings tree
@@ -328,7 +353,10 @@ def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, setti
     called once per log as it finishes (``OnProgress``). Each local worker may map
     ``memory_limit_gib`` [GiB] beyond what it starts with and spend ``timeout_s`` [s] on a log
     (the limits are the run's, not the settings': they change no result that is kept, so they
-    are not in the digest; on a Dask cluster its own workers' limits hold).
+    are not in the digest; on a Dask cluster its own workers' limits hold). With ``figures`` the workers also
+    draw the report's per-maneuver figures (``report_logs.log_figures``) of the first ``figures`` logs (in the
+    order given, duplicates not counted), at most ``figures`` each, kept beside each part: the report's
+    first ``figures`` maneuvers lie among them wherever every log has one.
     """
     if not (math.isfinite(memory_limit_gib) and memory_limit_gib > 0):
         raise ValueError(f"memory_limit_gib={memory_limit_gib!r} must be a positive number of GiB")
@@ -365,7 +393,7 @@ def run_batch(paths: Sequence[Path], aircraft: Aircraft, out_dir: Path, *, setti
         if earlier is not None:
             done(earlier)
             continue
-        todo.append((str(p), sha, aircraft, settings, digest))
+        todo.append((str(p), sha, aircraft, settings, digest, figures if len(first_with) <= figures else 0))
 
     def on_done(o: TaskOutcome, encoded: PartBytes) -> None:
         store.record(o, encoded)

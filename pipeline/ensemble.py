@@ -140,7 +140,7 @@ def _run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Pat
     skipped = [*skipped, *skipped_by_folder(found)]
     out_dir.mkdir(parents=True, exist_ok=True)
     batch = run_batch(paths, aircraft, out_dir, settings=settings, jobs=jobs, scheduler=scheduler, progress=progress,
-                      memory_limit_gib=memory_limit_gib)
+                      memory_limit_gib=memory_limit_gib, figures=report_logs.MAX_MANEUVER_FIGURES)
     wrong = [o for o in batch.outcomes if o.usage_error]
     if wrong:  # a hand window outside its log, a band above its Nyquist frequency: the command's usage
         raise SettingsLogError(wrong[0].reason)

@@ -1,12 +1,15 @@
 """The report's per-log table and per-maneuver figures, drawn from a batch's own results.
 
 Nothing here identifies a log again: the rows come from the results table and the figures
-from the fit traces stored with the batch's parts (``store.load_trace``). A maneuver whose
+from the fit traces stored with the batch's parts (``store.load_trace``). The per-maneuver
+figures are drawn where each log was identified (``log_figures``, called by ``batch``'s workers)
+and kept beside its part; the report draws here only those it does not find. A maneuver whose
 trace holds no time history (parts of an older run) gets no figure, and the report says so.
 """
 
 from __future__ import annotations
 
+import io
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,9 +18,9 @@ from typing import Any
 import numpy as np
 
 from . import plots, schema
-from .results import filled_text, percent
+from .results import FitTrace, filled_text, percent
 from .settings import Settings
-from .store import BatchResult, load_trace
+from .store import BatchResult, load_trace, read_results, stored_figure
 
 #: Per-maneuver figures drawn at most; beyond it the report names how many it left out.
 MAX_MANEUVER_FIGURES = 60
@@ -92,8 +95,8 @@ def maneuver_figures(df: Any, batch: BatchResult, settings: Settings,
                      limit: int = MAX_MANEUVER_FIGURES) -> tuple[list[tuple[str, bytes]], int]:
     """(alt, PNG) per identified maneuver, in log order, at most LIMIT; and how many were not drawn.
 
-    The fitted frequency responses are the measured ones less each fit's residuals, so the
-    curves drawn are the fits themselves (fixed and free parameters alike), not a rebuild.
+    A figure drawn where its log was identified (``log_figures``, in a worker: this run's or kept
+    beside the part by an earlier one) is used as it is; the others are drawn here, alike.
     """
     if not len(df):
         return [], 0
@@ -109,29 +112,64 @@ def maneuver_figures(df: Any, batch: BatchResult, settings: Settings,
         if len(figs) >= limit:
             left += 1
             continue
-        trace = load_trace(batch, outcome, int(r[schema.INDEX]))
-        if trace.history is None:
-            left += 1
-            continue
-        fitted = {m: (trace.Y - v) / trace.de for m, v in trace.residuals.items()}
-        fits = ", ".join(f"{m}: fit alpha {_pct(df, r, m, 'alpha')} q {_pct(df, r, m, 'q')}" for m in fitted)
-        title = (f"{r[schema.LOG]} maneuver {int(r[schema.INDEX])} ({r[schema.INPUT]}, "
-                 f"{r[schema.T_START_S]:.1f}-{r[schema.T_END_S]:.1f} s into the log) — {fits}")
-        # Said where the numbers are shown, not only in the table; one line for models flagged alike.
-        by_flags: dict[tuple[str, str], list[str]] = {}
-        for m, (f, excluded) in _flags(df, r).items():
-            by_flags.setdefault(("FLAGGED" if excluded else "caution", f), []).append(m)
-        marks = [f"{head} ({', '.join(ms)}): {f}" for (head, f), ms in by_flags.items()]
-        if schema.WARNINGS in r and str(r[schema.WARNINGS] or ""):
-            marks.append(f"warnings: {r[schema.WARNINGS]}")
-        filled = float(r[schema.FILLED_FRACTION]) if schema.FILLED_FRACTION in r else 0.0
-        if filled > 0:  # NaN (an older run's parts) says nothing
-            marks.append(filled_text(filled))
-        figs.append((f"maneuver {r[schema.LOG]} #{int(r[schema.INDEX])}",
-                     plots.maneuver_figure(trace.history, trace.omega, trace.Y / trace.de, fitted, title,
-                                           (float(r[schema.BAND_LO_HZ]), float(r[schema.BAND_HI_HZ])),
-                                           flags="; ".join(marks))))
+        index = int(r[schema.INDEX])
+        png = stored_figure(batch, outcome, index)
+        if png is None:
+            trace = load_trace(batch, outcome, index)
+            if trace.history is None:
+                left += 1
+                continue
+            png = maneuver_png(df, r, trace)
+        figs.append((f"maneuver {r[schema.LOG]} #{index}", png))
     return figs, left
+
+
+def log_figures(table: bytes, traces: Sequence[FitTrace], settings: Settings,
+                limit: int = MAX_MANEUVER_FIGURES) -> tuple[tuple[int, bytes], ...]:
+    """(maneuver index, PNG) of each identified maneuver of one log, at most LIMIT, drawn from its part's
+    rows (``table``, the Parquet part, read as the report reads it) and its fit traces: where the log was
+    identified, so that a batch's workers draw the report's figures rather than the parent, one by one."""
+    df = read_results(io.BytesIO(table))
+    if not len(df):
+        return ()
+    rows = df[df[schema.MODEL] == settings.estimator.models[-1]]
+    by_index = {t.index: t for t in traces}
+    out: list[tuple[int, bytes]] = []
+    for _, r in rows.iterrows():
+        if len(out) >= limit:
+            break
+        trace = by_index.get(int(r[schema.INDEX]))
+        if trace is not None and trace.history is not None:
+            out.append((int(r[schema.INDEX]), maneuver_png(df, r, trace)))
+    return tuple(out)
+
+
+def maneuver_png(df: Any, r: Any, trace: FitTrace) -> bytes:
+    """The report's figure of the maneuver of results row R (its last model's), from its fit trace.
+
+    The fitted frequency responses are the measured ones less each fit's residuals, so the
+    curves drawn are the fits themselves (fixed and free parameters alike), not a rebuild. Only
+    the rows of R's own log are read (``_flags``, ``_pct``): a worker holding that log alone draws
+    what the report would.
+    """
+    fitted = {m: (trace.Y - v) / trace.de for m, v in trace.residuals.items()}
+    fits = ", ".join(f"{m}: fit alpha {_pct(df, r, m, 'alpha')} q {_pct(df, r, m, 'q')}" for m in fitted)
+    title = (f"{r[schema.LOG]} maneuver {int(r[schema.INDEX])} ({r[schema.INPUT]}, "
+             f"{r[schema.T_START_S]:.1f}-{r[schema.T_END_S]:.1f} s into the log) — {fits}")
+    # Said where the numbers are shown, not only in the table; one line for models flagged alike.
+    by_flags: dict[tuple[str, str], list[str]] = {}
+    for m, (f, excluded) in _flags(df, r).items():
+        by_flags.setdefault(("FLAGGED" if excluded else "caution", f), []).append(m)
+    marks = [f"{head} ({', '.join(ms)}): {f}" for (head, f), ms in by_flags.items()]
+    if schema.WARNINGS in r and str(r[schema.WARNINGS] or ""):
+        marks.append(f"warnings: {r[schema.WARNINGS]}")
+    filled = float(r[schema.FILLED_FRACTION]) if schema.FILLED_FRACTION in r else 0.0
+    if filled > 0:  # NaN (an older run's parts) says nothing
+        marks.append(filled_text(filled))
+    if trace.history is None:
+        raise ValueError(f"maneuver {int(r[schema.INDEX])}'s trace holds no time history to draw")
+    return plots.maneuver_figure(trace.history, trace.omega, trace.Y / trace.de, fitted, title,
+                                 (float(r[schema.BAND_LO_HZ]), float(r[schema.BAND_HI_HZ])), flags="; ".join(marks))
 
 
 def _flags(df: Any, r: Any) -> dict[str, tuple[str, bool]]:

@@ -3,7 +3,8 @@
 A part is keyed once (``part_key``): the log's content hash and the digest of the whole
 settings tree with the aircraft and tool version, so a rerun skips what is done and any change
 of an option recomputes. A finished log leaves ``KEY.parquet`` (its rows, ``schema``),
-``KEY.traces.npz`` (its fit traces) and then ``KEY.json`` (its records, the mark that it is
+``KEY.traces.npz`` (its fit traces), ``KEY.mINDEX.png`` (the report's figure of each maneuver
+drawn where it was identified, ``figures``) and then ``KEY.json`` (its records, the mark that it is
 done); a failed one ``KEY.failed.json`` with its attempts, and after ``QUARANTINE_AFTER`` it is
 quarantined and skipped. Every file is written through a temporary file and a rename
 (``atomic_write_bytes``); ``sweep_stale_temps`` removes what a killed run left half-written.
@@ -18,7 +19,7 @@ import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -45,6 +46,11 @@ class TaskOutcome:
     skipped: bool = False  # done in an earlier run
     partial: bool = False  # the log was truncated or damaged: read up to the damage
     usage_error: bool = False  # a setting this log cannot honour (SettingsLogError): the run's usage is wrong
+    #: The report's per-maneuver figures, drawn where the log was identified (a worker): (maneuver index, PNG).
+    #: ``record`` keeps each as ``KEY.mINDEX.png`` beside the part.
+    figures: tuple[tuple[int, bytes], ...] = field(default=(), repr=False)
+    #: The maneuver indices whose figure an earlier run kept beside the part (``stored_figure`` reads them).
+    figures_kept: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -172,7 +178,7 @@ def results_parquet(df: Any) -> bytes:
     return buf.getvalue()
 
 
-def read_results(path: str | Path) -> Any:
+def read_results(path: str | Path | IO[bytes]) -> Any:
     """A results table from Parquet, each column cast to its declared type, in the schema's order: a file
     an earlier version wrote with pandas' guessed types (a null-typed column) reads like a new one."""
     import pyarrow.parquet as pq
@@ -219,10 +225,13 @@ class Store:
         done, fail = self.path(sha256, ".json"), self.path(sha256, ".failed.json")
         if done.exists():
             rec = json.loads(done.read_text())
+            # A figure's title names its log: kept figures serve only a log under the name they were drawn for.
+            same_name = Path(str(rec.get("log", ""))).name == Path(path).name
             return TaskOutcome(path=path, sha256=sha256, ok=True, maneuvers=tuple(rec["maneuvers"]),
                                rejected=tuple(map(Rejected.from_dict, rec.get("rejected", ()))),
                                warnings=tuple(rec.get("warnings", ())), skipped=True,
-                               partial=bool(rec.get("partial", False)))
+                               partial=bool(rec.get("partial", False)),
+                               figures_kept=tuple(int(i) for i in rec.get("figures", ())) if same_name else ())
         if fail.exists() and json.loads(fail.read_text()).get("attempts", 0) >= QUARANTINE_AFTER:
             reason = json.loads(fail.read_text())["reason"]
             return TaskOutcome(path=path, sha256=sha256, ok=False,
@@ -232,14 +241,17 @@ class Store:
     def record(self, o: TaskOutcome, encoded: PartBytes = None) -> None:
         """Keep a finished log's part, or count a failed log's attempt (a usage error is the command's: not counted)."""
         if o.ok:
-            # The Parquet part and the fit traces first, then the JSON record that marks the log as done.
+            # The Parquet part, the fit traces and the figures first, then the JSON record that marks the log as
+            # done (and names the figures kept).
             table, traces = encoded if encoded is not None else _encode(o)
             atomic_write_bytes(self.path(o.sha256, ".parquet"), table)
             atomic_write_bytes(self.path(o.sha256, ".traces.npz"), traces)
+            for index, png in o.figures:
+                atomic_write_bytes(self.path(o.sha256, figure_suffix(index)), png)
             atomic_write_text(self.path(o.sha256, ".json"), json.dumps(
                 {"log": o.path, "sha256": o.sha256, "maneuvers": list(o.maneuvers),
                  "rejected": [r.to_dict() for r in o.rejected], "warnings": list(o.warnings),
-                 "partial": o.partial}, default=float))
+                 "partial": o.partial, "figures": [i for i, _ in o.figures]}, default=float))
             self.path(o.sha256, ".failed.json").unlink(missing_ok=True)
         elif o.sha256 and not o.usage_error:  # no quarantine for the run's usage
             fail = self.path(o.sha256, ".failed.json")
@@ -253,6 +265,25 @@ class Store:
 def part_path(result: BatchResult, outcome: TaskOutcome, suffix: str) -> Path:
     """A finished log's part file: ``.parquet`` (its rows), ``.json`` (its records), ``.traces.npz``."""
     return Store(result.parts_dir, result.settings_sha).path(outcome.sha256, suffix)
+
+
+def figure_suffix(index: int) -> str:
+    """The suffix of maneuver ``index``'s report figure beside its log's part: ``.mINDEX.png``."""
+    return f".m{int(index)}.png"
+
+
+def stored_figure(result: BatchResult, outcome: TaskOutcome, index: int) -> bytes | None:
+    """Maneuver ``index``'s report figure as drawn where its log was identified (this run's, or kept beside the
+    part by an earlier one under the same log name); ``None`` where there is none (the report draws it)."""
+    for i, png in outcome.figures:
+        if i == index:
+            return png
+    if index in outcome.figures_kept:
+        try:
+            return part_path(result, outcome, figure_suffix(index)).read_bytes()
+        except OSError:  # removed by hand since: drawn again
+            return None
+    return None
 
 
 def load_trace(result: BatchResult, outcome: TaskOutcome, index: int) -> FitTrace:

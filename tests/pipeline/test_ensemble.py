@@ -125,6 +125,9 @@ def test_dask_cluster_gives_the_same_results(two_logs, tmp_path, aircraft, monke
         run_ensemble([two_logs], aircraft, remote, scheduler=cluster.scheduler_address)
     assert submitted == [2]
     pd.testing.assert_frame_equal(_rows(remote), _rows(local))
+    # the Dask workers drew the report's per-maneuver figures, as the local workers do
+    figures = {p.name: p.read_bytes() for p in (local / "parts").glob("*.png")}
+    assert figures and figures == {p.name: p.read_bytes() for p in (remote / "parts").glob("*.png")}
 
 
 def test_dask_chunks_keep_every_thread_busy_and_stay_small():

@@ -100,3 +100,67 @@ def test_flagged_fits_are_named_in_the_report(tmp_path, sample_paths, aircraft):
     rough_row = re.search(r"<td>rough.tlog</td>.*?</tr>", html).group(0)
     assert "flagged fit" in rough_row
     assert "flagged fit" not in re.search(r"<td>good.tlog</td>.*?</tr>", html).group(0)
+
+
+def _pngs(out) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in (out / "parts").glob("*.png")}
+
+
+def test_maneuver_figures_are_drawn_in_the_workers(tmp_path, sample_paths, aircraft, monkeypatch):
+    """Issue 27 item 4: the workers draw each maneuver's figure, kept beside its part: the same files, byte for
+    byte, with one worker and two; the report embeds them, the parent draws none (not on a resumed run either),
+    and each is what the parent would have drawn."""
+    import base64
+    import os
+
+    from indicial.pipeline import report_logs
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    for p in sample_paths[:3]:
+        shutil.copy(p, logs / p.name)
+    parent, drawn_here = os.getpid(), []
+    real = report_logs.maneuver_png
+
+    def counting(*args, **kw):
+        if os.getpid() == parent:
+            drawn_here.append(1)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(report_logs, "maneuver_png", counting)
+    one, two = tmp_path / "one", tmp_path / "two"
+    result = run_ensemble([logs], aircraft, one, jobs=1)
+    run_ensemble([logs], aircraft, two, jobs=2)
+    assert drawn_here == []
+    figures = _pngs(one)
+    assert len(figures) == result.n_maneuvers > 10
+    assert figures == _pngs(two)
+    assert all(png.startswith(b"\x89PNG\r\n\x1a\n") and png.endswith(b"IEND\xaeB`\x82") for png in figures.values())
+    html = (one / "report.html").read_text()
+    assert all(base64.b64encode(png).decode() in html for png in figures.values())
+    assert len(re.findall(r'alt="maneuver ([^"]+)"', html)) == result.n_maneuvers
+    # A resumed run embeds the kept figures without drawing; the report is the same page.
+    again = run_ensemble([logs], aircraft, one, jobs=1)
+    assert all(o.skipped for o in again.batch.outcomes) and drawn_here == []
+    assert (one / "report.html").read_text() == html
+    # What the parent would draw from the stored rows and traces, byte for byte.
+    df = store.collect_rows(again.batch)
+    r = df[df["model"] == "unsteady"].iloc[0]
+    outcome = next(o for o in again.batch.outcomes if o.path.endswith(str(r["log"])))
+    png = real(df, r, store.load_trace(again.batch, outcome, int(r["index"])))
+    assert png == figures[store.part_path(again.batch, outcome, store.figure_suffix(int(r["index"]))).name]
+
+
+def test_kept_figures_serve_only_the_name_they_were_drawn_for(tmp_path, sample_paths, aircraft):
+    """A figure's title names its log: the same content under another name is drawn again, with that name."""
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    shutil.copy(sample_paths[1], logs / "first.tlog")
+    out = tmp_path / "ens"
+    run_ensemble([logs], aircraft, out)
+    (logs / "first.tlog").rename(logs / "second.tlog")
+    again = run_ensemble([logs], aircraft, out)
+    (o,) = again.batch.outcomes
+    assert o.skipped and o.figures_kept == ()
+    html = (out / "report.html").read_text()
+    assert "maneuver second.tlog #0" in html and "first.tlog" not in html
