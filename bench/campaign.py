@@ -20,7 +20,9 @@ slope less ``identify_log`` of the same logs in one process), the parent's peak 
 the growth 10 -> 100 -> N (per-log time at each size: flat is linear), and a Dask cluster of
 M machines estimated as ``min(M * w / t_task, c / t_sched)``: ``t_task`` the per-log cost a
 worker measured here, ``t_sched`` the scheduler's per-task cost measured with empty tasks, and ``c``
-the logs one Dask task carries (``pipeline.batch.chunk_size`` for a fleet of ``FLEET_LOGS``).
+the logs one Dask task carries (``pipeline.batch.chunk_size`` for a fleet of ``FLEET_LOGS``). The
+scheduler's share of the Dask run (its tasks x ``t_sched`` over the batch phase) is printed, and
+how busy the estimate keeps the scheduler.
 
 The machine's load (``/proc/loadavg``) is printed with every row: other processes share it.
 """
@@ -228,8 +230,9 @@ def _main() -> None:
             print(f"   ({size} logs done; {load()})", file=sys.stderr, flush=True)
     per_log_in = in_process(paths[:min(n, 100)])
     print("1. throughput [maneuvers/s] of the whole command (wall) and of its batch phase (run_batch: read, "
-          "detect, fit every log); report = render_report (one figure per maneuver, in the parent); baseline = "
-          "--jobs 1 on the same logs; peak = the ensemble process's own VmHWM")
+          "detect, fit every log, and draw the report's per-maneuver figures of the first logs, in the workers); "
+          "report = render_report (in the parent: the summary figures, the typical maneuver's, the page); "
+          "baseline = --jobs 1 on the same logs; peak = the ensemble process's own VmHWM")
     print(f"   {'runner':<16} {'logs':>5} {'man.':>6} {'fail':>4} {'wall s':>8} {'ms / log':>9} {'man./s':>8} "
           f"{'vs jobs=1':>8} {'batch s':>8} {'man./s':>8} {'vs jobs=1':>8} {'report s':>8} {'peak MB':>8}"
           "   load (1, 5, 15 min)")
@@ -252,6 +255,11 @@ def _main() -> None:
         growth = " -> ".join(f"{runs[label, s]['wall'] / s * 1e3:.1f}" for s in sizes)
         print(f"   {label:<16} {slope * 1e3:9.1f} {slopes[label] * 1e3:9.1f} "
               f"{(slopes[label] * workers - per_log_in) * 1e3:9.1f} {start:8.1f}   {growth}")
+    tasks = -(-n // chunk_size(n, 2))
+    dask_batch = runs["dask 2 workers", n]["batch"]
+    print(f"   scheduler's share of the Dask run of {n} logs: {tasks} tasks of {chunk_size(n, 2)} logs (chunk_size for "
+          f"2 worker threads) x t_sched {t_sched * 1e3:.2f} ms = {tasks * t_sched:.2f} s of its {dask_batch:.1f} s "
+          f"batch phase ({tasks * t_sched / dask_batch:.1%}; one log per task: {n * t_sched / dask_batch:.1%})")
     t_task = slopes["dask 2 workers"] * 2  # what one worker spends per log
     print(f"3. a Dask cluster of M machines (w workers each) on {FLEET_LOGS:,} logs: min(M * w / t_task, c / t_sched) "
           f"logs/s, with t_task = {t_task * 1e3:.1f} ms per log per worker (measured: 2 x the 2-worker batch slope), "
@@ -263,7 +271,7 @@ def _main() -> None:
         rate = min(machines * w / t_task, c / t_sched)
         bound = "scheduler-bound" if rate == c / t_sched else "worker-bound"
         print(f"   M = {machines:4d}, w = {w:3d}, c = {c:2d}: {rate:9.0f} logs/s, "
-              f"{rate * man_per_log:9.0f} maneuvers/s  ({bound})")
+              f"{rate * man_per_log:9.0f} maneuvers/s, scheduler busy {rate * t_sched / c:4.0%}  ({bound})")
     print(f"   (Dask: cluster warm-up batch of 10 logs {t_warm:.1f} s, not in the rows; {load()})")
 
 
