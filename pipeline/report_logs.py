@@ -53,18 +53,21 @@ class LogRow:
 def log_rows(df: Any, batch: BatchResult, settings: Settings) -> list[LogRow]:
     """Every log of the batch, failed ones included, in the batch's order."""
     last = settings.estimator.models[-1]
-    rows = df[df[schema.MODEL] == last] if len(df) else df
     dup_of = {Path(p).name: Path(first).name for p, first in batch.duplicates}
+    # Each log's rows, split once: two filters of the whole table per log (a take of every column each) were
+    # 15 of the report's 18 s at 1,000 logs (cProfile), 4 s split so.
+    by_log = {str(k): g for k, g in df.groupby(schema.LOG, sort=False)} if len(df) else {}
     out = []
     for o in batch.outcomes:
         name = Path(o.path).name
-        mine = rows[rows[schema.LOG] == name] if len(rows) else rows
+        logs_rows = by_log.get(name, df.iloc[0:0])
+        mine = logs_rows[logs_rows[schema.MODEL] == last] if len(logs_rows) else logs_rows
         notes = []
         if not o.ok:
             notes.append(f"failed: {o.reason}")
         if o.partial:
             notes.append("partial (read up to the damage)")
-        every = df[df[schema.LOG] == name] if len(df) and schema.FLAGGED in df else df.iloc[0:0]
+        every = logs_rows if len(df) and schema.FLAGGED in df else df.iloc[0:0]
         flagged = every[every[schema.FLAGGED].astype(bool)] if len(every) else every
         if len(flagged):  # every model's, not only the table's
             by_model = ", ".join(f"{m} {n}" for m, n in flagged.groupby(schema.MODEL, sort=False).size().items())
