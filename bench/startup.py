@@ -5,8 +5,9 @@ twice (``REPEATS`` processes, the fastest kept). Import time = the CLI's own imp
 second run): the second run finds every module loaded (it may also find warm caches, so this
 is an upper bound). ``python -X importtime`` would miss what loads through
 ``importlib.import_module`` (the packages' lazy names, scipy's submodules), so it is not used.
-Also printed: the modules loaded and which of the heavy ones (scipy.stats and scipy.optimize
-come in with scipy.signal and scipy.interpolate, which resampling uses). Times on this loaded
+Also printed: the modules loaded and which of the heavy ones (scipy.signal would bring scipy.stats,
+scipy.interpolate scipy.optimize; resampling has its filter and makima in numpy, so neither loads
+for ``inspect``; scipy.ndimage, for detection's running median, does). Times on this loaded
 2-core machine vary by +-30 %; the lists of modules do not.
 
 ``python -m bench startup``.
@@ -23,8 +24,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "sample_logs"
 REPEATS = 3
-HEAVY = ("scipy.stats", "scipy.optimize", "scipy.signal", "scipy.interpolate", "matplotlib", "pandas", "pyarrow",
-         "indicial.model.diagnose", "indicial.model.estimate", "pymavlink", "pyulog", "mcap")
+HEAVY = ("scipy.stats", "scipy.optimize", "scipy.signal", "scipy.interpolate", "scipy.ndimage", "matplotlib", "pandas",
+         "pyarrow", "indicial.model.diagnose", "indicial.model.estimate", "pymavlink", "pyulog", "mcap")
 PROBE = """
 import json, sys, time
 t0 = time.perf_counter()
