@@ -86,7 +86,9 @@ def sample_rate_hz(time_s: npt.ArrayLike) -> float:
     gives that away; the rate is then the samples per span, over the span without its gaps
     (intervals over ``_GAP_INTERVALS`` mean intervals).
     """
-    t = np.sort(np.asarray(time_s, dtype=np.float64))
+    t = np.asarray(time_s, dtype=np.float64)
+    if t.size > 1 and not bool(np.all(t[1:] >= t[:-1])):  # a stream's stamps are in order already: no sort
+        t = np.sort(t)
     dt = np.diff(t[np.isfinite(t)])
     dt = dt[dt > 0]
     if not dt.size:
