@@ -278,6 +278,9 @@ def _local(tasks: Sequence[tuple], jobs: int, timeout_s: float, memory_limit_gib
     try:
         while pending or any(s.task is not None for s in slots):
             _hand_out(ctx, slots, pending, jobs, memory_limit_gib)
+            # Wait, then collect: a worker whose result is collected gets its next task at once (waiting after
+            # the collection left it idle until another worker finished, and --jobs 2 ran about as --jobs 1).
+            _wait(slots, timeout_s)
             for slot in [s for s in slots if s.task is not None]:
                 outcome, encoded, gone = _collect(slot, timeout_s)
                 if outcome is None:
@@ -287,7 +290,6 @@ def _local(tasks: Sequence[tuple], jobs: int, timeout_s: float, memory_limit_gib
                 if gone:
                     _retire(slots, slot, kill=True)
                 on_done(outcome, encoded)
-            _wait(slots, timeout_s)
     finally:
         for slot in list(slots):  # at the end, or on an error or Ctrl-C in the parent
             _retire(slots, slot, kill=slot.task is not None)

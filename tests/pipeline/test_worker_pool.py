@@ -185,3 +185,21 @@ def test_a_memory_error_an_adapter_wrapped_is_the_memory_limit_too(logs, aircraf
     res = batch.run_batch(logs[:1], aircraft, tmp_path / "wrapped", jobs=1, memory_limit_gib=4.0)
     assert [o.reason for o in res.outcomes] == ["exceeded the memory limit of 4 GiB: pyulog cannot read it: "
                                                 "Unable to allocate"]
+
+
+def test_two_workers_are_both_kept_busy(monkeypatch):
+    """A worker gets its next log as soon as its result is collected, not when the other one finishes too:
+    8 tasks of 0.4 s (asleep: the machine's load does not matter) on 2 workers take about 4 x 0.4 s. Collected
+    and then waited on, the freed worker stood idle and the batch took about 7 x 0.4 s (--jobs 2 ran as --jobs 1)."""
+    import time
+
+    def asleep(path, sha, aircraft, settings, digest, memory_limit_gib=None):
+        time.sleep(0.4)
+        return store.TaskOutcome(path=path, sha256=sha, ok=False, reason="asleep")
+
+    monkeypatch.setattr(batch, "_run_task", asleep)  # the fork copies the patch into the workers
+    done = []
+    t0 = time.perf_counter()
+    batch._local([(f"log{i}", "", None, None, "", 0) for i in range(8)], 2, 60.0, 8.0, lambda o, e: done.append(o))
+    wall = time.perf_counter() - t0
+    assert len(done) == 8 and wall < 0.7 * 8 * 0.4, f"8 tasks of 0.4 s on 2 workers took {wall:.2f} s"
