@@ -22,7 +22,6 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from .measurements import ManeuverData
 
@@ -91,6 +90,8 @@ def solve_shifts(H: np.ndarray, U: np.ndarray, Y: np.ndarray, sw: np.ndarray, om
     under their prior and within the interval each step happened in (+- the half width: a step
     the response would put outside it says the model misses something, which the shifts must not
     take up)."""
+    from scipy.optimize import lsq_linear  # here: inspect, which imports the model, needs no optimiser
+
     shift = np.zeros(steps.time.size)
     P = prior_precision(steps)
     h = np.sqrt(3.0) * steps.sigma
