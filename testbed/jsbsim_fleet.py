@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from testbed import jsbsim_flights as jf
-from testbed.jsbsim_flights import FT, RHO_SL, SLUG_FT3, Maneuver, _Writer
+from testbed.jsbsim_flights import FT, RHO_SL, SLUG_FT3, Maneuver, _Writer, north_east, put_preamble, put_slow, zacc_mg
 
 #: JSBSim's integration rate for the fleet. Cmq and Cmde move by under 1 % between 1600 and 3200 Hz
 #: on the c172p (docs/JSBSIM_VALIDATION.md, item 3); the fleet checks M_alpha, M_q, M_de, Z_alpha.
@@ -480,7 +480,7 @@ def linear_twin(plane: Plane, truth: Truth, man: Maneuver, rec: Record) -> Recor
     c["q"] = states[:, 1]
     c["theta"] = c["theta"][0] + np.cumsum(states[:, 1]) / plane.log_hz
     # the accelerometer's load factor from the same model: a_z = U (alpha' - q) [body z, down], Nz = -a_z / g
-    c["nz"] = c["nz"][0] - float(np.mean(c["vt"][:1])) * (alpha_dot - states[:, 1]) / G0
+    c["nz"] = c["nz"][0] - float(c["vt"][0]) * (alpha_dot - states[:, 1]) / G0
     return Record(t=rec.t, columns=c, lead_s=rec.lead_s, surface_error_rad=rec.surface_error_rad,
                   bank_deg=rec.bank_deg)
 
@@ -621,23 +621,13 @@ def write_tlog(path: Path, plane: Plane, rec: Record, s: Sensed) -> None:
     in mG, the other fields 0) at the log rate, VFR_HUD, SCALED_PRESSURE, GLOBAL_POSITION_INT,
     LOCAL_POSITION_NED at 10 Hz, WIND at 2 Hz."""
     c, n = rec.columns, rec.t.size
-    zacc_mg = np.clip(np.rint(s.zacc / (G0 / 1000.0)), -32768, 32767).astype(np.int64)
-    lat0, lon0 = c["lat"][0], c["lon"][0]
-    north = np.radians(c["lat"] - lat0) * 6_371_000.0
-    east = np.radians(c["lon"] - lon0) * 6_371_000.0 * math.cos(math.radians(lat0))
+    zacc = zacc_mg(s.zacc)
+    north, east = north_east(c)
     slow = plane.log_hz // SLOW_HZ if plane.log_hz >= SLOW_HZ else 1
     with path.open("wb") as f:
         w = _Writer(f)
         m = w.mav
-        hb = m.MAVLink_heartbeat_message(m.MAV_TYPE_FIXED_WING, m.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                         m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_SAFETY_ARMED
-                                         | m.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED, 0, m.MAV_STATE_ACTIVE, 3)
-        t0 = rec.t[0]
-        w.put(t0 - 0.5, hb)
-        params = servo_params(plane)
-        for i, (name, value) in enumerate(params.items()):
-            w.put(t0 - 0.4 + 0.001 * i, m.MAVLink_param_value_message(
-                name.encode(), float(value), m.MAV_PARAM_TYPE_REAL32, len(params), i))
+        hb = put_preamble(w, rec.t[0], servo_params(plane))
         for i in range(n):
             ts, ms, us = rec.t[i], int(round(rec.t[i] * 1000)), int(round(rec.t[i] * 1e6))
             w.put(ts, m.MAVLink_attitude_message(ms, c["phi"][i], s.pitch[i], c["psi"][i], c["p"][i], s.q[i],
@@ -648,21 +638,9 @@ def write_tlog(path: Path, plane: Plane, rec: Record, s: Sensed) -> None:
             servos[1] = int(1100 + 800 * c["thr"][i])  # SERVO2 is the throttle (function 70)
             servos[plane.servo.channel - 1] = int(s.pwm[i])
             w.put(ts + 0.0004, m.MAVLink_servo_output_raw_message(us & 0xFFFFFFFF, 0, *servos))
-            w.put(ts + 0.0006, m.MAVLink_raw_imu_message(us, 0, 0, int(zacc_mg[i]), 0, 0, 0, 0, 0, 0))
+            w.put(ts + 0.0006, m.MAVLink_raw_imu_message(us, 0, 0, int(zacc[i]), 0, 0, 0, 0, 0, 0))
             if i % slow == 0:
-                w.put(ts + 0.001, m.MAVLink_vfr_hud_message(
-                    float(s.eas[i]), float(np.hypot(c["vn"][i], c["ve"][i])), int(np.degrees(c["psi"][i])) % 360,
-                    int(round(100 * c["thr"][i])), float(c["h"][i]), float(-c["vd"][i])))
-                w.put(ts + 0.0012, m.MAVLink_scaled_pressure_message(
-                    ms, float(c["p_amb"][i] / 100.0), 0.0, int(round((c["T"][i] - 273.15) * 100))))
-                w.put(ts + 0.0014, m.MAVLink_global_position_int_message(
-                    ms, int(round(c["lat"][i] * 1e7)), int(round(c["lon"][i] * 1e7)), int(round(c["h"][i] * 1000)),
-                    int(round((c["h"][i] - c["h"][0]) * 1000)), int(round(c["vn"][i] * 100)),
-                    int(round(c["ve"][i] * 100)), int(round(c["vd"][i] * 100)),
-                    int(round(np.degrees(c["psi"][i]) * 100)) % 36000))
-                w.put(ts + 0.0016, m.MAVLink_local_position_ned_message(
-                    ms, float(north[i]), float(east[i]), float(-(c["h"][i] - c["h"][0])),
-                    float(c["vn"][i]), float(c["ve"][i]), float(c["vd"][i])))
+                put_slow(w, ts, ms, i, c, s.eas[i], north, east)
             if i % max(plane.log_hz // 2, 1) == 0:
                 w.put(ts + 0.0018, m.MAVLink_wind_message(0.0, 0.0, 0.0))  # the gust is zero-mean, vertical
             if i % plane.log_hz == 0:

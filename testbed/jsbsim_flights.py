@@ -19,7 +19,7 @@ import math
 import struct
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from contextlib import redirect_stdout
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -355,6 +355,52 @@ class _Writer:
         self.f.write(struct.pack(">Q", UNIX_START_US + round(boot_s * 1e6) + LINK_DELAY_US) + buf)
 
 
+def zacc_mg(nz_mps2: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
+    """RAW_IMU's zacc [mG] of a body z specific force [m/s^2], as the int16 field holds it."""
+    return np.clip(np.rint(nz_mps2 / (9.80665 / 1000.0)), -32768, 32767).astype(np.int64)
+
+
+def north_east(c: Mapping[str, npt.NDArray[np.float64]]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """The flight's north and east from its first position [m] (a flat earth over a flight's few km)."""
+    lat0, lon0 = c["lat"][0], c["lon"][0]
+    north = np.radians(c["lat"] - lat0) * 6_371_000.0
+    east = np.radians(c["lon"] - lon0) * 6_371_000.0 * math.cos(math.radians(lat0))
+    return north, east
+
+
+def put_preamble(w: _Writer, t0: float, params: Mapping[str, float]) -> Any:
+    """A HEARTBEAT and every parameter ahead of the log's first sample ``t0`` [s]; the heartbeat, to resend."""
+    m = w.mav
+    hb = m.MAVLink_heartbeat_message(m.MAV_TYPE_FIXED_WING, m.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                     m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_SAFETY_ARMED
+                                     | m.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED, 0, m.MAV_STATE_ACTIVE, 3)
+    w.put(t0 - 0.5, hb)
+    for i, (name, value) in enumerate(params.items()):
+        w.put(t0 - 0.4 + 0.001 * i, m.MAVLink_param_value_message(
+            name.encode(), float(value), m.MAV_PARAM_TYPE_REAL32, len(params), i))
+    return hb
+
+
+def put_slow(w: _Writer, ts: float, ms: int, i: int, c: Mapping[str, npt.NDArray[np.float64]], eas: float,
+             north: npt.NDArray[np.float64], east: npt.NDArray[np.float64]) -> None:
+    """Sample ``i``'s slow streams: VFR_HUD (``eas`` [m/s]), SCALED_PRESSURE, GLOBAL_POSITION_INT,
+    LOCAL_POSITION_NED."""
+    m = w.mav
+    w.put(ts + 0.001, m.MAVLink_vfr_hud_message(
+        float(eas), float(np.hypot(c["vn"][i], c["ve"][i])), int(np.degrees(c["psi"][i])) % 360,
+        int(round(100 * c["thr"][i])), float(c["h"][i]), float(-c["vd"][i])))
+    w.put(ts + 0.0012, m.MAVLink_scaled_pressure_message(
+        ms, float(c["p_amb"][i] / 100.0), 0.0, int(round((c["T"][i] - 273.15) * 100))))
+    w.put(ts + 0.0014, m.MAVLink_global_position_int_message(
+        ms, int(round(c["lat"][i] * 1e7)), int(round(c["lon"][i] * 1e7)), int(round(c["h"][i] * 1000)),
+        int(round((c["h"][i] - c["h"][0]) * 1000)), int(round(c["vn"][i] * 100)),
+        int(round(c["ve"][i] * 100)), int(round(c["vd"][i] * 100)),
+        int(round(np.degrees(c["psi"][i]) * 100)) % 36000))
+    w.put(ts + 0.0016, m.MAVLink_local_position_ned_message(
+        ms, float(north[i]), float(east[i]), float(-(c["h"][i] - c["h"][0])),
+        float(c["vn"][i]), float(c["ve"][i]), float(c["vd"][i])))
+
+
 def write_tlog(path: Path, rec: Record, seed: int, noise: float = 1.0, *, imu: bool = False) -> None:
     """ArduPlane-style telemetry of ``rec``: ATTITUDE, AOA_SSA, SERVO_OUTPUT_RAW at 50 Hz, the rest slower.
 
@@ -372,25 +418,14 @@ def write_tlog(path: Path, rec: Record, seed: int, noise: float = 1.0, *, imu: b
     pitch = c["theta"] + noise * rng.normal(0, math.radians(0.03), n)
     pwm = pwm_of(c["de"])
     eas = c["vt"] * np.sqrt(c["rho"] / RHO_SL)
-    lat0, lon0 = c["lat"][0], c["lon"][0]
-    north = np.radians(c["lat"] - lat0) * 6_371_000.0
-    east = np.radians(c["lon"] - lon0) * 6_371_000.0 * math.cos(math.radians(lat0))
+    north, east = north_east(c)
     with path.open("wb") as f:
         w = _Writer(f)
         m = w.mav
-        hb = m.MAVLink_heartbeat_message(m.MAV_TYPE_FIXED_WING, m.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                         m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_SAFETY_ARMED
-                                         | m.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED, 0, m.MAV_STATE_ACTIVE, 3)
-        t0 = rec.t[0]
-        w.put(t0 - 0.5, hb)
-        params = servo_params()
-        for i, (name, value) in enumerate(params.items()):
-            w.put(t0 - 0.4 + 0.001 * i, m.MAVLink_param_value_message(
-                name.encode(), float(value), m.MAV_PARAM_TYPE_REAL32, len(params), i))
+        hb = put_preamble(w, rec.t[0], servo_params())
         slow = FAST_HZ // SLOW_HZ
         if imu:
-            nz = c["nz_g"] * G_JSBSIM + noise * rng.normal(0, IMU_NOISE_MPS2, n)
-            zacc = np.clip(np.rint(nz / (9.80665 / 1000.0)), -32768, 32767).astype(np.int64)
+            zacc = zacc_mg(c["nz_g"] * G_JSBSIM + noise * rng.normal(0, IMU_NOISE_MPS2, n))
         for i in range(n):
             ts, ms = rec.t[i], int(round(rec.t[i] * 1000))
             us = int(round(rec.t[i] * 1e6))
@@ -401,19 +436,7 @@ def write_tlog(path: Path, rec: Record, seed: int, noise: float = 1.0, *, imu: b
             if imu:
                 w.put(ts + 0.0006, m.MAVLink_raw_imu_message(us, 0, 0, int(zacc[i]), 0, 0, 0, 0, 0, 0))
             if i % slow == 0:
-                w.put(ts + 0.001, m.MAVLink_vfr_hud_message(
-                    float(eas[i]), float(np.hypot(c["vn"][i], c["ve"][i])), int(np.degrees(c["psi"][i])) % 360,
-                    int(round(100 * c["thr"][i])), float(c["h"][i]), float(-c["vd"][i])))
-                w.put(ts + 0.0012, m.MAVLink_scaled_pressure_message(
-                    ms, float(c["p_amb"][i] / 100.0), 0.0, int(round((c["T"][i] - 273.15) * 100))))
-                w.put(ts + 0.0014, m.MAVLink_global_position_int_message(
-                    ms, int(round(c["lat"][i] * 1e7)), int(round(c["lon"][i] * 1e7)), int(round(c["h"][i] * 1000)),
-                    int(round((c["h"][i] - c["h"][0]) * 1000)), int(round(c["vn"][i] * 100)),
-                    int(round(c["ve"][i] * 100)), int(round(c["vd"][i] * 100)),
-                    int(round(np.degrees(c["psi"][i]) * 100)) % 36000))
-                w.put(ts + 0.0016, m.MAVLink_local_position_ned_message(
-                    ms, float(north[i]), float(east[i]), float(-(c["h"][i] - c["h"][0])),
-                    float(c["vn"][i]), float(c["ve"][i]), float(c["vd"][i])))
+                put_slow(w, ts, ms, i, c, eas[i], north, east)
             if i % (FAST_HZ // 2) == 0:
                 w.put(ts + 0.0018, m.MAVLink_wind_message(0.0, 0.0, 0.0))  # still air: JSBSim flies no wind
             if i % FAST_HZ == 0:

@@ -198,5 +198,5 @@ def test_the_steps_refined_on_the_linear_twin_of_a_doublet(tmp_path: Path) -> No
     assert model["params"]["tau_de"]["value"] == pytest.approx(plane.lag_s, abs=0.002)
     steps = model["input_steps"]
     assert len(steps["shift_s"]) == 3 and all(h == pytest.approx(0.005) for h in steps["half_width_s"])
-    assert "input_steps" in model and next(m for m in as_logged.doc["maneuvers"]
-                                            if m.get("models"))["models"]["steady"]["input_steps"] is None
+    logged = next(m for m in as_logged.doc["maneuvers"] if m.get("models"))["models"]["steady"]
+    assert logged["input_steps"] is None  # refine_steps = false: the input as logged

@@ -3,6 +3,7 @@ record) has no settled response to draw: its curve in the maneuver's time histor
 the others drawn, and nothing else is lost (it was an internal error, exit 1)."""
 
 import numpy as np
+import pytest
 from indicial.model import Aircraft
 from indicial.model.response import full_parameters
 from indicial.model.timesim import UnstableModelError, phugoid_settle_time
@@ -14,11 +15,8 @@ def test_an_unstable_fit_gets_no_curve_and_the_stable_one_is_drawn():
     stable = full_parameters(ac, "steady")
     # the phugoid driven unstable: speed damping of the wrong sign, well past the physics' range
     unstable = {**full_parameters(ac, "steady"), "k_phugoid": 1.0, "X_u": 0.5, "M_u": 0.05}
-    try:
+    with pytest.raises(UnstableModelError):  # the parameters meant to be unstable are
         phugoid_settle_time(ac, unstable)
-        raise AssertionError("the parameters meant to be unstable are not")
-    except UnstableModelError:
-        pass
     t = np.arange(0, 10, 0.02)
     de = np.where((t > 2) & (t < 3), 0.02, 0.0)
     values = {"de": de, "alpha": 0.5 * de, "q": 0.1 * de}
