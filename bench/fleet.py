@@ -30,6 +30,9 @@ DOC = Path(__file__).resolve().parent.parent / "docs" / "FLEET.md"
 #: The default fit (the elevator's delay estimated beside the parameters) and the one before issue 23
 #: (no timing: the delay held at 0).
 FITS = {"steady": ("--model", "steady"), "steady, tau_de = 0": ("--model", "steady", "--fix", "tau_de=0")}
+#: The default fit with the residuals weighted across outputs (``[estimator] noise_weighting``,
+#: ``model.weighting``): a gust moves alpha, q and nz at once.
+ACROSS = ("steady, weighted across outputs", '[estimator]\nnoise_weighting = "across_outputs"\n')
 #: Coverage (issue 23): the truth within 2 corrected std, over (maneuver, parameter) pairs.
 COVERED = ("Cmq", "Cmde", "CLa", "CLde")
 
@@ -61,14 +64,23 @@ def _cells(o: fleet.Outcome, truth: dict[str, float]) -> str:
     return " | ".join(f"{100 * (o.derivatives[k] / truth[k] - 1):+.1f}" for k in fleet.CHECKED)
 
 
+def _within(o: fleet.Outcome, truth: dict[str, float], variant: str) -> bool:
+    """Whether every checked derivative is within the issue's tolerance: 5 % clean, 10 % noisy."""
+    tol = 0.05 if variant == "clean" else 0.10
+    return o.identified and all(abs(o.derivatives[k] / truth[k] - 1) <= tol for k in fleet.CHECKED)
+
+
 def run(names: list[str]) -> str:
     """The fleet's tables (markdown)."""
     planes: list[str] = []
     rows: list[str] = []
     reasons: list[str] = []
-    counts = {label: [0, 0] for label in FITS}
-    covered = {label: {p: [0, 0] for p in COVERED} for label in (*FITS, *(f"{k}, sound fits" for k in FITS))}
     with tempfile.TemporaryDirectory() as tmp:
+        cfg = Path(tmp) / "across.toml"
+        cfg.write_text(ACROSS[1], encoding="utf-8")
+        fits = {**FITS, ACROSS[0]: ("--model", "steady", "--settings", str(cfg))}
+        counts = {label: [0, 0, 0] for label in fits}  # logs, identified, within the issue's tolerance
+        covered = {label: {p: [0, 0] for p in COVERED} for label in (*fits, *(f"{k}, sound fits" for k in fits))}
         for name in names:
             plane = fleet.BY_NAME[name]
             t0 = time.perf_counter()
@@ -85,10 +97,11 @@ def run(names: list[str]) -> str:
                 f"{m['chirp'].duration_s:.0f} s | {plane.log_hz} / {plane.loop_hz} | {1000 * plane.lag_s:.0f} | "
                 f"{gen_s:.0f} |")
             for (kind, variant, fmt), log in fl.logs.items():
-                outs = {label: fleet.identify_log(log, fl.aircraft, opts) for label, opts in FITS.items()}
+                outs = {label: fleet.identify_log(log, fl.aircraft, opts) for label, opts in fits.items()}
                 for label, o in outs.items():
                     counts[label][0] += 1
                     counts[label][1] += o.identified
+                    counts[label][2] += _within(o, truth, variant)
                     for p in COVERED:
                         est = _estimate(o, p)
                         for into in (label, f"{label}, sound fits") if est is not None and _sound(o) else (label,):
@@ -97,16 +110,17 @@ def run(names: list[str]) -> str:
                                 covered[into][p][1] += abs(est[0] - _truth(t, p)) <= 2.0 * est[1]
                 status = "identified" if outs["steady"].identified else "rejected"
                 rows.append(f"| {name} | {kind} | {variant} | {fmt} | {status} | {_cells(outs['steady'], truth)} | "
-                            f"{_cells(outs['steady, tau_de = 0'], truth)} |")
+                            f"{_cells(outs['steady, tau_de = 0'], truth)} | {_cells(outs[ACROSS[0]], truth)} |")
                 if not outs["steady"].identified:
                     reasons.append(f"- {name} {kind} {variant} {fmt}: {outs['steady'].reason}")
     head = ["| aircraft | mass [t] | TAS [m/s] | alt [m] | omega_sp [rad/s] | zeta_sp | Z_alpha [1/s] | "
             "M_alpha [1/s^2] | M_q [1/s] | M_de [1/s^2] | 3211 / doublet unit [s] | chirp | log / loop [Hz] | "
             "lag [ms] | generate [s] |", "|---" * 15 + "|", *planes]
     cols = " | ".join(fleet.CHECKED)
-    table = [f"| aircraft | maneuver | variant | format | steady | {cols} | {cols} (tau_de = 0) |",
-             "|---" * (5 + 2 * len(fleet.CHECKED)) + "|", *rows]
-    summary = [f"- {label}: {ok} of {n} logs identified" for label, (n, ok) in counts.items()]
+    table = [f"| aircraft | maneuver | variant | format | steady | {cols} | {cols} (tau_de = 0) | "
+             f"{cols} (across outputs) |", "|---" * (5 + 3 * len(fleet.CHECKED)) + "|", *rows]
+    summary = [f"- {label}: {ok} of {n} logs identified, {good} within the issue's tolerance"
+               for label, (n, ok, good) in counts.items()]
     cover = ["| fit | " + " | ".join(COVERED) + " | all |", "|---" * (len(COVERED) + 2) + "|"]
     for label, per in covered.items():
         n, k = sum(v[0] for v in per.values()), sum(v[1] for v in per.values())
@@ -241,6 +255,10 @@ The fits: `indicial identify LOG --aircraft FILE --json --model steady`, no wind
 and density; the default fit estimates the elevator's delay `tau_de`); and the same with `--fix
 tau_de=0` (no timing, the fit before issue 23). Both refine the held elevator's steps (each edge of a
 3211 or doublet placed within its log interval from the response, `model/input_steps.py`).
+Third, the default fit with the residuals weighted by the inverse of their covariance across the
+outputs, per maneuver (`[estimator] noise_weighting = "across_outputs"`, `model/weighting.py`; the
+default weights each output by its own noise density): the gust moves alpha, q and nz at once,
+and on the noisy logs of the heavy aircraft their residuals are 0.8-0.95 coherent.
 Tolerances of the issue: 5 % clean, 10 % noisy
 (tests/independent/test_fleet.py checks a fast subset).
 

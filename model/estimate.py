@@ -9,7 +9,8 @@ Data are ``Y(w) ~ H(w, theta) U(w)`` with Y the measured outputs (alpha, q) and 
   ``measurements.FrequencyResponseLike``) of alpha and q to de (U = 1), the paper's route
   through its Fig. 5, weighted by coherence when it is given.
 
-The cost is J = sum_k v_k^H W v_k with v = Y - H U and W = diag(1/S_jj). Minimised by
+The cost is J = sum_k v_k^H W v_k with v = Y - H U and W = diag(1/S_jj), or, ``across_outputs``, the
+inverse of the residuals' covariance matrix across the outputs (``model.weighting``). Minimised by
 Levenberg-Marquardt with the analytic Jacobian of ``model.response`` from an equation-error
 (linear regression) start, so no hand-tuned initial guess is needed.
 
@@ -49,6 +50,7 @@ from .response import (
 )
 from .response_basis import ResponseBasis, StackedBasis
 from .transients import Transients, solve_transients
+from .weighting import Weighting, residual_weighting
 
 PAPER_FOUR: Final = ("CLa_t", "Cmq", "Cmde", "CLde")
 
@@ -134,13 +136,17 @@ class OutputErrorEstimator:
         the residual against the noise (``Estimate.adequacy``; default True). Their reference draws
         cost some 0.2 s a fit: a search that refits a model a hundred times for its parameters alone
         (diagnose, detectability, design) turns them off.
+    across_outputs : bool
+        Whether the residuals are weighted by the inverse of their covariance matrix across the outputs
+        per maneuver (``model.weighting``), instead of each output by its own noise density (default).
     """
 
     def __init__(self, aircraft: Aircraft, *, model: ModelName = "steady", free: Sequence[str] = PAPER_FOUR,
                  fixed: Mapping[str, float] | None = None, max_iter: int = 60, tol: float = 1e-10,
                  correction_lags: int | None = None, noise_passes: int = 3, strict: bool = False,
                  bounds: Mapping[str, tuple[float, float]] | None = None,
-                 outputs: Sequence[str] = OUTPUTS, whiteness: bool = True) -> None:
+                 outputs: Sequence[str] = OUTPUTS, whiteness: bool = True,
+                 across_outputs: bool = False) -> None:
         unknown = [f for f in free if f not in PARAMETERS]
         if unknown:
             raise ValueError(f"free={unknown!r} unknown; parameters are {', '.join(PARAMETERS)}")
@@ -156,6 +162,7 @@ class OutputErrorEstimator:
         self.max_iter, self.tol = max_iter, tol
         self.correction_lags, self.noise_passes, self.strict = correction_lags, noise_passes, strict
         self.test_whiteness = whiteness
+        self.across_outputs = across_outputs
         self.bounds = MappingProxyType({**BOUNDS, **(bounds or {})})
         if any(o not in ALL_OUTPUTS for o in outputs) or not set(OUTPUTS) <= set(outputs):
             raise ValueError(f"outputs={list(outputs)!r} must hold alpha and q, and may add "
@@ -230,26 +237,26 @@ class OutputErrorEstimator:
         # The held input's steps, their times refined (``model.input_steps``): the 2-state model's records.
         sf = StepFit(steps, seg) if steps is not None and tseg is None and coherence is None else None
         passes = 1 if scale is not None else self.noise_passes
-        if scale is None:
-            # The first pass weights each output by its own power; later passes by S_jj.
-            scale = 1.0 / np.maximum(segment_mean(np.abs(Y) ** 2, seg), 1e-300)
+        # The first pass weights each output by its own power; later passes by the residuals' noise.
+        wt = Weighting.diagonal(1.0 / np.maximum(segment_mean(np.abs(Y) ** 2, seg), 1e-300)
+                                if scale is None else scale)
         total_iter, converged, message = 0, False, ""
         for k in range(passes):
-            theta, it, converged, message = self._levenberg_marquardt(basis, Y, U, scale, theta, outputs, tseg, sf)
+            theta, it, converged, message = self._levenberg_marquardt(basis, Y, U, wt, theta, outputs, tseg, sf)
             total_iter += it
             if passes > 1:
-                v = Y - self._model(basis, theta, Y, U, scale, outputs, tseg, jac=False, steps=sf)[0]
-                new_scale = 1.0 / np.maximum(self._noise_psd(v, seg, tseg), 1e-300)
-                if k > 0 and np.allclose(new_scale, scale, rtol=1e-3):
+                v = Y - self._model(basis, theta, Y, U, wt, outputs, tseg, jac=False, steps=sf)[0]
+                new = self._weighting(v, seg, tseg)[1]
+                if k > 0 and new.close_to(wt):
                     break
-                scale = new_scale
+                wt = new
         if sf is not None and not placed_only:  # refit with the steps the data place, if not all
-            sub = self._placed(basis, theta, Y, U, scale, outputs, sf)
+            sub = self._placed(basis, theta, Y, U, wt, outputs, sf)
             if sub is not sf.steps:
                 return self._fit_arrays(basis, Y, U, seg, None if not fixed_weights else scale, coherence,
                                         fixed_weights=fixed_weights, outputs=outputs, ends=ends, steps=sub,
                                         placed_only=True)
-        return self._result(basis, Y, U, seg, scale, theta, total_iter, converged, message, coherence,
+        return self._result(basis, Y, U, seg, wt, theta, total_iter, converged, message, coherence,
                             fixed_weights or coherence is not None, outputs, tseg, sf)
 
     # -- pieces --------------------------------------------------------------------
@@ -258,7 +265,7 @@ class OutputErrorEstimator:
         p.update(zip(self.free, map(float, theta)))
         return p
 
-    def _model(self, basis: Any, theta: np.ndarray, Y: np.ndarray, U: np.ndarray, W: np.ndarray,
+    def _model(self, basis: Any, theta: np.ndarray, Y: np.ndarray, U: np.ndarray, wt: Weighting,
                outputs: tuple[str, ...], tseg: Transients | None, *, jac: bool = True,
                steps: StepFit | None = None) -> Predicted:
         """The model's outputs (output, frequency) and their derivative (output, parameter, frequency).
@@ -276,12 +283,11 @@ class OutputErrorEstimator:
         if tseg is None:
             r = evaluate(basis, p, free, outputs=outputs)
             if steps is not None:
-                sw = np.sqrt(W)
-                sh = solve_shifts(r.H, U, Y, sw, basis.omega, steps.seg, steps.steps)
+                sh = solve_shifts(r.H, U, Y, wt, basis.omega, steps.seg, steps.steps)
                 root_p = np.sqrt(prior_precision(steps.steps))
                 if r.jacobian is None:
                     return Predicted(r.H * sh.U, None, root_p * sh.shift)
-                Jm, C = project(r.jacobian * sh.U[None, None, :], sh, sw, steps.steps)
+                Jm, C = project(r.jacobian * sh.U[None, None, :], sh, wt, steps.steps)
                 # The prior's rows of the reduced problem (its residual sqrt(P) d and their derivative
                 # -sqrt(P) d(d)/d(theta)): with them the steps' gradient is the exact one and the
                 # Gauss-Newton information the parameters' marginal one.
@@ -289,8 +295,8 @@ class OutputErrorEstimator:
             return Predicted(r.H * U, None if r.jacobian is None else r.jacobian * U[None, None, :])
         r0 = evaluate(basis, p, (), outputs=outputs, transient=np.zeros((4, U.size)), transient_ends=tseg.ends)
         assert r0.transient_basis is not None
-        T, sw = r0.transient_basis, np.sqrt(W)
-        dx, stacks = solve_transients(T, Y - r0.H * U, sw, tseg.seg)
+        T = r0.transient_basis
+        dx, stacks = solve_transients(T, Y - r0.H * U, wt, tseg.seg)
         r = evaluate(basis, p, free, outputs=outputs, transient=dx, transient_ends=tseg.ends)
         assert r.transient is not None
         pred = r.H * U + r.transient
@@ -298,30 +304,31 @@ class OutputErrorEstimator:
             return Predicted(pred, None)
         assert r.jacobian is not None and r.transient_jacobian is not None
         Jm = r.jacobian * U[None, None, :] + r.transient_jacobian
+        Jmw = wt.apply(Jm)
         for sel, Ar in stacks.values():
-            Jw = (sw[:, None, sel] * Jm[:, :, sel]).transpose(0, 2, 1).reshape(-1, len(self.free))
+            Jw = Jmw[:, :, sel].transpose(0, 2, 1).reshape(-1, len(self.free))
             C = np.linalg.lstsq(Ar, np.vstack([Jw.real, Jw.imag]), rcond=None)[0]  # (4, parameters), real
             Jm[:, :, sel] -= np.einsum("ojk,jp->opk", T[:, :, sel], C)
         return Predicted(pred, Jm)
 
-    def _noise_psd(self, v: np.ndarray, seg: np.ndarray, tseg: Transients | None = None) -> np.ndarray:
-        """S_jj per segment = mean |v_j|^2, with the degrees of freedom the fit used given back
-        (the transients' four per maneuver among them)."""
-        n_real = 2 * v.size
-        dof = max(n_real - len(self.free) - (0 if tseg is None else 4 * np.unique(tseg.seg).size), 1)
-        return segment_mean(np.abs(v) ** 2, seg) * n_real / dof
+    def _weighting(self, v: np.ndarray, seg: np.ndarray,
+                   tseg: Transients | None = None) -> tuple[np.ndarray, Weighting]:
+        """S_jj per segment and the weighting of the residuals ``v`` (``model.weighting.residual_weighting``),
+        with the degrees of freedom the fit used given back (the transients' four per maneuver among them)."""
+        used = len(self.free) + (0 if tseg is None else 4 * np.unique(tseg.seg).size)
+        return residual_weighting(v, seg, used, self.across_outputs)
 
     def _start(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray) -> np.ndarray:
         """Equation-error start (``model.equation_error``): no hand-tuned initial guess."""
         return equation_error_start(basis, Y, U, seg, self.free, self.base, self.bounds)
 
-    def _residual_and_jacobian(self, basis: Any, Y: np.ndarray, U: np.ndarray, sw: np.ndarray,
+    def _residual_and_jacobian(self, basis: Any, Y: np.ndarray, U: np.ndarray, wt: Weighting,
                                theta: np.ndarray, outputs: tuple[str, ...] = OUTPUTS,
                                tseg: Transients | None = None,
                                steps: StepFit | None = None) -> tuple[np.ndarray, np.ndarray]:
-        m = self._model(basis, theta, Y, U, sw**2, outputs, tseg, steps=steps)
-        v = (Y - m.pred) * sw
-        Jv = -m.jac * sw[:, None, :]
+        m = self._model(basis, theta, Y, U, wt, outputs, tseg, steps=steps)
+        v = wt.apply(Y - m.pred)
+        Jv = -wt.apply(m.jac)
         Jr = np.concatenate([Jv.real.transpose(0, 2, 1).reshape(-1, theta.size),
                              Jv.imag.transpose(0, 2, 1).reshape(-1, theta.size)])
         r = np.concatenate([v.real.ravel(), v.imag.ravel()])
@@ -329,15 +336,14 @@ class OutputErrorEstimator:
             r, Jr = np.concatenate([r, m.prior_r]), np.vstack([Jr, m.prior_jac])
         return r, Jr
 
-    def _levenberg_marquardt(self, basis: Any, Y: np.ndarray, U: np.ndarray, scale: np.ndarray,
+    def _levenberg_marquardt(self, basis: Any, Y: np.ndarray, U: np.ndarray, wt: Weighting,
                              theta: np.ndarray, outputs: tuple[str, ...] = OUTPUTS,
                              tseg: Transients | None = None,
                              steps: StepFit | None = None) -> tuple[np.ndarray, int, bool, str]:
-        sw = np.sqrt(scale)
         lo = np.array([self.bounds[f][0] for f in self.free])
         hi = np.array([self.bounds[f][1] for f in self.free])
         theta = np.clip(theta, lo, hi)
-        r, J = self._residual_and_jacobian(basis, Y, U, sw, theta, outputs, tseg, steps)
+        r, J = self._residual_and_jacobian(basis, Y, U, wt, theta, outputs, tseg, steps)
         cost, lam = float(r @ r), 1e-3
         for it in range(1, self.max_iter + 1):
             JtJ, g = J.T @ J, J.T @ r
@@ -356,7 +362,7 @@ class OutputErrorEstimator:
                 except np.linalg.LinAlgError:
                     pass
                 trial = np.clip(theta + step, lo, hi)
-                r_t, J_t = self._residual_and_jacobian(basis, Y, U, sw, trial, outputs, tseg, steps)
+                r_t, J_t = self._residual_and_jacobian(basis, Y, U, wt, trial, outputs, tseg, steps)
                 cost_t = float(r_t @ r_t)
                 if cost_t <= cost or lam > 1e12:
                     break
@@ -370,17 +376,17 @@ class OutputErrorEstimator:
                 return theta, it, True, "converged"
         return theta, self.max_iter, False, f"not converged in {self.max_iter} iterations"
 
-    def _result(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray, scale: np.ndarray,
+    def _result(self, basis: Any, Y: np.ndarray, U: np.ndarray, seg: np.ndarray, scale: Weighting,
                 theta: np.ndarray, iterations: int, converged: bool, message: str,
                 coherence: np.ndarray | None, fixed_weights: bool, outputs: tuple[str, ...] = OUTPUTS,
                 tseg: Transients | None = None, steps: StepFit | None = None) -> Estimate:
         pm = self._model(basis, theta, Y, U, scale, outputs, tseg, steps=steps)  # jac: d(model output)/d theta
         pred, Jm, prior_jac = pm.pred, pm.jac, pm.prior_jac
         v = Y - pred
-        S = self._noise_psd(v, seg, tseg)
-        Wk = scale if fixed_weights else 1.0 / np.maximum(S, 1e-300)
+        S, wt = self._weighting(v, seg, tseg)
+        wt = scale if fixed_weights else wt
         if (tseg is not None or steps is not None) and not fixed_weights:  # projections in the information's metric
-            pm = self._model(basis, theta, Y, U, Wk, outputs, tseg, steps=steps)
+            pm = self._model(basis, theta, Y, U, wt, outputs, tseg, steps=steps)
             Jm, prior_jac = pm.jac, pm.prior_jac
         U, moved = self._moved_steps(basis, theta, Y, U, scale, outputs, steps)
         # the response the fit-quality measures compare with the data: with a transient, the prediction per input
@@ -391,18 +397,24 @@ class OutputErrorEstimator:
         on_bound, at_limit = _on_bounds(self.free, theta, lo, hi)
         # A parameter at its physical limit is held there, as the fit held it (``model.covariance``).
         held = np.array([f in at_limit for f in self.free])
-        cv = covariances(Jm, Wk, v, seg, held, self.correction_lags, prior_jac)
+        # In the weighted coordinates (``model.weighting``) the covariances' weights are 1.
+        vw = wt.apply(v)
+        cv = covariances(wt.apply(Jm), np.ones(v.shape), vw, seg, held, self.correction_lags, prior_jac)
+        # The residual tests see the residuals as the fit weighs them (with the weighting across outputs: alpha,
+        # q less what alpha explains of it, nz less what both do), the held parameters' columns zeroed.
+        Jq = Jm * (~held)[None, :, None]
         if on_bound:
             message += f"; on a bound: {', '.join(on_bound)}"
         if at_limit:
             message += f"; at a physical limit: {', '.join(at_limit)}"
         fitp = {o: float(100.0 * (1.0 - np.linalg.norm(v[j]) / max(float(np.linalg.norm(Y[j])), 1e-300)))
                 for j, o in enumerate(outputs)}
-        J_out, white, adequate = self._quality(basis, Y, U, v, seg, H_model, coherence, outputs, cv.jacobian, Wk)
+        J_out, white, adequate = self._quality(basis, Y, U, vw, seg, H_model, coherence, outputs,
+                                               wt.apply(Jq), np.ones(v.shape))
         est = Estimate(
             model=self.model, params=dict(zip(self.free, map(float, theta))), covariance=cv.cov,
             covariance_corrected=cv.cov_corrected, std=dict(zip(self.free, map(float, cv.std))),
-            std_corrected=dict(zip(self.free, map(float, cv.std_corrected))), cost=float(np.sum(np.abs(v) ** 2 * Wk)),
+            std_corrected=dict(zip(self.free, map(float, cv.std_corrected))), cost=float(np.sum(np.abs(vw) ** 2)),
             residuals=v[:2], omega=basis.omega, noise_psd=tuple(float(x) for x in S[:, 0]), fit_percent=fitp,
             outputs=outputs, nz_residuals=v[outputs.index("nz")] if "nz" in outputs else None,
             cifer_cost=float(np.mean(list(J_out.values()))), cifer_cost_outputs=J_out, whiteness=white,
@@ -417,7 +429,9 @@ class OutputErrorEstimator:
                       "omega_min": float(np.min(basis.omega)), "omega_max": float(np.max(basis.omega)),
                       "n_freq": int(basis.omega.size), "correction_lags": cv.lags,
                       "residual_lag1_correlation": cv.rho1,
-                      "weighting": "coherence" if coherence is not None else "residual noise density",
+                      "weighting": ("coherence" if coherence is not None else
+                                    "residual noise covariance across outputs" if wt.across
+                                    else "residual noise density"),
                       "n_maneuvers": int(seg.max()) + 1, "outputs": list(outputs),
                       **({"record_transients": True} if tseg is not None else {}), **moved,
                       "estimated_constants": list(self.aircraft.estimated)},
@@ -429,40 +443,40 @@ class OutputErrorEstimator:
             raise NotConverged(f"{self.model} fit did not converge: {message}")
         return est
 
-    def _placed(self, basis: Any, theta: np.ndarray, Y: np.ndarray, U: np.ndarray, scale: np.ndarray,
+    def _placed(self, basis: Any, theta: np.ndarray, Y: np.ndarray, U: np.ndarray, wt: Weighting,
                 outputs: tuple[str, ...], sf: StepFit) -> Steps | None:
         """``sf``'s steps if the data place them all at the fit (``model.input_steps.placement``), else
         those they place (None: none)."""
         r = evaluate(basis, self._params(theta), self.free, outputs=outputs)
-        sw = np.sqrt(scale)
-        sh = solve_shifts(r.H, U, Y, sw, basis.omega, sf.seg, sf.steps)
-        ratio = placement(r.jacobian * sh.U[None, None, :], sh.G, sw, sf.steps)
+        sh = solve_shifts(r.H, U, Y, wt, basis.omega, sf.seg, sf.steps)
+        ratio = placement(r.jacobian * sh.U[None, None, :], sh.G, wt, sf.steps)
         return sf.steps if np.all(ratio <= PLACED_FRACTION) else placed(sf.steps, ratio)
 
-    def _moved_steps(self, basis: Any, theta: np.ndarray, Y: np.ndarray, U: np.ndarray, scale: np.ndarray,
+    def _moved_steps(self, basis: Any, theta: np.ndarray, Y: np.ndarray, U: np.ndarray, wt: Weighting,
                      outputs: tuple[str, ...], steps: StepFit | None) -> tuple[np.ndarray, dict[str, Any]]:
         """The input as the fit took it (its steps moved, ``model.input_steps``) and the settings' record
         of the moves: each step's shift from where the log put it [s], and the half width it lay within."""
         if steps is None:
             return U, {}
         H = evaluate(basis, self._params(theta), outputs=outputs).H
-        sh = solve_shifts(H, U, Y, np.sqrt(scale), basis.omega, steps.seg, steps.steps)
+        sh = solve_shifts(H, U, Y, wt, basis.omega, steps.seg, steps.steps)
         st = steps.steps
         return sh.U, {"input_steps": {"time_s": st.time.tolist(), "shift_s": sh.shift.tolist(),
                                     "half_width_s": (st.sigma * np.sqrt(3.0)).tolist(),
                                     "maneuver": st.seg.tolist()}}
 
-    def _quality(self, basis: Any, Y: np.ndarray, U: np.ndarray, v: np.ndarray, seg: np.ndarray,
+    def _quality(self, basis: Any, Y: np.ndarray, U: np.ndarray, vw: np.ndarray, seg: np.ndarray,
                  H_model: np.ndarray, coherence: np.ndarray | None, outputs: tuple[str, ...], Jm: np.ndarray,
                  Wk: np.ndarray) -> tuple[dict[str, float], dict[str, Any], dict[str, Any]]:
         """Fit quality (model.fit_quality): CIFER's J per output, against the record's own smoothed
         response and coherence for Fourier coefficients, against the measured response and its
-        coherence otherwise; the whiteness test and the adequacy through the fit's own projection ``Jm``.
+        coherence otherwise; the whiteness test and the adequacy of the weighted residuals ``vw`` through the
+        fit's own weighted projection ``Jm`` (``Wk`` ones: the weighting is in them).
         A measured frequency response comes as U = 1 (``fit``): its lines are not a record's."""
         if coherence is None and not np.all(U == 1.0):
             J_out = maneuver_cifer_cost(Y, U, H_model, seg)
-            white = whiteness(v, U, seg, jacobian=Jm, weights=Wk) if self.test_whiteness else {}
-            adequate = (adequacy(v, U, basis.omega, seg, outputs=outputs, jacobian=Jm, weights=Wk)
+            white = whiteness(vw, U, seg, jacobian=Jm, weights=Wk) if self.test_whiteness else {}
+            adequate = (adequacy(vw, U, basis.omega, seg, outputs=outputs, jacobian=Jm, weights=Wk)
                         if self.test_whiteness else {})
             return J_out, white, adequate
         return dict(zip(OUTPUTS, map(float, cifer_cost(Y / U, H_model, coherence)))), {}, {}

@@ -24,6 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .measurements import ManeuverData
+from .weighting import Whitening, whiten
 
 #: A step is refined only where the data place it: its time's posterior standard deviation (the
 #: parameters free beside it) at most this fraction of what the log alone says (its prior's). A step
@@ -74,6 +75,11 @@ def _stack(x: np.ndarray) -> np.ndarray:
     return np.concatenate([flat.real, flat.imag])
 
 
+def _whiten_columns(sw: Whitening, G: np.ndarray) -> np.ndarray:
+    """The weighting applied to columns laid out (output, n, column)."""
+    return whiten(sw, G.transpose(0, 2, 1)).transpose(0, 2, 1)
+
+
 class Shifts(NamedTuple):
     """The steps' shifts [s], the input at them (n,), the prediction's derivative by each shift
     (output, n, m), and which shifts the bounds hold (at +- the half width)."""
@@ -84,7 +90,7 @@ class Shifts(NamedTuple):
     held: np.ndarray
 
 
-def solve_shifts(H: np.ndarray, U: np.ndarray, Y: np.ndarray, sw: np.ndarray, omega: np.ndarray, seg: np.ndarray,
+def solve_shifts(H: np.ndarray, U: np.ndarray, Y: np.ndarray, sw: Whitening, omega: np.ndarray, seg: np.ndarray,
                  steps: Steps) -> Shifts:
     """The steps' shifts that fit ``Y`` (output, n) best through ``H`` (output, n) with weights ``sw``,
     under their prior and within the interval each step happened in (+- the half width: a step
@@ -96,10 +102,11 @@ def solve_shifts(H: np.ndarray, U: np.ndarray, Y: np.ndarray, sw: np.ndarray, om
     P = prior_precision(steps)
     h = np.sqrt(3.0) * steps.sigma
     root_p = np.sqrt(P)
+    Hw = whiten(sw, H)  # the weighting acts across outputs per line, so it commutes with each line's dU
     for _ in range(ITERATIONS):
         Ue, dU = shifted_input(U, omega, seg, steps, shift)
-        r = _stack((sw * (Y - H * Ue))[:, :, None])[:, 0]
-        A = _stack(-(sw * H)[:, :, None] * dU[None, :, :])
+        r = _stack(whiten(sw, Y - H * Ue)[:, :, None])[:, 0]
+        A = _stack(-Hw[:, :, None] * dU[None, :, :])
         # min |r + A x|^2 + |sqrt(P) (shift + x)|^2 over -h <= shift + x <= h: bounded linear least squares
         sol = lsq_linear(np.vstack([A, np.diag(root_p)]), -np.concatenate([r, root_p * shift]),
                          bounds=(-h - shift, h - shift), method="bvls")
@@ -114,7 +121,7 @@ def prior_precision(steps: Steps) -> np.ndarray:
     return 1.0 / (2.0 * steps.sigma**2)
 
 
-def project(Jm: np.ndarray, s: Shifts, sw: np.ndarray, steps: Steps) -> tuple[np.ndarray, np.ndarray]:
+def project(Jm: np.ndarray, s: Shifts, sw: Whitening, steps: Steps) -> tuple[np.ndarray, np.ndarray]:
     """The Jacobian (output, parameter, n) off the free shifts' directions (``s.G``'s columns the bounds
     do not hold) in the fit's metric, what the parameters are left to explain once the shifts took
     theirs; and the shifts' derivative by the parameters, less its sign (m, parameter; 0 for a held
@@ -125,19 +132,19 @@ def project(Jm: np.ndarray, s: Shifts, sw: np.ndarray, steps: Steps) -> tuple[np
     if not free.any():
         return Jm, C
     G = s.G[:, :, free]
-    Gw = _stack(sw[:, :, None] * G)
-    Jw = _stack((sw[:, None, :] * Jm).transpose(0, 2, 1))
+    Gw = _stack(_whiten_columns(sw, G))
+    Jw = _stack(whiten(sw, Jm).transpose(0, 2, 1))
     C[free] = np.linalg.solve(Gw.T @ Gw + np.diag(prior_precision(steps)[free]), Gw.T @ Jw)
     return Jm - np.einsum("onm,mp->opn", G, C[free]), C
 
 
-def placement(J: np.ndarray, G: np.ndarray, sw: np.ndarray, steps: Steps) -> np.ndarray:
+def placement(J: np.ndarray, G: np.ndarray, sw: Whitening, steps: Steps) -> np.ndarray:
     """How well the data place each step against the others of its maneuver (m,): the posterior standard
     deviation of its shift less their mean, over the prior's of the same, from the joint information of
     the parameters (``J``: the prediction's derivative, output, parameter, n) and the shifts. Their
     mean is the delay's to take, held by the prior alone (no data can part them): it is left out."""
-    Jw = _stack((sw[:, None, :] * J).transpose(0, 2, 1))
-    Gw = _stack(sw[:, :, None] * G)
+    Jw = _stack(whiten(sw, J).transpose(0, 2, 1))
+    Gw = _stack(_whiten_columns(sw, G))
     A = np.hstack([Jw, Gw])
     info = 2.0 * A.T @ A  # the Fisher information of sum |v|^2 W
     p = Jw.shape[1]

@@ -21,6 +21,7 @@ from .aircraft import Aircraft
 from .measurements import ManeuverData
 from .response import OUTPUTS, evaluate
 from .response_basis import ResponseBasis
+from .weighting import Whitening, whiten
 
 
 class Transients(NamedTuple):
@@ -31,18 +32,19 @@ class Transients(NamedTuple):
     ends: np.ndarray
 
 
-def solve_transients(T: np.ndarray, v: np.ndarray, sw: np.ndarray,
+def solve_transients(T: np.ndarray, v: np.ndarray, sw: Whitening,
                      seg: np.ndarray) -> tuple[np.ndarray, dict[int, tuple[np.ndarray, np.ndarray]]]:
     """Each maneuver's state changes x(0) - x(T) (4, n) by real least squares of the residuals v
     (output, n) on the transient's columns T (output, 4, n), weighted by sw; and per maneuver its
     frequencies and the weighted real design matrix (for the Jacobian's projection)."""
     dx = np.zeros((4, v.shape[1]))
     stacks = {}
+    Tw_all, vw = whiten(sw, T), whiten(sw, v)
     for i in np.unique(seg):
         sel = seg == i
-        Tw = (sw[:, None, sel] * T[:, :, sel]).transpose(0, 2, 1).reshape(-1, 4)
+        Tw = Tw_all[:, :, sel].transpose(0, 2, 1).reshape(-1, 4)
         Ar = np.vstack([Tw.real, Tw.imag])
-        b = (sw[:, sel] * v[:, sel]).ravel()
+        b = vw[:, sel].ravel()
         dx[:, sel] = np.linalg.lstsq(Ar, np.concatenate([b.real, b.imag]), rcond=None)[0][:, None]
         stacks[int(i)] = (sel, Ar)
     return dx, stacks

@@ -29,7 +29,8 @@ def estimator(aircraft: Aircraft, model: ModelName, settings: Settings,
     return OutputErrorEstimator(aircraft, model=model, free=opts.fitted_for(outputs), fixed=dict(opts.fixed),
                                 bounds=opts.bounds_dict, outputs=opts.outputs,
                                 max_iter=opts.max_iter, tol=opts.tol, correction_lags=opts.correction_lags,
-                                noise_passes=opts.noise_passes)
+                                noise_passes=opts.noise_passes,
+                                across_outputs=opts.noise_weighting == "across_outputs")
 
 
 def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -> ManeuverResult:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Final, Literal
 
 from indicial.model import PAPER_FOUR
 from indicial.model.estimate import BOUNDS
@@ -27,6 +27,10 @@ ModelName = Literal["steady", "unsteady"]
 TIMING = ("tau_de", "tau_alpha", "tau_q")
 #: The lift terms ``EstimatorOptions.lift_terms`` may name (those the accelerometer's nz pins).
 LIFT_TERMS = ("CLq", "CLadot")
+
+
+#: ``EstimatorOptions.noise_weighting``'s choices.
+NOISE_WEIGHTINGS: Final = ("across_outputs", "per_output")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -92,6 +96,14 @@ class EstimatorOptions:
         5.5; fitted: 6.2 +- 1.0 from a 3211, and CLde within its error bar). Where nz is not
         fitted they stay at the paper's 0 (alpha alone gives CLq +- 6). A term free or fixed
         already keeps that role; ``lift_terms = []`` turns it off.
+    noise_weighting : {"across_outputs", "per_output"}
+        How the fit weights its residuals: by the inverse of their covariance matrix across the
+        outputs per maneuver (``model.weighting``: a gust moves alpha, q and nz at once, and the
+        outputs' residuals of the heavy aircraft's noisy logs are 0.8-0.95 coherent), or each
+        output by its own noise density alone (``"per_output"``, the default). Across outputs the
+        estimates are closer to the truth on JSBSim's fleet (70 of 108 logs within the any-aircraft
+        tolerance against 61), but their narrower error bars cover it less often (84 % against 90 %:
+        the 2-state model's own bias shows), hence not the default (``model.weighting``).
     refine_steps : bool
         Whether each step of a held elevator (a doublet's, a 3211's edges), which the log places
         only to within half its sample interval, has its time refined from the response in the
@@ -114,6 +126,7 @@ class EstimatorOptions:
     outputs: tuple[str, ...] = ("alpha", "q", "nz")
     lift_terms: tuple[str, ...] = ("CLq",)
     refine_steps: bool = True
+    noise_weighting: str = "per_output"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "models", tuple(self.models))
@@ -166,6 +179,9 @@ class EstimatorOptions:
             raise SettingsError(f"max_cifer_cost={self.max_cifer_cost!r} must be positive (100: CIFER's guideline)")
         if not 0 <= self.whiteness_alpha < 1:
             raise SettingsError(f"whiteness_alpha={self.whiteness_alpha!r} must lie in [0, 1) (0: no whiteness flag)")
+        if self.noise_weighting not in NOISE_WEIGHTINGS:
+            raise SettingsError(f"noise_weighting={self.noise_weighting!r} must be one of "
+                                f"{', '.join(NOISE_WEIGHTINGS)}")
         if not 0 <= self.adequacy_alpha < 1:
             raise SettingsError(f"adequacy_alpha={self.adequacy_alpha!r} must lie in [0, 1) (0: no adequacy flag)")
 
