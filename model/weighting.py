@@ -21,8 +21,9 @@ scatter a third as much as weighted per output, the corrected error bars within 
 scatter and covering the truth in 95-97 % of seeds. On the JSBSim fleet (``python -m bench.fleet``,
 docs/FLEET.md) 70 of 108 logs come within the any-aircraft issue's tolerance (61 per output; M_q of the
 noisy doublets of the global5000, A320 and B747 -29, -13, +25 % -> -2.5, -5.3, +2.8 %, though some
-move the other way: the 737's noisy doublet +8 -> -12 %, the A320's noisy 3211 -3 -> +11 %), but the truth lies within two corrected std in
-84 % of the sound fits' (parameter, fit) pairs against 90 % per output: with the gust counted once the
+move the other way: the 737's noisy doublet +8 -> -12 %, the A320's noisy 3211 -3 -> +11 %), but the
+truth lies within two corrected std in 84 % of the sound fits' (parameter, fit) pairs against 90 % per
+output: with the gust counted once the
 error bars shrink to where the 2-state model's own departure from JSBSim's aircraft shows (the lift
 terms of the A320 and B747, the T37 chirp's Cmq), a bias that neither weighting's residuals reveal
 (the two fits' difference is within its own error on all but the A320 chirp's CLa). So it is not the
