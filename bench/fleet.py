@@ -130,7 +130,9 @@ def run(names: list[str]) -> str:
                       "### Identified against the truth (percent; '-' nothing identified)", "", *summary, "",
                       *table, "", "### Coverage: the truth within 2 corrected std (CLa: the derived total lift slope)",
                       "", "Every identified fit, and the sound fits only: neither flagged nor model-inadequate "
-                      "(a residual above the noise the data hold: the error bars assume it is not).", "", *cover, "",
+                      "(a residual above the noise the data hold: the error bars assume it is not). One noise seed "
+                      "per flight, each flight counted twice (its tlog and its .bin): docs/FLEET_COVERAGE.md counts "
+                      "fresh seeds (`python -m bench.fleet_coverage`).", "", *cover, "",
                       "### Why nothing was identified (steady)", "", *(reasons or ["- (none)"])])
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Final, Literal
+from typing import Final, Literal, get_args
 
 from indicial.model import PAPER_FOUR
 from indicial.model.estimate import BOUNDS
@@ -30,7 +30,8 @@ LIFT_TERMS = ("CLq", "CLadot")
 
 
 #: ``EstimatorOptions.noise_weighting``'s choices.
-NOISE_WEIGHTINGS: Final = ("across_outputs", "per_output")
+NoiseWeighting = Literal["across_outputs", "per_output"]
+NOISE_WEIGHTINGS: Final = get_args(NoiseWeighting)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -126,7 +127,7 @@ class EstimatorOptions:
     outputs: tuple[str, ...] = ("alpha", "q", "nz")
     lift_terms: tuple[str, ...] = ("CLq",)
     refine_steps: bool = True
-    noise_weighting: str = "per_output"
+    noise_weighting: NoiseWeighting = "per_output"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "models", tuple(self.models))

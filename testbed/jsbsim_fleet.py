@@ -27,7 +27,7 @@ import sys
 import tempfile
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager, redirect_stdout
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Final
 
@@ -761,20 +761,24 @@ class Flights:
 
 
 def make_flights(folder: Path, plane: Plane, kinds: Sequence[str] = KINDS,
-                 variants: Sequence[str] = ("clean", "noisy"), formats: Sequence[str] = ("tlog", "bin")) -> Flights:
-    """Trim, take the truth, fly each maneuver per variant, write its logs, the TOML and truth.json."""
+                 variants: Sequence[str] = ("clean", "noisy"), formats: Sequence[str] = ("tlog", "bin"), *,
+                 amplitude: float = 1.0, noise: float = 1.0) -> Flights:
+    """Trim, take the truth, fly each maneuver per variant, write its logs, the TOML and truth.json.
+
+    ``amplitude`` scales every maneuver's input and ``noise`` the noisy variant's sensor noise and gust
+    (both 1: the fleet's own; both 0.5: the same signal-to-noise ratio over half the aircraft's range)."""
     folder.mkdir(parents=True, exist_ok=True)
     fdm = trimmed(plane)
     tr = trim_of(fdm, plane.model)
     truth = truth_at_trim(fdm, tr)
-    mans = maneuvers(truth)
+    mans = {k: replace(m, amplitude_rad=m.amplitude_rad * amplitude) for k, m in maneuvers(truth).items()}
     logs: dict[tuple[str, str, str], Path] = {}
     for k, kind in enumerate(kinds):
         for variant in variants:
             noisy = variant == "noisy"
             seed = 1000 * plane.seed + 10 * k + noisy
-            rec = fly(plane, truth, mans[kind], gust_deg=NOISY["gust_deg"] if noisy else 0.0, seed=seed)
-            s = sense(plane, truth, rec, seed + 5, NOISY["noise"] if noisy else 0.0)
+            rec = fly(plane, truth, mans[kind], gust_deg=noise * NOISY["gust_deg"] if noisy else 0.0, seed=seed)
+            s = sense(plane, truth, rec, seed + 5, noise * NOISY["noise"] if noisy else 0.0)
             for fmt in formats:
                 p = folder / f"{plane.model}_{kind}_{variant}.{fmt}"
                 (write_tlog if fmt == "tlog" else write_bin)(p, plane, rec, s)

@@ -1,0 +1,161 @@
+"""Do the error bars cover the truth? The JSBSim fleet's noisy flights over several noise seeds (issue 23 item 3).
+
+    python -m bench.fleet_coverage              # every aircraft, 8 seeds; writes docs/FLEET_COVERAGE.md
+    python -m bench.fleet_coverage 4 A320 T37   # 4 seeds of some aircraft (the doc is left alone)
+    python -m bench.fleet_coverage --half       # half the input and half the noise: the same signal-to-noise
+
+``bench.fleet`` counts coverage over one noise seed per flight, and its tlog and .bin of a flight are the
+same flight twice: its 176 pairs are 88 independent ones, and a single gust's tail (the A320 chirp's CLa
+5.4 std off on that seed; 10 other seeds give 0.0-3.6) moves the figure by a pair. Here each aircraft
+flies its three maneuvers with fresh gust and sensor noise per seed (``Plane.seed`` 100 (1 + its own) + s, the
+fleet's own noise levels, tlogs only), and each log is identified with only ``--aircraft`` (the default
+fit) and with the residuals weighted across outputs (``[estimator] noise_weighting``).
+
+Per fit: the coverage over the sound fits (no flag, not model-inadequate) with its Wilson 95 % interval,
+and per (aircraft, maneuver, parameter) over the seeds the scatter of the estimates against their mean
+corrected std (about 1 where the error bars are the estimates' own noise) and the mean's offset from the
+truth in standard errors of the seeds' mean (far from 0: a bias of the model against JSBSim's aircraft,
+which no error bar of noise covers).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from bench.fleet import ACROSS, COVERED, _estimate, _sound, _truth
+from testbed import jsbsim_fleet as fleet
+
+DOC = Path(__file__).resolve().parent.parent / "docs" / "FLEET_COVERAGE.md"
+SEEDS = 8
+FIT_LABELS = ("default", "across outputs")
+
+
+def _one(args: tuple[str, int, float]) -> list[dict]:
+    """The three noisy flights of one aircraft and seed (input and noise scaled by ``scale``), identified both
+    ways: one row per (maneuver, fit)."""
+    name, s, scale = args
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = Path(tmp) / "across.toml"
+        cfg.write_text(ACROSS[1], encoding="utf-8")
+        fits = {"default": ("--model", "steady"), "across outputs": ("--model", "steady", "--settings", str(cfg))}
+        base = fleet.BY_NAME[name]
+        plane = dataclasses.replace(base, seed=100 * (1 + base.seed) + s)  # not the fleet's own seeds
+        fl = fleet.make_flights(Path(tmp) / name, plane, variants=("noisy",), formats=("tlog",), amplitude=scale,
+                                noise=scale)
+        for (kind, _, _), log in fl.logs.items():
+            for label, opts in fits.items():
+                o = fleet.identify_log(log, fl.aircraft, opts)
+                est = {p: _estimate(o, p) for p in COVERED}
+                rows.append({"name": name, "kind": kind, "seed": s, "fit": label, "identified": o.identified,
+                             "sound": o.identified and _sound(o), "truth": {p: _truth(fl.truth, p) for p in COVERED},
+                             "est": {p: e for p, e in est.items() if e is not None}})
+    return rows
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion k / n."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (c - h, c + h)
+
+
+def tables(rows: list[dict], seeds: int) -> list[str]:
+    out = ["| fit | " + " | ".join(COVERED) + " | all | 95 % interval (all) | sound fits |",
+           "|---" * (len(COVERED) + 4) + "|"]
+    for label in FIT_LABELS:
+        mine = [r for r in rows if r["fit"] == label and r["sound"]]
+        cells, K, N = [], 0, 0
+        for p in COVERED:
+            hits = [abs(r["est"][p][0] - r["truth"][p]) <= 2 * r["est"][p][1] for r in mine if p in r["est"]]
+            cells.append(f"{sum(hits)}/{len(hits)} ({100 * sum(hits) / max(len(hits), 1):.0f} %)")
+            K, N = K + sum(hits), N + len(hits)
+        lo, hi = wilson(K, N)
+        n_all = sum(1 for r in rows if r["fit"] == label and r["identified"])
+        out.append(f"| {label} | " + " | ".join(cells) + f" | {K}/{N} ({100 * K / max(N, 1):.1f} %) | "
+                   f"{100 * lo:.1f}-{100 * hi:.1f} % | {len(mine)} of {n_all} |")
+    out += ["", f"Per aircraft and maneuver over the seeds (sound fits; n: how many of the {seeds}): the scatter "
+            "of the estimates over their mean corrected std, and the mean's offset from the truth in standard errors "
+            "of the mean (|offset| > 3: a bias no noise explains).", "",
+            "| aircraft | maneuver | fit | n | " + " | ".join(f"{p} scatter/std, offset" for p in COVERED) + " |",
+            "|---" * (4 + len(COVERED)) + "|"]
+    keys = dict.fromkeys((r["name"], r["kind"]) for r in rows)
+    for name, kind in keys:
+        for label in FIT_LABELS:
+            mine = [r for r in rows if (r["name"], r["kind"], r["fit"]) == (name, kind, label) and r["sound"]]
+            cells = []
+            for p in COVERED:
+                v = np.array([r["est"][p][0] for r in mine if p in r["est"]])
+                sd = np.array([r["est"][p][1] for r in mine if p in r["est"]])
+                if v.size < 3:
+                    cells.append("-")
+                    continue
+                t = mine[0]["truth"][p]
+                scatter = float(np.std(v, ddof=1))
+                offset = (float(v.mean()) - t) / (scatter / math.sqrt(v.size)) if scatter > 0 else math.nan
+                cells.append(f"{scatter / float(sd.mean()):.2f}, {offset:+.1f}")
+            out.append(f"| {name} | {kind} | {label} | {len(mine)} | " + " | ".join(cells) + " |")
+    return out
+
+
+def _run(names: list[str], seeds: int, scale: float) -> list[dict]:
+    jobs = [(n, s, scale) for n in names for s in range(seeds)]
+    rows: list[dict] = []
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        for i, part in enumerate(pool.map(_one, jobs), 1):
+            rows += part
+            print(f"bench.fleet_coverage: scale {scale:g}, {i}/{len(jobs)} ({part[0]['name']} seed {part[0]['seed']})",
+                  file=sys.stderr, flush=True)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = list(argv if argv is not None else sys.argv[1:])
+    scale = 0.5 if "--half" in args else 1.0
+    args = [a for a in args if a != "--half"]
+    seeds = int(args.pop(0)) if args and args[0].isdigit() else SEEDS
+    names = args or list(fleet.BY_NAME)
+    unknown = [n for n in names if n not in fleet.BY_NAME]
+    if unknown:
+        print(f"bench.fleet_coverage: unknown aircraft {unknown}; the fleet is {', '.join(fleet.BY_NAME)}",
+              file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    text = tables(_run(names, seeds, scale), seeds)
+    print("\n".join(text))
+    if names != list(fleet.BY_NAME) or seeds != SEEDS or scale != 1.0:
+        return 0
+    # The whole fleet: the same at half the input and half the noise (the same signal-to-noise ratio over half
+    # the aircraft's range), which tells a bias of the aircraft's non-linearity (it shrinks with the input)
+    # from one of the model's structure or the fit (it does not).
+    half = tables(_run(names, seeds, 0.5), seeds)
+    print("\n".join(half))
+    took = time.perf_counter() - t0
+    DOC.write_text("\n".join([
+        "# Error bars against the truth over noise seeds: the JSBSim fleet (issue 23 item 3)", "",
+        (__doc__ or "").split("\n\n", 2)[2].strip(), "",
+        f"Made by `python -m bench.fleet_coverage` ({took:.0f} s on a shared 2-core machine): {len(names)} "
+        f"aircraft, 3 maneuvers, {seeds} seeds, tlogs.", "", "## The fleet's maneuvers", "", *text, "",
+        "## Half the input, half the noise", "",
+        "Each maneuver at half its amplitude, the sensor noise and the gust at half theirs: the error bars of "
+        "noise stay as they were, a bias of the aircraft's non-linearity over the maneuver shrinks (about as "
+        "the amplitude squared), one of the model's structure or of the fit does not. Smaller inputs go "
+        "undetected on some heavy aircraft, so the mix of fits differs.", "", *half, ""]), encoding="utf-8")
+    print(f"\n(written to {DOC}, {took:.0f} s)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
