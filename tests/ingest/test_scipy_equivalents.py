@@ -69,7 +69,10 @@ def test_sosfiltfilt_any_length_and_padding(n, pad, wn, seed):
     x = np.random.default_rng(seed).normal(size=n)
     sos = signal.butter(6, wn, output="sos")
     padlen = int(pad * (n - 1))
-    assert np.allclose(sosfiltfilt(sos, x, padlen), signal.sosfiltfilt(sos, x, padlen=padlen), rtol=0, atol=1e-12)
+    # to 5e-12 of the signal's scale, the module's claim (as the long signal's test): an absolute 1e-12 failed at
+    # rounding level on a 4-sample record at wn 0.012 (1.004e-12 on values of 3; 5.8e-13 of the scale)
+    assert np.allclose(sosfiltfilt(sos, x, padlen), signal.sosfiltfilt(sos, x, padlen=padlen), rtol=0,
+                       atol=5e-12 * np.max(np.abs(x)))
 
 
 def test_sosfiltfilt_refuses_a_padding_it_cannot_make():
