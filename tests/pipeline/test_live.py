@@ -191,7 +191,8 @@ def test_memory_stays_bounded_over_a_looped_replay(tmp_path):
 
     port = free_udp_port()
     with LiveThread(port, tmp_path, idle_exit_s=0.5) as live:
-        rep = replay_thread(LOG, port, speed=100, loop=True, max_wall_s=2.6)
+        # bounded by flight time, not wall time: on a loaded machine 2.6 s of wall flew 168 s, not 200
+        rep = replay_thread(LOG, port, speed=100, loop=True, stop_after_s=230.0)
         time.sleep(1.2)  # the first loop's ring filled (84 s of flight)
         rss_first = rss_mb()
         rep.join(30)

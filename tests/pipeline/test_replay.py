@@ -101,7 +101,9 @@ def test_a_dataflash_log_goes_out_as_its_channels_and_live_identifies_it(tmp_pat
     log = SAMPLES / "cruise_a.bin"
     ref = identify_log(log, Aircraft.load("paper-table3"))
     port = free_udp_port()
-    with LiveThread(port, tmp_path, idle_exit_s=0.5) as live:
+    # idle_exit 2 s: with 0.5 s a replay thread starved for half a second on a loaded machine ended live
+    # before the last doublet
+    with LiveThread(port, tmp_path, idle_exit_s=2.0) as live:
         replay_thread(log, port, speed=50).join(30)
         summary = live.wait()
     got = [m.result for m in summary.maneuvers]
