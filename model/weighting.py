@@ -101,9 +101,11 @@ class Weighting:
         """Whether two weightings agree (the noise passes' convergence)."""
         if self.across != other.across:
             return False
-        a, b = (self.root, other.root) if self.across else (self.sw, other.sw)
-        assert a is not None and b is not None
-        return bool(np.allclose(a, b, rtol=rtol, atol=0.0))
+        if self.across:
+            assert self.root is not None and other.root is not None
+            return bool(np.allclose(self.root, other.root, rtol=rtol, atol=0.0))
+        assert self.sw is not None and other.sw is not None  # the weights themselves, as the passes always compared
+        return bool(np.allclose(other.sw**2, self.sw**2, rtol=rtol))
 
 
 Whitening = np.ndarray | Weighting
