@@ -24,9 +24,10 @@ install-test: $(VENV)/.installed-test
 demo: install
 	$(BIN)/indicial ensemble sample_logs --aircraft paper-table3 --out out/demo --jobs 2
 
-# the suite spread over the machine's cores (pytest-xdist): on a 2-core machine pytest took 285 s with two workers, 406 s in one
+# the suite spread over the machine's cores (pytest-xdist): on a 2-core machine pytest took 285 s with two workers, 406 s in one;
+# loadgroup keeps a file marked xdist_group on one worker (tests/test_readme.py: its fixtures run every README example)
 test: lint
-	$(PY) -m pytest -q -n auto
+	$(PY) -m pytest -q -n auto --dist loadgroup
 
 # mypy cannot follow the package-dir mapping, so it reads the rooms through links laid
 # out as they install (build/typecheck/indicial/ingest -> ingest/, ...).

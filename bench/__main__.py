@@ -5,7 +5,11 @@ from __future__ import annotations
 import importlib
 import sys
 
-SUITES = ("estimator", "ingest", "identify", "batch", "campaign", "fuzz", "command_fuzz", "kill", "fleet", "startup")
+SUITES = ("estimator", "ingest", "identify", "batch", "campaign", "fuzz", "command_fuzz", "kill", "fleet",
+          "fleet_coverage", "startup")
+#: The suites whose main reads its own arguments: run from here with none (their defaults, the whole fleet),
+#: not with the suite names on the command line.
+TAKES_ARGV = ("fleet", "fleet_coverage")
 
 
 def main(argv: list[str]) -> int:
@@ -14,7 +18,8 @@ def main(argv: list[str]) -> int:
         if name not in SUITES:
             print(f"bench: unknown suite {name!r}; suites are {', '.join(SUITES)}", file=sys.stderr)
             return 2
-        importlib.import_module(f"bench.{name}").main()
+        suite = importlib.import_module(f"bench.{name}")
+        suite.main([]) if name in TAKES_ARGV else suite.main()
     return 0
 
 

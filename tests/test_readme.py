@@ -33,6 +33,10 @@ from .conftest import ROOT, SAMPLES
 README = ROOT / "README.md"
 BIN = Path(sys.executable).parent
 
+# One xdist worker for the whole file (make test runs --dist loadgroup): the module's fixtures run every
+# shell example of the README (some 30 s), and split over two workers each ran them all.
+pytestmark = pytest.mark.xdist_group("readme")
+
 
 @dataclass(frozen=True)
 class Example:
