@@ -23,11 +23,12 @@ docs/FLEET.md) 70 of 108 logs come within the any-aircraft issue's tolerance (61
 noisy doublets of the global5000, A320 and B747 -29, -13, +25 % -> -2.5, -5.3, +2.8 %, though some
 move the other way: the 737's noisy doublet +8 -> -12 %, the A320's noisy 3211 -3 -> +11 %), but the
 truth lies within two corrected std in 84 % of the sound fits' (parameter, fit) pairs against 90 % per
-output: with the gust counted once the
-error bars shrink to where the 2-state model's own departure from JSBSim's aircraft shows (the lift
-terms of the A320 and B747, the T37 chirp's Cmq), a bias that neither weighting's residuals reveal
-(the two fits' difference is within its own error on all but the A320 chirp's CLa). So it is not the
-default: an error bar is a promise, and per output it is the one the fleet keeps.
+output (over 8 fresh noise seeds, ``python -m bench.fleet_coverage``: 80.5 % against 84.8 %): with the
+gust counted once the error bars shrink to where the 2-state model's own departure from JSBSim's
+aircraft shows (the lift terms of the A320 and B747, the T37 chirp's Cmq), a bias common to both
+weightings (on the noisy logs of the B747, A320, T37, DHC6 and 737 the two fits differ by more than
+their difference's std only in the A320 chirp's CLa). So it is not the default: an error bar is a
+promise, and per output it is the one the fleet keeps more often.
 """
 
 from __future__ import annotations

@@ -21,6 +21,10 @@ import pytest
 from testbed import jsbsim_fleet as fleet
 from testbed.jsbsim_flights import cli_json
 
+# One xdist worker for the file (make test: --dist loadgroup): its module fixtures are the expensive part,
+# and split over two workers each built them.
+pytestmark = pytest.mark.xdist_group("diagnose_jsbsim")
+
 DELAYS = ("input_delay", "q_sensor_delay")
 
 

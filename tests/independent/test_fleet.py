@@ -24,6 +24,10 @@ import pytest
 
 from testbed import jsbsim_fleet as fleet
 
+# One xdist worker for the file (make test: --dist loadgroup): its module fixtures are the expensive part,
+# and split over two workers each built them.
+pytestmark = pytest.mark.xdist_group("fleet")
+
 LIGHT, MIDDLE, HEAVY = "J3Cub", "737", "B747"
 CASES = {LIGHT: ("3211", "chirp"), MIDDLE: ("3211",), HEAVY: ("3211",)}
 TOLERANCE = {"clean": 0.05, "noisy": 0.10}

@@ -28,6 +28,10 @@ from testbed.jsbsim_flights import (
     pooled,
 )
 
+# One xdist worker for the file (make test: --dist loadgroup): its module fixtures are the expensive part,
+# and split over two workers each built them.
+pytestmark = pytest.mark.xdist_group("jsbsim")
+
 
 @pytest.fixture(scope="module")
 def flights(tmp_path_factory: pytest.TempPathFactory) -> Flights:

@@ -19,6 +19,10 @@ import pytest
 from testbed import jsbsim_fleet as fleet
 from testbed import jsbsim_phugoid as jp
 
+# One xdist worker for the file (make test: --dist loadgroup): its module fixtures are the expensive part,
+# and split over two workers each built them.
+pytestmark = pytest.mark.xdist_group("phugoid_jsbsim")
+
 pytest.importorskip("jsbsim")
 
 #: How far the 2-state fit is off at least, somewhere among M_alpha, M_q, M_de (measured: c172p M_q

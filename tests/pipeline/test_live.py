@@ -32,6 +32,10 @@ from testbed.live_loopback import (
     worst_std,
 )
 
+# One xdist worker for the file (make test: --dist loadgroup): its module fixtures are the expensive part,
+# and split over two workers each built them.
+pytestmark = pytest.mark.xdist_group("live")
+
 LOG = SAMPLES / "cruise_b.tlog"
 TOL_STD = 0.1
 
