@@ -19,7 +19,10 @@ def main(argv: list[str]) -> int:
             print(f"bench: unknown suite {name!r}; suites are {', '.join(SUITES)}", file=sys.stderr)
             return 2
         suite = importlib.import_module(f"bench.{name}")
-        suite.main([]) if name in TAKES_ARGV else suite.main()
+        if name in TAKES_ARGV:
+            suite.main([])
+        else:
+            suite.main()
     return 0
 
 

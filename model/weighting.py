@@ -48,19 +48,14 @@ MIN_CORRELATION_EIGENVALUE = 0.02
 
 @dataclass(frozen=True)
 class Weighting:
-    """W_k = T_k^H T_k: ``sw`` (output, n), T_k = diag(sw[:, k]); or ``root`` (n, output, output) for T_k.
-
-    ``density`` (output, n): each output's own noise density as the weighting took it (1 / w for the
-    diagonal one, the diagonal of S for the other), for what measures each output by itself."""
+    """W_k = T_k^H T_k: ``sw`` (output, n), T_k = diag(sw[:, k]); or ``root`` (n, output, output) for T_k."""
 
     sw: np.ndarray | None = None
     root: np.ndarray | None = None
-    density: np.ndarray | None = None
 
     @classmethod
     def diagonal(cls, weights: np.ndarray) -> Weighting:
-        w = np.asarray(weights, dtype=float)
-        return cls(sw=np.sqrt(w), density=1.0 / np.maximum(w, 1e-300))
+        return cls(sw=np.sqrt(np.asarray(weights, dtype=float)))
 
     @classmethod
     def across_outputs(cls, v: np.ndarray, seg: np.ndarray, dof_ratio: float) -> Weighting:
@@ -68,7 +63,6 @@ class Weighting:
         (the degrees of freedom the fit used given back), its correlations kept below collinearity."""
         no, n = v.shape
         root = np.zeros((n, no, no), dtype=complex)
-        density = np.empty((no, n))
         for i in np.unique(seg):
             sel = seg == i
             S = (v[:, sel] @ v[:, sel].conj().T) / np.count_nonzero(sel) * dof_ratio
@@ -76,8 +70,7 @@ class Weighting:
             C = _kept_apart(S / np.outer(d, d))
             L = np.linalg.cholesky(C)  # C = L L^H, so W = S^-1 = D^-1 L^-H L^-1 D^-1 and T = L^-1 D^-1
             root[sel] = (np.linalg.inv(L) / d[None, :])[None]
-            density[:, sel] = (d**2)[:, None]
-        return cls(root=root, density=density)
+        return cls(root=root)
 
     def apply(self, X: np.ndarray) -> np.ndarray:
         """T X for X (output, ..., n): the residuals, the model's derivative, a basis of columns."""
@@ -85,14 +78,6 @@ class Weighting:
             assert self.sw is not None
             return self.sw.reshape(self.sw.shape[:1] + (1,) * (X.ndim - 2) + self.sw.shape[1:]) * X
         return np.einsum("nij,j...n->i...n", self.root, X)
-
-    def unapply(self, X: np.ndarray) -> np.ndarray:
-        """T^-1 X: back from the weighted coordinates."""
-        if self.root is None:
-            assert self.sw is not None
-            sw = self.sw.reshape(self.sw.shape[:1] + (1,) * (X.ndim - 2) + self.sw.shape[1:])
-            return X / np.where(sw == 0, 1.0, sw)
-        return np.einsum("nij,j...n->i...n", np.linalg.inv(self.root), X)
 
     @property
     def across(self) -> bool:
@@ -114,9 +99,7 @@ Whitening = np.ndarray | Weighting
 
 def whiten(sw: Whitening, X: np.ndarray) -> np.ndarray:
     """``sw`` applied to X (output, ..., n): a Weighting's T, or an array of sqrt weights (output, n)."""
-    if isinstance(sw, Weighting):
-        return sw.apply(X)
-    return sw.reshape(sw.shape[:1] + (1,) * (X.ndim - 2) + sw.shape[1:]) * X
+    return (sw if isinstance(sw, Weighting) else Weighting(sw=sw)).apply(X)
 
 
 def residual_weighting(v: np.ndarray, seg: np.ndarray, used: int, across: bool) -> tuple[np.ndarray, Weighting]:

@@ -90,9 +90,9 @@ def test_the_whitening_is_the_inverse_covariance():
         S = v[:, sel] @ v[:, sel].conj().T / 200
         T = w.root[np.flatnonzero(sel)[0]]
         np.testing.assert_allclose(T.conj().T @ T, np.linalg.inv(S), rtol=1e-8, atol=1e-10)
-        np.testing.assert_allclose(w.density[:, sel][:, 0], np.diag(S).real)
+    # applied to a (output, column, line) array: each line's T times each column
     x = rng.normal(size=(3, 5, 400)) + 0j
-    np.testing.assert_allclose(w.unapply(w.apply(x)), x, atol=1e-12)
+    np.testing.assert_allclose(w.apply(x)[:, 2, 7], w.root[7] @ x[:, 2, 7], atol=1e-12)
     # collinear residuals (noise-free model error): the correlation is held apart, the weights stay finite
     flat = np.vstack([v[0], 2 * v[0], -v[0]])
     T = Weighting.across_outputs(flat, np.zeros(400, int), 1.0).root[0]
