@@ -256,7 +256,9 @@ The fits: `indicial identify LOG --aircraft FILE --json --model steady`, no wind
 (the derivatives are identify's own, `models.steady.derived`, at the maneuver's logged airspeed
 and density; the default fit estimates the elevator's delay `tau_de`); and the same with `--fix
 tau_de=0` (no timing, the fit before issue 23). Both refine the held elevator's steps (each edge of a
-3211 or doublet placed within its log interval from the response, `model/input_steps.py`).
+3211 or doublet placed within its log interval from the response, `model/input_steps.py`), and
+both take a record on the airspeed's own time where its band stands clear of the phugoid
+(`pipeline/speed_time.py`: the derivatives of the record's mean speed while the speed drifts).
 Third, the default fit with the residuals weighted by the inverse of their covariance across the
 outputs, per maneuver (`[estimator] noise_weighting = "across_outputs"`, `model/weighting.py`; the
 default weights each output by its own noise density): the gust moves alpha, q and nz at once,
@@ -280,14 +282,17 @@ what the J3Cub's overdamped short period, zeta 1.01, costs the fit).
 
 What it shows (as measured at this commit: the held elevator's steps refined from the response,
 `model/input_steps.py`, and the accelerometer fitted beside alpha and q, both the default): the linear
-twin comes out within 1.3 % (J3Cub 3211 +1.2 / +1.2 / +1.3 %, chirp +0.5 / +0.5 / +0.6 %, T37 doublet
-0.0 / 0.0 / 0.0 %; without lag at 200 Hz within 0.3 %), so the logging, resampling and fit add little
+twin comes out within 1.4 % (J3Cub 3211 +1.4 / +1.0 / +1.3 %, chirp +0.5 / +0.4 / +0.6 %, T37 doublet
+0.0 / +0.1 / 0.0 %; without lag at 200 Hz within 0.3 %), so the logging, resampling and fit add little
 beyond that, and what remains against JSBSim is JSBSim's aircraft against the 2-state model. The
 J3Cub's chirp M_alpha (-7.8 %) is JSBSim's J3Cub not being linear over the input: its lift and
 propwash pitching-moment tables kink at alpha 0, 0.85 deg from the 60 kt trim (half the amplitude:
-+1.6 %); its 3211 is +1.8 / -4.8 / -1.7 % (at 200 Hz, where the log places the steps itself, the
-nonlinearity shows, -2.5 / -13.0 / -8.6 %: at 25 Hz the refined steps take up part of it). The T37
-doublet is +4.9 / +3.4 / +4.0 % (half the amplitude +2.0 / +2.2 / +2.2 %; on alpha and q alone, as
++1.6 %); its 3211 is 0.0 / -6.0 / -3.0 % (+1.8 / -4.8 / -1.7 % on the clock, `[records] airspeed_time
+= false`: its elevator's moment is that of the propeller-induced dynamic pressure, which does not fall
+with the free stream's as the time map assumes; half the amplitude +1.9 / +1.1 / +1.8 %; at 200 Hz,
+where the log places the steps itself, the nonlinearity shows, -3.8 / -15.0 / -10.4 %: at 25 Hz the
+refined steps take up part of it). The T37 doublet is +4.6 / +3.5 / +4.0 % (half the amplitude +1.9 /
++2.3 / +2.3 %; on alpha and q alone, as
 logged, it was +8.6 / +8.8 / +8.6 %: its edges were seen 0, 4.4 and 9.4 ms late on the 100 Hz log,
 which one delay cannot take up). The band's top and the records' rate do not move either. With
 tau_de = 0 the fits are 7-40 % off: the delay belongs in the fit. (Half the amplitude once raised the

@@ -102,8 +102,8 @@ class EstimatorOptions:
         outputs per maneuver (``model.weighting``: a gust moves alpha, q and nz at once, and the
         outputs' residuals of the heavy aircraft's noisy logs are 0.8-0.95 coherent), or each
         output by its own noise density alone (``"per_output"``, the default). Across outputs the
-        estimates are closer to the truth on JSBSim's fleet (70 of 108 logs within the any-aircraft
-        tolerance against 61), but their narrower error bars cover it less often (80.5 % against 84.8 %
+        estimates are closer to the truth on JSBSim's fleet (72 of 108 logs within the any-aircraft
+        tolerance against 61), but their narrower error bars cover it less often (82.2 % against 87.8 %
         over 8 noise seeds, ``bench.fleet_coverage``: the 2-state model's own bias shows), hence not
         the default (``model.weighting``).
     refine_steps : bool

@@ -58,6 +58,9 @@ class RecordOptions:
         Trim removal before the Fourier transform (``ingest.signals.remove_trim``).
     trim_end_s : float
         Length of each end averaged by the ``"endpoints"`` trim removal [s].
+    airspeed_time : bool
+        Transform the record on the airspeed's own time (``pipeline.speed_time``) where it has an
+        airspeed: the model's derivatives are those of the record's mean speed while the speed drifts.
     """
 
     rate_hz: float = 50.0
@@ -69,6 +72,7 @@ class RecordOptions:
     min_samples: int = 20
     trim_mode: TrimMode = "endpoints"
     trim_end_s: float = 0.5
+    airspeed_time: bool = True
 
     def __post_init__(self) -> None:
         positive(self, "rate_hz", "max_record_s", "min_samples", "trim_end_s")

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from indicial.ingest.signals import maneuver_spectra
+from indicial.ingest.signals.steps import Step
 from indicial.model import Aircraft, FlightCondition, ManeuverData
 from indicial.model.aircraft import G0
 
@@ -19,6 +20,7 @@ from .band import lines_needed, maneuver_grid, record_band
 from .extract import ManeuverRecord
 from .results import Rejected
 from .settings import Settings
+from .speed_time import BAND_OVER_PHUGOID, on_speed_time
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -94,12 +96,15 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
         return rejected(record, record.reason)
     if record.time_s.size < settings.records.min_samples:
         return rejected(record, "too short to identify")
-    ts, values, trim = record.time_s, record.values, settings.records
-    duration = float(ts[-1] - ts[0])
+    ts, values, trim, steps = record.time_s, record.values, settings.records, record.steps
     phugoid = "k_phugoid" in settings.estimator.fitted or slow_lines
     # Lanchester's sqrt(2) g / U at the aircraft file's speed: the band's floor only needs its size.
-    phugoid_hz = np.sqrt(2.0) * G0 / aircraft.flight.airspeed / (2 * np.pi) if phugoid else None
-    band = record_band(ts, values["de"], settings, phugoid_hz=phugoid_hz)
+    lanchester_hz = float(np.sqrt(2.0) * G0 / aircraft.flight.airspeed / (2 * np.pi))
+    band = record_band(ts, values["de"], settings, phugoid_hz=lanchester_hz if phugoid else None)
+    if trim.airspeed_time and not phugoid and band[0] > BAND_OVER_PHUGOID * lanchester_hz:
+        ts, values, steps = on_speed_time(ts, values, steps, record.mean("airspeed") or 0.0)
+        band = record_band(ts, values["de"], settings)
+    duration = float(ts[-1] - ts[0])
     f = maneuver_grid(duration, band)
     need = lines_needed(settings)
     if f.size < need:
@@ -114,7 +119,7 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
     detrend = "mean" if phugoid else trim.trim_mode
     spec = maneuver_spectra(ts, {k: values[k] for k in names}, f, detrend=detrend, trim_end_s=trim.trim_end_s)
     data = ManeuverData(omega=2 * np.pi * f, de=spec["de"], Y=np.stack([spec["alpha"], spec["q"]]),
-                        end_trim=end_trim(ts, detrend, trim.trim_end_s), steps=_steps(record, settings),
+                        end_trim=end_trim(ts, detrend, trim.trim_end_s), steps=_steps(ts, steps, settings),
                         **{k: spec[k] for k in extra})
     airspeed, rho, altitude = record.mean("airspeed"), record.mean("rho"), record.mean("altitude")
     flight = {"airspeed_mps": aircraft.flight.airspeed if airspeed is None else airspeed,
@@ -130,11 +135,11 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
     return TransformedRecord(record=record, band_hz=(float(f[0]), float(f[-1])), flight=flight, data=data)
 
 
-def _steps(record: ManeuverRecord, settings: Settings) -> np.ndarray | None:
+def _steps(time_s: np.ndarray, steps: tuple[Step, ...], settings: Settings) -> np.ndarray | None:
     """``ManeuverData.steps``: the held elevator's steps from the record's first sample, or None
     (none found, or ``[estimator] refine_steps`` off)."""
-    if not settings.estimator.refine_steps or not record.steps:
+    if not settings.estimator.refine_steps or not steps:
         return None
-    t0 = float(record.time_s[0])
-    return np.array([(s.time_s - t0, s.height, s.half_width_s) for s in record.steps
-                     if s.time_s - s.half_width_s >= t0 and s.time_s + s.half_width_s <= float(record.time_s[-1])])
+    t0 = float(time_s[0])
+    return np.array([(s.time_s - t0, s.height, s.half_width_s) for s in steps
+                     if s.time_s - s.half_width_s >= t0 and s.time_s + s.half_width_s <= float(time_s[-1])])

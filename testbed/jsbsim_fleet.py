@@ -481,6 +481,9 @@ def linear_twin(plane: Plane, truth: Truth, man: Maneuver, rec: Record) -> Recor
     c["theta"] = c["theta"][0] + np.cumsum(states[:, 1]) / plane.log_hz
     # the accelerometer's load factor from the same model: a_z = U (alpha' - q) [body z, down], Nz = -a_z / g
     c["nz"] = c["nz"][0] - float(c["vt"][0]) * (alpha_dot - states[:, 1]) / G0
+    # its speed is the trim's throughout: JSBSim's drifting airspeed in its log would tell indicial
+    # (``pipeline.speed_time``) of a change the twin's constant coefficients never had
+    c["vt"] = np.full_like(c["vt"], c["vt"][0])
     return Record(t=rec.t, columns=c, lead_s=rec.lead_s, surface_error_rad=rec.surface_error_rad,
                   bank_deg=rec.bank_deg)
 

@@ -1,0 +1,76 @@
+"""A record on the airspeed's own time: the 2-state model's constant coefficients where the speed drifts.
+
+The short-period derivatives scale with the airspeed V (at a density that holds): Z_alpha, Z_de and
+M_q with V, M_alpha and M_de with V^2. Over a long maneuver the speed drifts (a heavy aircraft's
+chirp excites its phugoid: the JSBSim B747's 75 s chirp swings 166.7-172.9 m/s), and a fit with
+constant coefficients then averages a response whose gain falls as the aircraft slows. On that
+chirp the stiff terms barely notice, but the weak ones take it up: a 2-state twin whose derivatives
+follow JSBSim's logged speed gives CLde -16 %, Cmq -6.6 % and an input delay of 12 ms where the lag
+is 20 ms, as JSBSim's own flight does (-38 %, -5.8 %, 12 ms), against +1 %, +0.2 % and 23 ms at
+constant speed.
+
+On the time tau with d tau / dt = r = V / V_ref (V_ref the record's mean airspeed) the equations
+are those of V_ref: alpha' = Z_alpha alpha + q~ + Z_de de and q~' = M_alpha alpha + M_q q~ + M_de de,
+with q~ = q / r the pitch rate per unit of tau, and the accelerometer's U (alpha-dot - q) / g per
+unit of tau is its perturbation over r^2. What it leaves: the density's change with altitude, the
+r-dot q term (r changes slowly against the short period), and the lift's own speed term (the
+phugoid's coupling, ``--with phugoid``, which this map leaves on the clock: ``BAND_OVER_PHUGOID``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+from indicial.ingest.signals.steps import Step
+from indicial.model.aircraft import G0
+
+#: A record goes on the airspeed's time only where its band's lowest line is this many times the
+#: phugoid's frequency (Lanchester's sqrt(2) g / U) or more, and the fit has no phugoid: the map holds
+#: while the coefficients change slowly against every line fitted. Where the band reaches the phugoid
+#: the speed's change is the record's own motion, whose gravity terms do not scale with V: on the
+#: JSBSim global5000's 15 s elevator pulse (its band from 0.018 Hz, the phugoid at 0.014 Hz, the
+#: speed 8 % off) the map takes the 2-state fit's M_alpha, M_q, M_de from +3.8, +3.6, +6.3 % to +11,
+#: +9, +14 %, and with ``--with phugoid`` from +3.0, +0.2, +2.9 % to +10, +4.5, +9.6 %.
+BAND_OVER_PHUGOID = 2.0
+#: The speed's smoothing window in phugoid periods: the drift that matters is the phugoid's
+#: (period about pi sqrt(2) U / g) and slower; what is faster is the gust and the sensor's noise.
+SMOOTHING_PERIODS = 0.125
+
+
+def _smoothed(v: np.ndarray, dt: float, airspeed: float) -> np.ndarray:
+    period = np.pi * np.sqrt(2.0) * airspeed / G0
+    n = max(1, int(round(SMOOTHING_PERIODS * period / dt)))
+    if n < 2 or v.size < 2 * n:
+        return v
+    kernel = np.ones(n) / n
+    pad = np.concatenate([np.full(n, v[0]), v, np.full(n, v[-1])])
+    return np.convolve(pad, kernel, mode="same")[n:-n]
+
+
+def on_speed_time(time_s: np.ndarray, values: Mapping[str, np.ndarray], steps: tuple[Step, ...],
+                  airspeed_ref: float) -> tuple[np.ndarray, dict[str, np.ndarray], tuple[Step, ...]]:
+    """The record's channels on a uniform grid of tau (the time's spacing), q over r, nz's
+    perturbation from its mean over r^2, and the steps at their tau.
+
+    Without an airspeed channel (or a finite one) the record comes back as it is."""
+    v = values.get("airspeed")
+    if v is None or not np.all(np.isfinite(v)) or not airspeed_ref > 0:
+        return time_s, dict(values), steps
+    dt = float(time_s[1] - time_s[0])
+    r = _smoothed(np.asarray(v, dtype=np.float64), dt, airspeed_ref) / airspeed_ref
+    tau = time_s[0] + np.concatenate([[0.0], np.cumsum(0.5 * (r[1:] + r[:-1]) * dt)])
+    grid = time_s[0] + dt * np.arange(int(np.floor((tau[-1] - tau[0]) / dt + 1e-9)) + 1)
+    out: dict[str, np.ndarray] = {}
+    r_grid = np.interp(grid, tau, r)
+    for k, x in values.items():
+        y = np.interp(grid, tau, x)
+        if k == "q":
+            y = y / r_grid
+        elif k == "nz":
+            n0 = float(np.mean(x))
+            y = n0 + (y - n0) / r_grid**2
+        out[k] = y
+    moved = tuple(Step(time_s=float(np.interp(s.time_s, time_s, tau)), height=s.height,
+                       half_width_s=s.half_width_s * float(np.interp(s.time_s, time_s, r))) for s in steps)
+    return grid, out, moved
