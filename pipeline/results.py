@@ -151,7 +151,8 @@ def quality_columns(e: Estimate) -> dict[str, float]:
 class ManeuverResult:
     """One maneuver's identification with every model.
 
-    ``flight`` holds ``airspeed_mps`` [m/s], ``rho_kgm3`` [kg/m^3] and ``altitude_m`` [m];
+    ``flight`` holds ``airspeed_mps`` [m/s], ``rho_kgm3`` [kg/m^3], ``altitude_m`` [m] and
+    ``airspeed_time_drift`` [-] (``pipeline.transform.TransformedRecord``);
     ``band_hz`` the first and last frequency of the fit [Hz]; ``data`` the transforms fitted;
     ``flags`` each model's ``fit_flags`` (empty: a sound fit); ``warnings`` what the maneuver
     carries from its record (vetting reasons overruled by ``force``); ``by_hand`` whether it

@@ -49,14 +49,14 @@ def _smoothed(v: np.ndarray, dt: float, airspeed: float) -> np.ndarray:
 
 
 def on_speed_time(time_s: np.ndarray, values: Mapping[str, np.ndarray], steps: tuple[Step, ...],
-                  airspeed_ref: float) -> tuple[np.ndarray, dict[str, np.ndarray], tuple[Step, ...]]:
+                  airspeed_ref: float) -> tuple[np.ndarray, dict[str, np.ndarray], tuple[Step, ...], float]:
     """The record's channels on a uniform grid of tau (the time's spacing), q over r, nz's
-    perturbation from its mean over r^2, and the steps at their tau.
+    perturbation from its mean over r^2, the steps at their tau, and the largest |r - 1| [-].
 
-    Without an airspeed channel (or a finite one) the record comes back as it is."""
+    Without an airspeed channel (or a finite one) the record comes back as it is, with NaN."""
     v = values.get("airspeed")
     if v is None or not np.all(np.isfinite(v)) or not airspeed_ref > 0:
-        return time_s, dict(values), steps
+        return time_s, dict(values), steps, float("nan")
     dt = float(time_s[1] - time_s[0])
     r = _smoothed(np.asarray(v, dtype=np.float64), dt, airspeed_ref) / airspeed_ref
     tau = time_s[0] + np.concatenate([[0.0], np.cumsum(0.5 * (r[1:] + r[:-1]) * dt)])
@@ -73,4 +73,4 @@ def on_speed_time(time_s: np.ndarray, values: Mapping[str, np.ndarray], steps: t
         out[k] = y
     moved = tuple(Step(time_s=float(np.interp(s.time_s, time_s, tau)), height=s.height,
                        half_width_s=s.half_width_s * float(np.interp(s.time_s, time_s, r))) for s in steps)
-    return grid, out, moved
+    return grid, out, moved, float(np.max(np.abs(r - 1.0)))

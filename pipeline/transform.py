@@ -35,7 +35,9 @@ class TransformedRecord:
         First and last frequency of the grid [Hz].
     flight : mapping
         ``airspeed_mps`` [m/s], ``rho_kgm3`` [kg/m^3] and ``altitude_m`` [m] over the record
-        (the aircraft file's condition where the log lacks a channel; altitude NaN).
+        (the aircraft file's condition where the log lacks a channel; altitude NaN), and
+        ``airspeed_time_drift``: the largest |V / V_mean - 1| of a record transformed on the
+        airspeed's own time (``pipeline.speed_time``), NaN where it stayed on the clock.
     data : model.ManeuverData
         The transforms of de, alpha and q, and of nz where the record has it and the settings'
         ``[estimator] outputs`` list it.
@@ -101,8 +103,9 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
     # Lanchester's sqrt(2) g / U at the aircraft file's speed: the band's floor only needs its size.
     lanchester_hz = float(np.sqrt(2.0) * G0 / aircraft.flight.airspeed / (2 * np.pi))
     band = record_band(ts, values["de"], settings, phugoid_hz=lanchester_hz if phugoid else None)
+    drift = float("nan")
     if trim.airspeed_time and not phugoid and band[0] > BAND_OVER_PHUGOID * lanchester_hz:
-        ts, values, steps = on_speed_time(ts, values, steps, record.mean("airspeed") or 0.0)
+        ts, values, steps, drift = on_speed_time(ts, values, steps, record.mean("airspeed") or 0.0)
         band = record_band(ts, values["de"], settings)
     duration = float(ts[-1] - ts[0])
     f = maneuver_grid(duration, band)
@@ -124,7 +127,7 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
     airspeed, rho, altitude = record.mean("airspeed"), record.mean("rho"), record.mean("altitude")
     flight = {"airspeed_mps": aircraft.flight.airspeed if airspeed is None else airspeed,
               "rho_kgm3": aircraft.flight.rho if rho is None else rho,
-              "altitude_m": float("nan") if altitude is None else altitude}
+              "altitude_m": float("nan") if altitude is None else altitude, "airspeed_time_drift": drift}
     # A damaged log can hold any number here; the model takes only a flight condition.
     if not AIRSPEED_MPS[0] < flight["airspeed_mps"] < AIRSPEED_MPS[1]:
         return rejected(record, f"mean airspeed {flight['airspeed_mps']:.4g} m/s is not a flight condition "

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -187,7 +189,8 @@ def print_result(path: str, res: LogResult) -> None:
             print(f"  {QUASI_STEADY_NOTE}")
     for m in res.maneuvers:
         print(f"  #{m.index} {m.input:<9} {m.t_start_s:7.1f}-{m.t_end_s:7.1f} s  "
-              f"band {m.band_hz[0]:.2f}-{m.band_hz[1]:.2f} Hz  U {m.flight['airspeed_mps']:.1f} m/s")
+              f"band {m.band_hz[0]:.2f}-{m.band_hz[1]:.2f} Hz  U {m.flight['airspeed_mps']:.1f} m/s"
+              + _on_airspeed_time(m.flight))
         for model, e in m.estimates.items():
             vals = "  ".join(f"{k} {v:8.3f} ±{e.std_corrected[k]:.3f}"
                              + (f" (geometry {e.predicted[k]:.3f})" if k in e.predicted else "")
@@ -227,3 +230,9 @@ def _shout(flag: str) -> str:
 
 COMMAND = Command(name="identify", help="estimate the parameters of every maneuver in the logs",
                   add_arguments=add_arguments, run=run)
+
+
+def _on_airspeed_time(flight: Mapping[str, float]) -> str:
+    """Where the record was fitted on the airspeed's own time (``pipeline.speed_time``), and the speed's drift."""
+    drift = flight.get("airspeed_time_drift", float("nan"))
+    return f" (on the airspeed's own time: speed within ±{100 * drift:.1f} %)" if math.isfinite(drift) else ""

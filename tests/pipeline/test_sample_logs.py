@@ -69,7 +69,7 @@ def test_identify_cli_json_contract(sample_paths, capsys, tmp_path):
     doc = json.loads(capsys.readouterr().out)
     m = doc["maneuvers"][0]
     assert {"log", "index", "t_start_s", "t_end_s", "input", "flight", "models"} <= set(m)
-    assert set(m["flight"]) == {"airspeed_mps", "rho_kgm3", "altitude_m"}
+    assert set(m["flight"]) == {"airspeed_mps", "rho_kgm3", "altitude_m", "airspeed_time_drift"}
     p = m["models"]["unsteady"]["params"]["Cmq"]
     assert set(p) == {"value", "std", "std_corrected"}
     import pandas as pd

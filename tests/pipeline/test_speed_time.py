@@ -63,10 +63,11 @@ def _lti_residual(time_s: np.ndarray, ch: dict[str, np.ndarray]) -> tuple[float,
 
 def test_on_speed_time_the_data_obey_the_reference_speeds_equations() -> None:
     t, ch = _flight(0.03)
-    grid, out, _ = on_speed_time(t, ch, (), V_REF)
+    grid, out, _, drift = on_speed_time(t, ch, (), V_REF)
     on_clock = _lti_residual(t, ch)
     on_tau = _lti_residual(grid, out)
     assert 0.03 < np.max(np.abs(ch["airspeed"] / V_REF - 1.0)) < 0.06  # the speed swings and trends by 3-6 %
+    assert drift == pytest.approx(np.max(np.abs(ch["airspeed"] / V_REF - 1.0)), rel=0.05)  # as smoothed
     assert np.allclose(np.diff(grid), np.diff(t)[0])
     # V_REF is not the mean speed exactly; the residual left is that difference, the smoothing's and
     # the central differences'. On the clock the q row misses by the speed's 3-6 % of M_alpha, M_de.
@@ -77,7 +78,8 @@ def test_on_speed_time_the_data_obey_the_reference_speeds_equations() -> None:
 
 def test_on_speed_time_at_constant_speed_changes_nothing() -> None:
     t, ch = _flight(0.0)
-    grid, out, steps = on_speed_time(t, ch, (Step(time_s=3.0, height=0.01, half_width_s=0.01),), V_REF)
+    grid, out, steps, drift = on_speed_time(t, ch, (Step(time_s=3.0, height=0.01, half_width_s=0.01),), V_REF)
+    assert drift == pytest.approx(0.0, abs=1e-12)
     assert grid.size == t.size or grid.size == t.size - 1
     for k in ch:
         np.testing.assert_allclose(out[k], ch[k][:grid.size], rtol=1e-9, atol=1e-12)
@@ -88,7 +90,7 @@ def test_on_speed_time_moves_the_steps_to_their_tau() -> None:
     t = np.arange(0, 20.0, 0.02)
     v = np.where(t < 10.0, V_REF, 1.05 * V_REF)  # 5 % faster after 10 s (the smoothing rounds the corner)
     ch = {"de": np.zeros_like(t), "alpha": np.zeros_like(t), "q": np.zeros_like(t), "airspeed": v}
-    _, _, steps = on_speed_time(t, ch, (Step(time_s=5.0, height=0.01, half_width_s=0.01),
+    _, _, steps, _ = on_speed_time(t, ch, (Step(time_s=5.0, height=0.01, half_width_s=0.01),
                                            Step(time_s=18.0, height=-0.01, half_width_s=0.01)), V_REF)
     assert steps[0].time_s == pytest.approx(5.0, abs=1e-6)
     assert steps[1].time_s == pytest.approx(10.0 + 1.05 * 8.0, abs=0.02)
@@ -98,6 +100,6 @@ def test_on_speed_time_moves_the_steps_to_their_tau() -> None:
 def test_on_speed_time_without_an_airspeed_keeps_the_record() -> None:
     t = np.arange(0, 5.0, 0.02)
     ch = {"de": np.sin(t), "alpha": np.cos(t), "q": t * 0.0}
-    grid, out, steps = on_speed_time(t, ch, (), 0.0)
-    assert grid is t and steps == ()
+    grid, out, steps, drift = on_speed_time(t, ch, (), 0.0)
+    assert grid is t and steps == () and np.isnan(drift)
     assert all(out[k] is ch[k] for k in ch)
