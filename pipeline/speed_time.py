@@ -5,9 +5,9 @@ M_q with V, M_alpha and M_de with V^2. Over a long maneuver the speed drifts (a 
 chirp excites its phugoid: the JSBSim B747's 75 s chirp swings 166.7-172.9 m/s), and a fit with
 constant coefficients then averages a response whose gain falls as the aircraft slows. On that
 chirp the stiff terms barely notice, but the weak ones take it up: a 2-state twin whose derivatives
-follow JSBSim's logged speed gives CLde -16 %, Cmq -6.6 % and an input delay of 12 ms where the lag
-is 20 ms, as JSBSim's own flight does (-38 %, -5.8 %, 12 ms), against +1 %, +0.2 % and 23 ms at
-constant speed.
+follow JSBSim's logged speed gives Cmq -6.6 % and an input delay of 12 ms where the lag is 20 ms, as
+JSBSim's own flight does (-5.8 %, 12 ms), and CLde -16 % of JSBSim's -38 % (the rest is the lift's
+own speed term), against +0.2 %, 23 ms and +1 % at constant speed.
 
 On the time tau with d tau / dt = r = V / V_ref (V_ref the record's mean airspeed) the equations
 are those of V_ref: alpha' = Z_alpha alpha + q~ + Z_de de and q~' = M_alpha alpha + M_q q~ + M_de de,

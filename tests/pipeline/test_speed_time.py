@@ -69,8 +69,8 @@ def test_on_speed_time_the_data_obey_the_reference_speeds_equations() -> None:
     assert 0.03 < np.max(np.abs(ch["airspeed"] / V_REF - 1.0)) < 0.06  # the speed swings and trends by 3-6 %
     assert drift == pytest.approx(np.max(np.abs(ch["airspeed"] / V_REF - 1.0)), rel=0.05)  # as smoothed
     assert np.allclose(np.diff(grid), np.diff(t)[0])
-    # V_REF is not the mean speed exactly; the residual left is that difference, the smoothing's and
-    # the central differences'. On the clock the q row misses by the speed's 3-6 % of M_alpha, M_de.
+    # what is left on tau: the smoothing's and the central differences'; on the clock the q row misses by
+    # the speed's 3-6 % of M_alpha and M_de
     for clock, tau in zip(on_clock, on_tau, strict=True):
         assert tau < 0.2 * clock, (on_clock, on_tau)
     assert on_tau[1] < 0.005, on_tau  # measured: 0.2 % on tau, 5.5 % on the clock
