@@ -53,9 +53,11 @@ def on_speed_time(time_s: np.ndarray, values: Mapping[str, np.ndarray], steps: t
     """The record's channels on a uniform grid of tau (the time's spacing), q over r, nz's
     perturbation from its mean over r^2, the steps at their tau, and the largest |r - 1| [-].
 
-    Without an airspeed channel (or a finite one) the record comes back as it is, with NaN."""
+    Without an airspeed channel (or a finite, positive one) the record comes back as it is, with NaN."""
     v = values.get("airspeed")
-    if v is None or not np.all(np.isfinite(v)) or not airspeed_ref > 0:
+    if v is None or not np.all(np.isfinite(v)) or not airspeed_ref > 0:  # NaN: a gap left unfilled
+        return time_s, dict(values), steps, float("nan")
+    if not np.all(np.asarray(v) > 0):  # a damaged airspeed (zero or negative samples): no time of its own
         return time_s, dict(values), steps, float("nan")
     dt = float(time_s[1] - time_s[0])
     r = _smoothed(np.asarray(v, dtype=np.float64), dt, airspeed_ref) / airspeed_ref

@@ -103,3 +103,15 @@ def test_on_speed_time_without_an_airspeed_keeps_the_record() -> None:
     grid, out, steps, drift = on_speed_time(t, ch, (), 0.0)
     assert grid is t and steps == () and np.isnan(drift)
     assert all(out[k] is ch[k] for k in ch)
+
+
+def test_on_speed_time_leaves_a_damaged_airspeed_on_the_clock() -> None:
+    """A log whose airspeed drops to zero or below for a while (a blocked pitot, a sign error) has no time of
+    its own: the record stays as it is rather than be mapped through a time that runs backwards."""
+    t = np.arange(0, 20.0, 0.02)
+    v = np.full_like(t, V_REF)
+    v[400:460] = -5.0
+    ch = {"de": np.sin(t), "alpha": np.cos(t), "q": np.sin(2 * t), "airspeed": v}
+    grid, out, steps, drift = on_speed_time(t, ch, (), float(np.mean(v)))
+    assert grid is t and np.isnan(drift)
+    assert all(out[k] is ch[k] for k in ch)
