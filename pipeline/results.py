@@ -6,6 +6,7 @@ contract's; their keys do not change with the Python names.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -299,7 +300,8 @@ class LogResult:
             c.LOG: Path(self.path).name, c.LOG_SHA256: self.sha256, c.FORMAT: self.format, c.INDEX: m.index,
             c.T_START_S: m.t_start_s, c.T_END_S: m.t_end_s, c.INPUT: m.input, c.AMPLITUDE_RAD: m.amplitude_rad,
             c.AIRSPEED_MPS: m.flight["airspeed_mps"], c.RHO_KGM3: m.flight["rho_kgm3"],
-            c.ALTITUDE_M: m.flight["altitude_m"], c.BAND_LO_HZ: m.band_hz[0], c.BAND_HI_HZ: m.band_hz[1],
+            c.ALTITUDE_M: m.flight["altitude_m"], c.AIRSPEED_TIME_DRIFT: m.flight.get("airspeed_time_drift", math.nan),
+            c.BAND_LO_HZ: m.band_hz[0], c.BAND_HI_HZ: m.band_hz[1],
             c.PARTIAL: self.partial, c.BY_HAND: m.by_hand, c.FILLED_FRACTION: m.filled_fraction,
             c.WARNINGS: "; ".join(m.warnings),
             c.MODEL: model, c.CONVERGED: e.converged, c.ON_BOUND: ",".join(e.on_bound),

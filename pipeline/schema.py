@@ -47,6 +47,7 @@ AMPLITUDE_RAD: Final = "amplitude_rad"
 AIRSPEED_MPS: Final = "airspeed_mps"
 RHO_KGM3: Final = "rho_kgm3"
 ALTITUDE_M: Final = "altitude_m"
+AIRSPEED_TIME_DRIFT: Final = "airspeed_time_drift"
 BAND_LO_HZ: Final = "band_lo_hz"
 BAND_HI_HZ: Final = "band_hi_hz"
 PARTIAL: Final = "partial"
@@ -136,6 +137,7 @@ HEAD: Final = _fixed(
     (AIRSPEED_MPS, "float64", "mean true airspeed [m/s]"),
     (RHO_KGM3, "float64", "mean air density [kg/m^3]"),
     (ALTITUDE_M, "float64", "mean altitude [m]"),
+    (AIRSPEED_TIME_DRIFT, "float64", "on the airspeed's own time: the largest |V / V_mean - 1| [-] (null: the clock)"),
     (BAND_LO_HZ, "float64", "the fit's first frequency [Hz]"),
     (BAND_HI_HZ, "float64", "the fit's last frequency [Hz]"),
     (PARTIAL, "bool", "the log is truncated or damaged: read up to the damage"),
