@@ -30,9 +30,9 @@ import numpy as np
 import numpy.typing as npt
 
 from .aircraft import Aircraft
+from .bounds import BOUNDS, on_bounds
 from .covariance import covariances
 from .derived import derive
-from .effects import PARAM_BOUNDS
 from .equation_error import equation_error_start, segment_mean
 from .estimate_result import Estimate
 from .fit_quality import adequacy, cifer_cost, maneuver_cifer_cost, sign_problems, whiteness
@@ -53,29 +53,6 @@ from .transients import Transients, solve_transients
 from .weighting import Weighting, residual_weighting
 
 PAPER_FOUR: Final = ("CLa_t", "Cmq", "Cmde", "CLde")
-
-#: Physical bounds that keep an iteration out of nonsense; an estimate on a bound is flagged.
-#: The parameters an effect frees take the effect's physical bounds (``model.effects``):
-#: delays and lags cannot be negative (a "lead" would only stand in for some other effect),
-#: indicial factors lie in [0, 2], CLq and CLadot are not negative.
-_BASE_BOUNDS: Final = {
-    "CLa_w": (0.05, 12.0), "CLa_t": (0.05, 12.0), "deps_dalpha": (0.0, 0.95),
-    "Cmq": (-200.0, 20.0), "Cmde": (-20.0, 20.0), "CLde": (-10.0, 10.0),
-    "X_alpha": (-30.0, 30.0),  # [m/s^2]: +-3 g, where g (1 - CD_alpha / CL0) lies well inside
-}
-BOUNDS: Final = MappingProxyType({p: {**_BASE_BOUNDS, **PARAM_BOUNDS}[p] for p in PARAMETERS})
-#: Bounds that are physical limits rather than the optimiser's guard rails, (low, high) with None
-#: where the side is a guard rail: a delay or a lag, the pitch-rate and alpha-dot lift, the
-#: indicial fractions and the downwash gradient cannot be negative; the alpha-dot moment cannot
-#: be positive. An estimate there is an answer (``Estimate.at_limit``: "no delay in these data"),
-#: reported and kept; one on any other bound, or on a bound the user moved, is flagged.
-PHYSICAL_LIMITS: Final = MappingProxyType({
-    "deps_dalpha": (0.0, None), "Cmadot": (None, 0.0), "CLq": (0.0, None), "CLadot": (0.0, None),
-    "k_lift": (0.0, None), "k_downwash": (0.0, None), "tau_de": (0.0, None), "tau_alpha": (0.0, None),
-    "tau_q": (0.0, None), "T_alpha": (0.0, None),
-})
-
-
 
 class Predicted(NamedTuple):
     """The model's outputs (output, frequency), their derivative (output, parameter, frequency), and,
@@ -394,7 +371,7 @@ class OutputErrorEstimator:
                    else evaluate(basis, self._params(theta), outputs=outputs).H)
         lo = np.array([self.bounds[f][0] for f in self.free])
         hi = np.array([self.bounds[f][1] for f in self.free])
-        on_bound, at_limit = _on_bounds(self.free, theta, lo, hi)
+        on_bound, at_limit = on_bounds(self.free, theta, lo, hi)
         # A parameter at its physical limit is held there, as the fit held it (``model.covariance``).
         held = np.array([f in at_limit for f in self.free])
         # In the weighted coordinates (``model.weighting``) the covariances' weights are 1.
@@ -480,19 +457,6 @@ class OutputErrorEstimator:
                         if self.test_whiteness else {})
             return J_out, white, adequate
         return dict(zip(OUTPUTS, map(float, cifer_cost(Y / U, H_model, coherence)))), {}, {}
-
-
-def _on_bounds(free: Sequence[str], theta: np.ndarray, lo: np.ndarray,
-               hi: np.ndarray) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(on a guard-rail bound, at a physical limit) among the free parameters (``PHYSICAL_LIMITS``)."""
-    on: list[str] = []
-    at: list[str] = []
-    for f, t, a, b in zip(free, theta, lo, hi):
-        limit = PHYSICAL_LIMITS.get(f, (None, None))
-        for side, bound in ((0, a), (1, b)):
-            if np.isclose(t, bound):
-                (at if limit[side] is not None and bound == limit[side] else on).append(f)
-    return tuple(dict.fromkeys(on)), tuple(dict.fromkeys(at))
 
 
 def predicted_values(aircraft: Aircraft, free: Sequence[str]) -> dict[str, float]:
