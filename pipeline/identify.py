@@ -43,6 +43,12 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
     # values) with the estimates in place, so the time history shows exactly the fitted model.
     params: dict[str, dict[str, float]] = {mod: {**est.base, **estimates[mod].params}
                                            for mod, est in estimators.items()}
+    if settings.estimator.speed_lift:  # once more, the lift's speed term at the first fit's parameters taken off
+        for mod, est in estimators.items():
+            again = transform_record(r, aircraft, settings, speed_lift=params[mod])
+            if not isinstance(again, Rejected) and not est.four:
+                estimates[mod] = est.fit(again.data)
+                params[mod] = {**est.base, **estimates[mod].params}
     # The history on the clock the outputs use (seconds from the log's first sample).
     history = fitted_history(r.time_s - r.time_s[0] + r.t_start_s, r.values, ac, params,
                              trim_mode=settings.records.trim_mode,

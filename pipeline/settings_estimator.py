@@ -110,6 +110,12 @@ class EstimatorOptions:
         Whether each step of a held elevator (a doublet's, a 3211's edges), which the log places
         only to within half its sample interval, has its time refined from the response in the
         2-state fits (``model.input_steps``), the shifts' uncertainty carried into the error bars.
+    speed_lift : bool
+        Whether identify takes the lift's own speed term as known from the logged airspeed
+        (``model.speed_lift``: at a given alpha a slower aircraft has less lift and sinks): each
+        model is fitted, the term's response at its parameters taken off the record's alpha, q and
+        nz, and fitted again (twice the fitting time); not where the phugoid is fitted, which
+        predicts the speed instead.
     """
 
     models: tuple[ModelName, ...] = ("steady", "unsteady")
@@ -129,6 +135,7 @@ class EstimatorOptions:
     lift_terms: tuple[str, ...] = ("CLq",)
     refine_steps: bool = True
     noise_weighting: NoiseWeighting = "per_output"
+    speed_lift: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "models", tuple(self.models))

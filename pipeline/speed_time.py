@@ -76,3 +76,27 @@ def on_speed_time(time_s: np.ndarray, values: Mapping[str, np.ndarray], steps: t
     moved = tuple(Step(time_s=float(np.interp(s.time_s, time_s, tau)), height=s.height,
                        half_width_s=s.half_width_s * float(np.interp(s.time_s, time_s, r))) for s in steps)
     return grid, out, moved, float(np.max(np.abs(r - 1.0)))
+
+
+def speed_lift_forcing(values: Mapping[str, np.ndarray], dt: float, airspeed_ref: float, on_airspeed_time: bool,
+                       trim_s: float) -> np.ndarray | None:
+    """The lift's own speed term as a forcing of the alpha equation [rad/s] on the record's samples.
+
+    At trim the lift is the weight times the load factor n0; at a given alpha a speed V makes it
+    (V / V0)^2 times that, so alpha' gains -((V / V0)^2 - 1) g n0 / V (a slower aircraft sinks), V0 the
+    mean speed over the record's first ``trim_s`` (its quiet trim, as the trim removal takes it), n0
+    from the accelerometer where the record has it (1 otherwise); on the airspeed's own time the same
+    over r = V / V_ref (d tau = r dt). The speed as logged, not smoothed: the short period moves it
+    too (on the project's own 4-state truth, smoothed over an eighth of the phugoid, the 3211s' CLde
+    came out -18 to -20 % against -26 to -33 % without the term; as logged -4 to +2 %). None without
+    a finite, positive airspeed."""
+    v = values.get("airspeed")
+    if v is None or not np.all(np.isfinite(v)) or not np.all(np.asarray(v) > 0) or not airspeed_ref > 0:
+        return None
+    vs = np.asarray(v, dtype=np.float64)
+    v0 = float(np.mean(vs[: max(1, int(round(trim_s / dt)))]))
+    nz = values.get("nz")
+    # the accelerometer's specific force is down positive: -g at 1 g
+    n0 = -float(np.mean(nz)) / G0 if nz is not None and np.all(np.isfinite(nz)) else 1.0
+    w = -((vs / v0) ** 2 - 1.0) * G0 * n0 / vs
+    return w / (vs / airspeed_ref) if on_airspeed_time else w

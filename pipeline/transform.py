@@ -15,12 +15,13 @@ from indicial.ingest.signals import maneuver_spectra
 from indicial.ingest.signals.steps import Step
 from indicial.model import Aircraft, FlightCondition, ManeuverData
 from indicial.model.aircraft import G0
+from indicial.model.speed_lift import speed_lift_response
 
 from .band import lines_needed, maneuver_grid, record_band
 from .extract import ManeuverRecord
 from .results import Rejected
 from .settings import Settings
-from .speed_time import BAND_OVER_PHUGOID, on_speed_time
+from .speed_time import BAND_OVER_PHUGOID, on_speed_time, speed_lift_forcing
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -89,11 +90,14 @@ def rejected(record: ManeuverRecord, reason: str) -> Rejected:
 
 
 def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Settings, *,
-                     slow_lines: bool = False) -> TransformedRecord | Rejected:
+                     slow_lines: bool = False, speed_lift: Mapping[str, float] | None = None
+                     ) -> TransformedRecord | Rejected:
     """The record's band, flight condition and transforms, or why it cannot be identified.
 
     ``slow_lines``: the band reaches down to the phugoid, and the trim removed is the mean, as when the
-    model fits it (diagnose, where the speed moved: the lines on which a missing coupling to speed shows)."""
+    model fits it (diagnose, where the speed moved: the lines on which a missing coupling to speed shows).
+    ``speed_lift``: a model's parameters, at which the response to the lift's own speed term
+    (``model.speed_lift``) comes off alpha, q and nz before the transform (a 2-state fit's second pass)."""
     if not record.accepted:
         return rejected(record, record.reason)
     if record.time_s.size < settings.records.min_samples:
@@ -107,6 +111,8 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
     if trim.airspeed_time and not phugoid and band[0] > BAND_OVER_PHUGOID * lanchester_hz:
         ts, values, steps, drift = on_speed_time(ts, values, steps, record.mean("airspeed") or 0.0)
         band = record_band(ts, values["de"], settings)
+    if speed_lift is not None and not phugoid:
+        values = _less_speed_lift(ts, values, record, aircraft, speed_lift, np.isfinite(drift), trim.trim_end_s)
     duration = float(ts[-1] - ts[0])
     f = maneuver_grid(duration, band)
     need = lines_needed(settings)
@@ -146,3 +152,17 @@ def _steps(time_s: np.ndarray, steps: tuple[Step, ...], settings: Settings) -> n
     t0 = float(time_s[0])
     return np.array([(s.time_s - t0, s.height, s.half_width_s) for s in steps
                      if s.time_s - s.half_width_s >= t0 and s.time_s + s.half_width_s <= float(time_s[-1])])
+
+
+def _less_speed_lift(ts: np.ndarray, values: Mapping[str, np.ndarray], record: ManeuverRecord, aircraft: Aircraft,
+                     params: Mapping[str, float], on_airspeed_time: bool, trim_s: float) -> dict[str, np.ndarray]:
+    """alpha, q and nz less their response to the lift's own speed term at ``params`` (as they were
+    without an airspeed)."""
+    dt = float(ts[1] - ts[0])
+    airspeed, rho = record.mean("airspeed"), record.mean("rho")
+    w = speed_lift_forcing(values, dt, airspeed or 0.0, on_airspeed_time, trim_s)
+    if w is None or airspeed is None:
+        return dict(values)
+    ac = aircraft.with_flight(FlightCondition(airspeed=airspeed, rho=aircraft.flight.rho if rho is None else rho))
+    y = speed_lift_response(ac, params, w, dt)
+    return {k: x - y[k] if k in y else x for k, x in values.items()}
