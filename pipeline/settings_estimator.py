@@ -115,7 +115,11 @@ class EstimatorOptions:
         (``model.speed_lift``: at a given alpha a slower aircraft has less lift and sinks): each
         model is fitted, the term's response at its parameters taken off the record's alpha, q and
         nz, and fitted again (twice the fitting time); not where the phugoid is fitted, which
-        predicts the speed instead.
+        predicts the speed instead. Measured (one seed of the JSBSim fleet, tlogs): on clean logs the
+        heavy jets' CLde comes within 10 % (B747 3211, doublet, chirp -19, -23, -19 -> -2, -9, -7 %;
+        737 -15, -17, -15 -> -2, 0, -6 %), the c172p's within 3.5 %; on the noisy ones the heavy
+        jets' CLde moves 10-20 points up (B747 3211 +28 -> +37 %), within their error bars but the
+        same way each time. Off by default until the coverage over noise seeds says which to trust.
     """
 
     models: tuple[ModelName, ...] = ("steady", "unsteady")

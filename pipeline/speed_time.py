@@ -40,7 +40,11 @@ SMOOTHING_PERIODS = 0.125
 
 def _smoothed(v: np.ndarray, dt: float, airspeed: float) -> np.ndarray:
     period = np.pi * np.sqrt(2.0) * airspeed / G0
-    n = max(1, int(round(SMOOTHING_PERIODS * period / dt)))
+    return _mean_over(v, max(1, int(round(SMOOTHING_PERIODS * period / dt))))
+
+
+def _mean_over(v: np.ndarray, n: int) -> np.ndarray:
+    """The centred running mean over ``n`` samples, the ends held."""
     if n < 2 or v.size < 2 * n:
         return v
     kernel = np.ones(n) / n
@@ -79,21 +83,22 @@ def on_speed_time(time_s: np.ndarray, values: Mapping[str, np.ndarray], steps: t
 
 
 def speed_lift_forcing(values: Mapping[str, np.ndarray], dt: float, airspeed_ref: float, on_airspeed_time: bool,
-                       trim_s: float) -> np.ndarray | None:
+                       trim_s: float, band_hi_hz: float) -> np.ndarray | None:
     """The lift's own speed term as a forcing of the alpha equation [rad/s] on the record's samples.
 
     At trim the lift is the weight times the load factor n0; at a given alpha a speed V makes it
     (V / V0)^2 times that, so alpha' gains -((V / V0)^2 - 1) g n0 / V (a slower aircraft sinks), V0 the
     mean speed over the record's first ``trim_s`` (its quiet trim, as the trim removal takes it), n0
     from the accelerometer where the record has it (1 otherwise); on the airspeed's own time the same
-    over r = V / V_ref (d tau = r dt). The speed as logged, not smoothed: the short period moves it
-    too (on the project's own 4-state truth, smoothed over an eighth of the phugoid, the 3211s' CLde
-    came out -18 to -20 % against -26 to -33 % without the term; as logged -4 to +2 %). None without
-    a finite, positive airspeed."""
+    over r = V / V_ref (d tau = r dt). The speed averaged over one period of the band's top
+    ``band_hi_hz`` (the sensor's noise), not over the phugoid's: the short period moves it too (on the
+    project's own 4-state truth, averaged over an eighth of the phugoid, the 3211s' CLde came out
+    -18 to -20 % against -26 to -33 % without the term; as here -5 to +1 %). None without a finite,
+    positive airspeed."""
     v = values.get("airspeed")
     if v is None or not np.all(np.isfinite(v)) or not np.all(np.asarray(v) > 0) or not airspeed_ref > 0:
         return None
-    vs = np.asarray(v, dtype=np.float64)
+    vs = _mean_over(np.asarray(v, dtype=np.float64), max(1, int(round(1.0 / (band_hi_hz * dt)))))
     v0 = float(np.mean(vs[: max(1, int(round(trim_s / dt)))]))
     nz = values.get("nz")
     # the accelerometer's specific force is down positive: -g at 1 g

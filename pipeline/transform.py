@@ -112,7 +112,8 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
         ts, values, steps, drift = on_speed_time(ts, values, steps, record.mean("airspeed") or 0.0)
         band = record_band(ts, values["de"], settings)
     if speed_lift is not None and not phugoid:
-        values = _less_speed_lift(ts, values, record, aircraft, speed_lift, np.isfinite(drift), trim.trim_end_s)
+        values = _less_speed_lift(ts, values, record, aircraft, speed_lift, np.isfinite(drift), trim.trim_end_s,
+                                  band[1])
     duration = float(ts[-1] - ts[0])
     f = maneuver_grid(duration, band)
     need = lines_needed(settings)
@@ -155,12 +156,13 @@ def _steps(time_s: np.ndarray, steps: tuple[Step, ...], settings: Settings) -> n
 
 
 def _less_speed_lift(ts: np.ndarray, values: Mapping[str, np.ndarray], record: ManeuverRecord, aircraft: Aircraft,
-                     params: Mapping[str, float], on_airspeed_time: bool, trim_s: float) -> dict[str, np.ndarray]:
+                     params: Mapping[str, float], on_airspeed_time: bool, trim_s: float,
+                     band_hi_hz: float) -> dict[str, np.ndarray]:
     """alpha, q and nz less their response to the lift's own speed term at ``params`` (as they were
     without an airspeed)."""
     dt = float(ts[1] - ts[0])
     airspeed, rho = record.mean("airspeed"), record.mean("rho")
-    w = speed_lift_forcing(values, dt, airspeed or 0.0, on_airspeed_time, trim_s)
+    w = speed_lift_forcing(values, dt, airspeed or 0.0, on_airspeed_time, trim_s, band_hi_hz)
     if w is None or airspeed is None:
         return dict(values)
     ac = aircraft.with_flight(FlightCondition(airspeed=airspeed, rho=aircraft.flight.rho if rho is None else rho))
