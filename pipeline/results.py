@@ -300,7 +300,8 @@ class LogResult:
             c.LOG: Path(self.path).name, c.LOG_SHA256: self.sha256, c.FORMAT: self.format, c.INDEX: m.index,
             c.T_START_S: m.t_start_s, c.T_END_S: m.t_end_s, c.INPUT: m.input, c.AMPLITUDE_RAD: m.amplitude_rad,
             c.AIRSPEED_MPS: m.flight["airspeed_mps"], c.RHO_KGM3: m.flight["rho_kgm3"],
-            c.ALTITUDE_M: m.flight["altitude_m"], c.AIRSPEED_TIME_DRIFT: m.flight.get("airspeed_time_drift", math.nan),
+            c.ALTITUDE_M: m.flight["altitude_m"],
+            c.AIRSPEED_TIME_DRIFT: _finite_or_none(m.flight.get("airspeed_time_drift")),
             c.BAND_LO_HZ: m.band_hz[0], c.BAND_HI_HZ: m.band_hz[1],
             c.PARTIAL: self.partial, c.BY_HAND: m.by_hand, c.FILLED_FRACTION: m.filled_fraction,
             c.WARNINGS: "; ".join(m.warnings),
@@ -323,3 +324,8 @@ class LogResult:
                 row.update(c.estimate_columns(q, d.values[q], d.std[q], d.std_corrected[q]))
             row[c.DERIVED_NOTES] = "; ".join([*d.notes, *d.alerts])
         return row
+
+
+def _finite_or_none(x: float | None) -> float | None:
+    """A number, or None for a missing one (NaN is not equal to itself, and a row must be)."""
+    return None if x is None or not math.isfinite(x) else float(x)
