@@ -9,7 +9,8 @@ same flight twice: its 176 pairs are 88 independent ones, and a single gust's ta
 5.4 std off on that seed; 10 other seeds give 0.0-3.6) moves the figure by a pair. Here each aircraft
 flies its three maneuvers with fresh gust and sensor noise per seed (``Plane.seed`` 100 (1 + its own) + s, the
 fleet's own noise levels, tlogs only), and each log is identified with only ``--aircraft`` (the default
-fit) and with the residuals weighted across outputs (``[estimator] noise_weighting``).
+fit), with the residuals weighted across outputs (``[estimator] noise_weighting``) and with the lift's
+own speed term taken as known from the logged airspeed (``[estimator] speed_lift``).
 
 Per fit: the coverage over the sound fits (no flag, not model-inadequate) with its Wilson 95 % interval,
 and per (aircraft, maneuver, parameter) over the seeds the scatter of the estimates against their mean
@@ -35,18 +36,20 @@ from testbed import jsbsim_fleet as fleet
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "FLEET_COVERAGE.md"
 SEEDS = 8
-FIT_LABELS = ("default", "across outputs")
+FIT_LABELS = ("default", "across outputs", "speed lift")
 
 
 def _one(args: tuple[str, int, float]) -> list[dict]:
-    """The three noisy flights of one aircraft and seed (input and noise scaled by ``scale``), identified both
-    ways: one row per (maneuver, fit)."""
+    """The three noisy flights of one aircraft and seed (input and noise scaled by ``scale``), identified with
+    each fit: one row per (maneuver, fit)."""
     name, s, scale = args
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = Path(tmp) / "across.toml"
+        cfg, lift = Path(tmp) / "across.toml", Path(tmp) / "lift.toml"
         cfg.write_text(ACROSS[1], encoding="utf-8")
-        fits = {"default": ("--model", "steady"), "across outputs": ("--model", "steady", "--settings", str(cfg))}
+        lift.write_text("[estimator]\nspeed_lift = true\n", encoding="utf-8")
+        fits = {"default": ("--model", "steady"), "across outputs": ("--model", "steady", "--settings", str(cfg)),
+                "speed lift": ("--model", "steady", "--settings", str(lift))}
         base = fleet.BY_NAME[name]
         plane = dataclasses.replace(base, seed=100 * (1 + base.seed) + s)  # not the fleet's own seeds
         fl = fleet.make_flights(Path(tmp) / name, plane, variants=("noisy",), formats=("tlog",), amplitude=scale,

@@ -117,9 +117,12 @@ class EstimatorOptions:
         nz, and fitted again (twice the fitting time); not where the phugoid is fitted, which
         predicts the speed instead. Measured (one seed of the JSBSim fleet, tlogs): on clean logs the
         heavy jets' CLde comes within 10 % (B747 3211, doublet, chirp -19, -23, -19 -> -2, -9, -7 %;
-        737 -15, -17, -15 -> -2, 0, -6 %), the c172p's within 3.5 %; on the noisy ones the heavy
-        jets' CLde moves 10-20 points up (B747 3211 +28 -> +37 %), within their error bars but the
-        same way each time. Off by default until the coverage over noise seeds says which to trust.
+        737 -15, -17, -15 -> -2, 0, -6 %), the c172p's within 3.5 %. Over 8 noise seeds
+        (``bench.fleet_coverage``) the truth lies within two corrected std in 88.7 % of the sound
+        fits' pairs against 87.8 % without (CLde 94 against 89 %; the B747 chirp's CLde offset -4.3 ->
+        -1.8 standard errors), 91.0 against 91.1 % at half the input. Off by default for now: it
+        doubles the fitting time everywhere the log has an airspeed, where it matters only on long
+        maneuvers of slow aircraft.
     """
 
     models: tuple[ModelName, ...] = ("steady", "unsteady")
