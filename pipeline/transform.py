@@ -163,8 +163,11 @@ def _less_speed_lift(ts: np.ndarray, values: Mapping[str, np.ndarray], record: M
     dt = float(ts[1] - ts[0])
     airspeed, rho = record.mean("airspeed"), record.mean("rho")
     w = speed_lift_forcing(values, dt, airspeed or 0.0, on_airspeed_time, trim_s, band_hi_hz)
-    if w is None or airspeed is None:
+    rho = aircraft.flight.rho if rho is None else rho
+    # no flight condition (a damaged log): left as it is for the check below to reject
+    if w is None or airspeed is None or not (AIRSPEED_MPS[0] < airspeed < AIRSPEED_MPS[1]
+                                             and RHO_KGM3[0] < rho < RHO_KGM3[1]):
         return dict(values)
-    ac = aircraft.with_flight(FlightCondition(airspeed=airspeed, rho=aircraft.flight.rho if rho is None else rho))
+    ac = aircraft.with_flight(FlightCondition(airspeed=airspeed, rho=rho))
     y = speed_lift_response(ac, params, w, dt)
     return {k: x - y[k] if k in y else x for k, x in values.items()}
