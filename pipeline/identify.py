@@ -45,8 +45,10 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
                                            for mod, est in estimators.items()}
     if settings.estimator.speed_lift:  # once more, the lift's speed term at the first fit's parameters taken off
         for mod, est in estimators.items():
+            if est.four:  # the 4-state model predicts the speed and its lift
+                continue
             again = transform_record(r, aircraft, settings, speed_lift=params[mod])
-            if not isinstance(again, Rejected) and not est.four:
+            if not isinstance(again, Rejected):
                 estimates[mod] = est.fit(again.data)
                 params[mod] = {**est.base, **estimates[mod].params}
     # The history on the clock the outputs use (seconds from the log's first sample).

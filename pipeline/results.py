@@ -6,7 +6,6 @@ contract's; their keys do not change with the Python names.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +19,7 @@ from indicial.model.fit_quality import adequacy_level, misses
 
 from . import schema
 from .history import TimeHistory
+from .json_strict import strict
 from .settings import TOOL_VERSION, Settings
 
 
@@ -301,7 +301,7 @@ class LogResult:
             c.T_START_S: m.t_start_s, c.T_END_S: m.t_end_s, c.INPUT: m.input, c.AMPLITUDE_RAD: m.amplitude_rad,
             c.AIRSPEED_MPS: m.flight["airspeed_mps"], c.RHO_KGM3: m.flight["rho_kgm3"],
             c.ALTITUDE_M: m.flight["altitude_m"],
-            c.AIRSPEED_TIME_DRIFT: _finite_or_none(m.flight.get("airspeed_time_drift")),
+            c.AIRSPEED_TIME_DRIFT: strict(m.flight.get("airspeed_time_drift")),
             c.BAND_LO_HZ: m.band_hz[0], c.BAND_HI_HZ: m.band_hz[1],
             c.PARTIAL: self.partial, c.BY_HAND: m.by_hand, c.FILLED_FRACTION: m.filled_fraction,
             c.WARNINGS: "; ".join(m.warnings),
@@ -325,7 +325,3 @@ class LogResult:
             row[c.DERIVED_NOTES] = "; ".join([*d.notes, *d.alerts])
         return row
 
-
-def _finite_or_none(x: float | None) -> float | None:
-    """A number, or None for a missing one (NaN is not equal to itself, and a row must be)."""
-    return None if x is None or not math.isfinite(x) else float(x)

@@ -52,19 +52,27 @@ def _mean_over(v: np.ndarray, n: int) -> np.ndarray:
     return np.convolve(pad, kernel, mode="same")[n:-n]
 
 
+def _usable_airspeed(values: Mapping[str, np.ndarray]) -> np.ndarray | None:
+    """The record's airspeed where every sample is finite and positive: NaN is a gap left unfilled, zero or
+    below a damaged sensor, and neither is a time of its own or a lift."""
+    v = values.get("airspeed")
+    if v is None:
+        return None
+    v = np.asarray(v, dtype=np.float64)
+    return v if np.all(np.isfinite(v)) and np.all(v > 0) else None
+
+
 def on_speed_time(time_s: np.ndarray, values: Mapping[str, np.ndarray], steps: tuple[Step, ...],
                   airspeed_ref: float) -> tuple[np.ndarray, dict[str, np.ndarray], tuple[Step, ...], float]:
     """The record's channels on a uniform grid of tau (the time's spacing), q over r, nz's
     perturbation from its mean over r^2, the steps at their tau, and the largest |r - 1| [-].
 
     Without an airspeed channel (or a finite, positive one) the record comes back as it is, with NaN."""
-    v = values.get("airspeed")
-    if v is None or not np.all(np.isfinite(v)) or not airspeed_ref > 0:  # NaN: a gap left unfilled
-        return time_s, dict(values), steps, float("nan")
-    if not np.all(np.asarray(v) > 0):  # a damaged airspeed (zero or negative samples): no time of its own
+    v = _usable_airspeed(values)
+    if v is None or not airspeed_ref > 0:
         return time_s, dict(values), steps, float("nan")
     dt = float(time_s[1] - time_s[0])
-    r = _smoothed(np.asarray(v, dtype=np.float64), dt, airspeed_ref) / airspeed_ref
+    r = _smoothed(v, dt, airspeed_ref) / airspeed_ref
     tau = time_s[0] + np.concatenate([[0.0], np.cumsum(0.5 * (r[1:] + r[:-1]) * dt)])
     grid = time_s[0] + dt * np.arange(int(np.floor((tau[-1] - tau[0]) / dt + 1e-9)) + 1)
     out: dict[str, np.ndarray] = {}
@@ -95,10 +103,10 @@ def speed_lift_forcing(values: Mapping[str, np.ndarray], dt: float, airspeed_ref
     project's own 4-state truth, averaged over an eighth of the phugoid, the 3211s' CLde came out
     -18 to -20 % against -26 to -33 % without the term; as here -5 to +1 %). None without a finite,
     positive airspeed."""
-    v = values.get("airspeed")
-    if v is None or not np.all(np.isfinite(v)) or not np.all(np.asarray(v) > 0) or not airspeed_ref > 0:
+    v = _usable_airspeed(values)
+    if v is None or not airspeed_ref > 0:
         return None
-    vs = _mean_over(np.asarray(v, dtype=np.float64), max(1, int(round(1.0 / (band_hi_hz * dt)))))
+    vs = _mean_over(v, max(1, int(round(1.0 / (band_hi_hz * dt)))))
     v0 = float(np.mean(vs[: max(1, int(round(trim_s / dt)))]))
     nz = values.get("nz")
     # the accelerometer's specific force is down positive: -g at 1 g

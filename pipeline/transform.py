@@ -103,16 +103,20 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
     if record.time_s.size < settings.records.min_samples:
         return rejected(record, "too short to identify")
     ts, values, trim, steps = record.time_s, record.values, settings.records, record.steps
+    airspeed, rho, altitude = record.mean("airspeed"), record.mean("rho"), record.mean("altitude")
+    flight = {"airspeed_mps": aircraft.flight.airspeed if airspeed is None else airspeed,
+              "rho_kgm3": aircraft.flight.rho if rho is None else rho,
+              "altitude_m": float("nan") if altitude is None else altitude}
     phugoid = "k_phugoid" in settings.estimator.fitted or slow_lines
     # Lanchester's sqrt(2) g / U at the aircraft file's speed: the band's floor only needs its size.
     lanchester_hz = float(np.sqrt(2.0) * G0 / aircraft.flight.airspeed / (2 * np.pi))
     band = record_band(ts, values["de"], settings, phugoid_hz=lanchester_hz if phugoid else None)
     drift = float("nan")
     if trim.airspeed_time and not phugoid and band[0] > BAND_OVER_PHUGOID * lanchester_hz:
-        ts, values, steps, drift = on_speed_time(ts, values, steps, record.mean("airspeed") or 0.0)
+        ts, values, steps, drift = on_speed_time(ts, values, steps, airspeed or 0.0)
         band = record_band(ts, values["de"], settings)
-    if speed_lift is not None and not phugoid:
-        values = _less_speed_lift(ts, values, record, aircraft, speed_lift, np.isfinite(drift), trim.trim_end_s,
+    if speed_lift is not None and not phugoid and airspeed is not None:
+        values = _less_speed_lift(ts, values, aircraft, flight, speed_lift, np.isfinite(drift), trim.trim_end_s,
                                   band[1])
     duration = float(ts[-1] - ts[0])
     f = maneuver_grid(duration, band)
@@ -131,10 +135,7 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
     data = ManeuverData(omega=2 * np.pi * f, de=spec["de"], Y=np.stack([spec["alpha"], spec["q"]]),
                         end_trim=end_trim(ts, detrend, trim.trim_end_s), steps=_steps(ts, steps, settings),
                         **{k: spec[k] for k in extra})
-    airspeed, rho, altitude = record.mean("airspeed"), record.mean("rho"), record.mean("altitude")
-    flight = {"airspeed_mps": aircraft.flight.airspeed if airspeed is None else airspeed,
-              "rho_kgm3": aircraft.flight.rho if rho is None else rho,
-              "altitude_m": float("nan") if altitude is None else altitude, "airspeed_time_drift": drift}
+    flight["airspeed_time_drift"] = drift
     # A damaged log can hold any number here; the model takes only a flight condition.
     if not AIRSPEED_MPS[0] < flight["airspeed_mps"] < AIRSPEED_MPS[1]:
         return rejected(record, f"mean airspeed {flight['airspeed_mps']:.4g} m/s is not a flight condition "
@@ -155,19 +156,16 @@ def _steps(time_s: np.ndarray, steps: tuple[Step, ...], settings: Settings) -> n
                      if s.time_s - s.half_width_s >= t0 and s.time_s + s.half_width_s <= float(time_s[-1])])
 
 
-def _less_speed_lift(ts: np.ndarray, values: Mapping[str, np.ndarray], record: ManeuverRecord, aircraft: Aircraft,
+def _less_speed_lift(ts: np.ndarray, values: Mapping[str, np.ndarray], aircraft: Aircraft, flight: Mapping[str, float],
                      params: Mapping[str, float], on_airspeed_time: bool, trim_s: float,
                      band_hi_hz: float) -> dict[str, np.ndarray]:
     """alpha, q and nz less their response to the lift's own speed term at ``params`` (as they were
-    without an airspeed)."""
+    without a usable airspeed)."""
     dt = float(ts[1] - ts[0])
-    airspeed, rho = record.mean("airspeed"), record.mean("rho")
-    w = speed_lift_forcing(values, dt, airspeed or 0.0, on_airspeed_time, trim_s, band_hi_hz)
-    rho = aircraft.flight.rho if rho is None else rho
+    airspeed, rho = flight["airspeed_mps"], flight["rho_kgm3"]
+    w = speed_lift_forcing(values, dt, airspeed, on_airspeed_time, trim_s, band_hi_hz)
     # no flight condition (a damaged log): left as it is for the check below to reject
-    if w is None or airspeed is None or not (AIRSPEED_MPS[0] < airspeed < AIRSPEED_MPS[1]
-                                             and RHO_KGM3[0] < rho < RHO_KGM3[1]):
+    if w is None or not (AIRSPEED_MPS[0] < airspeed < AIRSPEED_MPS[1] and RHO_KGM3[0] < rho < RHO_KGM3[1]):
         return dict(values)
-    ac = aircraft.with_flight(FlightCondition(airspeed=airspeed, rho=rho))
-    y = speed_lift_response(ac, params, w, dt)
+    y = speed_lift_response(aircraft.with_flight(FlightCondition(airspeed=airspeed, rho=rho)), params, w, dt)
     return {k: x - y[k] if k in y else x for k, x in values.items()}
