@@ -239,7 +239,14 @@ u 0.05-0.78/u Hz, so T >= 18 u; a 3211 0-0.49/u Hz, T >= 28 u; above the band fl
 bank, its integral and roll rate at the loop rate, placed from the linearisation's L_p and L_da at
 1 rad/s, damping 0.8; the flight is refused if the bank strays 5 deg from trim): it acts on the
 lateral states only, zero at the trim where the truth is taken (the DHC6 rolls off its trim at
-about 1 deg/s without it, and its chirp was rejected at 26 deg of bank).
+about 1 deg/s without it, and its chirp was rejected at 26 deg of bank). The engines are settled at
+the trim's controls before the flight (JSBSim's trim left the DHC6's turboprops spooling down, N1 94.5 ->
+60 %, and every quiet trim carried a 1.4 m/s phugoid). The tangent at trim is the truth only where the
+aircraft's tables are linear over the maneuver: the DHC6 flies at 128 kt, its trim alpha (1.15 deg)
+inside one 2-deg cell of its lift table; at 140 kt (alpha -0.41 deg, on a breakpoint where the slope
+changes by 17 %) its fits were 10-118 % off the tangent, amplitude-dependent, and every one flagged
+model inadequate. The J3Cub stays at 60 kt, 0.85 deg from its tables' kink at alpha 0 (no trim speed
+found that keeps its maneuvers linear: at 45-47 kt the doublet is still 10 % off): the study below.
 
 The logs: the elevator is the autopilot's servo output, held between its loop ticks, in integer PWM
 through SERVOn_MIN/TRIM/MAX/REVERSED/FUNCTION (the channel, range and reversal vary per aircraft),

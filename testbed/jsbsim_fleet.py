@@ -76,7 +76,12 @@ FLEET: Final = (
     Plane(model="c172p", kts=85, ft=4000, log_hz=50, loop_hz=50, lag_s=0.015, seed=2),
     Plane(model="T37", kts=250, ft=12000, log_hz=100, loop_hz=400, lag_s=0.010,
           servo=Servo(channel=3, pwm_min=1000, pwm_trim=1520, pwm_max=2000), seed=3),
-    Plane(model="DHC6", kts=140, ft=8000, log_hz=40, loop_hz=200, lag_s=0.030,
+    # DHC6 at 128 kt: trim alpha 1.15 deg, inside one cell of its lift table (breakpoints every 2 deg,
+    # slopes 3.4, 4.0, 4.9, 1.7 per rad from -2 to 6 deg) and of its pitching-moment table (0 and 5
+    # deg), so the tangent the truth takes holds over a maneuver of +-1 deg. At 140 kt (alpha -0.41
+    # deg, at the breakpoint) every maneuver crossed it: M_alpha +10 to +118 % against the tangent,
+    # amplitude-dependent (half the doublet: +15 %), and every fit flagged model inadequate.
+    Plane(model="DHC6", kts=128, ft=8000, log_hz=40, loop_hz=200, lag_s=0.030,
           servo=Servo(reversed=True), seed=4),
     Plane(model="global5000", kts=300, ft=15000, log_hz=50, loop_hz=100, lag_s=0.025, seed=5),
     Plane(model="737", kts=300, ft=15000, log_hz=25, loop_hz=100, lag_s=0.040,
@@ -189,6 +194,12 @@ def elevator_map(fdm: Any) -> ElevatorMap:
         pos_at(c0)
     finally:
         fdm.resume_integration()
+    # The trim, and these steps, leave a turboprop's engine (the DHC6's) at a spool state of its own:
+    # on the next step its N1 falls from the trim's 94.5 % to 60 % and the thrust halves, and the
+    # aircraft flew a 1.4 m/s, 1.2 deg phugoid through every quiet trim (0.4 deg/s of q), which the
+    # fits met as a misfit below the short period. Settling the engines at the trim's controls keeps
+    # the trim (thrust within 0.1 % over 3 s; a no-op for the piston and jet engines).
+    fdm.get_propulsion().get_steady_state()
     s_up, s_down = (up - p0) / h, (p0 - down) / h
     if not math.isclose(s_up, s_down, rel_tol=1e-4) or s_up <= 0:
         raise RuntimeError(f"elevator channel not linear at trim (slopes {s_up:.5g}, {s_down:.5g} rad per unit)")

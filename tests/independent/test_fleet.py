@@ -17,6 +17,7 @@ the mark into a failure, to be removed.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -240,3 +241,20 @@ def test_the_steps_refined_on_the_linear_twin_of_a_doublet(tmp_path: Path) -> No
     assert len(steps["shift_s"]) == 3 and all(h == pytest.approx(0.005, rel=1e-4) for h in steps["half_width_s"])
     logged = next(m for m in as_logged.doc["maneuvers"] if m.get("models"))["models"]["steady"]
     assert logged["input_steps"] is None  # refine_steps = false: the input as logged
+
+
+def test_trim_stays_trimmed_with_a_turboprop() -> None:
+    """Flown with no input from its trim, the DHC6 (two turboprops) stays there: JSBSim's trim and the
+    elevator map's FCS steps left its engines at a spool state of their own (N1 falling from 94.5 to 60 %
+    on the next step, the thrust halving), and the aircraft flew a 1.4 m/s, 1.2 deg phugoid through
+    every quiet trim until ``elevator_map`` settled the engines at the trim's controls."""
+    plane = fleet.BY_NAME["DHC6"]
+    fdm = fleet.trimmed(plane)
+    truth = fleet.truth_at_trim(fdm, fleet.trim_of(fdm, plane.model))
+    man = fleet.maneuvers(truth)["doublet"]
+    rec = fleet.fly(plane, truth, replace(man, amplitude_rad=0.0))
+    c = rec.columns
+    speed_change = float(np.ptp(c["vt"]))
+    q_deg_s = math.degrees(float(np.max(np.abs(c["q"]))))
+    theta_deg = math.degrees(float(np.ptp(c["theta"])))
+    assert speed_change < 0.1 and q_deg_s < 0.1 and theta_deg < 0.1, (speed_change, q_deg_s, theta_deg)
