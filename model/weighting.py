@@ -19,11 +19,11 @@ holds across the band there (band and window coherence agree), so one S per mane
 Measured. On the model's own response with a gust (tests/model/test_weighting.py) Cmq, Cmde and CLa_t
 scatter a third as much as weighted per output, the corrected error bars within 0.84-0.98 of the
 scatter and covering the truth in 95-97 % of seeds. On the JSBSim fleet (``python -m bench.fleet``,
-docs/FLEET.md) 72 of 108 logs come within the any-aircraft issue's tolerance (61 per output; M_q of the
+docs/FLEET.md) 84 of 108 logs come within the any-aircraft issue's tolerance (71 per output; M_q of the
 noisy doublets of the global5000, A320 and B747 -29, -13, +24 % -> -2.9, -5.6, +2.3 %, though some
 move the other way: the 737's noisy doublet +8 -> -13 %, the A320's noisy 3211 -3 -> +11 %), but the
-truth lies within two corrected std in 84 % of the sound fits' (parameter, fit) pairs against 91 % per
-output (over 8 fresh noise seeds, ``python -m bench.fleet_coverage``: 82.2 % against 87.8 %): with the
+truth lies within two corrected std in 86 % of the sound fits' (parameter, fit) pairs against 92 % per
+output (over 8 fresh noise seeds, ``python -m bench.fleet_coverage``: 84.2 % against 89.2 %): with the
 gust counted once the error bars shrink to where the 2-state model's own departure from JSBSim's
 aircraft shows (the lift terms of the A320 and B747, the T37 chirp's Cmq), a bias common to both
 weightings (on the noisy logs of the B747, A320, T37, DHC6 and 737 the two fits differ by more than

@@ -102,8 +102,8 @@ class EstimatorOptions:
         outputs per maneuver (``model.weighting``: a gust moves alpha, q and nz at once, and the
         outputs' residuals of the heavy aircraft's noisy logs are 0.8-0.95 coherent), or each
         output by its own noise density alone (``"per_output"``, the default). Across outputs the
-        estimates are closer to the truth on JSBSim's fleet (72 of 108 logs within the any-aircraft
-        tolerance against 61), but their narrower error bars cover it less often (82.2 % against 87.8 %
+        estimates are closer to the truth on JSBSim's fleet (84 of 108 logs within the any-aircraft
+        tolerance against 71), but their narrower error bars cover it less often (84.2 % against 89.2 %
         over 8 noise seeds, ``bench.fleet_coverage``: the 2-state model's own bias shows), hence not
         the default (``model.weighting``).
     refine_steps : bool
@@ -118,9 +118,9 @@ class EstimatorOptions:
         predicts the speed instead. Measured (one seed of the JSBSim fleet, tlogs): on clean logs the
         heavy jets' CLde comes within 10 % (B747 3211, doublet, chirp -19, -23, -19 -> -2, -9, -7 %;
         737 -15, -17, -15 -> -2, 0, -6 %), the c172p's within 3.5 %. Over 8 noise seeds
-        (``bench.fleet_coverage``) the truth lies within two corrected std in 88.7 % of the sound
-        fits' pairs against 87.8 % without (CLde 94 against 89 %; the B747 chirp's CLde offset -4.3 ->
-        -1.8 standard errors), 91.0 against 91.1 % at half the input. Off by default for now: it
+        (``bench.fleet_coverage``) the truth lies within two corrected std in 89.9 % of the sound
+        fits' pairs against 89.2 % without (CLde 92 against 88 %; the B747 chirp's CLde offset -4.3 ->
+        -1.8 standard errors), 93.4 against 93.3 % at half the input. Off by default for now: it
         doubles the fitting time everywhere the log has an airspeed, where it matters only on long
         maneuvers of slow aircraft.
     """

@@ -99,3 +99,25 @@ def test_diagnose_names_clq(flights: Flights, tmp_path: Path) -> None:
     (step,) = [s for s in doc["steps"] if s["effect"] == "CLq"]
     value = step["params"]["CLq"]["value"]
     assert _error(value, flights.truth.CLq) < 0.25, f"CLq {value:.3f} against {flights.truth.CLq:.3f}"
+
+
+@pytest.fixture(scope="module")
+def with_imu(tmp_path_factory: pytest.TempPathFactory) -> Flights:
+    """The same flights with the accelerometer an ArduPlane tlog carries (RAW_IMU zacc at 50 Hz)."""
+    return make_flights(tmp_path_factory.mktemp("jsbsim_imu"), imu=True)
+
+
+def test_defaults_on_logs_with_the_accelerometer(with_imu: Flights) -> None:
+    """Issue 23's target with only ``--aircraft`` (and ``--model steady``): on the noisy logs Cmq and Cmde
+    within 5 % and CLde within 25 % on each maneuver. The default fit takes nz as a third output and CLq
+    beside it (``[estimator] lift_terms``): the accelerometer measures the lift that alpha alone leaves
+    CLq and CLde to trade (alpha and q alone: CLde about half the truth, the steady column above)."""
+    est = identify(with_imu, ["--model", "steady"])
+    truth = with_imu.truth.params()
+    assert set(est) == {m.kind for m in MANEUVERS}
+    for kind, e in est.items():
+        assert "CLq" in e and "tau_de" in e, f"{kind}: the default fit's free parameters {sorted(e)}"
+        errors = {k: e[k][0] / truth[k] - 1.0 for k in ("Cmq", "Cmde", "CLde")}
+        shown = ", ".join(f"{k} {100 * v:+.1f} %" for k, v in errors.items())
+        assert abs(errors["Cmq"]) < 0.05 and abs(errors["Cmde"]) < 0.05 and abs(errors["CLde"]) < 0.25, \
+            f"{kind}: {shown}"
