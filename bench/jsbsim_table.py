@@ -14,6 +14,8 @@ undone at a time (the deflection logged as the value held before the sample, JSB
 
 ``seeds``: ten noise seeds of the shipped logs: the mean and the seed-to-seed standard deviation
 of each estimate, per maneuver and pooled, which is what the tests' tolerances are set against.
+``seeds_nz``: the same with the accelerometer in the logs (``make_flights(imu=True)``, as an ArduPlane
+tlog carries RAW_IMU) and identify's default fit (nz a third output, CLq beside it).
 
 ``passes``: pooled steady + CLq estimates with one noise-estimation pass and with the default
 three, noise-free and over six noise seeds (how much the reweighting moves the lift terms).
@@ -96,15 +98,19 @@ def ablations() -> None:
                 print(f"| {label} | {kind} | {_errors(fl, est, kind)} |", flush=True)
 
 
-def seeds(n: int = 10) -> None:
-    runs: dict[str, list[jf.Estimates]] = {label: [] for label in ("steady", "steady + CLq")}
+def seeds(n: int = 10, imu: bool = False) -> None:
+    """Mean error and seed-to-seed std per maneuver over ``n`` noise seeds; with ``imu`` the logs carry
+    the accelerometer and the fit is identify's default (nz a third output, CLq beside it)."""
+    fits = {"default, alpha + q + nz": jf.FITS["steady"]} if imu else \
+        {label: jf.FITS[label] for label in ("steady", "steady + CLq")}
+    runs: dict[str, list[jf.Estimates]] = {label: [] for label in fits}
     truth: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for s in range(n):
-            fl = jf.make_flights(Path(tmp) / str(s), seed=1000 + 10 * s)
+            fl = jf.make_flights(Path(tmp) / str(s), seed=1000 + 10 * s, imu=imu)
             truth = fl.truth.params()
             for label in runs:
-                runs[label].append(jf.identify(fl, jf.FITS[label]))
+                runs[label].append(jf.identify(fl, fits[label]))
     print("| fit | maneuver | " + " | ".join(f"{p}: mean, std [% of truth]" for p in PARAMS) + " |")
     print("|---|---|" + "---|" * len(PARAMS))
     for label, ests in runs.items():
@@ -155,7 +161,8 @@ def passes(n: int = 6) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parts = {"table": table, "nz": nz, "ablations": ablations, "seeds": seeds, "passes": passes}
+    parts = {"table": table, "nz": nz, "ablations": ablations, "seeds": seeds,
+             "seeds_nz": lambda: seeds(imu=True), "passes": passes}
     names = (argv if argv is not None else sys.argv[1:]) or list(parts)
     for name in names:
         if name not in parts:
