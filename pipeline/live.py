@@ -55,6 +55,10 @@ MAX_RATE: Final = 2000
 LOSS_WARN: Final = 0.01
 #: two detections of one maneuver start within this of each other are the same maneuver [s]
 SAME_S: Final = 0.5
+#: a record whose span still moves this long after it settled is said as it stands [s of the vehicle's
+#: clock]: the later maneuvers wait for it (they are said in time order), so one that never holds still
+#: must not hold them back, and it must be said before it leaves the ring (``CONTEXT_S`` after it)
+OVERDUE_S: Final = 5.0
 
 
 def ring_span_s(settings: Settings) -> float:
@@ -244,6 +248,7 @@ class LiveSession:
         data_end = float(t[-1])
         wait = SETTLE_S + self.opts.settings.detection.trim_window_s / 2
         seen_now: dict[float, tuple[float, float]] = {}
+        held = False  # an earlier record is not settled: the later ones wait, so that maneuvers are said in order
         for rec in ext.records:
             start = float(rec.detected.input_start_s or rec.detected.t_start_s) + ext.clock_origin_s
             if any(abs(start - s) < SAME_S for s in self._seen):
@@ -251,8 +256,14 @@ class LiveSession:
             span = (rec.t_start_s + ext.t0_s + ext.clock_origin_s, rec.t_end_s + ext.t0_s + ext.clock_origin_s)
             seen_now[round(start, 1)] = span
             end_abs = rec.t_end_s + ext.t0_s
-            if not final and (data_end - end_abs < wait or self._last_spans.get(round(start, 1)) != span):
-                continue  # detection's running trim still reaches past the end, or the record moved since the last pass
+            if not final:
+                after = data_end - end_abs
+                # detection's running trim still reaches past the end, or the record moved since the last
+                # pass (unless it has moved for OVERDUE_S already)
+                held = held or after < wait or (self._last_spans.get(round(start, 1)) != span
+                                                and after < wait + OVERDUE_S)
+                if held:
+                    continue
             if final and not rec.accepted and data_end - end_abs < wait:
                 shift = self._shift(ext)
                 self.warn(f"the stream stopped during the {rec.input} at {rec.t_start_s + shift:.1f} s; "

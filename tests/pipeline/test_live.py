@@ -386,3 +386,49 @@ def test_a_record_is_said_only_once_it_is_identifys(tmp_path):
     step = 1.0 / 50.0 + 1e-6
     for got, want in zip(said, ref.maneuvers):
         assert abs(got.t_start_s - want.t_start_s) <= step and abs(got.t_end_s - want.t_end_s) <= step, (got, want)
+
+
+def test_maneuvers_are_said_in_time_order_and_a_record_that_keeps_moving_holds_none_back(tmp_path, monkeypatch):
+    """The settle rule's order, on snapshots made by hand: the first record's end moves every pass (a
+    chirp whose end is found a grid sample later or earlier on each snapshot), the second holds still and
+    settles first. It is said only after the first; and the first, still moving OVERDUE_S after it
+    settled, is said as it stands, then the second."""
+    from types import SimpleNamespace
+
+    import numpy as np
+    from indicial.model import Aircraft
+    from indicial.pipeline import live as live_mod
+    from indicial.pipeline.live import LiveOptions, LiveSession
+
+    session = LiveSession(f"udpin:127.0.0.1:{free_udp_port()}",
+                          LiveOptions(aircraft=Aircraft.load("paper-table3"), out_dir=tmp_path), lambda k, p: None)
+    clock = {"end": 0.0, "pass": 0}
+
+    def record(start: float, end: float, kind: str) -> SimpleNamespace:
+        return SimpleNamespace(detected=SimpleNamespace(input_start_s=start + 1.0, t_start_s=start), t_start_s=start,
+                               t_end_s=end, accepted=True, input=kind, reason="")
+
+    def snapshot(final: bool):
+        clock["pass"] += 1
+        wobble = 0.02 * (clock["pass"] % 2)  # the chirp's end, one grid sample back and forth
+        recs = (record(10.0, 40.0 + wobble, "chirp"), record(41.0, 44.0, "3211"))
+        grid = SimpleNamespace(time_s=np.arange(0.0, clock["end"], 0.02))
+        return SimpleNamespace(grid=grid, records=recs, clock_origin_s=0.0, t0_s=0.0), False
+
+    said: list[tuple[float, str]] = []
+    monkeypatch.setattr(session, "_extract", snapshot)
+    monkeypatch.setattr(session, "_said", lambda ext, rec, found: said.append((clock["end"], rec.input)))
+    wait = live_mod.SETTLE_S + session.opts.settings.detection.trim_window_s / 2
+    try:
+        for end in np.arange(41.0, 70.0, live_mod.PASS_S):
+            clock["end"] = float(end)
+            session.identify_pass(final=False)
+    finally:
+        session.conn.close()
+        session.recorder.close()
+    assert [kind for _, kind in said] == ["chirp", "3211"]
+    (t_chirp, _), (t_3211, _) = said
+    # the chirp once its end is OVERDUE_S past settling (not before: a record that moves is waited for)
+    assert 40.0 + wait + live_mod.OVERDUE_S <= t_chirp <= 40.0 + wait + live_mod.OVERDUE_S + 2 * live_mod.PASS_S
+    # settled itself at 44 + wait, before the chirp was taken: it waited for the chirp, no longer
+    assert t_3211 == t_chirp
