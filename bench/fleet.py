@@ -92,7 +92,7 @@ def run(names: list[str]) -> str:
             planes.append(
                 f"| {name} | {tr.mass / 1000:.2f} | {tr.airspeed:.1f} | {tr.altitude:.0f} | {t.omega_sp:.2f} | "
                 f"{t.zeta_sp:.2f} | {t.Z_alpha:.3f} | {t.M_alpha:.3f} | {t.M_q:.3f} | {t.M_de:.3f} | "
-                f"{m['3211'].unit_s:.2f} / {m['doublet'].unit_s:.2f} | "
+                f"{100 * t.truncation:.1f} | {m['3211'].unit_s:.2f} / {m['doublet'].unit_s:.2f} | "
                 f"{m['chirp'].f0_hz:.2f}-{m['chirp'].f1_hz:.2f} Hz, "
                 f"{m['chirp'].duration_s:.0f} s | {plane.log_hz} / {plane.loop_hz} | {1000 * plane.lag_s:.0f} | "
                 f"{gen_s:.0f} |")
@@ -114,8 +114,8 @@ def run(names: list[str]) -> str:
                 if not outs["steady"].identified:
                     reasons.append(f"- {name} {kind} {variant} {fmt}: {outs['steady'].reason}")
     head = ["| aircraft | mass [t] | TAS [m/s] | alt [m] | omega_sp [rad/s] | zeta_sp | Z_alpha [1/s] | "
-            "M_alpha [1/s^2] | M_q [1/s] | M_de [1/s^2] | 3211 / doublet unit [s] | chirp | log / loop [Hz] | "
-            "lag [ms] | generate [s] |", "|---" * 15 + "|", *planes]
+            "M_alpha [1/s^2] | M_q [1/s] | M_de [1/s^2] | 2-state truncation [%] | 3211 / doublet unit [s] | chirp | "
+            "log / loop [Hz] | lag [ms] | generate [s] |", "|---" * 16 + "|", *planes]
     cols = " | ".join(fleet.CHECKED)
     table = [f"| aircraft | maneuver | variant | format | steady | {cols} | {cols} (tau_de = 0) | "
              f"{cols} (across outputs) |", "|---" * (5 + 3 * len(fleet.CHECKED)) + "|", *rows]
@@ -245,8 +245,18 @@ the trim's controls before the flight (JSBSim's trim left the DHC6's turboprops 
 aircraft's tables are linear over the maneuver: the DHC6 flies at 128 kt, its trim alpha (1.15 deg)
 inside one 2-deg cell of its lift table; at 140 kt (alpha -0.41 deg, on a breakpoint where the slope
 changes by 17 %) its fits were 10-118 % off the tangent, amplitude-dependent, and every one flagged
-model inadequate. The J3Cub stays at 60 kt, 0.85 deg from its tables' kink at alpha 0 (no trim speed
-found that keeps its maneuvers linear: at 45-47 kt the doublet is still 10 % off): the study below.
+model inadequate. The J3Cub stays at 60 kt (trim alpha -0.85 deg): its propwash pitching-moment table
+is zero below alpha -0.57 deg and rises steeply above it (a kink 0.28 deg above the trim, which its
+maneuvers cross), its lift table kinks at 0. No trim speed was found that keeps its maneuvers linear:
+at 45-47 kt (alpha 2.2 deg) the doublet is still 10 % off; at 56-76 kt (alpha 0 to -3 deg) the clean
+doublet's M_alpha is +14 to +33 % and every one of those fits is flagged model inadequate. The study below.
+
+The column "2-state truncation" says how far the truth's own alpha/q block is from the whole
+longitudinal linearisation (speed, attitude and engine speed with it) over 0.5-2 omega_sp, where a
+2-state fit takes its weight: the largest |H_2 / H_long - 1| of alpha/de and q/de
+(`jsbsim_fleet.truncation`). At 1 % or less the tangent's block is the aircraft the log records; the
+MD11's short period (0.60 rad/s) lies 7 times above its phugoid, and its block is 5.9 % off the
+aircraft: no 2-state fit can match both the truth and its own data there better than that.
 
 The logs: the elevator is the autopilot's servo output, held between its loop ticks, in integer PWM
 through SERVOn_MIN/TRIM/MAX/REVERSED/FUNCTION (the channel, range and reversal vary per aircraft),
@@ -293,7 +303,8 @@ twin comes out within 1.4 % (J3Cub 3211 +1.4 / +1.0 / +1.3 %, chirp +0.5 / +0.4 
 0.0 / +0.1 / 0.0 %; without lag at 200 Hz within 0.3 %), so the logging, resampling and fit add little
 beyond that, and what remains against JSBSim is JSBSim's aircraft against the 2-state model. The
 J3Cub's chirp M_alpha (-7.8 %) is JSBSim's J3Cub not being linear over the input: its lift and
-propwash pitching-moment tables kink at alpha 0, 0.85 deg from the 60 kt trim (half the amplitude:
+propwash pitching-moment tables kink at alpha 0 and -0.57 deg, 0.85 and 0.28 deg above the 60 kt
+trim (half the amplitude:
 +1.6 %); its 3211 is 0.0 / -6.0 / -3.0 % (+1.8 / -4.8 / -1.7 % on the clock, `[records] airspeed_time
 = false`: its elevator's moment is that of the propeller-induced dynamic pressure, which does not fall
 with the free stream's as the time map assumes; half the amplitude +1.9 / +1.1 / +1.8 %; at 200 Hz,

@@ -257,6 +257,11 @@ class Truth:
     throw_deg: float
     L_p: float  # roll damping p' / p of the linearisation [1/s] (the wings-level hold's design)
     L_da: float  # roll power p' / DaCmd [1/s^2 per unit of fcs/aileron-cmd-norm]
+    #: How far the 2-state block is from the whole longitudinal linearisation (speed, attitude, engine
+    #: speed with it): the largest |H_2 / H_long - 1| of alpha/de and q/de over ``TRUNCATION_BAND``
+    #: [-]. Where it is not small the tangent's alpha/q block is not the aircraft the log records,
+    #: and no 2-state fit can match both (``truncation``).
+    truncation: float = float("nan")
 
     def dimensional(self) -> dict[str, float]:
         return {k: getattr(self, k) for k in DIMENSIONAL}
@@ -288,10 +293,33 @@ def truth_at_trim(fdm: Any, tr: Trim) -> Truth:
         raise RuntimeError(f"{tr.model}: the short-period block is statically unstable (det {det:.4g})")
     omega = math.sqrt(det)
     steady = np.linalg.solve(np.array([[a11, a12], [a21, a22]]), -np.array([b1, b2]))
-    return Truth(Z_alpha=a11, Z_q=a12 - 1.0, Z_de=b1, M_alpha=a21, M_q=a22, M_de=b2, omega_sp=omega,
+    lon = [i for i, n in enumerate(x) if n in ("Vt", "Alpha", "Theta", "Q") or n.startswith("Rpm")]
+    return Truth(truncation=truncation(A, B[:, ide], lon, [ia, iq], omega),
+                 Z_alpha=a11, Z_q=a12 - 1.0, Z_de=b1, M_alpha=a21, M_q=a22, M_de=b2, omega_sp=omega,
                  zeta_sp=-trace / (2 * omega), alpha_per_de=float(steady[0]), CLa_w=CLa_w, CLa_t=CLa_t,
                  deps_dalpha=deps, Cmq=Cmq, Cmde=Cmde, CLde=CLde, CLq=CLq, CLa_tot=CLa_tot, Cma=Cma,
                  de_slope=emap.slope, throw_deg=emap.throw_deg, L_p=float(A[ip, ip]), L_da=float(B[ip, ida]))
+
+
+#: Where ``truncation`` is measured, in multiples of omega_sp: the lines that carry a 2-state fit's
+#: weight (its inputs' power and the short period's response); below half of it the phugoid's share
+#: grows as (omega_ph / omega)^2 for every aircraft (6 % in q at 0.2 omega_sp on the c172p and 737).
+TRUNCATION_BAND: Final = (0.5, 2.0)
+
+
+def truncation(A: np.ndarray, b: np.ndarray, lon: Sequence[int], short: Sequence[int], omega_sp: float,
+               band: tuple[float, float] = TRUNCATION_BAND, points: int = 31) -> float:
+    """Largest |H_2 / H_long - 1| of alpha/de and q/de over ``band`` x omega_sp: the 2-state block
+    (rows and columns ``short``: alpha, q) against the longitudinal system ``lon`` (which holds them)."""
+    A2, b2 = A[np.ix_(short, short)], b[list(short)]
+    Al, bl = A[np.ix_(lon, lon)], b[list(lon)]
+    at = [list(lon).index(i) for i in short]
+    worst = 0.0
+    for w in omega_sp * np.geomspace(band[0], band[1], points):
+        h2 = np.linalg.solve(1j * w * np.eye(len(short)) - A2, b2)
+        hl = np.linalg.solve(1j * w * np.eye(len(lon)) - Al, bl)[at]
+        worst = max(worst, float(np.max(np.abs(h2 / hl - 1.0))))
+    return worst
 
 
 #: Smallest chirp amplitude [deg of surface]: three times the smallest deflection detection counts

@@ -36,15 +36,15 @@ TOLERANCE = {"clean": 0.05, "noisy": 0.10}
 #: Today's failures (``python -m bench.fleet``, docs/FLEET.md), by (aircraft, maneuver, variant, format).
 _J3CUB = ("J3Cub chirp: identified (M_q, M_de within 4.7 %, Z_alpha within 1.1 %), but M_alpha 7.8-16.7 % low "
           "(tlog and bin alike); docs/FLEET.md's study: half the amplitude brings the clean chirp to +1.6 % (JSBSim's "
-          "J3Cub is not linear over the input: its lift and propwash pitching-moment tables kink at alpha 0, "
-          "0.85 deg from the 60 kt trim), and the linear twin (the truth's own 2-state model, logged alike) comes "
-          "out within 0.6 %")
+          "J3Cub is not linear over the input: its propwash pitching-moment table kinks at alpha -0.57 deg, 0.28 deg "
+          "above the 60 kt trim, its lift table at 0), and the linear twin (the truth's own 2-state model, logged "
+          "alike) comes out within 0.6 %")
 _J3CUB_3211 = ("J3Cub clean 3211: M_q -6.0 % on the airspeed's own time (the default, pipeline.speed_time), -4.8 % on "
                "the clock ([records] airspeed_time = false), +1.1 % at half the amplitude (docs/FLEET.md's study): "
-               "JSBSim's J3Cub is not linear over the input (its tables kink at alpha 0), and its elevator's moment "
-               "is that of the propeller-induced dynamic pressure (qbar-induced-psf), which does not fall with the "
-               "free stream's as the time map assumes; the 2-state twin whose derivatives follow the logged speed "
-               "comes out +1.3 % on the airspeed's time, +2.5 % on the clock")
+               "JSBSim's J3Cub is not linear over the input (its tables kink at alpha -0.57 and 0 deg), and its "
+               "elevator's moment is that of the propeller-induced dynamic pressure (qbar-induced-psf), which does "
+               "not fall with the free stream's as the time map assumes; the 2-state twin whose derivatives follow "
+               "the logged speed comes out +1.3 % on the airspeed's time, +2.5 % on the clock")
 XFAIL: dict[tuple[str, str, str, str], str] = {
     **{(LIGHT, "chirp", v, f): _J3CUB for v in ("clean", "noisy") for f in ("tlog", "bin")},
     **{(LIGHT, "3211", "clean", f): _J3CUB_3211 for f in ("tlog", "bin")}}
@@ -119,6 +119,29 @@ def test_truth_is_the_aircrafts_own(flights: dict[str, fleet.Flights]) -> None:
     assert light.truth.omega_sp > 3 * heavy.truth.omega_sp
     # the pulse unit follows the short period
     assert heavy.maneuvers["3211"].unit_s > 3 * light.maneuvers["3211"].unit_s
+
+
+def test_truncation_against_the_phugoid_it_leaves_out() -> None:
+    """``truncation``: zero for a short period decoupled from speed; for a textbook 4-state aircraft
+    (speed, alpha, q, theta) the phugoid's share of q/de at omega falls as (omega_ph / omega)^2, so
+    it is about four times smaller an octave up; and it is what |H_2 / H_long - 1| is at that line."""
+    Zu, Xu, Xa, g, U = -0.2, -0.04, 5.0, 9.81, 50.0
+    Za, Ma, Mq, Zde, Mde = -2.0, -20.0, -4.0, -0.2, -18.0
+    #          u           alpha      q     theta
+    A = np.array([[Xu, Xa, 0.0, -g], [Zu / U, Za, 1.0, 0.0], [0.0, Ma, Mq, 0.0], [0.0, 0.0, 1.0, 0.0]])
+    b = np.array([0.0, Zde, Mde, 0.0])
+    wsp = math.sqrt(Za * Mq - Ma)
+    lon, short = [0, 1, 2, 3], [1, 2]
+    decoupled = A.copy()
+    decoupled[1, 0] = decoupled[0, 1] = 0.0
+    assert fleet.truncation(decoupled, b, lon, short, wsp) < 1e-12
+    low = fleet.truncation(A, b, lon, short, wsp, band=(0.25, 0.25), points=1)
+    high = fleet.truncation(A, b, lon, short, wsp, band=(0.5, 0.5), points=1)
+    assert 0.01 < low and 3.0 < low / high < 5.0
+    w = 0.25 * wsp
+    h2 = np.linalg.solve(1j * w * np.eye(2) - A[np.ix_(short, short)], b[short])
+    hl = np.linalg.solve(1j * w * np.eye(4) - A, b)[short]
+    assert low == pytest.approx(float(np.max(np.abs(h2 / hl - 1))), rel=1e-12)
 
 
 def test_bin_reads_with_pymavlink(flights: dict[str, fleet.Flights]) -> None:
