@@ -70,11 +70,34 @@ def _within(o: fleet.Outcome, truth: dict[str, float], variant: str) -> bool:
     return o.identified and all(abs(o.derivatives[k] / truth[k] - 1) <= tol for k in fleet.CHECKED)
 
 
+#: The ensemble's verdicts the fleet reports (summary.json's ``verdicts``), for the steady model.
+PROBLEMS = (("1_scatter_under_similar_conditions", "problem 1: scatter beyond the error bars"),
+            ("2_variances_too_optimistic", "problem 2: corrected variances too optimistic"))
+
+
+def _ensemble(fl: fleet.Flights, out: Path) -> str:
+    """``indicial ensemble`` on the aircraft's noisy tlogs (its three maneuvers at one trim): the steady
+    model's problems 1 and 2, each as the parameters found in it ("-": tested, not found)."""
+    from testbed.jsbsim_flights import cli_json
+
+    logs = [str(p) for (_, variant, fmt), p in sorted(fl.logs.items()) if variant == "noisy" and fmt == "tlog"]
+    rc, doc = cli_json(["ensemble", *logs, "--aircraft", str(fl.aircraft), "--out", str(out), "--json"])
+    verdicts = (doc or {}).get("verdicts") or {}
+    cells = []
+    for key, _ in PROBLEMS:
+        v = (verdicts.get(key) or {}).get("steady") or {}
+        found = ", ".join(v["parameters"]) if v.get("present") else "-"
+        why = sorted(set((v.get("not_tested") or {}).values())) or [f"exit {rc}"]
+        cells.append(found if v.get("tested") else f"not tested: {'; '.join(why)}")
+    return f"| {fl.plane.model} | {len(logs)} | " + " | ".join(cells) + " |"
+
+
 def run(names: list[str]) -> str:
     """The fleet's tables (markdown)."""
     planes: list[str] = []
     rows: list[str] = []
     reasons: list[str] = []
+    ensembles: list[str] = []
     with tempfile.TemporaryDirectory() as tmp:
         cfg = Path(tmp) / "across.toml"
         cfg.write_text(ACROSS[1], encoding="utf-8")
@@ -113,6 +136,7 @@ def run(names: list[str]) -> str:
                             f"{_cells(outs['steady, tau_de = 0'], truth)} | {_cells(outs[ACROSS[0]], truth)} |")
                 if not outs["steady"].identified:
                     reasons.append(f"- {name} {kind} {variant} {fmt}: {outs['steady'].reason}")
+            ensembles.append(_ensemble(fl, Path(tmp) / name / "ensemble"))
     head = ["| aircraft | mass [t] | TAS [m/s] | alt [m] | omega_sp [rad/s] | zeta_sp | Z_alpha [1/s] | "
             "M_alpha [1/s^2] | M_q [1/s] | M_de [1/s^2] | 2-state truncation [%] | 3211 / doublet unit [s] | chirp | "
             "log / loop [Hz] | lag [ms] | generate [s] |", "|---" * 16 + "|", *planes]
@@ -133,7 +157,16 @@ def run(names: list[str]) -> str:
                       "(a residual above the noise the data hold: the error bars assume it is not). One noise seed "
                       "per flight, each flight counted twice (its tlog and its .bin): docs/FLEET_COVERAGE.md counts "
                       "fresh seeds (`python -m bench.fleet_coverage`).", "", *cover, "",
-                      "### Why nothing was identified (steady)", "", *(reasons or ["- (none)"])])
+                      "### Why nothing was identified (steady)", "", *(reasons or ["- (none)"]), "",
+                      "### The ensemble of each aircraft's three noisy maneuvers (problems 1 and 2)", "",
+                      "`indicial ensemble` on the noisy tlogs of one aircraft (its 3211, doublet and chirp at one "
+                      "trim, the MD11's doublet and chirp rejected), with only `--aircraft`: where the maneuvers "
+                      "disagree beyond their corrected error bars (problem 1) or scatter more than those error "
+                      "bars say (problem 2), the parameters it names for the steady model ('-': tested, not "
+                      "found). An aircraft that is not linear over its maneuvers gives each input its own "
+                      "describing function, which a single fit cannot see and the ensemble can.", "",
+                      "| aircraft | logs | " + " | ".join(label for _, label in PROBLEMS) + " |",
+                      "|---" * (2 + len(PROBLEMS)) + "|", *ensembles])
 
 
 #: Task-4 study: why the J3Cub's M_alpha stays low and the T37 doublet high with input_delay. Each
