@@ -281,3 +281,26 @@ def test_trim_stays_trimmed_with_a_turboprop() -> None:
     q_deg_s = math.degrees(float(np.max(np.abs(c["q"]))))
     theta_deg = math.degrees(float(np.ptp(c["theta"])))
     assert speed_change < 0.1 and q_deg_s < 0.1 and theta_deg < 0.1, (speed_change, q_deg_s, theta_deg)
+
+
+@pytest.mark.parametrize(("name", "inconsistent"), [(LIGHT, True), ("c172p", False)])
+def test_the_ensemble_sees_an_aircraft_that_is_not_linear_over_its_maneuvers(name: str, inconsistent: bool,
+                                                                           tmp_path: Path) -> None:
+    """No residual test of the J3Cub doublet's own fit sees its non-linearity (its describing function fits its
+    noisy data to the noise; docs/FLEET_COVERAGE.md: Cmq 21 standard errors off over 8 seeds, every fit sound),
+    but its 3211, doublet and chirp at one trim disagree beyond their corrected error bars: ``indicial
+    ensemble`` with only --aircraft finds problem 1 in its pitching-moment derivatives. The c172p's three,
+    linear over the same inputs, agree (docs/FLEET.md's last table: the J3Cub alone of the fleet)."""
+    from testbed.jsbsim_flights import cli_json
+
+    fl = fleet.make_flights(tmp_path / name, fleet.BY_NAME[name], variants=("noisy",), formats=("tlog",))
+    cfg = tmp_path / "steady.toml"
+    cfg.write_text('[estimator]\nmodels = ["steady"]\n', encoding="utf-8")
+    rc, doc = cli_json(["ensemble", *map(str, fl.logs.values()), "--aircraft", str(fl.aircraft),
+                        "--out", str(tmp_path / "ensemble"), "--settings", str(cfg), "--json"])
+    assert rc == 0 and doc["n_maneuvers"] == 3
+    v = doc["verdicts"]["1_scatter_under_similar_conditions"]["steady"]
+    assert set(v["tested"]) >= {"Cmq", "Cmde"}
+    assert v["present"] is inconsistent, v
+    if inconsistent:
+        assert {"Cmq", "Cmde"} & set(v["parameters"]), v
