@@ -17,6 +17,13 @@ and per (aircraft, maneuver, parameter) over the seeds the scatter of the estima
 corrected std (about 1 where the error bars are the estimates' own noise) and the mean's offset from the
 truth in standard errors of the seeds' mean (far from 0: a bias of the model against JSBSim's aircraft,
 which no error bar of noise covers).
+
+And what the ensemble adds: per (aircraft, seed), ``indicial ensemble`` on its three logs (the steady
+model, as the default fit) tests whether the maneuvers, flown at one trim, agree within their corrected
+error bars (problem 1). An aircraft that is not linear over its maneuvers gives each input its own
+describing function, each fitting its own data to the noise, so no residual test of one fit can see it;
+their disagreement can. The default fit's coverage is given again over the seeds whose ensemble finds
+no problem 1.
 """
 
 from __future__ import annotations
@@ -37,6 +44,8 @@ from testbed import jsbsim_fleet as fleet
 DOC = Path(__file__).resolve().parent.parent / "docs" / "FLEET_COVERAGE.md"
 SEEDS = 8
 FIT_LABELS = ("default", "across outputs", "speed lift")
+#: The default fit where the ensemble of its seed's maneuvers is consistent (no problem 1).
+CONSISTENT = "default, ensemble without problem 1"
 
 
 def _one(args: tuple[str, int, float]) -> list[dict]:
@@ -61,7 +70,24 @@ def _one(args: tuple[str, int, float]) -> list[dict]:
                 rows.append({"name": name, "kind": kind, "seed": s, "fit": label, "identified": o.identified,
                              "sound": o.identified and _sound(o), "truth": {p: _truth(fl.truth, p) for p in COVERED},
                              "est": {p: e for p, e in est.items() if e is not None}})
-    return rows
+        problem1 = _problem1(fl, Path(tmp))
+    return [{**r, "problem1": problem1} for r in rows]
+
+
+def _problem1(fl: fleet.Flights, tmp: Path) -> list[str] | None:
+    """``indicial ensemble`` (the steady model, as the default fit) on the seed's three logs: the parameters
+    in which it finds problem 1, the maneuvers' scatter beyond their corrected error bars ([] where it
+    finds none; None where it could not test, fewer than two maneuvers identified)."""
+    from testbed.jsbsim_flights import cli_json
+
+    cfg = tmp / "steady.toml"
+    cfg.write_text('[estimator]\nmodels = ["steady"]\n', encoding="utf-8")
+    _, doc = cli_json(["ensemble", *map(str, fl.logs.values()), "--aircraft", str(fl.aircraft),
+                       "--out", str(tmp / "ensemble"), "--settings", str(cfg), "--json"])
+    v = (((doc or {}).get("verdicts") or {}).get("1_scatter_under_similar_conditions") or {}).get("steady") or {}
+    if not v.get("tested"):
+        return None
+    return list(v.get("parameters") or []) if v.get("present") else []
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -78,17 +104,36 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 def tables(rows: list[dict], seeds: int) -> list[str]:
     out = ["| fit | " + " | ".join(COVERED) + " | all | 95 % interval (all) | sound fits |",
            "|---" * (len(COVERED) + 4) + "|"]
-    for label in FIT_LABELS:
-        mine = [r for r in rows if r["fit"] == label and r["sound"]]
+    for label in (*FIT_LABELS, CONSISTENT):
+        if label == CONSISTENT:  # the default fit's sound fits of the seeds whose ensemble finds no problem 1
+            mine = [r for r in rows if r["fit"] == "default" and r["sound"] and r["problem1"] == []]
+        else:
+            mine = [r for r in rows if r["fit"] == label and r["sound"]]
         cells, K, N = [], 0, 0
         for p in COVERED:
             hits = [abs(r["est"][p][0] - r["truth"][p]) <= 2 * r["est"][p][1] for r in mine if p in r["est"]]
             cells.append(f"{sum(hits)}/{len(hits)} ({100 * sum(hits) / max(len(hits), 1):.0f} %)")
             K, N = K + sum(hits), N + len(hits)
         lo, hi = wilson(K, N)
-        n_all = sum(1 for r in rows if r["fit"] == label and r["identified"])
+        n_all = sum(1 for r in rows if r["fit"] == (label if label != CONSISTENT else "default") and r["identified"])
         out.append(f"| {label} | " + " | ".join(cells) + f" | {K}/{N} ({100 * K / max(N, 1):.1f} %) | "
                    f"{100 * lo:.1f}-{100 * hi:.1f} % | {len(mine)} of {n_all} |")
+    flagged = {}
+    for r in rows:
+        if r["fit"] == "default":
+            flagged.setdefault(r["name"], {})[r["seed"]] = r["problem1"]
+    out += ["", f"`{CONSISTENT}`: the default fit's sound fits of the (aircraft, seed) sets in which "
+            "`indicial ensemble` (the steady model, on that seed's three logs) finds no problem 1, the "
+            "maneuvers' scatter beyond their corrected error bars: what a flight-test engineer keeps who heeds "
+            "the ensemble (a set it could not test, fewer than two maneuvers identified, is left out too). "
+            "Problem 1 found, per aircraft, in how many of its seeds (and in which parameters; untested: "
+            "fewer than two maneuvers identified):", "",
+            "| aircraft | problem 1 found | parameters | untested |", "|---|---|---|---|"]
+    for name, per in flagged.items():
+        found = [p for p in per.values() if p]
+        names = sorted({x for p in found for x in p})
+        out.append(f"| {name} | {len(found)} of {len(per)} | {', '.join(names) or '-'} | "
+                   f"{sum(p is None for p in per.values())} |")
     out += ["", f"Per aircraft and maneuver over the seeds (sound fits; n: how many of the {seeds}): the scatter "
             "of the estimates over their mean corrected std, and the mean's offset from the truth in standard errors "
             "of the mean (|offset| > 3: a bias no noise explains).", "",
