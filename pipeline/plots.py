@@ -136,7 +136,12 @@ def ratio_chart(params_stats: Mapping[str, Mapping[str, Any]]) -> bytes:
         ax.set_title(f"ensemble std / mean reported std\n({title})", fontsize=10)
         ax.grid(alpha=0.3, axis="y", which="both")
     axes[0].set_ylabel("ratio (1 = honest error bars)")
-    axes[0].legend(fontsize=8)
+    if models:
+        axes[0].legend(fontsize=8)
+    else:  # a ratio needs two usable fits of a model: say so rather than draw empty axes
+        for ax in axes:
+            ax.text(0.5, 0.75, "no ratio: fewer than 2 usable fits per model", ha="center", va="center",
+                    transform=ax.transAxes, fontsize=10, color="0.3")
     fig.tight_layout()
     return _png(fig)
 

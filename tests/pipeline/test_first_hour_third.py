@@ -441,3 +441,17 @@ def test_every_option_has_help_and_inspect_offers_no_fit_options():
     assert missing == []
     inspect_options = {o for a in sub.choices["inspect"]._actions for o in a.option_strings}
     assert "--with" not in inspect_options and "--json" in inspect_options
+
+
+def test_the_ratio_chart_of_an_ensemble_without_ratios_says_so(recwarn):
+    """An ensemble of one usable fit (the MD11's fleet logs, whose doublet and chirp are rejected) has no
+    ensemble std: the report's ratio chart says why it is empty (as seen in the figure), and draws no legend
+    without entries (matplotlib's warning, which the CLI printed on stderr)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from indicial.pipeline import plots
+
+    png = plots.ratio_chart({"Cmq": {}, "Cmde": {}})
+    assert png.startswith(b"\x89PNG")
+    assert not [w for w in recwarn if "legend" in str(w.message)], [str(w.message) for w in recwarn]
