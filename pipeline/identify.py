@@ -52,6 +52,7 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
                 estimates[mod] = est.fit(again.data)
                 params[mod] = {**est.base, **estimates[mod].params}
     # The history on the clock the outputs use (seconds from the log's first sample).
+    warnings = r.warnings + _lift_held(rec, estimates, params)
     history = fitted_history(r.time_s - r.time_s[0] + r.t_start_s, r.values, ac, params,
                              trim_mode=settings.records.trim_mode,
                              trim_end_s=settings.records.trim_end_s)
@@ -59,8 +60,24 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
                           amplitude_rad=r.amplitude_rad, flight=rec.flight, band_hz=rec.band_hz,
                           estimates=estimates, data=rec.data,
                           flags={m: flags_for(e, settings) for m, e in estimates.items()},
-                          warnings=r.warnings, by_hand=r.by_hand, history=history,
+                          warnings=warnings, by_hand=r.by_hand, history=history,
                           filled_fraction=r.filled_fraction)
+
+
+#: Said on a fit that holds CLq at 0 without the accelerometer: the number CLde is then conditional on.
+LIFT_HELD = ("CLq held at 0 (no accelerometer nz in the fit): alpha alone hardly tells the pitch rate's lift "
+             "from the elevator's, so CLde takes up both (on JSBSim's c172p, whose CLq is 5.5, it came out 55 % low); "
+             "a log with the IMU's z acceleration, or --with CLq, separates them")
+
+
+def _lift_held(rec: TransformedRecord, estimates: dict[str, Estimate], params: dict[str, dict[str, float]]
+               ) -> tuple[str, ...]:
+    """``LIFT_HELD`` where a model's fit has no nz and holds CLq at 0 (the paper's Eq. 18): alpha alone
+    hardly tells the lift of q from that of the elevator, so CLde is the sum's share."""
+    if "nz" in rec.data.outputs:
+        return ()
+    held = any("CLq" not in e.params and params[m].get("CLq", 0.0) == 0.0 for m, e in estimates.items())
+    return (LIFT_HELD,) if held else ()
 
 
 def identify_log(path: str | Path, aircraft: Aircraft, settings: Settings | None = None) -> LogResult:

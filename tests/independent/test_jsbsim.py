@@ -121,3 +121,21 @@ def test_defaults_on_logs_with_the_accelerometer(with_imu: Flights) -> None:
         shown = ", ".join(f"{k} {100 * v:+.1f} %" for k, v in errors.items())
         assert abs(errors["Cmq"]) < 0.05 and abs(errors["Cmde"]) < 0.05 and abs(errors["CLde"]) < 0.25, \
             f"{kind}: {shown}"
+
+
+def test_clde_conditional_on_clq_held_is_said(flights: Flights, with_imu: Flights) -> None:
+    """Nothing silently wrong: without the accelerometer the default fit holds CLq at the paper's 0 and its
+    CLde is about half the truth with an error bar that does not cover it (the steady column above), and
+    each such maneuver says so in its warnings (JSON, Parquet, identify's text); with nz, where CLq is fitted
+    beside it, none does, nor with --with CLq."""
+    from indicial.pipeline.identify import LIFT_HELD
+
+    def warned(fl: Flights, options: list[str]) -> dict[str, bool]:
+        rc, doc = cli_json(["identify", "--json", "--aircraft", str(fl.aircraft), *options,
+                            *(str(p) for p in fl.logs.values())])
+        assert rc == 0
+        return {m["input"]: LIFT_HELD in m["warnings"] for m in doc["maneuvers"]}
+
+    assert set(warned(flights, FITS["steady"]).values()) == {True}
+    assert set(warned(flights, FITS["steady + CLq"]).values()) == {False}
+    assert set(warned(with_imu, FITS["steady"]).values()) == {False}
