@@ -203,6 +203,17 @@ def summarise(df: pd.DataFrame, params: Sequence[str], *, alpha: float = ALPHA, 
     return {"parameters": out, "verdicts": verdicts(out, alpha=alpha, too_few=too_few)}
 
 
+def maneuvers_disagree(df: pd.DataFrame, params: Sequence[str], *, alpha: float = ALPHA,
+                       speed_bin_mps: float = SPEED_BIN) -> dict[str, list[str]]:
+    """Problem 1 on one log's fits (``identify``): per model, the parameters whose maneuvers at similar
+    conditions scatter beyond their corrected error bars; models where none does, or that could not be
+    tested, are left out. An aircraft not linear over its maneuvers fits each input's own describing
+    function to the noise, which no residual test of one fit sees; their disagreement shows it."""
+    v = summarise(df, params, alpha=alpha, speed_bin_mps=speed_bin_mps)["verdicts"]
+    return {str(m): list(r["parameters"]) for m, r in v.get("1_scatter_under_similar_conditions", {}).items()
+            if r.get("present")}
+
+
 def verdicts(per_param: dict[str, Any], *, alpha: float = ALPHA,
              too_few: dict[str, tuple[int, int]] | None = None) -> dict[str, Any]:
     """Per problem and model: which parameters show it (at test level ``alpha``), which could not be

@@ -100,10 +100,12 @@ def run(args: argparse.Namespace) -> int:
                 print(f"indicial identify: {path}: partial (truncated or damaged); identified up to the damage",
                       file=sys.stderr)
             maneuvers += [{**m.to_dict(path), "partial": res.partial} for m in res.maneuvers]
-            logs.append(log_doc(path, res))
-            rows += res.rows(digest)
+            mine = res.rows(digest)
+            disagree = _disagree(mine, opts) if len(res.maneuvers) >= 2 else {}
+            logs.append(log_doc(path, res, disagree))
+            rows += mine
             if not args.json:
-                print_result(path, res)
+                print_result(path, res, disagree, opts.ensemble.alpha)
     if out and rows:
         df = pd.DataFrame(rows)
         if out.suffix.lower() == ".csv":
@@ -127,10 +129,30 @@ def identify_log(path: str | Path, ac: Aircraft, opts: Settings | None = None) -
     return identify(path, ac, opts)
 
 
-def log_doc(path: str, res: LogResult) -> dict[str, object]:
-    """One identified log in the JSON: what the text says of it, the rejections and the log's warnings included."""
+def log_doc(path: str, res: LogResult, disagree: dict[str, list[str]] | None = None) -> dict[str, object]:
+    """One identified log in the JSON: what the text says of it, the rejections, the log's warnings and the
+    parameters whose maneuvers disagree (``maneuvers_disagree``: model -> parameters) included."""
     return {"log": path, "format": res.format, "partial": res.partial, "n_maneuvers": len(res.maneuvers),
-            "rejected": [r.to_dict() for r in res.rejected], "warnings": list(res.warnings)}
+            "rejected": [r.to_dict() for r in res.rejected], "warnings": list(res.warnings),
+            "maneuvers_disagree": dict(disagree or {})}
+
+
+def _disagree(rows: list[dict[str, object]], opts: Settings) -> dict[str, list[str]]:
+    """The ensemble's problem 1 on this log's fits, at the ensemble's settings (``maneuvers_disagree``)."""
+    import pandas as pd
+
+    from ..ensemble_stats import maneuvers_disagree
+
+    ens = opts.ensemble
+    return maneuvers_disagree(pd.DataFrame(rows), list(opts.estimator.free), alpha=ens.alpha,
+                              speed_bin_mps=ens.speed_bin_mps)
+
+
+#: What the text says of a log whose maneuvers disagree (``maneuvers_disagree``).
+DISAGREE = ("  the maneuvers disagree ({what}): they scatter beyond their corrected error bars at similar "
+            "conditions (the ensemble's problem 1, p < {alpha:g}), so the model is not adequate over these inputs, "
+            "though each fit may look good (as on an aircraft not linear over them), or the conditions differ; "
+            "`indicial ensemble` on the flight's logs tests it in full")
 
 
 def aircraft_doc(ac: Aircraft, given: str | None) -> dict[str, object]:
@@ -168,7 +190,8 @@ def check_out(out: str | None) -> Path | None:
     return path
 
 
-def print_result(path: str, res: LogResult) -> None:
+def print_result(path: str, res: LogResult, disagree: dict[str, list[str]] | None = None,
+                 alpha: float = 0.0) -> None:
     from indicial.model.derived import QUASI_STEADY_NOTE, summary_lines
 
     from ..results import filled_text, is_caution
@@ -207,6 +230,9 @@ def print_result(path: str, res: LogResult) -> None:
             print(f"     {filled_text(m.filled_fraction)}")
         for w in m.warnings:
             print(f"     warning: {w}")
+    if disagree:
+        what = "; ".join(f"{model}: {', '.join(ps)}" for model, ps in disagree.items())
+        print(DISAGREE.format(what=what, alpha=alpha))
     for r in res.rejected:
         print(f"  rejected {r.t_start_s:.1f}-{r.t_end_s:.1f} s ({r.input}): {r.reason}")
 

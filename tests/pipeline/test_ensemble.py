@@ -159,3 +159,23 @@ def test_full_disk_is_reported_and_leaves_nothing_half_written(two_logs, tmp_pat
     assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
     monkeypatch.setattr(os, "replace", real_replace)
     assert main(["ensemble", str(two_logs), "--out", str(out), "--aircraft", "paper-table3"]) == 0
+
+
+@pytest.mark.parametrize("name", ["cruise_a.bin", "cruise_b.tlog"])
+def test_identify_says_where_a_logs_maneuvers_disagree_as_the_ensemble_of_it_does(name, tmp_path, capsys):
+    """identify on a log of several maneuvers runs the ensemble's problem 1 on them: its JSON's
+    ``maneuvers_disagree`` is the ensemble's verdict on that one log (cruise_b: the steady model's Cmq,
+    the paper's unsteady truth; cruise_a: none), and the text says it in one line only where there is one."""
+    from ..conftest import SAMPLES
+
+    log = str(SAMPLES / name)
+    assert main(["identify", log, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    (said,) = [entry["maneuvers_disagree"] for entry in doc["logs"]]
+    assert main(["ensemble", log, "--out", str(tmp_path / "ens"), "--json"]) == 0
+    p1 = json.loads(capsys.readouterr().out)["verdicts"]["1_scatter_under_similar_conditions"]
+    assert said == {m: v["parameters"] for m, v in p1.items() if v["present"]}
+    assert bool(said) is (name == "cruise_b.tlog")
+    assert main(["identify", log]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if "the maneuvers disagree" in line]
+    assert len(lines) == bool(said) and all(f"{m}: {', '.join(ps)}" in lines[0] for m, ps in said.items())
