@@ -21,6 +21,7 @@ from typing import Any
 import pytest
 from indicial.ingest.signals import DetectionOptions
 from indicial.pipeline.cli import main
+from indicial.pipeline.identify import LIFT_HELD
 
 from testbed.foreign_logs import FLIGHTS, ForeignFlight, write_tlog
 
@@ -62,7 +63,11 @@ def test_found_typed_and_identified(logs: dict[str, Path], name: str) -> None:
     rc, res = run_json("identify", "--json", str(logs[name]))
     assert rc == 0 and not res["failed"], res
     assert [m["input"] for m in res["maneuvers"]] == [m["input"] for m in found]
-    assert [m["warnings"] for m in res["maneuvers"]] == [m["warnings"] for m in found]  # carried through
+    # carried through, in order, before what the fit itself adds (these logs have no accelerometer: the
+    # note that CLq is held at 0, pipeline.identify.LIFT_HELD)
+    for got, want in zip(res["maneuvers"], found):
+        assert got["warnings"][:len(want["warnings"])] == want["warnings"], (got["warnings"], want["warnings"])
+        assert set(got["warnings"][len(want["warnings"]):]) <= {LIFT_HELD}, got["warnings"]
     assert all(m["models"] for m in res["maneuvers"])
 
 
