@@ -6,12 +6,15 @@ log file -> maneuver records (``extract``) -> Fourier transforms on each record'
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Final
 
 from indicial.ingest.channels import REQUIRED
 from indicial.ingest.errors import IngestError
 from indicial.model import Aircraft, Estimate, OutputErrorEstimator
+from indicial.model.aircraft import G0
 
 from .extract import extract_log
 from .history import fitted_history
@@ -52,7 +55,7 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
                 estimates[mod] = est.fit(again.data)
                 params[mod] = {**est.base, **estimates[mod].params}
     # The history on the clock the outputs use (seconds from the log's first sample).
-    warnings = r.warnings + _lift_held(rec, estimates, params)
+    warnings = r.warnings + _lift_held(rec, estimates, params) + _phugoid_near(rec, estimates)
     history = fitted_history(r.time_s - r.time_s[0] + r.t_start_s, r.values, ac, params,
                              trim_mode=settings.records.trim_mode,
                              trim_end_s=settings.records.trim_end_s)
@@ -78,6 +81,35 @@ def _lift_held(rec: TransformedRecord, estimates: dict[str, Estimate], params: d
         return ()
     held = any("CLq" not in e.params and params[m].get("CLq", 0.0) == 0.0 for m, e in estimates.items())
     return (LIFT_HELD,) if held else ()
+
+
+#: The 2-state model's truncation of the phugoid over 0.5-2 omega_sp is about this times
+#: (omega_ph / omega_sp)^2 on JSBSim's fleet (testbed.jsbsim_fleet.truncation against the whole
+#: longitudinal linearisation: the MD11 5.9 % at a ratio of 7.3, the B747 1.1 % at 15, the c172p 0.9 %
+#: at 20, the J3Cub 0.7 % at 22; docs/FLEET.md) [-].
+TRUNCATION_PER_RATIO2: Final = 3.0
+#: Said where that estimate reaches this share of the response [-]: a bias of the derivatives beyond
+#: their error bars on a log that holds the data to see it (the MD11's clean 3211: M_q +9 %).
+TRUNCATION_SAID: Final = 0.025
+
+
+def _phugoid_near(rec: TransformedRecord, estimates: dict[str, Estimate]) -> tuple[str, ...]:
+    """Where a 2-state fit's short period lies close to the phugoid (Lanchester's sqrt(2) g / U at the
+    record's airspeed), the share of the response the 2-state model leaves out, as the fleet measured it."""
+    U = rec.flight["airspeed_mps"]
+    omega_ph = math.sqrt(2.0) * G0 / U
+    out = []
+    for model, e in estimates.items():
+        if e.derived is None or "k_phugoid" in e.params:  # the 4-state model fits the coupling
+            continue
+        w = e.derived.values.get("omega_sp_rad_s", float("nan"))
+        share = TRUNCATION_PER_RATIO2 * (omega_ph / w) ** 2 if w > 0 else float("nan")
+        if share >= TRUNCATION_SAID:
+            out.append(f"{model}: the short period ({w:.3g} rad/s) is only {w / omega_ph:.1f} times the phugoid's "
+                       f"frequency (Lanchester, sqrt(2) g / U = {omega_ph:.3g} rad/s): the 2-state model leaves out "
+                       f"about {100 * share:.0f} % of the response near the short period (3 (omega_ph / omega_sp)^2 "
+                       "on JSBSim's fleet), a bias its error bars do not hold; --with phugoid fits the coupling")
+    return tuple(out)
 
 
 def identify_log(path: str | Path, aircraft: Aircraft, settings: Settings | None = None) -> LogResult:

@@ -65,7 +65,7 @@ def quiet_before(fl: FlightSignals, a: int, last: int, opts: DetectionOptions) -
     if quiet >= least:
         short = "record" if quiet == a else "quiet trim"
         return [], [f"only {seconds_short_of(quiet * fl.dt, opts.quiet_before_s)} s of {short} before the input, "
-                    f"used as trim (normally {opts.quiet_before_s:g} s)"]
+                    f"used as trim (normally {opts.quiet_before_s:.3g} s)"]
     if a < least:
         return [f"only {seconds_short_of(a * fl.dt, opts.min_quiet_before_s)} s of record before the input "
                 f"(need {opts.min_quiet_before_s:g} s of quiet trim)"], []

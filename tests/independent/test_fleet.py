@@ -304,3 +304,29 @@ def test_the_ensemble_sees_an_aircraft_that_is_not_linear_over_its_maneuvers(nam
     assert v["present"] is inconsistent, v
     if inconsistent:
         assert {"Cmq", "Cmde"} & set(v["parameters"]), v
+
+
+def test_a_short_period_near_the_phugoid_is_said(flights: dict[str, fleet.Flights], tmp_path: Path) -> None:
+    """The MD11's short period lies 7 times above its phugoid, and the truth's own 2-state block is 5.9 % off
+    its whole longitudinal linearisation (``truncation``): its 3211's fit says so, with about that share
+    (3 (omega_ph / omega_sp)^2 from Lanchester's phugoid and the fitted short period), where the B747's and
+    the 737's (ratios 15 and 20, truncation 1.1 and 0.8 %) say nothing."""
+    import re
+
+    md11 = fleet.make_flights(tmp_path, fleet.BY_NAME["MD11"], kinds=("3211",), variants=("clean",),
+                              formats=("tlog",))
+    assert md11.truth.truncation > 0.04
+
+    def notes(fl: fleet.Flights, log: Path) -> list[str]:
+        o = fleet.identify_log(log, fl.aircraft)
+        assert o.identified, o.reason
+        (m,) = [m for m in o.doc["maneuvers"] if m.get("models")]
+        return [w for w in m["warnings"] if "times the phugoid's frequency" in w]
+
+    (said,) = notes(md11, md11.logs[("3211", "clean", "tlog")])
+    share = float(re.search(r"leaves out about (\d+) %", said).group(1)) / 100
+    assert 0.67 * md11.truth.truncation < share < 1.5 * md11.truth.truncation, (share, md11.truth.truncation)
+    for name in (MIDDLE, HEAVY):
+        fl = flights[name]
+        assert fl.truth.truncation < 0.02
+        assert notes(fl, fl.logs[("3211", "clean", "tlog")]) == []
