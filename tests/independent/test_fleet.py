@@ -310,7 +310,7 @@ def test_a_short_period_near_the_phugoid_is_said(flights: dict[str, fleet.Flight
     """The MD11's short period lies 7 times above its phugoid, and the truth's own 2-state block is 5.9 % off
     its whole longitudinal linearisation (``truncation``): its 3211's fit says so, with about that share
     (3 (omega_ph / omega_sp)^2 from Lanchester's phugoid and the fitted short period), where the B747's and
-    the 737's (ratios 15 and 20, truncation 1.1 and 0.8 %) say nothing."""
+    the 737's (ratios 15 and 18, truncation 1.1 and 0.8 %) say nothing."""
     import re
 
     md11 = fleet.make_flights(tmp_path, fleet.BY_NAME["MD11"], kinds=("3211",), variants=("clean",),
