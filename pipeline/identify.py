@@ -85,8 +85,9 @@ def _lift_held(rec: TransformedRecord, estimates: dict[str, Estimate], params: d
 
 #: The 2-state model's truncation of the phugoid over 0.5-2 omega_sp is about this times
 #: (omega_ph / omega_sp)^2 on JSBSim's fleet (testbed.jsbsim_fleet.truncation against the whole
-#: longitudinal linearisation: the MD11 5.9 % at a ratio of 7.3, the B747 1.1 % at 15, the c172p 0.9 %
-#: at 20, the J3Cub 0.7 % at 22; docs/FLEET.md) [-].
+#: longitudinal linearisation, omega_ph Lanchester's: the MD11 5.9 % at a ratio omega_sp / omega_ph of
+#: 7.4 (3 / 7.4^2 = 5.5 %), the B747 1.1 % at 15 (1.3 %), the c172p 0.9 % at 18 (0.9 %), the J3Cub 0.7 %
+#: at 17 (1.0 %); docs/FLEET.md) [-].
 TRUNCATION_PER_RATIO2: Final = 3.0
 #: Said where that estimate reaches this share of the response [-]: a bias of the derivatives beyond
 #: their error bars on a log that holds the data to see it (the MD11's clean 3211: M_q +9 %).
