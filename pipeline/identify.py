@@ -54,8 +54,9 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
             if not isinstance(again, Rejected):
                 estimates[mod] = est.fit(again.data)
                 params[mod] = {**est.base, **estimates[mod].params}
-    # The history on the clock the outputs use (seconds from the log's first sample).
+    # What the numbers are conditional on, said with them (the record's own warnings first).
     warnings = r.warnings + _lift_held(rec, estimates, params) + _phugoid_near(rec, estimates)
+    # The history on the clock the outputs use (seconds from the log's first sample).
     history = fitted_history(r.time_s - r.time_s[0] + r.t_start_s, r.values, ac, params,
                              trim_mode=settings.records.trim_mode,
                              trim_end_s=settings.records.trim_end_s)
@@ -109,7 +110,8 @@ def _phugoid_near(rec: TransformedRecord, estimates: dict[str, Estimate]) -> tup
             out.append(f"{model}: the short period ({w:.3g} rad/s) is only {w / omega_ph:.1f} times the phugoid's "
                        f"frequency (Lanchester, sqrt(2) g / U = {omega_ph:.3g} rad/s): the 2-state model leaves out "
                        f"about {100 * share:.0f} % of the response near the short period (3 (omega_ph / omega_sp)^2 "
-                       "on JSBSim's fleet), a bias its error bars do not hold; --with phugoid fits the coupling")
+                       "on JSBSim's fleet), a bias its error bars do not hold; --with phugoid puts the coupling in "
+                       "the model")
     return tuple(out)
 
 
