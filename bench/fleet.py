@@ -75,21 +75,57 @@ PROBLEMS = (("1_scatter_under_similar_conditions", "problem 1: scatter beyond th
             ("2_variances_too_optimistic", "problem 2: corrected variances too optimistic"))
 
 
-def _ensemble(fl: fleet.Flights, out: Path) -> str:
-    """``indicial ensemble`` on the aircraft's noisy tlogs (its three maneuvers at one trim): the steady
-    model's problems 1 and 2, each as the parameters found in it ("-": tested, not found)."""
+def _ensemble(fl: fleet.Flights, variant: str, out: Path) -> dict:
+    """``indicial ensemble`` on the aircraft's tlogs of one variant (its three maneuvers at one trim), the
+    steady model alone (the fits the fleet checks): summary.json's verdicts for it, or {} where it failed."""
     from testbed.jsbsim_flights import cli_json
 
-    logs = [str(p) for (_, variant, fmt), p in sorted(fl.logs.items()) if variant == "noisy" and fmt == "tlog"]
-    rc, doc = cli_json(["ensemble", *logs, "--aircraft", str(fl.aircraft), "--out", str(out), "--json"])
+    logs = [str(p) for (_, v, fmt), p in sorted(fl.logs.items()) if v == variant and fmt == "tlog"]
+    cfg = out.parent / f"steady_{variant}.toml"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cfg.write_text('[estimator]\nmodels = ["steady"]\n', encoding="utf-8")
+    _, doc = cli_json(["ensemble", *logs, "--aircraft", str(fl.aircraft), "--out", str(out), "--settings", str(cfg),
+                       "--json"])
     verdicts = (doc or {}).get("verdicts") or {}
+    return {key: (verdicts.get(key) or {}).get("steady") or {} for key, _ in PROBLEMS}
+
+
+def _ensemble_row(name: str, n: int, verdicts: dict) -> str:
+    """The table row of one aircraft's noisy ensemble: problems 1 and 2 as the parameters found ('-': none)."""
     cells = []
     for key, _ in PROBLEMS:
-        v = (verdicts.get(key) or {}).get("steady") or {}
+        v = verdicts.get(key) or {}
         found = ", ".join(v["parameters"]) if v.get("present") else "-"
-        why = sorted(set((v.get("not_tested") or {}).values())) or [f"exit {rc}"]
+        why = sorted(set((v.get("not_tested") or {}).values())) or ["the ensemble failed"]
         cells.append(found if v.get("tested") else f"not tested: {'; '.join(why)}")
-    return f"| {fl.plane.model} | {len(logs)} | " + " | ".join(cells) + " |"
+    return f"| {name} | {n} | " + " | ".join(cells) + " |"
+
+
+#: How an out-of-tolerance fit is marked, in the order tried (``_mark``).
+MARKS = ("flagged", "said", "ensemble", "covered", "unmarked")
+#: A maneuver's warnings that condition its numbers (pipeline.identify's notes).
+CONDITIONS = ("times the phugoid's frequency", "CLq held at 0")
+
+
+def _mark(o: fleet.Outcome, truth: dict[str, float], variant: str, inconsistent: bool) -> str:
+    """Why a default fit out of the issue's tolerance is not silently wrong, or "unmarked": flagged or
+    model-inadequate; a warning that conditions its numbers; its maneuvers' ensemble finding problem 1;
+    its corrected error bars holding the truth of every derivative out of tolerance."""
+    if not _sound(o):
+        return "flagged"
+    m = next(m for m in o.doc["maneuvers"] if m.get("models"))
+    if any(c in w for w in m.get("warnings") or () for c in CONDITIONS):
+        return "said"
+    if inconsistent:
+        return "ensemble"
+    tol = 0.05 if variant == "clean" else 0.10
+    (res,) = m["models"].values()
+    off = [k for k in fleet.CHECKED if abs(o.derivatives[k] / truth[k] - 1) > tol]
+    d = res["derived"]
+    if all(d[k]["std_corrected"] is not None and abs(d[k]["value"] - truth[k]) <= 2 * d[k]["std_corrected"]
+           for k in off):
+        return "covered"
+    return "unmarked"
 
 
 def run(names: list[str]) -> str:
@@ -98,6 +134,8 @@ def run(names: list[str]) -> str:
     rows: list[str] = []
     reasons: list[str] = []
     ensembles: list[str] = []
+    marks = dict.fromkeys(MARKS, 0)
+    unmarked: list[str] = []
     with tempfile.TemporaryDirectory() as tmp:
         cfg = Path(tmp) / "across.toml"
         cfg.write_text(ACROSS[1], encoding="utf-8")
@@ -119,8 +157,18 @@ def run(names: list[str]) -> str:
                 f"{m['chirp'].f0_hz:.2f}-{m['chirp'].f1_hz:.2f} Hz, "
                 f"{m['chirp'].duration_s:.0f} s | {plane.log_hz} / {plane.loop_hz} | {1000 * plane.lag_s:.0f} | "
                 f"{gen_s:.0f} |")
+            verdicts = {v: _ensemble(fl, v, Path(tmp) / name / f"ensemble_{v}") for v in ("clean", "noisy")}
+            ensembles.append(_ensemble_row(name, sum(1 for k in fl.logs if k[1:] == ("noisy", "tlog")),
+                                           verdicts["noisy"]))
             for (kind, variant, fmt), log in fl.logs.items():
                 outs = {label: fleet.identify_log(log, fl.aircraft, opts) for label, opts in fits.items()}
+                o = outs["steady"]
+                if o.identified and not _within(o, truth, variant):
+                    p1 = verdicts[variant].get(PROBLEMS[0][0]) or {}
+                    mark = _mark(o, truth, variant, bool(p1.get("present")))
+                    marks[mark] += 1
+                    if mark == "unmarked":
+                        unmarked.append(f"- {name} {kind} {variant} {fmt}: {_cells(o, truth)}")
                 for label, o in outs.items():
                     counts[label][0] += 1
                     counts[label][1] += o.identified
@@ -136,7 +184,6 @@ def run(names: list[str]) -> str:
                             f"{_cells(outs['steady, tau_de = 0'], truth)} | {_cells(outs[ACROSS[0]], truth)} |")
                 if not outs["steady"].identified:
                     reasons.append(f"- {name} {kind} {variant} {fmt}: {outs['steady'].reason}")
-            ensembles.append(_ensemble(fl, Path(tmp) / name / "ensemble"))
     head = ["| aircraft | mass [t] | TAS [m/s] | alt [m] | omega_sp [rad/s] | zeta_sp | Z_alpha [1/s] | "
             "M_alpha [1/s^2] | M_q [1/s] | M_de [1/s^2] | 2-state truncation [%] | 3211 / doublet unit [s] | chirp | "
             "log / loop [Hz] | lag [ms] | generate [s] |", "|---" * 16 + "|", *planes]
@@ -166,7 +213,18 @@ def run(names: list[str]) -> str:
                       "found). An aircraft that is not linear over its maneuvers gives each input its own "
                       "describing function, which a single fit cannot see and the ensemble can.", "",
                       "| aircraft | logs | " + " | ".join(label for _, label in PROBLEMS) + " |",
-                      "|---" * (2 + len(PROBLEMS)) + "|", *ensembles])
+                      "|---" * (2 + len(PROBLEMS)) + "|", *ensembles, "",
+                      "### The default fits out of tolerance: how each is marked", "",
+                      "Nothing silently wrong: each identified default fit outside the issue's tolerance, by the "
+                      "first of: flagged or model-inadequate; a warning that conditions its numbers (the short "
+                      "period near the phugoid, CLq held at 0); `indicial ensemble` on the aircraft's three tlogs "
+                      "of that variant finding problem 1; its corrected error bars (2 std) holding the truth of "
+                      "every derivative out of tolerance (the data do not hold the tolerance, and the fit says "
+                      "so); else unmarked.", "",
+                      "| " + " | ".join(MARKS) + " |", "|---" * len(MARKS) + "|",
+                      "| " + " | ".join(str(marks[k]) for k in MARKS) + " |", "",
+                      "Unmarked (M_alpha, M_q, M_de, Z_alpha, percent off the truth):", "",
+                      *(unmarked or ["- (none)"])])
 
 
 #: Task-4 study: why the J3Cub's M_alpha stays low and the T37 doublet high with input_delay. Each
