@@ -48,12 +48,6 @@ def _estimate(o: fleet.Outcome, name: str) -> tuple[float, float] | None:
     return float(item["value"]), float(item["std_corrected"])
 
 
-def _sound(o: fleet.Outcome) -> bool:
-    """Whether the fit is neither flagged nor model-inadequate: the fits whose error bars promise anything."""
-    (res,) = next(m for m in o.doc["maneuvers"] if m.get("models"))["models"].values()
-    return not res.get("flags")
-
-
 def _truth(t: fleet.Truth, name: str) -> float:
     return t.CLa_tot if name == "CLa" else float(getattr(t, name))
 
@@ -64,68 +58,15 @@ def _cells(o: fleet.Outcome, truth: dict[str, float]) -> str:
     return " | ".join(f"{100 * (o.derivatives[k] / truth[k] - 1):+.1f}" for k in fleet.CHECKED)
 
 
-def _within(o: fleet.Outcome, truth: dict[str, float], variant: str) -> bool:
-    """Whether every checked derivative is within the issue's tolerance: 5 % clean, 10 % noisy."""
-    tol = 0.05 if variant == "clean" else 0.10
-    return o.identified and all(abs(o.derivatives[k] / truth[k] - 1) <= tol for k in fleet.CHECKED)
-
-
-#: The ensemble's verdicts the fleet reports (summary.json's ``verdicts``), for the steady model.
-PROBLEMS = (("1_scatter_under_similar_conditions", "problem 1: scatter beyond the error bars"),
-            ("2_variances_too_optimistic", "problem 2: corrected variances too optimistic"))
-
-
-def _ensemble(fl: fleet.Flights, variant: str, out: Path) -> dict:
-    """``indicial ensemble`` on the aircraft's tlogs of one variant (its three maneuvers at one trim), the
-    steady model alone (the fits the fleet checks): summary.json's verdicts for it, or {} where it failed."""
-    from testbed.jsbsim_flights import cli_json
-
-    logs = [str(p) for (_, v, fmt), p in sorted(fl.logs.items()) if v == variant and fmt == "tlog"]
-    cfg = out.parent / f"steady_{variant}.toml"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    cfg.write_text('[estimator]\nmodels = ["steady"]\n', encoding="utf-8")
-    _, doc = cli_json(["ensemble", *logs, "--aircraft", str(fl.aircraft), "--out", str(out), "--settings", str(cfg),
-                       "--json"])
-    verdicts = (doc or {}).get("verdicts") or {}
-    return {key: (verdicts.get(key) or {}).get("steady") or {} for key, _ in PROBLEMS}
-
-
 def _ensemble_row(name: str, n: int, verdicts: dict) -> str:
     """The table row of one aircraft's noisy ensemble: problems 1 and 2 as the parameters found ('-': none)."""
     cells = []
-    for key, _ in PROBLEMS:
+    for key, _ in fleet.PROBLEMS:
         v = verdicts.get(key) or {}
         found = ", ".join(v["parameters"]) if v.get("present") else "-"
         why = sorted(set((v.get("not_tested") or {}).values())) or ["the ensemble failed"]
         cells.append(found if v.get("tested") else f"not tested: {'; '.join(why)}")
     return f"| {name} | {n} | " + " | ".join(cells) + " |"
-
-
-#: How an out-of-tolerance fit is marked, in the order tried (``_mark``).
-MARKS = ("flagged", "said", "ensemble", "covered", "unmarked")
-#: A maneuver's warnings that condition its numbers (pipeline.identify's notes).
-CONDITIONS = ("times the phugoid's frequency", "CLq held at 0")
-
-
-def _mark(o: fleet.Outcome, truth: dict[str, float], variant: str, inconsistent: bool) -> str:
-    """Why a default fit out of the issue's tolerance is not silently wrong, or "unmarked": flagged or
-    model-inadequate; a warning that conditions its numbers; its maneuvers' ensemble finding problem 1;
-    its corrected error bars holding the truth of every derivative out of tolerance."""
-    if not _sound(o):
-        return "flagged"
-    m = next(m for m in o.doc["maneuvers"] if m.get("models"))
-    if any(c in w for w in m.get("warnings") or () for c in CONDITIONS):
-        return "said"
-    if inconsistent:
-        return "ensemble"
-    tol = 0.05 if variant == "clean" else 0.10
-    (res,) = m["models"].values()
-    off = [k for k in fleet.CHECKED if abs(o.derivatives[k] / truth[k] - 1) > tol]
-    d = res["derived"]
-    if all(d[k]["std_corrected"] is not None and abs(d[k]["value"] - truth[k]) <= 2 * d[k]["std_corrected"]
-           for k in off):
-        return "covered"
-    return "unmarked"
 
 
 def run(names: list[str]) -> str:
@@ -134,7 +75,7 @@ def run(names: list[str]) -> str:
     rows: list[str] = []
     reasons: list[str] = []
     ensembles: list[str] = []
-    marks = dict.fromkeys(MARKS, 0)
+    marks = dict.fromkeys(fleet.MARKS, 0)
     unmarked: list[str] = []
     with tempfile.TemporaryDirectory() as tmp:
         cfg = Path(tmp) / "across.toml"
@@ -157,25 +98,26 @@ def run(names: list[str]) -> str:
                 f"{m['chirp'].f0_hz:.2f}-{m['chirp'].f1_hz:.2f} Hz, "
                 f"{m['chirp'].duration_s:.0f} s | {plane.log_hz} / {plane.loop_hz} | {1000 * plane.lag_s:.0f} | "
                 f"{gen_s:.0f} |")
-            verdicts = {v: _ensemble(fl, v, Path(tmp) / name / f"ensemble_{v}") for v in ("clean", "noisy")}
+            verdicts = {v: fleet.ensemble_verdicts(fl, v, Path(tmp) / name / f"ensemble_{v}")
+                        for v in ("clean", "noisy")}
             ensembles.append(_ensemble_row(name, sum(1 for k in fl.logs if k[1:] == ("noisy", "tlog")),
                                            verdicts["noisy"]))
             for (kind, variant, fmt), log in fl.logs.items():
                 outs = {label: fleet.identify_log(log, fl.aircraft, opts) for label, opts in fits.items()}
                 o = outs["steady"]
-                if o.identified and not _within(o, truth, variant):
-                    p1 = verdicts[variant].get(PROBLEMS[0][0]) or {}
-                    mark = _mark(o, truth, variant, bool(p1.get("present")))
+                if o.identified and not fleet.within(o, truth, variant):
+                    p1 = verdicts[variant].get(fleet.PROBLEMS[0][0]) or {}
+                    mark = fleet.mark(o, truth, variant, bool(p1.get("present")))
                     marks[mark] += 1
                     if mark == "unmarked":
                         unmarked.append(f"- {name} {kind} {variant} {fmt}: {_cells(o, truth)}")
                 for label, o in outs.items():
                     counts[label][0] += 1
                     counts[label][1] += o.identified
-                    counts[label][2] += _within(o, truth, variant)
+                    counts[label][2] += fleet.within(o, truth, variant)
                     for p in COVERED:
                         est = _estimate(o, p)
-                        for into in (label, f"{label}, sound fits") if est is not None and _sound(o) else (label,):
+                        for into in (label, f"{label}, sound fits") if est is not None and fleet.sound(o) else (label,):
                             if est is not None:
                                 covered[into][p][0] += 1
                                 covered[into][p][1] += abs(est[0] - _truth(t, p)) <= 2.0 * est[1]
@@ -212,8 +154,8 @@ def run(names: list[str]) -> str:
                       "bars say (problem 2), the parameters it names for the steady model ('-': tested, not "
                       "found). An aircraft that is not linear over its maneuvers gives each input its own "
                       "describing function, which a single fit cannot see and the ensemble can.", "",
-                      "| aircraft | logs | " + " | ".join(label for _, label in PROBLEMS) + " |",
-                      "|---" * (2 + len(PROBLEMS)) + "|", *ensembles, "",
+                      "| aircraft | logs | " + " | ".join(label for _, label in fleet.PROBLEMS) + " |",
+                      "|---" * (2 + len(fleet.PROBLEMS)) + "|", *ensembles, "",
                       "### The default fits out of tolerance: how each is marked", "",
                       "Nothing silently wrong: each identified default fit outside the issue's tolerance, by the "
                       "first of: flagged or model-inadequate; a warning that conditions its numbers (the short "
@@ -221,8 +163,8 @@ def run(names: list[str]) -> str:
                       "of that variant finding problem 1; its corrected error bars (2 std) holding the truth of "
                       "every derivative out of tolerance (the data do not hold the tolerance, and the fit says "
                       "so); else unmarked.", "",
-                      "| " + " | ".join(MARKS) + " |", "|---" * len(MARKS) + "|",
-                      "| " + " | ".join(str(marks[k]) for k in MARKS) + " |", "",
+                      "| " + " | ".join(fleet.MARKS) + " |", "|---" * len(fleet.MARKS) + "|",
+                      "| " + " | ".join(str(marks[k]) for k in fleet.MARKS) + " |", "",
                       "Unmarked (M_alpha, M_q, M_de, Z_alpha, percent off the truth):", "",
                       *(unmarked or ["- (none)"])])
 

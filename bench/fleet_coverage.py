@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.fleet import ACROSS, COVERED, _estimate, _sound, _truth
+from bench.fleet import ACROSS, COVERED, _estimate, _truth
 from testbed import jsbsim_fleet as fleet
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "FLEET_COVERAGE.md"
@@ -68,7 +68,8 @@ def _one(args: tuple[str, int, float]) -> list[dict]:
                 o = fleet.identify_log(log, fl.aircraft, opts)
                 est = {p: _estimate(o, p) for p in COVERED}
                 rows.append({"name": name, "kind": kind, "seed": s, "fit": label, "identified": o.identified,
-                             "sound": o.identified and _sound(o), "truth": {p: _truth(fl.truth, p) for p in COVERED},
+                             "sound": o.identified and fleet.sound(o),
+                             "truth": {p: _truth(fl.truth, p) for p in COVERED},
                              "est": {p: e for p, e in est.items() if e is not None}})
         problem1 = _problem1(fl, Path(tmp))
     return [{**r, "problem1": problem1} for r in rows]
@@ -78,13 +79,7 @@ def _problem1(fl: fleet.Flights, tmp: Path) -> list[str] | None:
     """``indicial ensemble`` (the steady model, as the default fit) on the seed's three logs: the parameters
     in which it finds problem 1, the maneuvers' scatter beyond their corrected error bars ([] where it
     finds none; None where it could not test, fewer than two maneuvers identified)."""
-    from testbed.jsbsim_flights import cli_json
-
-    cfg = tmp / "steady.toml"
-    cfg.write_text('[estimator]\nmodels = ["steady"]\n', encoding="utf-8")
-    _, doc = cli_json(["ensemble", *map(str, fl.logs.values()), "--aircraft", str(fl.aircraft),
-                       "--out", str(tmp / "ensemble"), "--settings", str(cfg), "--json"])
-    v = (((doc or {}).get("verdicts") or {}).get("1_scatter_under_similar_conditions") or {}).get("steady") or {}
+    v = fleet.ensemble_verdicts(fl, "noisy", tmp / "ensemble")[fleet.PROBLEMS[0][0]]
     if not v.get("tested"):
         return None
     return list(v.get("parameters") or []) if v.get("present") else []

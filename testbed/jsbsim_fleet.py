@@ -901,6 +901,71 @@ def rejection_reason(rc: int, doc: Any, log: Path | None = None, argv: Sequence[
     return "; ".join(dict.fromkeys(bits)) or f"exit {rc}"
 
 
+#: The any-aircraft issue's tolerance on the checked derivatives, per variant [-].
+TOLERANCE: Final = {"clean": 0.05, "noisy": 0.10}
+#: The ensemble's verdicts the fleet reports (summary.json's ``verdicts``), for the steady model.
+PROBLEMS: Final = (("1_scatter_under_similar_conditions", "problem 1: scatter beyond the error bars"),
+                   ("2_variances_too_optimistic", "problem 2: corrected variances too optimistic"))
+#: How a default fit out of tolerance is marked, in the order tried (``mark``).
+MARKS: Final = ("flagged", "said", "ensemble", "covered", "unmarked")
+#: A maneuver's warnings that condition its numbers (``pipeline.identify``'s notes).
+CONDITIONS: Final = ("times the phugoid's frequency", "CLq held at 0")
+
+
+def _fit(o: Outcome) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The first identified maneuver of identify's JSON and its (one) model's result."""
+    m = next(m for m in o.doc["maneuvers"] if m.get("models"))
+    (res,) = m["models"].values()
+    return m, res
+
+
+def sound(o: Outcome) -> bool:
+    """Whether the fit is neither flagged nor model-inadequate: the fits whose error bars promise anything."""
+    return not _fit(o)[1].get("flags")
+
+
+def within(o: Outcome, truth: dict[str, float], variant: str) -> bool:
+    """Whether every checked derivative is within the issue's tolerance (``TOLERANCE``)."""
+    tol = TOLERANCE[variant]
+    return o.identified and all(abs(o.derivatives[k] / truth[k] - 1) <= tol for k in CHECKED)
+
+
+def ensemble_verdicts(fl: Flights, variant: str, out: Path) -> dict[str, dict[str, Any]]:
+    """``indicial ensemble`` on the aircraft's tlogs of one variant (its maneuvers at one trim), the steady
+    model alone (the fits the fleet checks): summary.json's verdicts of ``PROBLEMS`` for it ({} each where
+    the ensemble failed)."""
+    from testbed.jsbsim_flights import cli_json
+
+    logs = [str(p) for (_, v, fmt), p in sorted(fl.logs.items()) if v == variant and fmt == "tlog"]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cfg = out.parent / f"steady_{variant}.toml"
+    cfg.write_text('[estimator]\nmodels = ["steady"]\n', encoding="utf-8")
+    _, doc = cli_json(["ensemble", *logs, "--aircraft", str(fl.aircraft), "--out", str(out), "--settings", str(cfg),
+                       "--json"])
+    verdicts = (doc or {}).get("verdicts") or {}
+    return {key: (verdicts.get(key) or {}).get("steady") or {} for key, _ in PROBLEMS}
+
+
+def mark(o: Outcome, truth: dict[str, float], variant: str, inconsistent: bool) -> str:
+    """Why a default fit out of the issue's tolerance is not silently wrong (``MARKS``), or "unmarked":
+    flagged or model-inadequate; a warning that conditions its numbers; ``inconsistent``, its maneuvers'
+    ensemble finding problem 1; its corrected error bars (2 std) holding the truth of every derivative out
+    of tolerance."""
+    m, res = _fit(o)
+    if res.get("flags"):
+        return "flagged"
+    if any(c in w for w in m.get("warnings") or () for c in CONDITIONS):
+        return "said"
+    if inconsistent:
+        return "ensemble"
+    off = [k for k in CHECKED if abs(o.derivatives[k] / truth[k] - 1) > TOLERANCE[variant]]
+    d = res["derived"]
+    if all(d[k]["std_corrected"] is not None and abs(d[k]["value"] - truth[k]) <= 2 * d[k]["std_corrected"]
+           for k in off):
+        return "covered"
+    return "unmarked"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("aircraft", nargs="*", help=f"JSBSim models (default: the fleet, {', '.join(BY_NAME)})")

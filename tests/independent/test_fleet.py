@@ -330,3 +330,22 @@ def test_a_short_period_near_the_phugoid_is_said(flights: dict[str, fleet.Flight
         fl = flights[name]
         assert fl.truth.truncation < 0.02
         assert notes(fl, fl.logs[("3211", "clean", "tlog")]) == []
+
+
+def test_no_fit_of_the_light_aircraft_out_of_tolerance_goes_unmarked(tmp_path: Path) -> None:
+    """Nothing silently wrong on the fleet's kinked aircraft: each of the J3Cub's default fits outside the
+    issue's tolerance (its strict xfails above, and its doublets) is flagged or model-inadequate, carries a
+    warning that conditions it, sits in a set of maneuvers the ensemble finds inconsistent (problem 1), or has
+    corrected error bars that hold the truth (``jsbsim_fleet.mark``; bench.fleet counts the whole fleet)."""
+    fl = fleet.make_flights(tmp_path / LIGHT, fleet.BY_NAME[LIGHT], formats=("tlog",))
+    truth = fl.truth.dimensional()
+    inconsistent = {v: bool(fleet.ensemble_verdicts(fl, v, tmp_path / f"ensemble_{v}")[fleet.PROBLEMS[0][0]]
+                            .get("present")) for v in ("clean", "noisy")}
+    marks = {}
+    for (kind, variant, _), log in fl.logs.items():
+        o = fleet.identify_log(log, fl.aircraft)
+        assert o.identified, o.reason
+        if not fleet.within(o, truth, variant):
+            marks[(kind, variant)] = fleet.mark(o, truth, variant, inconsistent[variant])
+    assert len(marks) >= 3, marks  # the doublets and the noisy chirp at least (docs/FLEET.md)
+    assert "unmarked" not in marks.values(), marks
