@@ -31,6 +31,7 @@ none that passed.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -46,6 +47,12 @@ from .aircraft_checks import implausible, out_of_range, relations
 from .indicial import VortexGeometry, fit_fgh
 
 G0 = 9.80665  # [m/s^2] standard gravity, converts a weight in N to a mass
+
+
+def lanchester_rad_s(airspeed: float) -> float:
+    """Lanchester's phugoid frequency sqrt(2) g / U [rad/s] at a true airspeed [m/s]: lift = weight, drag
+    and compressibility left out; the size of the phugoid, not its damping."""
+    return math.sqrt(2.0) * G0 / airspeed
 ESTIMATED_CD0 = 0.03  # [-] zero-lift drag where the file gives no L/D (clean airframes: 0.02-0.035)
 OSWALD_E = 0.8  # [-] span efficiency of the induced drag CL^2 / (pi e A) (0.7-0.9 for most wings)
 

@@ -6,7 +6,6 @@ log file -> maneuver records (``extract``) -> Fourier transforms on each record'
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Final
@@ -14,7 +13,7 @@ from typing import Final
 from indicial.ingest.channels import REQUIRED
 from indicial.ingest.errors import IngestError
 from indicial.model import Aircraft, Estimate, OutputErrorEstimator
-from indicial.model.aircraft import G0
+from indicial.model.aircraft import lanchester_rad_s
 
 from .extract import extract_log
 from .history import fitted_history
@@ -93,13 +92,14 @@ TRUNCATION_PER_RATIO2: Final = 3.0
 #: Said where that estimate reaches this share of the response [-]: a bias of the derivatives beyond
 #: their error bars on a log that holds the data to see it (the MD11's clean 3211: M_q +9 %).
 TRUNCATION_SAID: Final = 0.025
+#: The words of that note that say what it is (``testbed.jsbsim_fleet`` reads them).
+PHUGOID_NEAR: Final = "times the phugoid's frequency"
 
 
 def _phugoid_near(rec: TransformedRecord, estimates: dict[str, Estimate]) -> tuple[str, ...]:
     """Where a 2-state fit's short period lies close to the phugoid (Lanchester's sqrt(2) g / U at the
     record's airspeed), the share of the response the 2-state model leaves out, as the fleet measured it."""
-    U = rec.flight["airspeed_mps"]
-    omega_ph = math.sqrt(2.0) * G0 / U
+    omega_ph = lanchester_rad_s(rec.flight["airspeed_mps"])
     out = []
     for model, e in estimates.items():
         if e.derived is None or "k_phugoid" in e.params:  # the 4-state model fits the coupling
@@ -107,8 +107,8 @@ def _phugoid_near(rec: TransformedRecord, estimates: dict[str, Estimate]) -> tup
         w = e.derived.values.get("omega_sp_rad_s", float("nan"))
         share = TRUNCATION_PER_RATIO2 * (omega_ph / w) ** 2 if w > 0 else float("nan")
         if share >= TRUNCATION_SAID:
-            out.append(f"{model}: the short period ({w:.3g} rad/s) is only {w / omega_ph:.1f} times the phugoid's "
-                       f"frequency (Lanchester, sqrt(2) g / U = {omega_ph:.3g} rad/s): the 2-state model leaves out "
+            out.append(f"{model}: the short period ({w:.3g} rad/s) is only {w / omega_ph:.1f} {PHUGOID_NEAR} "
+                       f"(Lanchester, sqrt(2) g / U = {omega_ph:.3g} rad/s): the 2-state model leaves out "
                        f"about {100 * share:.0f} % of the response near the short period (3 (omega_ph / omega_sp)^2 "
                        "on JSBSim's fleet), a bias its error bars do not hold; --with phugoid puts the coupling in "
                        "the model")

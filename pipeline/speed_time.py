@@ -23,7 +23,7 @@ from collections.abc import Mapping
 
 import numpy as np
 from indicial.ingest.signals.steps import Step
-from indicial.model.aircraft import G0
+from indicial.model.aircraft import G0, lanchester_rad_s
 
 #: A record goes on the airspeed's time only where its band's lowest line is this many times the
 #: phugoid's frequency (Lanchester's sqrt(2) g / U) or more, and the fit has no phugoid: the map holds
@@ -39,7 +39,7 @@ SMOOTHING_PERIODS = 0.125
 
 
 def _smoothed(v: np.ndarray, dt: float, airspeed: float) -> np.ndarray:
-    period = np.pi * np.sqrt(2.0) * airspeed / G0
+    period = 2.0 * np.pi / lanchester_rad_s(airspeed)
     return _mean_over(v, max(1, int(round(SMOOTHING_PERIODS * period / dt))))
 
 

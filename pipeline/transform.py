@@ -14,7 +14,7 @@ import numpy as np
 from indicial.ingest.signals import maneuver_spectra
 from indicial.ingest.signals.steps import Step
 from indicial.model import Aircraft, FlightCondition, ManeuverData
-from indicial.model.aircraft import G0
+from indicial.model.aircraft import lanchester_rad_s
 from indicial.model.speed_lift import speed_lift_response
 
 from .band import lines_needed, maneuver_grid, record_band
@@ -109,7 +109,7 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
               "altitude_m": float("nan") if altitude is None else altitude}
     phugoid = "k_phugoid" in settings.estimator.fitted or slow_lines
     # Lanchester's sqrt(2) g / U at the aircraft file's speed: the band's floor only needs its size.
-    lanchester_hz = float(np.sqrt(2.0) * G0 / aircraft.flight.airspeed / (2 * np.pi))
+    lanchester_hz = lanchester_rad_s(aircraft.flight.airspeed) / (2 * np.pi)
     band = record_band(ts, values["de"], settings, phugoid_hz=lanchester_hz if phugoid else None)
     drift = float("nan")
     if trim.airspeed_time and not phugoid and band[0] > BAND_OVER_PHUGOID * lanchester_hz:

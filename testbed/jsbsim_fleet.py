@@ -33,6 +33,7 @@ from typing import Any, Final
 
 import numpy as np
 import numpy.typing as npt
+from indicial.pipeline import identify as identify_notes
 
 from testbed import jsbsim_flights as jf
 from testbed.jsbsim_flights import FT, RHO_SL, SLUG_FT3, Maneuver, _Writer, north_east, put_preamble, put_slow, zacc_mg
@@ -908,8 +909,8 @@ PROBLEMS: Final = (("1_scatter_under_similar_conditions", "problem 1: scatter be
                    ("2_variances_too_optimistic", "problem 2: corrected variances too optimistic"))
 #: How a default fit out of tolerance is marked, in the order tried (``mark``).
 MARKS: Final = ("flagged", "said", "ensemble", "covered", "unmarked")
-#: A maneuver's warnings that condition its numbers (``pipeline.identify``'s notes).
-CONDITIONS: Final = ("times the phugoid's frequency", "CLq held at 0")
+#: A maneuver's warnings that condition its numbers (``pipeline.identify``'s notes), by their words.
+CONDITIONS: Final = (identify_notes.PHUGOID_NEAR, identify_notes.LIFT_HELD)
 
 
 def _fit(o: Outcome) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -951,9 +952,9 @@ def mark(o: Outcome, truth: dict[str, float], variant: str, inconsistent: bool) 
     flagged or model-inadequate; a warning that conditions its numbers; ``inconsistent``, its maneuvers'
     ensemble finding problem 1; its corrected error bars (2 std) holding the truth of every derivative out
     of tolerance."""
-    m, res = _fit(o)
-    if res.get("flags"):
+    if not sound(o):
         return "flagged"
+    m, res = _fit(o)
     if any(c in w for w in m.get("warnings") or () for c in CONDITIONS):
         return "said"
     if inconsistent:

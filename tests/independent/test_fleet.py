@@ -31,7 +31,6 @@ pytestmark = pytest.mark.xdist_group("fleet")
 
 LIGHT, MIDDLE, HEAVY = "J3Cub", "737", "B747"
 CASES = {LIGHT: ("3211", "chirp"), MIDDLE: ("3211",), HEAVY: ("3211", "chirp")}
-TOLERANCE = {"clean": 0.05, "noisy": 0.10}
 
 #: Today's failures (``python -m bench.fleet``, docs/FLEET.md), by (aircraft, maneuver, variant, format).
 _J3CUB = ("J3Cub chirp: identified (M_q, M_de within 4.7 %, Z_alpha within 1.1 %), but M_alpha 7.8-16.7 % low "
@@ -77,7 +76,7 @@ def test_identified_within_the_issue_tolerance(flights: dict[str, fleet.Flights]
     truth = fl.truth.dimensional()
     errors = {k: out.derivatives[k] / truth[k] - 1.0 for k in fleet.CHECKED}
     shown = ", ".join(f"{k} {100 * e:+.1f} %" for k, e in errors.items())
-    assert all(abs(e) < TOLERANCE[variant] for e in errors.values()), f"{name} {kind} {variant} {fmt}: {shown}"
+    assert all(abs(e) < fleet.TOLERANCE[variant] for e in errors.values()), f"{name} {kind} {variant} {fmt}: {shown}"
 
 
 def _params(out: fleet.Outcome) -> dict[str, float]:
