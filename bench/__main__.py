@@ -6,10 +6,10 @@ import importlib
 import sys
 
 SUITES = ("estimator", "ingest", "identify", "batch", "campaign", "fuzz", "command_fuzz", "kill", "fleet",
-          "fleet_coverage", "startup")
+          "fleet_coverage", "speed_lift", "startup")
 #: The suites whose main reads its own arguments: run from here with none (their defaults, the whole fleet),
 #: not with the suite names on the command line.
-TAKES_ARGV = ("fleet", "fleet_coverage")
+TAKES_ARGV = ("fleet", "fleet_coverage", "speed_lift")
 
 
 def main(argv: list[str]) -> int:

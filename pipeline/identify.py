@@ -10,9 +10,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Final
 
+import numpy as np
 from indicial.ingest.channels import REQUIRED
 from indicial.ingest.errors import IngestError
-from indicial.model import Aircraft, Estimate, OutputErrorEstimator
+from indicial.model import Aircraft, Estimate, ManeuverData, OutputErrorEstimator
 from indicial.model.aircraft import lanchester_rad_s
 
 from .extract import extract_log
@@ -35,6 +36,35 @@ def estimator(aircraft: Aircraft, model: ModelName, settings: Settings,
                                 across_outputs=opts.noise_weighting == "across_outputs")
 
 
+#: The lift's speed term is fitted again only where taking it off could move some free parameter by a
+#: tenth of its standard deviation or more (``speed_lift_reach``): below that the second fit would
+#: return the first's numbers within their own noise, at twice the time (a short maneuver of a fast
+#: aircraft, whose speed barely moves).
+SPEED_LIFT_GATE: Final = 0.1
+
+
+def speed_lift_reach(est: Estimate, before: ManeuverData, after: ManeuverData) -> float:
+    """The most that fitting ``after`` instead of ``before`` (the same record less the lift's speed term)
+    can move any of ``est``'s free parameters, in units of its conventional std, to first order.
+
+    The Gauss-Newton step to the changed data dY is dtheta = F^-1 J^T W dY, and its Mahalanobis length
+    dtheta^T F dtheta = dY^T W J F^-1 J^T W dY is a projection of dY, so no longer than dY^T W dY; each
+    |dtheta_i| / sigma_i is at most that length (Cauchy-Schwarz). With each complex line's real and
+    imaginary parts of variance S / 2 (S the output's ``noise_psd``), dY^T W dY = 2 sum |dY|^2 / S over the
+    fitted outputs' lines: a bound that needs no Jacobian."""
+    total = 0.0
+    for j, name in enumerate(est.outputs):
+        a, b = _output(before, name), _output(after, name)
+        if a is None or b is None or not est.noise_psd[j] > 0:
+            return float("inf")  # cannot bound it: fit again
+        total += 2.0 * float(np.sum(np.abs(b - a) ** 2)) / est.noise_psd[j]
+    return float(np.sqrt(total))
+
+
+def _output(data: ManeuverData, name: str) -> np.ndarray | None:
+    return {"alpha": data.Y[0], "q": data.Y[1]}.get(name, data.nz if name == "nz" else None)
+
+
 def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -> ManeuverResult:
     """Every model of the settings fitted to one transformed record."""
     ac = rec.aircraft_at(aircraft)
@@ -45,14 +75,18 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
     # values) with the estimates in place, so the time history shows exactly the fitted model.
     params: dict[str, dict[str, float]] = {mod: {**est.base, **estimates[mod].params}
                                            for mod, est in estimators.items()}
-    if settings.estimator.speed_lift:  # once more, the lift's speed term at the first fit's parameters taken off
-        for mod, est in estimators.items():
-            if est.four:  # the 4-state model predicts the speed and its lift
-                continue
-            again = transform_record(r, aircraft, settings, speed_lift=params[mod])
-            if not isinstance(again, Rejected):
-                estimates[mod] = est.fit(again.data)
-                params[mod] = {**est.base, **estimates[mod].params}
+    data = rec.data
+    # Once more with the lift's speed term taken off, at the first 2-state model's parameters: one record
+    # less one response, so that every model's residuals and the stored transforms are of the same data.
+    two = [mod for mod, est in estimators.items() if not est.four]  # the 4-state model predicts the speed
+    if settings.estimator.speed_lift and two:
+        again = transform_record(r, aircraft, settings, speed_lift=params[two[0]])
+        if not isinstance(again, Rejected) and max(speed_lift_reach(estimates[m], rec.data, again.data)
+                                                   for m in two) >= SPEED_LIFT_GATE:
+            data = again.data
+            for mod in two:
+                estimates[mod] = estimators[mod].fit(data)
+                params[mod] = {**estimators[mod].base, **estimates[mod].params}
     # What the numbers are conditional on, said with them (the record's own warnings first).
     warnings = r.warnings + _lift_held(rec, estimates, params) + _phugoid_near(rec, estimates)
     # The history on the clock the outputs use (seconds from the log's first sample).
@@ -61,7 +95,7 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
                              trim_end_s=settings.records.trim_end_s)
     return ManeuverResult(index=r.index, t_start_s=r.t_start_s, t_end_s=r.t_end_s, input=r.input,
                           amplitude_rad=r.amplitude_rad, flight=rec.flight, band_hz=rec.band_hz,
-                          estimates=estimates, data=rec.data,
+                          estimates=estimates, data=data,
                           flags={m: flags_for(e, settings) for m, e in estimates.items()},
                           warnings=warnings, by_hand=r.by_hand, history=history,
                           filled_fraction=r.filled_fraction)

@@ -113,16 +113,23 @@ class EstimatorOptions:
     speed_lift : bool
         Whether identify takes the lift's own speed term as known from the logged airspeed
         (``model.speed_lift``: at a given alpha a slower aircraft has less lift and sinks): each
-        model is fitted, the term's response at its parameters taken off the record's alpha, q and
-        nz, and fitted again (twice the fitting time); not where the phugoid is fitted, which
-        predicts the speed instead. Measured (one seed of the JSBSim fleet, tlogs): on clean logs the
-        heavy jets' CLde comes within 10 % (B747 3211, doublet, chirp -19, -23, -19 -> -2, -9, -7 %;
-        737 -15, -17, -15 -> -2, 0, -6 %), the c172p's within 3.5 %. Over 8 noise seeds
-        (``bench.fleet_coverage``) the truth lies within two corrected std in 89.9 % of the sound
-        fits' pairs against 89.2 % without (CLde 92 against 88 %; the B747 chirp's CLde offset -4.3 ->
-        -1.8 standard errors), 93.4 against 93.3 % at half the input. Off by default for now: it
-        doubles the fitting time everywhere the log has an airspeed, where it matters only on long
-        maneuvers of slow aircraft.
+        model is fitted, the term's response at the first 2-state model's parameters taken off the
+        record's alpha, q and nz, and every 2-state model fitted again to those data; not where the
+        phugoid is fitted, which predicts the speed instead. The speed is the speed equation's fit to
+        the logged airspeed (``pipeline.speed_time.speed_estimate``), so the sensor's noise stays out
+        of the forcing; the second fit is skipped where the term could move no parameter by a tenth of
+        its std (``pipeline.identify.SPEED_LIFT_GATE``). Measured (``python -m bench.speed_lift``, the
+        fleet's clean tlogs): CLde of the B747's 3211, doublet and chirp -18.9, -22.8, -18.6 -> -0.1, -3.4,
+        -5.3 %, the global5000's -17, -15, -21 -> +2, +5, -9 %, the c172p's -3, -9, -4 -> +4, +4, +2 %,
+        Cmq within 1.5 % either way. On the noisy logs CLde moves by about the same amounts inside
+        error bars of 15-80 % of its value, and over 8 noise seeds (``bench.fleet_coverage``) the truth
+        lies within two corrected std in 88.5 % (86.1-90.6) of the sound fits' pairs against 89.2 %
+        without (93.2 against 93.3 % at half the input): no gain in coverage where the noise rules. (The
+        speed as a running mean of the logged airspeed, as before, gave 89.9 %: its sensor noise, fed
+        into the forcing, widened the error bars, and with it the ensemble no longer saw the JSBSim
+        J3Cub's three maneuvers disagree.) Off by default: it adds a fit wherever the log has an
+        airspeed, and the fleet's noisy logs gain nothing; on logs as clean as a flight-test
+        installation's it takes the heavy aircraft's CLde from -15..-23 % to within 5-9 %.
     """
 
     models: tuple[ModelName, ...] = ("steady", "unsteady")

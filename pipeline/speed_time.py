@@ -62,6 +62,38 @@ def _usable_airspeed(values: Mapping[str, np.ndarray]) -> np.ndarray | None:
     return v if np.all(np.isfinite(v)) and np.all(v > 0) else None
 
 
+def _integral(x: np.ndarray, dt: float) -> np.ndarray:
+    return np.concatenate([[0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) * dt)])
+
+
+def speed_estimate(values: Mapping[str, np.ndarray], v: np.ndarray, dt: float) -> np.ndarray | None:
+    """The record's airspeed [m/s] as the linearised speed equation explains it, free of the sensor's noise.
+
+    Along the flight path V' = X_u u + X_alpha alpha + X_de de - g gamma (drag's changes and gravity's
+    component; gamma = theta - alpha, theta the integral of q). Integrated once, V(t) - V(0) is linear in
+    the integrals of gamma, alpha, de and of the logged speed change itself, plus a trim imbalance t
+    (thrust, a bias of q): those five and a constant fitted to the logged airspeed by least squares, whose
+    fitted values are the estimate. Every regressor is an integral, so the sensor's noise, white on the
+    log's samples, enters only through six coefficients fitted to thousands of samples; the gust too
+    (it moves the measured alpha, not gamma's) stays out but for its small share of gamma. The
+    coefficients are not reported: they are the speed's smoother, not its derivatives. None where the
+    record lacks alpha, q or de, or is too short to fit six coefficients."""
+    alpha, q, de = (values.get(k) for k in ("alpha", "q", "de"))
+    if alpha is None or q is None or de is None or v.size < 20:
+        return None
+    a = np.asarray(alpha, float) - float(alpha[0])
+    gamma = _integral(np.asarray(q, float), dt) - a
+    dv = v - float(v[0])
+    t = dt * np.arange(v.size)
+    X = np.column_stack([_integral(x, dt) for x in (gamma, a, np.asarray(de, float) - float(de[0]), dv)]
+                        + [t, np.ones(v.size)])
+    if not np.all(np.isfinite(X)):
+        return None
+    scale = np.maximum(np.max(np.abs(X), axis=0), 1e-300)  # columns of like size for the solve's rank
+    coef = np.linalg.lstsq(X / scale, v, rcond=None)[0]
+    return (X / scale) @ coef
+
+
 def on_speed_time(time_s: np.ndarray, values: Mapping[str, np.ndarray], steps: tuple[Step, ...],
                   airspeed_ref: float) -> tuple[np.ndarray, dict[str, np.ndarray], tuple[Step, ...], float]:
     """The record's channels on a uniform grid of tau (the time's spacing), q over r, nz's
@@ -101,12 +133,15 @@ def speed_lift_forcing(values: Mapping[str, np.ndarray], dt: float, airspeed_ref
     over r = V / V_ref (d tau = r dt). The speed averaged over one period of the band's top
     ``band_hi_hz`` (the sensor's noise), not over the phugoid's: the short period moves it too (on the
     project's own 4-state truth, averaged over an eighth of the phugoid, the 3211s' CLde came out
-    -18 to -20 % against -26 to -33 % without the term; as here -5 to +1 %). None without a finite,
-    positive airspeed."""
+    -18 to -20 % against -26 to -33 % without the term; as here -5 to +1 %). Where the record has alpha
+    and q the speed is ``speed_estimate``'s, the speed equation fitted to the logged airspeed, which
+    carries none of its sensor's noise into the forcing. None without a finite, positive airspeed."""
     v = _usable_airspeed(values)
     if v is None or not airspeed_ref > 0:
         return None
-    vs = _mean_over(v, max(1, int(round(1.0 / (band_hi_hz * dt)))))
+    vs = speed_estimate(values, v, dt)
+    if vs is None or not np.all(vs > 0):
+        vs = _mean_over(v, max(1, int(round(1.0 / (band_hi_hz * dt)))))
     v0 = float(np.mean(vs[: max(1, int(round(trim_s / dt)))]))
     nz = values.get("nz")
     # the accelerometer's specific force is down positive: -g at 1 g

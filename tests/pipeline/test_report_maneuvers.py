@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import shutil
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -62,9 +63,12 @@ def test_report_draws_every_maneuver_and_a_row_per_log(tmp_path, sample_paths, a
     assert "per rad" in html and "mean airspeed [m/s]" in html
 
 
-def test_stored_fit_curves_are_the_fitted_models(tmp_path, sample_paths, aircraft):
-    """Y - v (what the figures draw) equals the model evaluated with the estimates (a second route)."""
+@pytest.mark.parametrize("speed_lift", [False, True], ids=["default", "speed_lift"])
+def test_stored_fit_curves_are_the_fitted_models(tmp_path, sample_paths, aircraft, speed_lift):
+    """Y - v (what the figures draw) equals the model evaluated with the estimates (a second route); with the
+    lift's speed term taken off (``[estimator] speed_lift``) too, whose second fit sees other transforms."""
     settings = Settings()
+    settings = replace(settings, estimator=replace(settings.estimator, speed_lift=speed_lift))
     res = batch.run_batch([sample_paths[1]], aircraft, tmp_path / "b", settings=settings)
     outcome = res.outcomes[0]
     row = outcome.maneuvers[0]

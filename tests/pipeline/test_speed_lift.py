@@ -14,6 +14,12 @@ from indicial.model.response import full_parameters
 from indicial.model.speed_lift import speed_lift_response
 from indicial.model.timesim import time_response
 from indicial.pipeline.cli import main
+from indicial.pipeline.extract import extract_log
+from indicial.pipeline.identify import estimator, speed_lift_reach
+from indicial.pipeline.results import Rejected
+from indicial.pipeline.settings import Settings
+from indicial.pipeline.speed_time import _mean_over, speed_estimate
+from indicial.pipeline.transform import transform_record
 from indicial.synth.campaign import LogSpec, simulate_log
 
 TRUTH = {"CLa_t": 2.98, "Cmq": -18.42, "Cmde": -2.93, "CLde": 0.71}
@@ -64,8 +70,9 @@ def _errors(capsys: pytest.CaptureFixture[str], log: Path, tmp_path: Path, speed
 def test_identify_with_the_speed_lift_recovers_the_lift_terms(capsys: pytest.CaptureFixture[str], log: Path,
                                                              tmp_path: Path) -> None:
     """The 2-state fit without the term puts the sinking of a slowed aircraft into CLde (measured: -26 to
-    -33 % on alpha and q alone, -4 to -9 % with nz, CLa_t -1 %); with it, from the logged airspeed, -5 to
-    +1 % on alpha and q, within 1 % with nz (CLa_t within 0.35 %)."""
+    -33 % on alpha and q alone, -4 to -9 % with nz, CLa_t -1 %); with it, the speed the speed equation fits
+    to the logged airspeed (``speed_estimate``), -4 to 0 % on alpha and q, within 2 % with nz (CLa_t within
+    0.5 %; measured)."""
     without = _errors(capsys, log, tmp_path, False)
     with_lift = _errors(capsys, log, tmp_path, True)
     for e in without + with_lift:  # the moment terms hold either way
@@ -76,3 +83,55 @@ def test_identify_with_the_speed_lift_recovers_the_lift_terms(capsys: pytest.Cap
     else:
         assert all(e["CLde"] < -0.2 for e in without), without
         assert all(abs(e["CLde"]) < 0.07 for e in with_lift), with_lift
+
+
+def test_the_speed_estimate_leaves_the_sensors_noise_out() -> None:
+    """``speed_estimate`` (the speed equation fitted to the logged airspeed) against the 4-state model's own
+    speed, its airspeed logged with white noise: where the running mean over the band's top period keeps
+    the noise's share below that frequency (0.04 m/s rms of 0.2, 0.11 of 0.5 at 2 Hz and 50 Hz), the
+    estimate keeps 0.03 and 0.05 (measured), about its noise-free floor of 0.02 (1.5 % of the 1.5 m/s
+    swing: the linearised speed equation against the model's own)."""
+    ac = Aircraft.preset("paper-table3")
+    p4 = {**full_parameters(ac, "steady"), "k_phugoid": 1.0}
+    dt = 0.02
+    t = np.arange(0.0, 40.0, dt)
+    de = 0.03 * sum(sign * ((t > a) & (t < b)) for sign, a, b in ((1, 2.0, 2.6), (-1, 2.6, 3.0), (1, 3.0, 3.2),
+                                                                  (-1, 3.2, 3.4)))
+    r = time_response(ac, p4, de, dt)
+    assert r.airspeed is not None
+    v = ac.flight.airspeed + r.airspeed
+    rng = np.random.default_rng(1)
+    for sigma in (0.0, 0.2, 0.5):
+        logged = v + sigma * rng.standard_normal(v.size)
+        sensed = {"alpha": r.alpha + np.deg2rad(0.05) * rng.standard_normal(v.size),
+                  "q": r.q + np.deg2rad(0.1) * rng.standard_normal(v.size), "de": de}
+        est = speed_estimate(sensed, logged, dt)
+        assert est is not None
+        err = float(np.sqrt(np.mean((est - v) ** 2)))
+        running = float(np.sqrt(np.mean((_mean_over(logged, 25) - v) ** 2)))
+        assert err < 0.025 * np.ptp(v) + 0.06 * sigma, (sigma, err)
+        if sigma >= 0.5:
+            assert err < 0.5 * running, (err, running)
+    assert speed_estimate({"alpha": r.alpha, "q": r.q}, v, dt) is None  # no elevator: the running mean serves
+
+
+def test_the_speed_terms_reach_bounds_what_the_second_fit_moves(log: Path) -> None:
+    """``speed_lift_reach``: the second fit (the speed term taken off) moves no free parameter by more than
+    the bound says, in its conventional std (first order: within 10 % of the bound's margin)."""
+    ac = Aircraft.preset("paper-table3")
+    settings = Settings().with_models(("steady",))
+    checked = 0
+    for record in extract_log(log, ac, settings).records:
+        rec = transform_record(record, ac, settings)
+        if isinstance(rec, Rejected):
+            continue
+        est = estimator(rec.aircraft_at(ac), "steady", settings, rec.data.outputs)
+        first = est.fit(rec.data)
+        again = transform_record(record, ac, settings, speed_lift={**est.base, **first.params})
+        assert not isinstance(again, Rejected)
+        reach = speed_lift_reach(first, rec.data, again.data)
+        second = est.fit(again.data)
+        moved = max(abs(second.params[k] - first.params[k]) / first.std[k] for k in first.params)
+        assert 0.0 < moved <= 1.1 * reach, (moved, reach)
+        checked += 1
+    assert checked == 3
