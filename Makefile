@@ -25,9 +25,12 @@ demo: install
 	$(BIN)/indicial ensemble sample_logs --aircraft paper-table3 --out out/demo --jobs 2
 
 # the suite spread over the machine's cores (pytest-xdist): on a 2-core machine pytest took 285 s with two workers, 406 s in one;
-# loadgroup keeps a file marked xdist_group on one worker (tests/test_readme.py: its fixtures run every README example)
+# loadgroup keeps a file marked xdist_group on one worker (tests/test_readme.py: its fixtures run every README example).
+# One BLAS thread per process: the workers already fill the cores, and OpenBLAS's own threads (one per core in every
+# worker, and in every process a test's ensemble starts) spin against each other: 591 s of pytest (1,037 s of CPU)
+# against 449 s (785 s) with one thread, on the same 2-core machine and commit.
 test: lint
-	$(PY) -m pytest -q -n auto --dist loadgroup
+	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(PY) -m pytest -q -n auto --dist loadgroup
 
 # mypy cannot follow the package-dir mapping, so it reads the rooms through links laid
 # out as they install (build/typecheck/indicial/ingest -> ingest/, ...).

@@ -170,9 +170,10 @@ def test_make_demo_and_its_table(scratch):
 
 
 def test_make_test_is_this_suite():
-    """`make test` is the one example not run here (it runs this file); it is lint and pytest."""
+    """`make test` is the one example not run here (it runs this file); it is lint and pytest (with one BLAS
+    thread per process)."""
     make = (ROOT / "Makefile").read_text()
-    assert re.search(r"^test: lint\n\t\$\(PY\) -m pytest", make, flags=re.M)
+    assert re.search(r"^test: lint\n\t(\w+=1 )*\$\(PY\) -m pytest", make, flags=re.M)
 
 
 def test_every_toml_file_shown_is_read_by_the_tool(scratch):
