@@ -27,8 +27,9 @@ demo: install
 # the suite spread over the machine's cores (pytest-xdist): on a 2-core machine pytest took 285 s with two workers, 406 s in one;
 # loadgroup keeps a file marked xdist_group on one worker (tests/test_readme.py: its fixtures run every README example).
 # One BLAS thread per process: the workers already fill the cores, and OpenBLAS's own threads (one per core in every
-# worker, and in every process a test's ensemble starts) spin against each other: 591 s of pytest (1,037 s of CPU)
-# against 449 s (785 s) with one thread, on the same 2-core machine and commit.
+# worker, and in every process a test's ensemble starts) spin against each other: test_first_hour_third, test_report_maneuvers
+# and test_command_fuzz under -n 2 took 62 and 64 s (115, 118 s of CPU) against 54 and 51 s (98, 93 s) with one thread,
+# run alternately on one 2-core machine (whose speed drifts by a third over an hour: compare only such pairs).
 test: lint
 	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(PY) -m pytest -q -n auto --dist loadgroup
 

@@ -96,6 +96,12 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (c - h, c + h)
 
 
+def _covered(rows: list[dict], params: tuple[str, ...] = COVERED) -> tuple[int, int]:
+    """Of the rows' (fit, parameter) pairs, how many hold the truth within 2 corrected std, and how many there are."""
+    hits = [abs(r["est"][p][0] - r["truth"][p]) <= 2 * r["est"][p][1] for r in rows for p in params if p in r["est"]]
+    return sum(hits), len(hits)
+
+
 def tables(rows: list[dict], seeds: int) -> list[str]:
     out = ["| fit | " + " | ".join(COVERED) + " | all | 95 % interval (all) | sound fits |",
            "|---" * (len(COVERED) + 4) + "|"]
@@ -106,9 +112,9 @@ def tables(rows: list[dict], seeds: int) -> list[str]:
             mine = [r for r in rows if r["fit"] == label and r["sound"]]
         cells, K, N = [], 0, 0
         for p in COVERED:
-            hits = [abs(r["est"][p][0] - r["truth"][p]) <= 2 * r["est"][p][1] for r in mine if p in r["est"]]
-            cells.append(f"{sum(hits)}/{len(hits)} ({100 * sum(hits) / max(len(hits), 1):.0f} %)")
-            K, N = K + sum(hits), N + len(hits)
+            k, n = _covered(mine, (p,))
+            cells.append(f"{k}/{n} ({100 * k / max(n, 1):.0f} %)")
+            K, N = K + k, N + n
         lo, hi = wilson(K, N)
         n_all = sum(1 for r in rows if r["fit"] == (label if label != CONSISTENT else "default") and r["identified"])
         out.append(f"| {label} | " + " | ".join(cells) + f" | {K}/{N} ({100 * K / max(N, 1):.1f} %) | "
@@ -129,6 +135,18 @@ def tables(rows: list[dict], seeds: int) -> list[str]:
         names = sorted({x for p in found for x in p})
         out.append(f"| {name} | {len(found)} of {len(per)} | {', '.join(names) or '-'} | "
                    f"{sum(p is None for p in per.values())} |")
+    out += ["", "Per aircraft: the truth within 2 corrected std over the sound fits' (maneuver, parameter) pairs of "
+            "each fit (its Wilson 95 % interval), and over every aircraft but this one (what the figure above is "
+            "without it):", "", "| aircraft | " + " | ".join(FIT_LABELS) + " | default, all but this aircraft |",
+            "|---" * (len(FIT_LABELS) + 2) + "|"]
+    for name in flagged:
+        cells = []
+        for label in FIT_LABELS:
+            k, n = _covered([r for r in rows if r["fit"] == label and r["sound"] and r["name"] == name])
+            lo, hi = wilson(k, n)
+            cells.append(f"{k}/{n} ({100 * k / max(n, 1):.0f} %, {100 * lo:.0f}-{100 * hi:.0f})" if n else "-")
+        k, n = _covered([r for r in rows if r["fit"] == "default" and r["sound"] and r["name"] != name])
+        out.append(f"| {name} | " + " | ".join(cells) + f" | {k}/{n} ({100 * k / max(n, 1):.1f} %) |")
     out += ["", f"Per aircraft and maneuver over the seeds (sound fits; n: how many of the {seeds}): the scatter "
             "of the estimates over their mean corrected std, and the mean's offset from the truth in standard errors "
             "of the mean (|offset| > 3: a bias no noise explains).", "",

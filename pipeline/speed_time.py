@@ -130,12 +130,13 @@ def speed_lift_forcing(values: Mapping[str, np.ndarray], dt: float, airspeed_ref
     (V / V0)^2 times that, so alpha' gains -((V / V0)^2 - 1) g n0 / V (a slower aircraft sinks), V0 the
     mean speed over the record's first ``trim_s`` (its quiet trim, as the trim removal takes it), n0
     from the accelerometer where the record has it (1 otherwise); on the airspeed's own time the same
-    over r = V / V_ref (d tau = r dt). The speed averaged over one period of the band's top
-    ``band_hi_hz`` (the sensor's noise), not over the phugoid's: the short period moves it too (on the
-    project's own 4-state truth, averaged over an eighth of the phugoid, the 3211s' CLde came out
-    -18 to -20 % against -26 to -33 % without the term; as here -5 to +1 %). Where the record has alpha
-    and q the speed is ``speed_estimate``'s, the speed equation fitted to the logged airspeed, which
-    carries none of its sensor's noise into the forcing. None without a finite, positive airspeed."""
+    over r = V / V_ref (d tau = r dt). The speed V is ``speed_estimate``'s, the speed equation fitted to the
+    logged airspeed, which carries none of the sensor's noise into the forcing (a running mean did: its
+    noise widened every error bar, and the ensemble no longer saw the JSBSim J3Cub's maneuvers disagree);
+    where the record lacks what that needs, the logged speed averaged over one period of the band's top
+    ``band_hi_hz``, not over the phugoid's: the short period moves it too (on the project's own 4-state
+    truth, averaged over an eighth of the phugoid, the 3211s' CLde came out -18 to -20 % against -26 to
+    -33 % without the term). None without a finite, positive airspeed."""
     v = _usable_airspeed(values)
     if v is None or not airspeed_ref > 0:
         return None
