@@ -7,7 +7,7 @@ import math
 import sys
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Final
 
 from . import progress
 from .command import Command
@@ -24,6 +24,12 @@ if TYPE_CHECKING:
 
 
 #: Said on stderr when the logs were read but no maneuver was identified in any (still exit 0).
+#: Beside a parameter the fit holds at its physical limit (``model.bounds.PHYSICAL_LIMITS``: a delay or a
+#: lift term that cannot be negative), and what that means, said once above the fits that have one.
+AT_LIMIT: Final = "at its limit"
+AT_LIMIT_NOTE: Final = ("the fit holds it at its physical limit (CLq, tau_de and the like cannot be negative): "
+                        "these data put it there or beyond, and the other parameters' error bars are those with it "
+                        "held")
 NO_MANEUVER_HINT = ("no maneuver identified; try --window START:END, --force, or --band LO:HI; "
                     "`indicial inspect LOG` lists what was found")
 
@@ -207,6 +213,8 @@ def print_result(path: str, res: LogResult, disagree: dict[str, list[str]] | Non
               "derivatives "
               "(x' = A x + B de, x = (alpha, q)), Cma, CLa and short period, ± from the corrected covariance "
               "(delta method)")
+        if any(e.at_limit for m in res.maneuvers for e in m.estimates.values()):
+            print(f"  {AT_LIMIT}: {AT_LIMIT_NOTE}")
         if any(e.derived is not None and QUASI_STEADY_NOTE in e.derived.notes
                for m in res.maneuvers for e in m.estimates.values()):
             print(f"  {QUASI_STEADY_NOTE}")
@@ -217,7 +225,7 @@ def print_result(path: str, res: LogResult, disagree: dict[str, list[str]] | Non
         for model, e in m.estimates.items():
             vals = "  ".join(f"{k} {v:8.3f} ±{e.std_corrected[k]:.3f}"
                              + (f" (geometry {e.predicted[k]:.3f})" if k in e.predicted else "")
-                             for k, v in e.params.items())
+                             + (f" {AT_LIMIT}" if k in e.at_limit else "") for k, v in e.params.items())
             flags = [_shout(f) for f in m.flags.get(model, ()) if not is_caution(f)]
             flag = f"  [FLAGGED: {'; '.join(flags)}]" if flags else ""
             flag += "".join(f"  [{f}]" for f in m.flags.get(model, ()) if is_caution(f))

@@ -380,6 +380,26 @@ def test_fitted_clq_is_shown_beside_the_geometry(capsys):
     assert re.search(rf"CLq +-?[0-9.]+ ±[0-9.]+ \(geometry {predicted:.3f}\)", out), out
 
 
+def test_a_parameter_held_at_its_physical_limit_says_so_where_it_is_printed(capsys):
+    """identify's text marks each parameter the fit holds at its physical limit (the JSON's ``at_limit``: a
+    delay or CLq that the data put at 0), and says once what that means; nothing else is marked."""
+    from indicial.pipeline.cli.identify import AT_LIMIT, AT_LIMIT_NOTE
+
+    log = SAMPLES / "cruise_b.tlog"  # the accelerometer frees CLq, which the paper's aircraft has at 0
+    assert main(["identify", str(log), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    held = [(i, mod, tuple(r["at_limit"])) for i, m in enumerate(doc["maneuvers"]) for mod, r in m["models"].items()]
+    assert any(h for _, _, h in held), held
+    assert main(["identify", str(log)]) == 0
+    out = capsys.readouterr().out
+    assert out.count(AT_LIMIT_NOTE) == 1
+    rows = [line for line in out.splitlines() if re.match(r"\s+(steady|unsteady)\s+CLa_t", line)]
+    assert len(rows) == len(held)
+    for line, (_, _, names) in zip(rows, held):
+        marked = set(re.findall(rf"(\w+) +-?[0-9.]+ ±[0-9.]+(?: \(geometry [0-9.]+\))? {AT_LIMIT}", line))
+        assert marked == set(names), (line, names)
+
+
 def test_glossary_in_identify_help_and_the_report(tmp_path, capsys):
     assert main(["identify", "--help"]) == 0
     text = capsys.readouterr().out
