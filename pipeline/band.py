@@ -18,14 +18,15 @@ def maneuver_grid(duration_s: float, band_hz: tuple[float, float]) -> np.ndarray
 
 
 def record_band(time_s: np.ndarray, de: np.ndarray, settings: Settings, *,
-                phugoid_hz: float | None = None) -> tuple[float, float]:
+                phugoid_hz: float | None = None, lanchester_hz: float | None = None) -> tuple[float, float]:
     """The band [Hz] of a record: the fixed one, or where its input has power (``auto_band``), from
     ``min_cycles`` / T up to ``max_hz``.
 
     ``phugoid_hz``: the aircraft's phugoid frequency when the model has it (``--with phugoid``). The
     floor then reaches down to half of it, or one cycle per record: the 4-state model explains the
     slow lines and carries the record's own transient, which the 2-state model's ``min_cycles``
-    keeps out.
+    keeps out. ``lanchester_hz``: the phugoid's frequency for a 2-state fit, whose floor is then also
+    ``[band] over_phugoid`` times it (where that is set).
     """
     opts, trim = settings.band, settings.records
     if opts.fixed_hz is not None:
@@ -38,6 +39,8 @@ def record_band(time_s: np.ndarray, de: np.ndarray, settings: Settings, *,
     floor = opts.min_cycles / duration
     if phugoid_hz is not None:
         lo, floor = min(lo, 0.5 * phugoid_hz), 1.0 / duration
+    elif lanchester_hz is not None and opts.over_phugoid > 0:
+        floor = max(floor, opts.over_phugoid * lanchester_hz)
     return max(lo, floor), min(hi, opts.max_hz)
 
 

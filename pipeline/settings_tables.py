@@ -107,6 +107,15 @@ class BandOptions:
         (the gaps between a multisine's lines) [-].
     min_freqs_per_param : int
         A band must hold at least this many frequencies per free parameter [-].
+    over_phugoid : float
+        The 2-state fits' band starts at no less than this many times the phugoid's frequency
+        (Lanchester's sqrt(2) g / U at the aircraft file's speed) [-]; 0 (the default) leaves the band
+        to the input and ``min_cycles``. Below about 4 times it the phugoid's share of the pitch rate,
+        which the 2-state model leaves out, exceeds about 5 % (0.78 (omega_ph / omega)^2 on JSBSim's
+        fleet). Measured with 4 over 6 noise seeds of the fleet: the c172p's and DHC6's chirps lose
+        their bias (the DHC6's CLde -11 -> -3 %, covered in 23 of 24 pairs against 20), but the J3Cub's
+        chirp fits, flagged model-inadequate by those low lines, pass and miss: coverage 88.4 % against
+        89.2 % (94.2 against 93.6 % without the J3Cub). Not where the phugoid is fitted.
     """
 
     fixed_hz: tuple[float, float] | None = None
@@ -117,9 +126,13 @@ class BandOptions:
     min_cycles: float = 2.0
     bridge_cells: float = 2.0
     min_freqs_per_param: int = 2
+    over_phugoid: float = 0.0
 
     def __post_init__(self) -> None:
         positive(self, "max_hz", "search_min_hz", "min_cycles", "bridge_cells", "min_freqs_per_param")
+        if not 0 <= self.over_phugoid < float("inf"):
+            raise SettingsError(f"over_phugoid={self.over_phugoid!r} must be 0 (off) or a positive multiple of the "
+                                "phugoid's frequency")
         if self.search_points < 2:
             raise SettingsError(f"search_points={self.search_points!r} must be at least 2")
         if not 0 < self.min_power_fraction < 1:

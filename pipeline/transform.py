@@ -110,11 +110,14 @@ def transform_record(record: ManeuverRecord, aircraft: Aircraft, settings: Setti
     phugoid = "k_phugoid" in settings.estimator.fitted or slow_lines
     # Lanchester's sqrt(2) g / U at the aircraft file's speed: the band's floor only needs its size.
     lanchester_hz = lanchester_rad_s(aircraft.flight.airspeed) / (2 * np.pi)
-    band = record_band(ts, values["de"], settings, phugoid_hz=lanchester_hz if phugoid else None)
+    # [band] over_phugoid's floor at the record's own speed (the phugoid's frequency goes as 1 / U)
+    floor_hz = lanchester_rad_s(flight["airspeed_mps"]) / (2 * np.pi)
+    band = record_band(ts, values["de"], settings, phugoid_hz=lanchester_hz if phugoid else None,
+                       lanchester_hz=floor_hz)
     drift = float("nan")
     if trim.airspeed_time and not phugoid and band[0] > BAND_OVER_PHUGOID * lanchester_hz:
         ts, values, steps, drift = on_speed_time(ts, values, steps, airspeed or 0.0)
-        band = record_band(ts, values["de"], settings)
+        band = record_band(ts, values["de"], settings, lanchester_hz=floor_hz)
     if speed_lift is not None and not phugoid and airspeed is not None:
         values = _less_speed_lift(ts, values, aircraft, flight, speed_lift, np.isfinite(drift), trim.trim_end_s,
                                   band[1])
