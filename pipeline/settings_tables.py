@@ -114,8 +114,8 @@ class BandOptions:
         which the 2-state model leaves out, exceeds about 5 % (0.78 (omega_ph / omega)^2 on JSBSim's
         fleet). Measured with 4 over 6 noise seeds of the fleet: the c172p's and DHC6's chirps lose
         their bias (the DHC6's CLde -11 -> -3 %, covered in 23 of 24 pairs against 20), but the J3Cub's
-        chirp fits, flagged model-inadequate by those low lines, pass and miss: coverage 88.4 % against
-        89.2 % (94.2 against 93.6 % without the J3Cub). Not where the phugoid is fitted.
+        chirp fits, flagged model-inadequate by those low lines, pass and miss: coverage 88.2 % against
+        89.2 % (94.0 against 93.6 % without the J3Cub). Not where the phugoid is fitted.
     """
 
     fixed_hz: tuple[float, float] | None = None
