@@ -189,10 +189,18 @@ STUDY = (
 )
 
 
-def study(folder: Path) -> list[str]:
+#: The second study: is a maneuver's error the aircraft's non-linearity over it (it shrinks at half the
+#: amplitude) or something the 2-state model lacks at any amplitude (the speed term), against the twin?
+AMPLITUDE_CASES = (("A320", "doublet"), ("B747", "doublet"))
+AMPLITUDE = tuple(h for h in STUDY if h[0] in ("as the fleet", "half amplitude",
+                                                "linear twin (the truth's 2-state model flown instead of JSBSim)"))
+
+
+def study(folder: Path, cases: tuple[tuple[str, str], ...] = STUDY_CASES,
+          hypotheses: tuple[tuple[str, dict], ...] = STUDY) -> list[str]:
     """The hypotheses' table (markdown): percent off the truth, the default fit and tau_de = 0."""
     rows = []
-    for name in dict.fromkeys(n for n, _ in STUDY_CASES):
+    for name in dict.fromkeys(n for n, _ in cases):
         base = fleet.BY_NAME[name]
         fdm = fleet.trimmed(base)
         tr = fleet.trim_of(fdm, name)
@@ -200,14 +208,14 @@ def study(folder: Path) -> list[str]:
         aircraft = folder / f"{name}.toml"
         fleet.aircraft_toml(aircraft, tr, truth)
         mans = fleet.maneuvers(truth)
-        for label, h in STUDY:
+        for label, h in hypotheses:
             plane = dataclasses.replace(base, **h.get("plane", {}))
             extra: tuple[str, ...] = ()
             if "settings" in h:
                 cfg = folder / "settings.toml"
                 cfg.write_text(h["settings"], encoding="utf-8")
                 extra = ("--settings", str(cfg))
-            for nm, kind in STUDY_CASES:
+            for nm, kind in cases:
                 if nm != name:
                     continue
                 man = mans[kind]
@@ -245,6 +253,7 @@ def main(argv: list[str] | None = None) -> int:
         t1 = time.perf_counter()
         with tempfile.TemporaryDirectory() as tmp:
             rows = study(Path(tmp))
+            rows += ["", AMPLITUDE_HEAD, *study(Path(tmp), AMPLITUDE_CASES, AMPLITUDE)]
         print("\n".join(rows))
         took_study = time.perf_counter() - t1
         command = "python -m bench.fleet"
@@ -350,6 +359,21 @@ tau_de = 0 the fits are 7-40 % off: the delay belongs in the fit. (Half the ampl
 T37 doublet's M_q to +33 %: the generator's surface took the unrounded servo output, a rounding error
 of up to half a microsecond per level that no autopilot has; it now follows the integer PWM it logs.)
 
+"""
+
+AMPLITUDE_HEAD = """#### The heavy aircraft's doublets: the amplitude or the model?
+
+The heavy aircraft's doublets, as the fleet flies them, at half the amplitude, and the linear twin
+(the default fit's CLde quoted beside them was read off the same flights' fits in session 7; `python -m
+bench.speed_lift A320 B747` prints it for the fleet's own flights). The
+A320's doublet is its non-linearity: M_q +9.7 % and CLde -110 % (of 0.193) at the fleet's amplitude,
+-0.4 % and -3.8 % at half, 0.0 % in the twin; JSBSim's A320 is not linear over a doublet that lifts
+its lightly damped (zeta 0.21) short period this far, and its clean fit is flagged model-inadequate
+for it. The B747's is not: its derivatives hold within 2.2 % at both amplitudes, and its CLde, -23 %
+at both and 0.2 % in the twin, is the lift's own speed term the 2-state model lacks (with `[estimator]
+speed_lift` -3.4 %). Seen this way the across-outputs weighting's misses (docs/FLEET_COVERAGE.md) are
+these: its narrower error bars expose what the model leaves out (the phugoid's lines in the light
+aircraft's chirps, the speed term in the heavy ones', the A320's and T37's doublets' amplitude).
 """
 
 
