@@ -118,7 +118,9 @@ class EstimatorOptions:
         phugoid is fitted, which predicts the speed instead. The speed is the speed equation's fit to
         the logged airspeed (``pipeline.speed_time.speed_estimate``), so the sensor's noise stays out
         of the forcing; the second fit is skipped where the term could move no parameter by a tenth of
-        its std (``pipeline.identify.SPEED_LIFT_GATE``). Measured (``python -m bench.speed_lift``, the
+        its std (``pipeline.identify.SPEED_LIFT_GATE``). The report's time history draws the model's
+        response to the elevator alone, beside the record as logged (the speed term's share not in
+        it). Measured (``python -m bench.speed_lift``, the
         fleet's clean tlogs): CLde of the B747's 3211, doublet and chirp -18.9, -22.8, -18.6 -> -0.1, -3.4,
         -5.3 %, the global5000's -17, -15, -21 -> +2, +5, -9 %, the c172p's -3, -9, -4 -> +4, +4, +2 %,
         Cmq within 1.5 % either way. On the noisy logs CLde moves by about the same amounts inside

@@ -23,13 +23,13 @@ if TYPE_CHECKING:
     from ..settings import Settings
 
 
-#: Said on stderr when the logs were read but no maneuver was identified in any (still exit 0).
 #: Beside a parameter the fit holds at its physical limit (``model.bounds.PHYSICAL_LIMITS``: a delay or a
 #: lift term that cannot be negative), and what that means, said once above the fits that have one.
 AT_LIMIT: Final = "at its limit"
 AT_LIMIT_NOTE: Final = ("the fit holds it at its physical limit (CLq, tau_de and the like cannot be negative): "
                         "these data put it there or beyond, and the other parameters' error bars are those with it "
                         "held")
+#: Said on stderr when the logs were read but no maneuver was identified in any (still exit 0).
 NO_MANEUVER_HINT = ("no maneuver identified; try --window START:END, --force, or --band LO:HI; "
                     "`indicial inspect LOG` lists what was found")
 
