@@ -20,11 +20,17 @@ from .aircraft import Aircraft
 from .timesim import time_response
 
 
+def running_integral(x: npt.ArrayLike, dt: float) -> np.ndarray:
+    """The trapezoidal integral of samples ``x`` every ``dt`` from the first sample, 0 there (same length)."""
+    x = np.asarray(x, dtype=float)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) * dt)])
+
+
 def speed_lift_response(aircraft: Aircraft, params: Mapping[str, float], w: npt.ArrayLike,
                         dt: float) -> dict[str, np.ndarray]:
     """alpha [rad], q [rad/s] and nz [m/s^2, down positive] from rest, sampled as ``w`` every ``dt`` [s]."""
     w = np.asarray(w, dtype=float)
-    alpha_g = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * dt)])
+    alpha_g = running_integral(w, dt)
     r = time_response(aircraft, params, np.zeros_like(w), dt, gust_alpha=alpha_g)
     U = aircraft.flight.airspeed
     nz = U * (np.gradient(r.alpha, dt) - r.q) - aircraft.x_acc * np.gradient(r.q, dt)

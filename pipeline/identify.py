@@ -52,17 +52,11 @@ def speed_lift_reach(est: Estimate, before: ManeuverData, after: ManeuverData) -
     |dtheta_i| / sigma_i is at most that length (Cauchy-Schwarz). With each complex line's real and
     imaginary parts of variance S / 2 (S the output's ``noise_psd``), dY^T W dY = 2 sum |dY|^2 / S over the
     fitted outputs' lines: a bound that needs no Jacobian."""
-    total = 0.0
-    for j, name in enumerate(est.outputs):
-        a, b = _output(before, name), _output(after, name)
-        if a is None or b is None or not est.noise_psd[j] > 0:
-            return float("inf")  # cannot bound it: fit again
-        total += 2.0 * float(np.sum(np.abs(b - a) ** 2)) / est.noise_psd[j]
-    return float(np.sqrt(total))
-
-
-def _output(data: ManeuverData, name: str) -> np.ndarray | None:
-    return {"alpha": data.Y[0], "q": data.Y[1]}.get(name, data.nz if name == "nz" else None)
+    S = np.asarray(est.noise_psd, dtype=float)
+    if not np.all(S > 0):
+        return float("inf")  # cannot bound it: fit again
+    dY = after.rows(est.outputs) - before.rows(est.outputs)
+    return float(np.sqrt(2.0 * np.sum(np.abs(dY) ** 2 / S[:, None])))
 
 
 def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -> ManeuverResult:

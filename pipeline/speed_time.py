@@ -24,6 +24,7 @@ from collections.abc import Mapping
 import numpy as np
 from indicial.ingest.signals.steps import Step
 from indicial.model.aircraft import G0, lanchester_rad_s
+from indicial.model.speed_lift import running_integral
 
 #: A record goes on the airspeed's time only where its band's lowest line is this many times the
 #: phugoid's frequency (Lanchester's sqrt(2) g / U) or more, and the fit has no phugoid: the map holds
@@ -62,10 +63,6 @@ def _usable_airspeed(values: Mapping[str, np.ndarray]) -> np.ndarray | None:
     return v if np.all(np.isfinite(v)) and np.all(v > 0) else None
 
 
-def _integral(x: np.ndarray, dt: float) -> np.ndarray:
-    return np.concatenate([[0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) * dt)])
-
-
 def speed_estimate(values: Mapping[str, np.ndarray], v: np.ndarray, dt: float) -> np.ndarray | None:
     """The record's airspeed [m/s] as the linearised speed equation explains it, free of the sensor's noise.
 
@@ -82,10 +79,10 @@ def speed_estimate(values: Mapping[str, np.ndarray], v: np.ndarray, dt: float) -
     if alpha is None or q is None or de is None or v.size < 20:
         return None
     a = np.asarray(alpha, float) - float(alpha[0])
-    gamma = _integral(np.asarray(q, float), dt) - a
+    gamma = running_integral(np.asarray(q, float), dt) - a
     dv = v - float(v[0])
     t = dt * np.arange(v.size)
-    X = np.column_stack([_integral(x, dt) for x in (gamma, a, np.asarray(de, float) - float(de[0]), dv)]
+    X = np.column_stack([running_integral(x, dt) for x in (gamma, a, np.asarray(de, float) - float(de[0]), dv)]
                         + [t, np.ones(v.size)])
     if not np.all(np.isfinite(X)):
         return None
@@ -105,7 +102,7 @@ def on_speed_time(time_s: np.ndarray, values: Mapping[str, np.ndarray], steps: t
         return time_s, dict(values), steps, float("nan")
     dt = float(time_s[1] - time_s[0])
     r = _smoothed(v, dt, airspeed_ref) / airspeed_ref
-    tau = time_s[0] + np.concatenate([[0.0], np.cumsum(0.5 * (r[1:] + r[:-1]) * dt)])
+    tau = time_s[0] + running_integral(r, dt)
     grid = time_s[0] + dt * np.arange(int(np.floor((tau[-1] - tau[0]) / dt + 1e-9)) + 1)
     out: dict[str, np.ndarray] = {}
     r_grid = np.interp(grid, tau, r)
