@@ -22,8 +22,10 @@ And what the ensemble adds: per (aircraft, seed), ``indicial ensemble`` on its t
 model, as the default fit) tests whether the maneuvers, flown at one trim, agree within their corrected
 error bars (problem 1). An aircraft that is not linear over its maneuvers gives each input its own
 describing function, each fitting its own data to the noise, so no residual test of one fit can see it;
-their disagreement can. The default fit's coverage is given again over the seeds whose ensemble finds
-no problem 1.
+their disagreement can. The default fit's coverage is given again with the error bars that ensemble gives
+each fit (its results table's ``<param>_std_ensemble``: the corrected std widened by the Birge ratio where
+the three maneuvers disagree, ``pipeline.ensemble_stats.scale_factor``), and over the seeds whose ensemble
+finds no problem 1.
 """
 
 from __future__ import annotations
@@ -46,6 +48,8 @@ SEEDS = 8
 FIT_LABELS = ("default", "across outputs", "speed lift")
 #: The default fit where the ensemble of its seed's maneuvers is consistent (no problem 1).
 CONSISTENT = "default, ensemble without problem 1"
+#: The default fit with the ensemble's error bars (widened by the Birge ratio where the maneuvers disagree).
+WIDENED = "default, ensemble-widened error bars"
 
 
 def _one(args: tuple[str, int, float]) -> list[dict]:
@@ -72,7 +76,8 @@ def _one(args: tuple[str, int, float]) -> list[dict]:
                              "truth": {p: _truth(fl.truth, p) for p in COVERED},
                              "est": {p: e for p, e in est.items() if e is not None}})
         problem1 = _problem1(fl, Path(tmp))
-    return [{**r, "problem1": problem1} for r in rows]
+        widened = _widened(fl, Path(tmp), [r for r in rows if r["fit"] == "default"])
+    return [{**r, "problem1": problem1} for r in [*rows, *widened]]
 
 
 def _problem1(fl: fleet.Flights, tmp: Path) -> list[str] | None:
@@ -83,6 +88,32 @@ def _problem1(fl: fleet.Flights, tmp: Path) -> list[str] | None:
     if not v.get("tested"):
         return None
     return list(v.get("parameters") or []) if v.get("present") else []
+
+
+def _widened(fl: fleet.Flights, tmp: Path, default: list[dict]) -> list[dict]:
+    """The default fits again with the error bars the ensemble of ``_problem1`` gives them: its results
+    table's ``<param>_std_ensemble`` (corrected std widened where the three maneuvers scatter beyond them;
+    the corrected std where the ensemble could not check it), the ensemble's own fit of the same log."""
+    from pipeline import schema
+    from pipeline.store import read_results
+
+    table = tmp / "ensemble" / "results.parquet"
+    if not table.exists():
+        return []
+    df = read_results(table)
+    names = {kind: Path(p).name for (kind, v, fmt), p in fl.logs.items() if v == "noisy" and fmt == "tlog"}
+    out = []
+    for r in default:
+        mine = df[(df[schema.LOG] == names[r["kind"]]) & (df[schema.MODEL] == "steady")]
+        if not len(mine):
+            continue
+        est = {}
+        for p, (value, std) in r["est"].items():
+            wide = float(mine.iloc[0].get(schema.std_ensemble_col(p), math.nan))
+            same = math.isclose(float(mine.iloc[0][schema.value_col(p)]), value, rel_tol=1e-6, abs_tol=1e-12)
+            est[p] = (value, wide if math.isfinite(wide) and same else std)
+        out.append({**r, "fit": WIDENED, "est": est})
+    return out
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -105,7 +136,7 @@ def _covered(rows: list[dict], params: tuple[str, ...] = COVERED) -> tuple[int, 
 def tables(rows: list[dict], seeds: int) -> list[str]:
     out = ["| fit | " + " | ".join(COVERED) + " | all | 95 % interval (all) | sound fits |",
            "|---" * (len(COVERED) + 4) + "|"]
-    for label in (*FIT_LABELS, CONSISTENT):
+    for label in (*FIT_LABELS, WIDENED, CONSISTENT):
         if label == CONSISTENT:  # the default fit's sound fits of the seeds whose ensemble finds no problem 1
             mine = [r for r in rows if r["fit"] == "default" and r["sound"] and r["problem1"] == []]
         else:
@@ -137,11 +168,12 @@ def tables(rows: list[dict], seeds: int) -> list[str]:
                    f"{sum(p is None for p in per.values())} |")
     out += ["", "Per aircraft: the truth within 2 corrected std over the sound fits' (maneuver, parameter) pairs of "
             "each fit (its Wilson 95 % interval), and over every aircraft but this one (what the figure above is "
-            "without it):", "", "| aircraft | " + " | ".join(FIT_LABELS) + " | default, all but this aircraft |",
-            "|---" * (len(FIT_LABELS) + 2) + "|"]
+            "without it):", "", "| aircraft | " + " | ".join((*FIT_LABELS, WIDENED))
+            + " | default, all but this aircraft |",
+            "|---" * (len(FIT_LABELS) + 3) + "|"]
     for name in flagged:
         cells = []
-        for label in FIT_LABELS:
+        for label in (*FIT_LABELS, WIDENED):
             k, n = _covered([r for r in rows if r["fit"] == label and r["sound"] and r["name"] == name])
             lo, hi = wilson(k, n)
             cells.append(f"{k}/{n} ({100 * k / max(n, 1):.0f} %, {100 * lo:.0f}-{100 * hi:.0f})" if n else "-")

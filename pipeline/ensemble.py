@@ -18,10 +18,11 @@ from typing import Any
 
 from indicial.ingest.registry import Skipped, find_logs, skipped_by_folder
 from indicial.model import Aircraft, FlightCondition, ResponseBasis, evaluate, full_parameters
+from indicial.model.derived import QUANTITIES
 
 from . import plots, report_html, report_logs, schema
 from .batch import DEFAULT_MEMORY_LIMIT_GIB, OnProgress, run_batch
-from .ensemble_stats import flagged_fits, flagged_mask, summarise
+from .ensemble_stats import flagged_fits, flagged_mask, summarise, with_ensemble_std
 from .json_strict import dumps
 from .outputs import hold
 from .results import Rejected
@@ -144,10 +145,13 @@ def _run_ensemble(inputs: Sequence[str | Path], aircraft: Aircraft, out_dir: Pat
     wrong = [o for o in batch.outcomes if o.usage_error]
     if wrong:  # a hand window outside its log, a band above its Nyquist frequency: the command's usage
         raise SettingsLogError(wrong[0].reason)
-    df = collect_rows(batch)
-    results = results_parquet(df) if len(df) else None
     params = list(settings.estimator.free)
     ens = settings.ensemble
+    df = collect_rows(batch)
+    if len(df):  # each fit's error bar as its maneuvers' scatter at its conditions allows (derived ones too)
+        df = with_ensemble_std(df, [*params, *QUANTITIES], alpha=ens.alpha, speed_bin_mps=ens.speed_bin_mps,
+                               keep_flagged=ens.keep_flagged)
+    results = results_parquet(df) if len(df) else None
     stats = (summarise(df, params, alpha=ens.alpha, ratio_level=ens.ratio_level, speed_bin_mps=ens.speed_bin_mps,
                        keep_flagged=ens.keep_flagged)
              if len(df) else {"parameters": {}, "verdicts": {}})

@@ -18,6 +18,11 @@ Given one row per maneuver and model (``pipeline.results.LogResult.rows``):
    type (Welch's F test for unequal variances); a small p-value says the estimate depends on
    the input flown.
 
+Where problem 1 is found the maneuvers' error bars miss a part of their error; each fit's corrected
+std widened by its group's Birge ratio where the group's scatter fails the test (``scale_factor``) is
+the error bar the scatter allows: ``ensemble_std``, the results table's ``<param>_std_ensemble``, and
+per group the weighted mean with its widened std (``by_condition``).
+
 The verdict "present" uses ``ALPHA`` = 0.01 throughout unless the settings
 (``EnsembleOptions``) say otherwise.
 
@@ -53,20 +58,60 @@ def ratio_ci(ratio: float, n: int, level: float = 0.95) -> tuple[float, float]:
     return (float(lo), float(hi))
 
 
+def weighted(values: np.ndarray, stds: np.ndarray) -> tuple[float, float, float]:
+    """The inverse-variance weighted mean of estimates of one value, its std, and Cochran's Q of their scatter."""
+    w = 1.0 / np.maximum(stds, 1e-12) ** 2
+    mean = float(np.sum(w * values) / np.sum(w))
+    return mean, float(1.0 / np.sqrt(np.sum(w))), float(np.sum(w * (values - mean) ** 2))
+
+
 def homogeneity(values: np.ndarray, stds: np.ndarray, groups: np.ndarray) -> tuple[float, int, float]:
     """Pooled Cochran Q over groups: (Q, dof, p-value)."""
     Q, dof = 0.0, 0
     for g in np.unique(groups):
         sel = groups == g
-        v, s = values[sel], stds[sel]
-        if v.size < 2:
+        if np.count_nonzero(sel) < 2:
             continue
-        w = 1.0 / np.maximum(s, 1e-12) ** 2
-        mean = np.sum(w * v) / np.sum(w)
-        Q += float(np.sum(w * (v - mean) ** 2))
-        dof += v.size - 1
+        Q += weighted(values[sel], stds[sel])[2]
+        dof += int(np.count_nonzero(sel)) - 1
     p = float(stats.chi2.sf(Q, dof)) if dof > 0 else float("nan")
     return Q, dof, p
+
+
+def scale_factor(Q: float, n: int, alpha: float = ALPHA) -> float:
+    """How much n estimates' error bars are widened: the Birge ratio sqrt(Q / (n - 1)) where their scatter
+    fails Cochran's test at level ``alpha`` (problem 1 in their group), else 1; NaN for fewer than 2.
+
+    Estimates of one value that scatter beyond their error bars say the error bars miss a part of the
+    error: an aircraft not linear over the maneuvers flown gives each input its own describing function,
+    each fitted to the noise, which no residual test of one fit sees. Widening each error bar by the
+    ratio makes the scatter what they allow (the Particle Data Group's scale factor, here only where the
+    test finds the scatter, so that honest error bars are left as they are). Two or three maneuvers give
+    a rough factor (its relative error about 1/sqrt(2 (n - 1))): measured on the JSBSim fleet's three
+    maneuvers per trim over noise seeds by ``python -m bench.fleet_coverage``."""
+    if n < 2:
+        return float("nan")
+    return max(1.0, float(np.sqrt(Q / (n - 1)))) if stats.chi2.sf(Q, n - 1) < alpha else 1.0
+
+
+def condition_groups(df: pd.DataFrame, speed_bin_mps: float = SPEED_BIN) -> np.ndarray:
+    """Each row's flight-condition group: its airspeed bin ``speed_bin_mps`` wide [m/s]."""
+    return np.round(df[schema.AIRSPEED_MPS].to_numpy(float) / speed_bin_mps).astype(int)
+
+
+def ensemble_std(df: pd.DataFrame, param: str, speed_bin_mps: float = SPEED_BIN, alpha: float = ALPHA) -> np.ndarray:
+    """Per row (one model's fits), the corrected std of ``param`` widened by its condition group's
+    ``scale_factor`` at test level ``alpha``; NaN where the group holds one estimate (nothing to check it
+    against)."""
+    v = df[schema.value_col(param)].to_numpy(float)
+    sc = df[schema.std_corrected_col(param)].to_numpy(float)
+    groups = condition_groups(df, speed_bin_mps)
+    out = np.full(v.size, np.nan)
+    for g in np.unique(groups):
+        sel = (groups == g) & np.isfinite(v) & np.isfinite(sc)
+        if np.count_nonzero(sel) >= 2:
+            out[sel] = sc[sel] * scale_factor(weighted(v[sel], sc[sel])[2], int(np.count_nonzero(sel)), alpha)
+    return out
 
 
 def welch_anova(values: np.ndarray, stds: np.ndarray, labels: np.ndarray) -> tuple[float, float]:
@@ -90,8 +135,9 @@ def welch_anova(values: np.ndarray, stds: np.ndarray, labels: np.ndarray) -> tup
 
 
 def parameter_stats(df: pd.DataFrame, param: str, *, ratio_level: float = 0.95,
-                    speed_bin_mps: float = SPEED_BIN) -> dict[str, Any]:
-    """All figures for one parameter and one model's rows (airspeed groups ``speed_bin_mps`` wide [m/s])."""
+                    speed_bin_mps: float = SPEED_BIN, alpha: float = ALPHA) -> dict[str, Any]:
+    """All figures for one parameter and one model's rows (airspeed groups ``speed_bin_mps`` wide [m/s];
+    each group's error bars widened where its scatter fails the test at level ``alpha``)."""
     v = df[schema.value_col(param)].to_numpy(float)
     s = df[schema.std_col(param)].to_numpy(float)
     sc = df[schema.std_corrected_col(param)].to_numpy(float)
@@ -99,16 +145,14 @@ def parameter_stats(df: pd.DataFrame, param: str, *, ratio_level: float = 0.95,
     sd = float(np.std(v, ddof=1)) if n > 1 else float("nan")
     rep, rep_c = float(np.sqrt(np.mean(s**2))), float(np.sqrt(np.mean(sc**2)))
     ratio, ratio_c = sd / rep, sd / rep_c
-    groups = np.round(df[schema.AIRSPEED_MPS].to_numpy(float) / speed_bin_mps).astype(int)
+    groups = condition_groups(df, speed_bin_mps)
     Q, dof, p_hom = homogeneity(v, sc, groups)
     F, p_in = welch_anova(v, sc, df[schema.INPUT].to_numpy(str))
     by_input = {k: {"n": int(g.size), "mean": float(g.mean()),
                     "std": float(g.std(ddof=1)) if g.size > 1 else float("nan")}
                 for k, g in df.groupby(schema.INPUT)[schema.value_col(param)]}
-    by_condition = {f"{cast(int, b) * speed_bin_mps:.0f} m/s": {
-                        "n": int(g.size), "mean": float(g.mean()),
-                        "std": float(g.std(ddof=1)) if g.size > 1 else float("nan")}
-                    for b, g in pd.Series(v).groupby(groups)}
+    by_condition = {f"{cast(int, b) * speed_bin_mps:.0f} m/s": _condition(v[groups == b], sc[groups == b], alpha)
+                    for b in np.unique(groups)}
     return {
         "n": n, "mean": float(np.mean(v)), "std": sd,
         "not_tested": _untested(n, sc, by_condition, by_input, p_hom, ratio_c, p_in),
@@ -119,6 +163,40 @@ def parameter_stats(df: pd.DataFrame, param: str, *, ratio_level: float = 0.95,
         "input_dependence_F": F, "input_dependence_p": p_in,
         "by_input": by_input, "by_condition": by_condition,
     }
+
+
+def with_ensemble_std(df: pd.DataFrame, params: Sequence[str], *, alpha: float = ALPHA,
+                      speed_bin_mps: float = SPEED_BIN, keep_flagged: bool = False) -> pd.DataFrame:
+    """The results table with each parameter's ``std_ensemble_col`` after its corrected std, per model
+    over the fits the statistics use (``summarise``); NaN for the fits they leave out."""
+    used = ~flagged_mask(df) if not keep_flagged else pd.Series(True, index=df.index)
+    cols: dict[str, pd.Series] = {}
+    for p in params:
+        if schema.value_col(p) not in df or schema.std_corrected_col(p) not in df:
+            continue
+        col = pd.Series(np.nan, index=df.index)
+        for _, g in df[used].groupby(schema.MODEL):
+            col.loc[g.index] = ensemble_std(g, p, speed_bin_mps, alpha)
+        cols[schema.std_ensemble_col(p)] = col
+    order: list[str] = []
+    for c in df.columns:  # each beside the std it widens
+        order.append(c)
+        wide = schema.std_ensemble_col(str(c).removesuffix("_std_corrected"))
+        if str(c).endswith("_std_corrected") and wide in cols:
+            order.append(wide)
+    return df.assign(**cols)[order]
+
+
+def _condition(v: np.ndarray, sc: np.ndarray, alpha: float) -> dict[str, Any]:
+    """One flight-condition group's figures: the plain mean and std of its estimates, their weighted mean
+    with its std from the corrected error bars, the group's ``scale_factor`` and that std widened by it
+    (the group's estimate and the error bar its scatter allows; NaN where it holds one estimate)."""
+    n = int(v.size)
+    mean_w, std_w, Q = weighted(v, sc) if n else (float("nan"),) * 3
+    S = scale_factor(Q, n, alpha)
+    return {"n": n, "mean": float(v.mean()), "std": float(v.std(ddof=1)) if n > 1 else float("nan"),
+            "weighted_mean": mean_w, "weighted_mean_std": std_w, "scale_factor": S,
+            "weighted_mean_std_scaled": std_w * S}
 
 
 def _untested(n: int, stds: np.ndarray, by_condition: Mapping[Any, Any], by_input: Mapping[Any, Any], p_hom: float,
@@ -195,7 +273,7 @@ def summarise(df: pd.DataFrame, params: Sequence[str], *, alpha: float = ALPHA, 
     out: dict[str, Any] = {}
     used = df if keep_flagged else df[~flagged_mask(df)]
     for p in params:
-        out[p] = {m: parameter_stats(g, p, ratio_level=ratio_level, speed_bin_mps=speed_bin_mps)
+        out[p] = {m: parameter_stats(g, p, ratio_level=ratio_level, speed_bin_mps=speed_bin_mps, alpha=alpha)
                   for m, g in used.groupby(schema.MODEL) if len(g) >= 2}
     n_used = used.groupby(schema.MODEL).size()
     too_few = {str(m): (int(n_used.get(m, 0)), int(n)) for m, n in df.groupby(schema.MODEL).size().items()
@@ -246,8 +324,26 @@ def verdicts(per_param: dict[str, Any], *, alpha: float = ALPHA,
             res[problem][m] = {"present": bool(hits), "parameters": hits, "tested": tested, "not_tested": untested}
     conventional = {m: [p for p, v in per_param.items() if m in v and v[m]["ratio_ci"][0] > 1.0] for m in models}
     res["2_variances_too_optimistic"]["conventional_std"] = conventional
-    res["reading"] = _reading(res, models)
+    # Per model and parameter, the groups whose scatter widens their error bars (scale_factor above 1).
+    res["scale_factors"] = {m: {p: {c: g["scale_factor"] for c, g in v[m]["by_condition"].items()
+                                    if g["scale_factor"] > 1.0}
+                                for p, v in per_param.items() if m in v}
+                            for m in models if m not in too_few}
+    res["reading"] = [*_reading(res, models), *_widened(res["scale_factors"])]
     return res
+
+
+def _widened(scales: Mapping[str, Mapping[str, Mapping[str, float]]]) -> list[str]:
+    """One line: the error bars the ensemble widens, by how much and where (none: no line)."""
+    parts = []
+    for m, per in scales.items():
+        each = [f"{p} x{S:.2g} ({c})" for p, groups in per.items() for c, S in groups.items()]
+        if each:
+            parts.append(f"{m}: {', '.join(each)}")
+    if not parts:
+        return []
+    return ["Error bars widened to the maneuvers' scatter at their conditions (Birge ratio; results.parquet's "
+            "<param>_std_ensemble) - " + "; ".join(parts)]
 
 
 def _reading(res: dict[str, Any], models: list[str]) -> list[str]:

@@ -113,7 +113,7 @@ def ensemble_page(summary: Mapping[str, Any], *, params: Sequence[str], truth: M
                 _p(s["input_dependence_p"]), "" if not truth else f"{truth[p]:.4g}")
             for p, m, s in stats]
     groups = [row(p, m, ", ".join(_group(k, g) for k, g in s["by_input"].items()),
-                  ", ".join(f"{k}: {g['mean']:.4g} (n={g['n']})" for k, g in s["by_condition"].items()))
+                  ", ".join(_condition(k, g) for k, g in s["by_condition"].items()))
               for p, m, s in stats]
     rejected = (f"{PurePath(r['log']).name} {r['t_start_s']:.1f}-{r['t_end_s']:.1f} s ({r['input']}): {r['reason']}"
                 for r in summary["rejected_maneuvers"])
@@ -132,6 +132,16 @@ def ensemble_page(summary: Mapping[str, Any], *, params: Sequence[str], truth: M
         maneuver_figures=figures(maneuver_figs), maneuvers_left=esc(left),
         flagged_intro=esc(_flagged_intro(summary.get("flagged_fits", {}))),
         flagged=_flagged_list(summary.get("flagged_fits", {})))
+
+
+def _condition(key: str, g: Mapping[str, Any]) -> str:
+    """A flight-condition group: its mean, and where it holds two or more estimates their weighted mean with
+    the std its scatter allows and the Birge ratio that widened it (summaries of older runs: the mean only)."""
+    text = f"{key}: {g['mean']:.4g} (n={g['n']})"
+    S = g.get("scale_factor", float("nan"))
+    if g["n"] >= 2 and math.isfinite(S):
+        text += f"; weighted {g['weighted_mean']:.4g} ± {g['weighted_mean_std_scaled']:.2g} (×{S:.2g})"
+    return text
 
 
 def _log_section(heads: Sequence[str], cells: Sequence[Sequence[str]], last_model: str) -> str:

@@ -13,7 +13,8 @@ Three kinds of column:
 - per fit output: ``cifer_cost_col(o)``, ``whiteness_p_col(o)`` (``QUALITY_OUTPUTS``),
   ``noise_misfit_col(o)``, ``adequacy_p_col(o)`` (``ADEQUACY_OUTPUTS``), ``fit_pct_col(o)``;
 - per estimated parameter and per derived quantity (``model.derived.QUANTITIES``), after the
-  fixed ones: ``value_col(k)``, ``std_col(k)``, ``std_corrected_col(k)``, and for a parameter
+  fixed ones: ``value_col(k)``, ``std_col(k)``, ``std_corrected_col(k)`` (in an ensemble's table also
+  ``std_ensemble_col(k)``), and for a parameter
   the geometry predicts (CLq) ``predicted_col(k)``; then ``DERIVED_NOTES``.
 """
 
@@ -115,6 +116,12 @@ def std_corrected_col(name: str) -> str:
     return f"{name}_std_corrected"
 
 
+def std_ensemble_col(name: str) -> str:
+    """The corrected std widened by the Birge ratio of the fit's flight-condition group in an ensemble
+    (``ensemble_stats.ensemble_std``): only in an ensemble's results table."""
+    return f"{name}_std_ensemble"
+
+
 def predicted_col(name: str) -> str:
     """The geometry's value beside the fitted one (CLq)."""
     return f"{name}_predicted"
@@ -174,7 +181,7 @@ FIXED: Final = (*HEAD, *QUALITY, *TAIL)
 _BY_NAME: Final = MappingProxyType({c.name: c for c in (*FIXED, Column(name=DERIVED_NOTES, dtype="string",
                                                                       doc="the derived quantities' notes"))})
 #: The suffixes of a parameter's or derived quantity's columns, all float64.
-FAMILY_SUFFIXES: Final = ("_value", "_std_corrected", "_std", "_predicted")
+FAMILY_SUFFIXES: Final = ("_value", "_std_corrected", "_std_ensemble", "_std", "_predicted")
 
 
 def column(name: str) -> Column:

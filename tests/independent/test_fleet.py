@@ -289,7 +289,14 @@ def test_the_ensemble_sees_an_aircraft_that_is_not_linear_over_its_maneuvers(nam
     noisy data to the noise; docs/FLEET_COVERAGE.md: Cmq 21 standard errors off over 8 seeds, every fit sound),
     but its 3211, doublet and chirp at one trim disagree beyond their corrected error bars: ``indicial
     ensemble`` with only --aircraft finds problem 1 in its pitching-moment derivatives. The c172p's three,
-    linear over the same inputs, agree (docs/FLEET.md's last table: the J3Cub alone of the fleet)."""
+    linear over the same inputs, agree (docs/FLEET.md's last table: the J3Cub alone of the fleet).
+
+    Its results table's widened error bars (``<param>_std_ensemble``, the Birge ratio where the maneuvers
+    disagree) then hold JSBSim's truth in more (maneuver, derivative) pairs than the corrected std do, and
+    lose none; the c172p's are its corrected std unchanged."""
+    from indicial.pipeline import schema
+    from indicial.pipeline.store import read_results
+
     from testbed.jsbsim_flights import cli_json
 
     fl = fleet.make_flights(tmp_path / name, fleet.BY_NAME[name], variants=("noisy",), formats=("tlog",))
@@ -303,6 +310,18 @@ def test_the_ensemble_sees_an_aircraft_that_is_not_linear_over_its_maneuvers(nam
     assert v["present"] is inconsistent, v
     if inconsistent:
         assert {"Cmq", "Cmde"} & set(v["parameters"]), v
+    df = read_results(tmp_path / "ensemble" / "results.parquet")
+    t = fl.truth
+    truth = {"Cmq": t.Cmq, "Cmde": t.Cmde, "CLde": t.CLde, "CLa": t.CLa_tot, **t.dimensional()}
+    held = {}
+    for col in (schema.std_corrected_col, schema.std_ensemble_col):
+        held[col] = {(i, k) for k, tv in truth.items() for i, (value, std) in
+                     enumerate(zip(df[schema.value_col(k)], df[col(k)])) if abs(value - tv) <= 2 * std}
+    if inconsistent:
+        assert held[schema.std_corrected_col] < held[schema.std_ensemble_col], held
+    else:
+        for k in truth:
+            assert list(df[schema.std_ensemble_col(k)]) == list(df[schema.std_corrected_col(k)]), k
 
 
 def test_a_short_period_near_the_phugoid_is_said(flights: dict[str, fleet.Flights], tmp_path: Path) -> None:
