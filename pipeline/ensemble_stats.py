@@ -282,14 +282,18 @@ def summarise(df: pd.DataFrame, params: Sequence[str], *, alpha: float = ALPHA, 
 
 
 def maneuvers_disagree(df: pd.DataFrame, params: Sequence[str], *, alpha: float = ALPHA,
-                       speed_bin_mps: float = SPEED_BIN) -> dict[str, list[str]]:
+                       speed_bin_mps: float = SPEED_BIN) -> tuple[dict[str, list[str]], dict[str, dict[str, float]]]:
     """Problem 1 on one log's fits (``identify``): per model, the parameters whose maneuvers at similar
-    conditions scatter beyond their corrected error bars; models where none does, or that could not be
-    tested, are left out. An aircraft not linear over its maneuvers fits each input's own describing
-    function to the noise, which no residual test of one fit sees; their disagreement shows it."""
+    conditions scatter beyond their corrected error bars (models where none does, or that could not be
+    tested, left out); and per model and parameter the largest ``scale_factor`` that widens their error bars
+    to that scatter (where one does). An aircraft not linear over its maneuvers fits each input's own
+    describing function to the noise, which no residual test of one fit sees; their disagreement shows it."""
     v = summarise(df, params, alpha=alpha, speed_bin_mps=speed_bin_mps)["verdicts"]
-    return {str(m): list(r["parameters"]) for m, r in v.get("1_scatter_under_similar_conditions", {}).items()
-            if r.get("present")}
+    disagree = {str(m): list(r["parameters"]) for m, r in v.get("1_scatter_under_similar_conditions", {}).items()
+                if r.get("present")}
+    widened = {str(m): {p: max(groups.values()) for p, groups in per.items() if groups}
+               for m, per in v.get("scale_factors", {}).items()}
+    return disagree, {m: w for m, w in widened.items() if w}
 
 
 def verdicts(per_param: dict[str, Any], *, alpha: float = ALPHA,

@@ -107,11 +107,11 @@ def run(args: argparse.Namespace) -> int:
                       file=sys.stderr)
             maneuvers += [{**m.to_dict(path), "partial": res.partial} for m in res.maneuvers]
             mine = res.rows(digest)
-            disagree = _disagree(mine, opts) if len(res.maneuvers) >= 2 else {}
-            logs.append(log_doc(path, res, disagree))
+            disagree, widened = _disagree(mine, opts) if len(res.maneuvers) >= 2 else ({}, {})
+            logs.append(log_doc(path, res, disagree, widened))
             rows += mine
             if not args.json:
-                print_result(path, res, disagree, opts.ensemble.alpha)
+                print_result(path, res, disagree, opts.ensemble.alpha, widened)
     if out and rows:
         df = pd.DataFrame(rows)
         if out.suffix.lower() == ".csv":
@@ -135,16 +135,20 @@ def identify_log(path: str | Path, ac: Aircraft, opts: Settings | None = None) -
     return identify(path, ac, opts)
 
 
-def log_doc(path: str, res: LogResult, disagree: dict[str, list[str]] | None = None) -> dict[str, object]:
-    """One identified log in the JSON: what the text says of it, the rejections, the log's warnings and the
-    parameters whose maneuvers disagree (``maneuvers_disagree``: model -> parameters) included."""
+def log_doc(path: str, res: LogResult, disagree: dict[str, list[str]] | None = None,
+            widened: dict[str, dict[str, float]] | None = None) -> dict[str, object]:
+    """One identified log in the JSON: what the text says of it, the rejections, the log's warnings, the
+    parameters whose maneuvers disagree (``maneuvers_disagree``: model -> parameters) and the factors that
+    widen their error bars to that scatter (``widened``: model -> parameter -> Birge ratio) included."""
     return {"log": path, "format": res.format, "partial": res.partial, "n_maneuvers": len(res.maneuvers),
             "rejected": [r.to_dict() for r in res.rejected], "warnings": list(res.warnings),
-            "maneuvers_disagree": dict(disagree or {})}
+            "maneuvers_disagree": dict(disagree or {}), "widened": dict(widened or {})}
 
 
-def _disagree(rows: list[dict[str, object]], opts: Settings) -> dict[str, list[str]]:
-    """The ensemble's problem 1 on this log's fits, at the ensemble's settings (``maneuvers_disagree``)."""
+def _disagree(rows: list[dict[str, object]],
+              opts: Settings) -> tuple[dict[str, list[str]], dict[str, dict[str, float]]]:
+    """The ensemble's problem 1 on this log's fits, at the ensemble's settings, and the widening of their
+    error bars it implies (``maneuvers_disagree``)."""
     import pandas as pd
 
     from ..ensemble_stats import maneuvers_disagree
@@ -158,7 +162,10 @@ def _disagree(rows: list[dict[str, object]], opts: Settings) -> dict[str, list[s
 DISAGREE = ("  the maneuvers disagree ({what}): they scatter beyond their corrected error bars at similar "
             "conditions (the ensemble's problem 1, p < {alpha:g}), so the model is not adequate over these inputs, "
             "though each fit may look good (as on an aircraft not linear over them), or the conditions differ; "
-            "`indicial ensemble` on the flight's logs tests it in full")
+            "`indicial ensemble` on the flight's logs tests it in full{widened}")
+#: The widening of their error bars that the disagreement implies, appended to ``DISAGREE``.
+WIDENED = ("; their error bars widened to hold that scatter (the Birge ratio; `indicial ensemble` gives each "
+           "fit's as <param>_std_ensemble): {what}")
 
 
 def aircraft_doc(ac: Aircraft, given: str | None) -> dict[str, object]:
@@ -197,7 +204,7 @@ def check_out(out: str | None) -> Path | None:
 
 
 def print_result(path: str, res: LogResult, disagree: dict[str, list[str]] | None = None,
-                 alpha: float = 0.0) -> None:
+                 alpha: float = 0.0, widened: dict[str, dict[str, float]] | None = None) -> None:
     from indicial.model.derived import QUASI_STEADY_NOTE, summary_lines
 
     from ..results import filled_text, is_caution
@@ -240,7 +247,9 @@ def print_result(path: str, res: LogResult, disagree: dict[str, list[str]] | Non
             print(f"     warning: {w}")
     if disagree:
         what = "; ".join(f"{model}: {', '.join(ps)}" for model, ps in disagree.items())
-        print(DISAGREE.format(what=what, alpha=alpha))
+        wide = "; ".join(f"{model}: " + ", ".join(f"{p} x{S:.2g}" for p, S in per.items())
+                         for model, per in (widened or {}).items())
+        print(DISAGREE.format(what=what, alpha=alpha, widened=WIDENED.format(what=wide) if wide else ""))
     for r in res.rejected:
         print(f"  rejected {r.t_start_s:.1f}-{r.t_end_s:.1f} s ({r.input}): {r.reason}")
 

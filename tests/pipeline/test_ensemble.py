@@ -172,10 +172,23 @@ def test_identify_says_where_a_logs_maneuvers_disagree_as_the_ensemble_of_it_doe
     assert main(["identify", log, "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     (said,) = [entry["maneuvers_disagree"] for entry in doc["logs"]]
+    (widened,) = [entry["widened"] for entry in doc["logs"]]
     assert main(["ensemble", log, "--out", str(tmp_path / "ens"), "--json"]) == 0
-    p1 = json.loads(capsys.readouterr().out)["verdicts"]["1_scatter_under_similar_conditions"]
+    ens = json.loads(capsys.readouterr().out)
+    p1 = ens["verdicts"]["1_scatter_under_similar_conditions"]
     assert said == {m: v["parameters"] for m, v in p1.items() if v["present"]}
     assert bool(said) is (name == "cruise_b.tlog")
+    # the factors that widen the error bars are the ensemble's, and those of its results table
+    assert widened == {m: {p: max(g.values()) for p, g in per.items() if g}
+                       for m, per in ens["verdicts"]["scale_factors"].items() if any(per.values())}
+    assert (set(widened.get("steady", {})) >= set(said.get("steady", []))) and all(
+        S > 1 for per in widened.values() for S in per.values())
+    table = pd.read_parquet(tmp_path / "ens" / "results.parquet")
+    for m, per in widened.items():
+        rows = table[table["model"] == m]
+        for p, S in per.items():
+            assert (rows[f"{p}_std_ensemble"] / rows[f"{p}_std_corrected"]).max() == pytest.approx(S)
     assert main(["identify", log]) == 0
     lines = [line for line in capsys.readouterr().out.splitlines() if "the maneuvers disagree" in line]
     assert len(lines) == bool(said) and all(f"{m}: {', '.join(ps)}" in lines[0] for m, ps in said.items())
+    assert all(f"{p} x{S:.2g}" in lines[0] for per in widened.values() for p, S in per.items())
