@@ -94,8 +94,8 @@ def _widened(fl: fleet.Flights, tmp: Path, default: list[dict]) -> list[dict]:
     """The default fits again with the error bars the ensemble of ``_problem1`` gives them: its results
     table's ``<param>_std_ensemble`` (corrected std widened where the three maneuvers scatter beyond them;
     the corrected std where the ensemble could not check it), the ensemble's own fit of the same log."""
-    from pipeline import schema
-    from pipeline.store import read_results
+    from indicial.pipeline import schema
+    from indicial.pipeline.store import read_results
 
     table = tmp / "ensemble" / "results.parquet"
     if not table.exists():

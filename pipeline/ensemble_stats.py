@@ -43,6 +43,7 @@ from indicial.ingest.signals.vetting import split_reasons
 from scipy import stats
 
 from . import schema
+from .pooled import weighted
 
 ALPHA: Final = 0.01
 SPEED_BIN: Final = 3.0  # [m/s] flight-condition groups
@@ -56,13 +57,6 @@ def ratio_ci(ratio: float, n: int, level: float = 0.95) -> tuple[float, float]:
     lo = ratio * np.sqrt((n - 1) / stats.chi2.ppf(1 - a, n - 1))
     hi = ratio * np.sqrt((n - 1) / stats.chi2.ppf(a, n - 1))
     return (float(lo), float(hi))
-
-
-def weighted(values: np.ndarray, stds: np.ndarray) -> tuple[float, float, float]:
-    """The inverse-variance weighted mean of estimates of one value, its std, and Cochran's Q of their scatter."""
-    w = 1.0 / np.maximum(stds, 1e-12) ** 2
-    mean = float(np.sum(w * values) / np.sum(w))
-    return mean, float(1.0 / np.sqrt(np.sum(w))), float(np.sum(w * (values - mean) ** 2))
 
 
 def homogeneity(values: np.ndarray, stds: np.ndarray, groups: np.ndarray) -> tuple[float, int, float]:

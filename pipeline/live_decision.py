@@ -21,6 +21,7 @@ from typing import Any, Final
 
 import numpy as np
 
+from .pooled import weighted
 from .results import ManeuverResult, is_caution
 from .settings import Settings
 
@@ -116,12 +117,11 @@ def param_stats(results: Sequence[ManeuverResult], model: str, targets: Targets)
     out = {}
     for k, pairs in values.items():
         v, s = np.array(pairs).T
-        w = 1.0 / s**2
-        mean = float(np.sum(w * v) / np.sum(w))
-        chi2 = float(np.sum(w * (v - mean) ** 2))
+        mean, std, chi2 = weighted(v, s)
+        # Widened wherever the scatter exceeds the error bars (no test first): an error bar to stop on.
         birge = float(np.sqrt(chi2 / (v.size - 1))) if v.size > 1 else 1.0
-        out[k] = ParamStat(name=k, n=int(v.size), mean=mean, std=float(np.sqrt(1.0 / np.sum(w))) * max(1.0, birge),
-                           birge=birge, target_pct=targets.get(k))
+        out[k] = ParamStat(name=k, n=int(v.size), mean=mean, std=std * max(1.0, birge), birge=birge,
+                           target_pct=targets.get(k))
     return out, left_out
 
 

@@ -7,7 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 from indicial.pipeline import schema
-from indicial.pipeline.ensemble_stats import ALPHA, ensemble_std, scale_factor, summarise, weighted, with_ensemble_std
+from indicial.pipeline.ensemble_stats import ALPHA, ensemble_std, scale_factor, summarise, with_ensemble_std
+from indicial.pipeline.pooled import weighted
 
 TRUTH = -12.0
 
