@@ -81,8 +81,10 @@ def scale_factor(Q: float, n: int, alpha: float = ALPHA) -> float:
     each fitted to the noise, which no residual test of one fit sees. Widening each error bar by the
     ratio makes the scatter what they allow (the Particle Data Group's scale factor, here only where the
     test finds the scatter, so that honest error bars are left as they are). Two or three maneuvers give
-    a rough factor (its relative error about 1/sqrt(2 (n - 1))): measured on the JSBSim fleet's three
-    maneuvers per trim over noise seeds by ``python -m bench.fleet_coverage``."""
+    a rough factor (its relative error about 1/sqrt(2 (n - 1))). On the JSBSim fleet's three maneuvers per
+    trim over 8 noise seeds the truth lies within 2 widened std in 93.4 % of the (maneuver, parameter)
+    pairs, 89.2 % within the corrected std (the J3Cub, not linear over its maneuvers: 88 % against 55 %;
+    ``python -m bench.fleet_coverage``)."""
     if n < 2:
         return float("nan")
     return max(1.0, float(np.sqrt(Q / (n - 1)))) if stats.chi2.sf(Q, n - 1) < alpha else 1.0
