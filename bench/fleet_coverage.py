@@ -3,6 +3,7 @@
     python -m bench.fleet_coverage              # every aircraft, 8 seeds; writes docs/FLEET_COVERAGE.md
     python -m bench.fleet_coverage 4 A320 T37   # 4 seeds of some aircraft (the doc is left alone)
     python -m bench.fleet_coverage --half       # half the input and half the noise: the same signal-to-noise
+    python -m bench.fleet_coverage 8 T37 --rows rows.json   # and every (maneuver, fit) row as JSON
 
 ``bench.fleet`` counts coverage over one noise seed per flight, and its tlog and .bin of a flight are the
 same flight twice: its 176 pairs are 88 independent ones, and a single gust's tail (the A320 chirp's CLa
@@ -31,6 +32,7 @@ finds no problem 1.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import sys
 import tempfile
@@ -218,6 +220,10 @@ def main(argv: list[str] | None = None) -> int:
     args = list(argv if argv is not None else sys.argv[1:])
     scale = 0.5 if "--half" in args else 1.0
     args = [a for a in args if a != "--half"]
+    dump = None  # --rows FILE: every (maneuver, fit) row as JSON, for a study of its own
+    if "--rows" in args:
+        i = args.index("--rows")
+        dump, args = Path(args[i + 1]), args[:i] + args[i + 2:]
     seeds = int(args.pop(0)) if args and args[0].isdigit() else SEEDS
     names = args or list(fleet.BY_NAME)
     unknown = [n for n in names if n not in fleet.BY_NAME]
@@ -226,7 +232,10 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     t0 = time.perf_counter()
-    text = tables(_run(names, seeds, scale), seeds)
+    rows = _run(names, seeds, scale)
+    if dump is not None:
+        dump.write_text(json.dumps(rows), encoding="utf-8")
+    text = tables(rows, seeds)
     print("\n".join(text))
     if names != list(fleet.BY_NAME) or seeds != SEEDS or scale != 1.0:
         return 0

@@ -23,6 +23,7 @@ every step by variable projection (``model.transients``). The result is an ``Est
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from types import MappingProxyType
 from typing import Any, Final, NamedTuple
 
@@ -419,6 +420,28 @@ class OutputErrorEstimator:
         if self.strict and not converged:
             raise NotConverged(f"{self.model} fit did not converge: {message}")
         return est
+
+    def with_shift(self, est: Estimate, other: Estimate) -> Estimate:
+        """``est`` (this estimator's fit) with its corrected covariance widened by the shift d from
+        ``other``, a fit of the same data weighted otherwise: C + d d^T, the derived quantities' error bars
+        from it (their own shifts, to first order), ``settings["weighting_shift"]`` d per parameter.
+
+        Under a model that holds, both weightings estimate the same values and d is noise, of covariance
+        C_other - C: the widened error bar is on average no wider than the less efficient fit's. Where the
+        model misses something the data hold (an aircraft not linear over its maneuver, a term left out),
+        each weighting settles on its own compromise, and d measures what the narrow error bar leaves out:
+        weighted across outputs on JSBSim's fleet, the truth within 2 corrected std in 84 % of (maneuver,
+        parameter) pairs, with the shift from the per-output fit 93 % (``bench.fleet_coverage``)."""
+        d = np.array([est.params[k] - other.params.get(k, est.params[k]) for k in est.free])
+        cov = np.asarray(est.covariance_corrected) + np.outer(d, d)
+        std = {k: float(np.sqrt(max(cov[i, i], 0.0))) for i, k in enumerate(est.free)}
+        derived = est.derived
+        if derived is not None:
+            derived = derive(self.aircraft, self.model, {**self.base, **est.params}, est.free, est.covariance, cov,
+                             pooled=int(est.settings.get("n_maneuvers", 1)))
+        shift = {k: float(v) for k, v in zip(est.free, d)}
+        return replace(est, covariance_corrected=cov, std_corrected=std, derived=derived,
+                       settings={**est.settings, "weighting_shift": shift})
 
     def _placed(self, basis: Any, theta: np.ndarray, Y: np.ndarray, U: np.ndarray, wt: Weighting,
                 outputs: tuple[str, ...], sf: StepFit) -> Steps | None:

@@ -25,15 +25,17 @@ from .transform import TransformedRecord, transform_record
 
 
 def estimator(aircraft: Aircraft, model: ModelName, settings: Settings,
-              outputs: Sequence[str] = ("alpha", "q")) -> OutputErrorEstimator:
+              outputs: Sequence[str] = ("alpha", "q"), *, across: bool | None = None) -> OutputErrorEstimator:
     """The output-error estimator the settings describe, for one model at one flight condition and data
-    carrying ``outputs`` (nz frees the settings' lift terms: ``EstimatorOptions.fitted_for``)."""
+    carrying ``outputs`` (nz frees the settings' lift terms: ``EstimatorOptions.fitted_for``); ``across``
+    overrides the settings' noise weighting (True: across outputs)."""
     opts = settings.estimator
+    if across is None:
+        across = opts.noise_weighting == "across_outputs"
     return OutputErrorEstimator(aircraft, model=model, free=opts.fitted_for(outputs), fixed=dict(opts.fixed),
                                 bounds=opts.bounds_dict, outputs=opts.outputs,
                                 max_iter=opts.max_iter, tol=opts.tol, correction_lags=opts.correction_lags,
-                                noise_passes=opts.noise_passes,
-                                across_outputs=opts.noise_weighting == "across_outputs")
+                                noise_passes=opts.noise_passes, across_outputs=across)
 
 
 #: The lift's speed term is fitted again only where taking it off could move some free parameter by a
@@ -81,6 +83,12 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
             for mod in two:
                 estimates[mod] = estimators[mod].fit(data)
                 params[mod] = {**estimators[mod].base, **estimates[mod].params}
+    if settings.estimator.noise_weighting == "across_outputs" and len(data.outputs) >= 2:
+        # The narrower error bars of the weighting across outputs hold only where the model does; the
+        # same data weighted per output measure what they leave out (``OutputErrorEstimator.with_shift``).
+        for mod, est in estimators.items():
+            per_output = estimator(ac, mod, settings, data.outputs, across=False).fit(data)
+            estimates[mod] = est.with_shift(estimates[mod], per_output)
     # What the numbers are conditional on, said with them (the record's own warnings first).
     warnings = r.warnings + _lift_held(rec, estimates, params) + _phugoid_near(rec, estimates)
     # The history on the clock the outputs use (seconds from the log's first sample).

@@ -203,6 +203,8 @@ class ManeuverResult:
                            "adequacy": {k: {**a, "adequate": bool(a["adequate"])} for k, a in e.adequacy.items()},
                            "wrong_sign": list(e.wrong_sign), "message": e.message, "on_bound": list(e.on_bound),
                            "at_limit": list(e.at_limit), "input_steps": e.settings.get("input_steps"),
+                           # weighted across outputs: each parameter's shift from the per-output fit (in its ±)
+                           "weighting_shift": e.settings.get("weighting_shift"),
                            "flagged": any(not is_caution(f) for f in self.flags[m]),
                            "model_inadequate": any(is_caution(f) for f in self.flags[m]), "flags": list(self.flags[m])}
                        for m, e in self.estimates.items()},

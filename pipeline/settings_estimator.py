@@ -103,9 +103,16 @@ class EstimatorOptions:
         outputs' residuals of the heavy aircraft's noisy logs are 0.8-0.95 coherent), or each
         output by its own noise density alone (``"per_output"``, the default). Across outputs the
         estimates are closer to the truth on JSBSim's fleet (84 of 108 logs within the any-aircraft
-        tolerance against 71), but their narrower error bars cover it less often (84.2 % against 89.2 %
-        over 8 noise seeds, ``bench.fleet_coverage``: the 2-state model's own bias shows), hence not
-        the default (``model.weighting``).
+        tolerance against 71), but their narrower error bars alone covered it less often (84.2 % against
+        89.2 % over 8 noise seeds, ``bench.fleet_coverage``: the 2-state model's own bias shows); so each
+        fit is made per output too and its shift from that fit joins the error bars
+        (``OutputErrorEstimator.with_shift``: C + d d^T), which then cover the truth in 92.9 % of the
+        sound fits' pairs (90.7-94.7 %), at twice the fitting time and with more fits found model
+        inadequate (36 of 199 against 10: the whitened residuals show the model's misfit sooner).
+        Not the default: where the model holds, the shift is the per-output fit's noise and the
+        error bars come out as wide as that fit's, wider than the estimates' own scatter (the sample
+        logs, made by the unsteady model: its ensemble ratio of Cmq and CLa_t 0.48 against 1.22 and
+        0.82), and the steady model's problem 2 there, the paper's, goes unfound.
     refine_steps : bool
         Whether each step of a held elevator (a doublet's, a 3211's edges), which the log places
         only to within half its sample interval, has its time refined from the response in the

@@ -163,6 +163,10 @@ DISAGREE = ("  the maneuvers disagree ({what}): they scatter beyond their correc
             "conditions (the ensemble's problem 1, p < {alpha:g}), so the model is not adequate over these inputs, "
             "though each fit may look good (as on an aircraft not linear over them), or the conditions differ; "
             "`indicial ensemble` on the flight's logs tests it in full{widened}")
+#: Said above the fits where the residuals are weighted across outputs: what their "±" holds then.
+SHIFT_NOTE = ("weighted across outputs ([estimator] noise_weighting): each ± also holds the estimate's shift from "
+              "the per-output fit of the same data (the JSON's weighting_shift), what the narrower error "
+              "bars leave out where the model misses something")
 #: The widening of their error bars that the disagreement implies, appended to ``DISAGREE``.
 WIDENED = ("; their error bars widened to hold that scatter (the Birge ratio; `indicial ensemble` gives each "
            "fit's as <param>_std_ensemble): {what}")
@@ -220,6 +224,8 @@ def print_result(path: str, res: LogResult, disagree: dict[str, list[str]] | Non
               "derivatives "
               "(x' = A x + B de, x = (alpha, q)), Cma, CLa and short period, ± from the corrected covariance "
               "(delta method)")
+        if any("weighting_shift" in e.settings for m in res.maneuvers for e in m.estimates.values()):
+            print(f"  {SHIFT_NOTE}")
         if any(e.at_limit for m in res.maneuvers for e in m.estimates.values()):
             print(f"  {AT_LIMIT}: {AT_LIMIT_NOTE}")
         if any(e.derived is not None and QUASI_STEADY_NOTE in e.derived.notes

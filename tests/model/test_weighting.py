@@ -99,3 +99,30 @@ def test_the_whitening_is_the_inverse_covariance():
     d = np.sqrt(np.mean(np.abs(flat) ** 2, axis=1))
     lam = np.linalg.eigvalsh(np.linalg.inv(T.conj().T @ T) / np.outer(d, d))
     assert np.isfinite(T).all() and lam.min() > 0.5 * MIN_CORRELATION_EIGENVALUE
+
+
+def test_the_shift_from_the_per_output_fit_widens_by_what_the_weighting_leaves_out(fits):
+    """``with_shift``: the across-output fit's corrected covariance plus d d^T, d its shift from the per-output
+    fit of the same data. Where the model holds (here: it made the data), d is noise of covariance
+    C_per - C_across, so the widened variances average those of the per-output fit, and the truth stays
+    covered; each variance grows by exactly d^2, and the derived quantities' error bars grow with them."""
+    truth, out = fits
+    ac = Aircraft.preset("paper-table1")
+    est = OutputErrorEstimator(ac, free=FREE, outputs=("alpha", "q", "nz"), whiteness=False, across_outputs=True)
+    wide = [est.with_shift(a, p) for a, p in zip(out["across_outputs"], out["per_output"])]
+    for key in FREE[:4]:
+        for a, p, w in zip(out["across_outputs"], out["per_output"], wide):
+            d = a.params[key] - p.params[key]
+            assert w.settings["weighting_shift"][key] == pytest.approx(d)
+            assert w.std_corrected[key] ** 2 == pytest.approx(a.std_corrected[key] ** 2 + d**2)
+            assert w.params[key] == a.params[key]
+        var_w = np.mean([w.std_corrected[key] ** 2 for w in wide])
+        var_p = np.mean([p.std_corrected[key] ** 2 for p in out["per_output"]])
+        print(key, f"widened / per-output variance {var_w / var_p:.2f}")
+        assert 0.5 < var_w / var_p < 1.5, (key, var_w, var_p)
+        z = np.array([(w.params[key] - truth[key]) / w.std_corrected[key] for w in wide])
+        assert np.mean(np.abs(z) < 2) >= 0.9, (key, z)
+    for w, a in zip(wide, out["across_outputs"]):
+        assert all(w.derived.std_corrected[k] >= a.derived.std_corrected[k] - 1e-12 for k in ("M_q", "M_alpha"))
+    same = est.with_shift(out["across_outputs"][0], out["across_outputs"][0])
+    assert dict(same.std_corrected) == pytest.approx(dict(out["across_outputs"][0].std_corrected))
