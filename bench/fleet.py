@@ -321,7 +321,9 @@ both take a record on the airspeed's own time where its band stands clear of the
 Third, the default fit with the residuals weighted by the inverse of their covariance across the
 outputs, per maneuver (`[estimator] noise_weighting = "across_outputs"`, `model/weighting.py`; the
 default weights each output by its own noise density): the gust moves alpha, q and nz at once,
-and on the noisy logs of the heavy aircraft their residuals are 0.8-0.95 coherent.
+and on the noisy logs of the heavy aircraft their residuals are 0.8-0.95 coherent. Each such fit is
+made per output too, and its shift from that fit joins its error bars (C + d d^T,
+`OutputErrorEstimator.with_shift`): the narrower bars alone expose what the model leaves out.
 Tolerances of the issue: 5 % clean, 10 % noisy
 (tests/independent/test_fleet.py checks a fast subset).
 
@@ -371,9 +373,10 @@ A320's doublet is its non-linearity: M_q +9.7 % and CLde -110 % (of 0.193) at th
 its lightly damped (zeta 0.21) short period this far, and its clean fit is flagged model-inadequate
 for it. The B747's is not: its derivatives hold within 2.2 % at both amplitudes, and its CLde, -23 %
 at both and 0.2 % in the twin, is the lift's own speed term the 2-state model lacks (with `[estimator]
-speed_lift` -3.4 %). Seen this way the across-outputs weighting's misses (docs/FLEET_COVERAGE.md) are
-these: its narrower error bars expose what the model leaves out (the phugoid's lines in the light
-aircraft's chirps, the speed term in the heavy ones', the A320's and T37's doublets' amplitude).
+speed_lift` -3.4 %). Seen this way the across-outputs weighting's misses before its error bars held its
+shift from the per-output fit (docs/FLEET_COVERAGE.md, 84.2 % of pairs) were these: its narrower error
+bars exposed what the model leaves out (the phugoid's lines in the light aircraft's chirps, the speed
+term in the heavy ones', the A320's and T37's doublets' amplitude); with the shift, 92.9 %.
 """
 
 

@@ -58,7 +58,8 @@ def _png(fig: Any, dpi: int = 110) -> bytes:
 
 def estimates_by_input(df: Any, params: Sequence[str], truth: Mapping[str, float] | None = None, *,
                        keep_flagged: bool = False) -> bytes:
-    """Every maneuver's estimate with its corrected 1-sigma bar, grouped by input type.
+    """Every maneuver's estimate with its corrected 1-sigma bar, grouped by input type; where the table holds
+    the ensemble's widened std (``<param>_std_ensemble``) and it is wider, a faint wide bar behind it.
 
     Flagged fits are open markers without a bar; the dotted ensemble mean leaves them out
     unless ``keep_flagged``, as the statistics do.
@@ -73,8 +74,11 @@ def estimates_by_input(df: Any, params: Sequence[str], truth: Mapping[str, float
     for ax, p in zip(axes, params):
         # The scale is set by the sound fits: a flagged fit far off (on a bound) would flatten them.
         good = df[~all_bad] if (~all_bad).any() else df
-        lo = float((good[schema.value_col(p)] - good[schema.std_corrected_col(p)]).min())
-        hi = float((good[schema.value_col(p)] + good[schema.std_corrected_col(p)]).max())
+        bar = good[schema.std_corrected_col(p)]
+        if schema.std_ensemble_col(p) in good:  # the widened bars inside the frame too
+            bar = np.fmax(bar, good[schema.std_ensemble_col(p)])
+        lo = float((good[schema.value_col(p)] - bar).min())
+        hi = float((good[schema.value_col(p)] + bar).max())
         if truth and p in truth:
             lo, hi = min(lo, truth[p]), max(hi, truth[p])
         pad = 0.15 * (hi - lo) if hi > lo else 0.1 * abs(hi) + 1e-9
@@ -83,6 +87,13 @@ def estimates_by_input(df: Any, params: Sequence[str], truth: Mapping[str, float
             x = np.array([xpos.get(k, np.nan) for k in zip(g[schema.LOG], g[schema.INDEX])]) + (j - 0.5) * 0.3
             bad = g[schema.FLAGGED].astype(bool).to_numpy() if schema.FLAGGED in g else np.zeros(len(g), bool)
             color = MODEL_COLORS.get(model)
+            wide_col = schema.std_ensemble_col(p)
+            if wide_col in g:  # the ensemble's widened bar, drawn faint behind the corrected one where it is wider
+                wide = g[wide_col].to_numpy(float)
+                sel = ~bad & np.isfinite(wide) & (wide > g[schema.std_corrected_col(p)].to_numpy(float) * 1.0001)
+                if sel.any():
+                    ax.errorbar(x[sel], g[schema.value_col(p)][sel], yerr=wide[sel], fmt="none", lw=4, alpha=0.25,
+                                color=color, label=f"{MODEL_LABELS.get(model, model)}, widened by the ensemble")
             ax.errorbar(x[~bad], g[schema.value_col(p)][~bad], yerr=g[schema.std_corrected_col(p)][~bad], fmt="o", ms=3,
                         capsize=2, color=color, label=MODEL_LABELS.get(model, model))
             if bad.any():  # flagged fits: open markers, no error bar; off the scale: a triangle at the edge
@@ -108,6 +119,8 @@ def estimates_by_input(df: Any, params: Sequence[str], truth: Mapping[str, float
     axes[-1].set_xticks(starts + labels.to_numpy() / 2 - 0.5, [f"{k} (n={n})" for k, n in labels.items()])
     axes[0].legend(loc="upper right", fontsize=8, ncol=3)
     title = "Estimates per maneuver (bars: corrected 1-sigma), grouped by input type; dotted: ensemble mean"
+    if any(schema.std_ensemble_col(p) in df for p in params):
+        title += "\nfaint wide bars: widened by the Birge ratio where the maneuvers disagree at their conditions"
     if all_bad.any():
         title += "\nopen markers: flagged fits" + ("" if keep_flagged else " (not in the mean)") + \
             "; triangles: flagged fits off the scale"
