@@ -434,7 +434,9 @@ class OutputErrorEstimator:
         parameter) pairs, with the shift from the per-output fit 93 % (``bench.fleet_coverage``)."""
         d = np.array([est.params[k] - other.params.get(k, est.params[k]) for k in est.free])
         cov = np.asarray(est.covariance_corrected) + np.outer(d, d)
-        std = {k: float(np.sqrt(max(cov[i, i], 0.0))) for i, k in enumerate(est.free)}
+        # from each reported std, not the covariance's diagonal: a parameter held at its physical limit has
+        # a zero row there and its own std from the data (``model.covariance``)
+        std = {k: float(np.hypot(est.std_corrected[k], d[i])) for i, k in enumerate(est.free)}
         derived = est.derived
         if derived is not None:
             derived = derive(self.aircraft, self.model, {**self.base, **est.params}, est.free, est.covariance, cov,

@@ -83,7 +83,8 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
             for mod in two:
                 estimates[mod] = estimators[mod].fit(data)
                 params[mod] = {**estimators[mod].base, **estimates[mod].params}
-    if settings.estimator.noise_weighting == "across_outputs" and len(data.outputs) >= 2:
+    opts = settings.estimator
+    if opts.noise_weighting == "across_outputs" and opts.weighting_shift and len(data.outputs) >= 2:
         # The narrower error bars of the weighting across outputs hold only where the model does; the
         # same data weighted per output measure what they leave out (``OutputErrorEstimator.with_shift``).
         for mod, est in estimators.items():

@@ -112,7 +112,13 @@ class EstimatorOptions:
         Not the default: where the model holds, the shift is the per-output fit's noise and the
         error bars come out as wide as that fit's, wider than the estimates' own scatter (the sample
         logs, made by the unsteady model: its ensemble ratio of Cmq and CLa_t 0.48 against 1.22 and
-        0.82), and the steady model's problem 2 there, the paper's, goes unfound.
+        0.82), and the steady model's problem 2 there, the paper's, goes unfound. ``weighting_shift =
+        false`` leaves the shift out: one fit, error bars that hold where the model does (the sample
+        logs' unsteady ratios 0.92-1.24), and where it does not the ensemble widens them
+        (``<param>_std_ensemble``).
+    weighting_shift : bool
+        With ``noise_weighting = "across_outputs"``, whether each fit is made per output too and its
+        shift from that fit joins its error bars (above); without effect per output.
     refine_steps : bool
         Whether each step of a held elevator (a doublet's, a 3211's edges), which the log places
         only to within half its sample interval, has its time refined from the response in the
@@ -159,6 +165,7 @@ class EstimatorOptions:
     refine_steps: bool = True
     noise_weighting: NoiseWeighting = "per_output"
     speed_lift: bool = False
+    weighting_shift: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "models", tuple(self.models))

@@ -34,3 +34,21 @@ def test_the_shift_is_that_from_the_default_fit_and_joins_the_error_bar(tmp_path
             assert a["params"][k]["std_corrected"] >= abs(d)
         moved = [k for k, d in shift.items() if abs(d) > 1e-6 * abs(a["params"][k]["value"])]
         assert moved  # the two weightings do differ on these logs
+
+
+def test_without_the_shift_the_same_fit_keeps_its_own_error_bars(tmp_path, capsys):
+    """``weighting_shift = false``: the same across-output estimates, their corrected std without d (the
+    shifted run's std^2 = this one's + d^2), no shift in the JSON."""
+    log = str(SAMPLES / "cruise_d.mcap")
+    fits = {}
+    for shift in (True, False):
+        cfg = tmp_path / f"across_{shift}.toml"
+        cfg.write_text('[estimator]\nnoise_weighting = "across_outputs"\nmodels = ["steady"]\n'
+                       f"weighting_shift = {str(shift).lower()}\n", encoding="utf-8")
+        fits[shift] = _fits(["identify", log, "--json", "--settings", str(cfg)], capsys)
+    for a, b in zip(fits[True], fits[False]):
+        assert b["weighting_shift"] is None
+        for k, d in a["weighting_shift"].items():
+            assert b["params"][k]["value"] == pytest.approx(a["params"][k]["value"], rel=1e-12)
+            assert a["params"][k]["std_corrected"] ** 2 == pytest.approx(
+                b["params"][k]["std_corrected"] ** 2 + d**2, rel=1e-6)
