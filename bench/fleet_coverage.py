@@ -136,8 +136,8 @@ def _covered(rows: list[dict], params: tuple[str, ...] = COVERED) -> tuple[int, 
 
 
 def tables(rows: list[dict], seeds: int) -> list[str]:
-    out = ["| fit | " + " | ".join(COVERED) + " | all | 95 % interval (all) | sound fits |",
-           "|---" * (len(COVERED) + 4) + "|"]
+    out = ["| fit | " + " | ".join(COVERED) + " | all | 95 % interval (all) | sound fits | all, every identified fit "
+           "| within 10 % of the truth, every identified fit |", "|---" * (len(COVERED) + 6) + "|"]
     for label in (*FIT_LABELS, WIDENED, CONSISTENT):
         if label == CONSISTENT:  # the default fit's sound fits of the seeds whose ensemble finds no problem 1
             mine = [r for r in rows if r["fit"] == "default" and r["sound"] and r["problem1"] == []]
@@ -149,9 +149,13 @@ def tables(rows: list[dict], seeds: int) -> list[str]:
             cells.append(f"{k}/{n} ({100 * k / max(n, 1):.0f} %)")
             K, N = K + k, N + n
         lo, hi = wilson(K, N)
-        n_all = sum(1 for r in rows if r["fit"] == (label if label != CONSISTENT else "default") and r["identified"])
+        every = [r for r in rows if r["fit"] == (label if label != CONSISTENT else "default") and r["identified"]
+                 and (label != CONSISTENT or r["problem1"] == [])]
+        k_all, n_pairs = _covered(every)
+        close = sum(abs(r["est"][p][0] / r["truth"][p] - 1) <= 0.1 for r in every for p in COVERED if p in r["est"])
         out.append(f"| {label} | " + " | ".join(cells) + f" | {K}/{N} ({100 * K / max(N, 1):.1f} %) | "
-                   f"{100 * lo:.1f}-{100 * hi:.1f} % | {len(mine)} of {n_all} |")
+                   f"{100 * lo:.1f}-{100 * hi:.1f} % | {len(mine)} of {len(every)} | "
+                   f"{100 * k_all / max(n_pairs, 1):.1f} % | {100 * close / max(n_pairs, 1):.1f} % |")
     flagged = {}
     for r in rows:
         if r["fit"] == "default":

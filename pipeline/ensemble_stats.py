@@ -90,6 +90,13 @@ def scale_factor(Q: float, n: int, alpha: float = ALPHA) -> float:
     return max(1.0, float(np.sqrt(Q / (n - 1)))) if stats.chi2.sf(Q, n - 1) < alpha else 1.0
 
 
+def group_scale(values: np.ndarray, stds: np.ndarray, alpha: float = ALPHA) -> float:
+    """One group's ``scale_factor`` over its finite estimates (NaN for fewer than 2)."""
+    ok = np.isfinite(values) & np.isfinite(stds)
+    n = int(np.count_nonzero(ok))
+    return scale_factor(weighted(values[ok], stds[ok])[2], n, alpha) if n >= 2 else float("nan")
+
+
 def condition_groups(df: pd.DataFrame, speed_bin_mps: float = SPEED_BIN) -> np.ndarray:
     """Each row's flight-condition group: its airspeed bin ``speed_bin_mps`` wide [m/s]."""
     return np.round(df[schema.AIRSPEED_MPS].to_numpy(float) / speed_bin_mps).astype(int)
@@ -105,8 +112,7 @@ def ensemble_std(df: pd.DataFrame, param: str, speed_bin_mps: float = SPEED_BIN,
     out = np.full(v.size, np.nan)
     for g in np.unique(groups):
         sel = (groups == g) & np.isfinite(v) & np.isfinite(sc)
-        if np.count_nonzero(sel) >= 2:
-            out[sel] = sc[sel] * scale_factor(weighted(v[sel], sc[sel])[2], int(np.count_nonzero(sel)), alpha)
+        out[sel] = sc[sel] * group_scale(v[sel], sc[sel], alpha)  # NaN where it holds fewer than 2
     return out
 
 
@@ -188,8 +194,8 @@ def _condition(v: np.ndarray, sc: np.ndarray, alpha: float) -> dict[str, Any]:
     with its std from the corrected error bars, the group's ``scale_factor`` and that std widened by it
     (the group's estimate and the error bar its scatter allows; NaN where it holds one estimate)."""
     n = int(v.size)
-    mean_w, std_w, Q = weighted(v, sc) if n else (float("nan"),) * 3
-    S = scale_factor(Q, n, alpha)
+    mean_w, std_w, _ = weighted(v, sc) if n else (float("nan"),) * 3
+    S = group_scale(v, sc, alpha)
     return {"n": n, "mean": float(v.mean()), "std": float(v.std(ddof=1)) if n > 1 else float("nan"),
             "weighted_mean": mean_w, "weighted_mean_std": std_w, "scale_factor": S,
             "weighted_mean_std_scaled": std_w * S}

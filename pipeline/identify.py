@@ -74,8 +74,9 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
     data = rec.data
     # Once more with the lift's speed term taken off, at the first 2-state model's parameters: one record
     # less one response, so that every model's residuals and the stored transforms are of the same data.
+    opts = settings.estimator
     two = [mod for mod, est in estimators.items() if not est.four]  # the 4-state model predicts the speed
-    if settings.estimator.speed_lift and two:
+    if opts.speed_lift and two:
         again = transform_record(r, aircraft, settings, speed_lift=params[two[0]])
         if not isinstance(again, Rejected) and max(speed_lift_reach(estimates[m], rec.data, again.data)
                                                    for m in two) >= SPEED_LIFT_GATE:
@@ -83,8 +84,7 @@ def fit_record(rec: TransformedRecord, aircraft: Aircraft, settings: Settings) -
             for mod in two:
                 estimates[mod] = estimators[mod].fit(data)
                 params[mod] = {**estimators[mod].base, **estimates[mod].params}
-    opts = settings.estimator
-    if opts.noise_weighting == "across_outputs" and opts.weighting_shift and len(data.outputs) >= 2:
+    if opts.noise_weighting == "across_outputs" and opts.weighting_shift:
         # The narrower error bars of the weighting across outputs hold only where the model does; the
         # same data weighted per output measure what they leave out (``OutputErrorEstimator.with_shift``).
         for mod, est in estimators.items():
